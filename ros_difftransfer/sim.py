@@ -1,0 +1,220 @@
+"""Differentiable rollouts of a task in MuJoCo MJX.
+
+Small pure functions in MJX's own style (`f(model, data) -> data`), static shapes, and one
+jit per task: Δs enters as data (the object's base is a mocap body), so a new Δs never
+recompiles. Everything is float64: float32 gives NaN gradients through the solver's line search.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import ros_difftransfer  # noqa: F401  (sets JAX_ENABLE_X64 and XLA_FLAGS before jax loads)
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task
+
+jax.config.update("jax_enable_x64", True)
+
+
+def _enable_compilation_cache() -> None:
+    """Persist XLA executables across processes: a cold gradient compile takes a minute."""
+    cache = os.environ.get("DIFFTRANSFER_JAX_CACHE", str(Path.home() / ".cache" / "ros_difftransfer" / "jax"))
+    if cache and cache != "0":
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+_enable_compilation_cache()
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One rollout, per control step: robot joints (T, m), object joint (T,), object base pose
+    (T, 6) as Δs relative to the source pose, and L_task."""
+
+    robot_qpos: np.ndarray
+    object_joint: np.ndarray
+    base_pose: np.ndarray
+    loss: float
+
+
+def rpy_to_quat(rpy: jnp.ndarray) -> jnp.ndarray:
+    """Quaternion (w, x, y, z) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, cp, cy = jnp.cos(rpy / 2.0)
+    sr, sp, sy = jnp.sin(rpy / 2.0)
+    return jnp.array([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ])
+
+
+def quat_mul(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return jnp.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+
+
+def base_pose(pos0: np.ndarray, quat0: np.ndarray, delta: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """The object's base (mocap) pose after the change Δs from its source pose."""
+    return pos0 + delta[:3], quat_mul(rpy_to_quat(delta[3:]), quat0)
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """Indices into the compiled model that a rollout needs; built once per task."""
+
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    object_qpos: int
+    object_dof: int
+    mocap_id: int
+    base_pos0: np.ndarray
+    base_quat0: np.ndarray
+
+
+def load_model(task: Task) -> mujoco.MjModel:
+    """The task's MJCF compiled by the C engine (the one `verify` replays in)."""
+    return mujoco.MjModel.from_xml_path(str(task.scene_path))
+
+
+def scene_info(task: Task, m: mujoco.MjModel) -> SceneInfo:
+    arm = [m.joint(n) for n in ROBOT_JOINTS]
+    obj = m.joint(task.object_joint)
+    body = m.body("object_base")
+    if m.body_mocapid[body.id] < 0:
+        raise ValueError(f"{task.scene}: body 'object_base' must be a mocap body")
+    return SceneInfo(
+        arm_qpos=np.array([j.qposadr[0] for j in arm]),
+        arm_dof=np.array([j.dofadr[0] for j in arm]),
+        object_qpos=int(obj.qposadr[0]),
+        object_dof=int(obj.dofadr[0]),
+        mocap_id=int(m.body_mocapid[body.id]),
+        base_pos0=np.array(m.body_pos[body.id]),
+        base_quat0=np.array(m.body_quat[body.id]),
+    )
+
+
+def initial_qpos(task: Task, m: mujoco.MjModel, info: SceneInfo, robot_q0: np.ndarray | None = None) -> np.ndarray:
+    """Full qpos at t=0: the robot at home (or `robot_q0`), the object joint at its initial value."""
+    q = np.array(m.qpos0)
+    q[info.arm_qpos] = ROBOT_HOME if robot_q0 is None else robot_q0
+    q[info.object_qpos] = task.from_unit(task.initial)
+    return q
+
+
+def place_object(info: SceneInfo, d: mjx.Data, delta: jnp.ndarray) -> mjx.Data:
+    pos, quat = base_pose(info.base_pos0, info.base_quat0, delta)
+    return d.replace(mocap_pos=d.mocap_pos.at[info.mocap_id].set(pos),
+                     mocap_quat=d.mocap_quat.at[info.mocap_id].set(quat))
+
+
+def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray) -> mjx.Data:
+    """One control step: hold the position targets `a` for one physics step."""
+    return mjx.step(m, d.replace(ctrl=a))
+
+
+class Simulator:
+    """The compiled MJX functions of one task: rollout, value_and_grad, and their vmapped forms.
+
+    Build with `get_simulator(name)`, which caches one per task and process (one jit per task).
+    """
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+        self.mj_model = load_model(task)
+        self.info = scene_info(task, self.mj_model)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self.m = len(ROBOT_JOINTS)
+        self.T = task.steps
+        self.control_dt = float(self.mj_model.opt.timestep)
+        self.qpos0 = initial_qpos(task, self.mj_model, self.info)
+        self.ctrl_low = np.array(self.mj_model.actuator_ctrlrange[:, 0])
+        self.ctrl_high = np.array(self.mj_model.actuator_ctrlrange[:, 1])
+        d0 = mjx.make_data(self.mjx_model)
+        self._d0 = d0.replace(qpos=jnp.asarray(self.qpos0), ctrl=jnp.asarray(self.qpos0[self.info.arm_qpos]))
+        goal = task.from_unit(task.goal)
+        scale = task.to_unit(1.0)
+        info, mx = self.info, self.mjx_model
+
+        def simulate(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, jnp.ndarray]:
+            def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
+                d = control_step(mx, d, a)
+                return d, (d.qpos[info.arm_qpos], d.qpos[info.object_qpos])
+
+            d = mjx.forward(mx, place_object(info, d0, delta))
+            _, (qr, qo) = jax.lax.scan(body, d, actions)
+            return qr, qo
+
+        def loss_fn(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, tuple[jnp.ndarray, jnp.ndarray]]:
+            qr, qo = simulate(actions, delta, d0)
+            return ((qo[-1] - goal) * scale) ** 2, (qr, qo)
+
+        vg = jax.value_and_grad(loss_fn, has_aux=True)
+        self._rollout = jax.jit(loss_fn)
+        self._value_and_grad = jax.jit(vg)
+        self._rollout_batch = jax.jit(jax.vmap(loss_fn, in_axes=(0, 0, None)))
+        self._value_and_grad_batch = jax.jit(jax.vmap(vg, in_axes=(0, 0, None)))
+
+    def _d0_for(self, robot_q0: np.ndarray | None) -> mjx.Data:
+        if robot_q0 is None:
+            return self._d0
+        q = jnp.asarray(self.qpos0).at[self.info.arm_qpos].set(jnp.asarray(robot_q0, float))
+        return self._d0.replace(qpos=q, ctrl=jnp.asarray(robot_q0, float))
+
+    def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        arr = np.asarray(actions, dtype=float)
+        if arr.shape != (self.T, self.m):
+            raise ValueError(f"actions for {self.task.name} must be T x m = {self.T} x {self.m}, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("actions must be finite (found NaN or Inf)")
+        return arr
+
+    def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
+        """Simulate A at Δs: the trajectory per control step and L_task."""
+        a = self.check_actions(actions)
+        loss, (qr, qo) = self._rollout(jnp.asarray(a), jnp.asarray(delta, float), self._d0_for(robot_q0))
+        return Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
+
+    def value_and_grad(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> tuple[float, np.ndarray, Trajectory]:
+        """L_task, dL_task/dA and the trajectory, in one pass."""
+        a = self.check_actions(actions)
+        (loss, (qr, qo)), g = self._value_and_grad(jnp.asarray(a), jnp.asarray(delta, float), self._d0_for(robot_q0))
+        traj = Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
+        return float(loss), np.asarray(g), traj
+
+    def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L_task (B,) and object joint (B, T) for B action sequences at B deltas."""
+        loss, (_, qo) = self._rollout_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._d0)
+        return np.asarray(loss), np.asarray(qo)
+
+    def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L_task (B,) and gradients (B, T, m) for B action sequences at B deltas."""
+        (loss, _), g = self._value_and_grad_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._d0)
+        return np.asarray(loss), np.asarray(g)
+
+    def jit_cache_sizes(self) -> dict[str, int]:
+        """How many executables each jitted function holds: a new Δs must not add one."""
+        return {name: fn._cache_size() for name, fn in (("rollout", self._rollout), ("value_and_grad", self._value_and_grad))}
+
+
+@functools.lru_cache(maxsize=None)
+def get_simulator(name: str) -> Simulator:
+    """The process-wide Simulator of task `name` (compiled lazily, once)."""
+    return Simulator(get_task(name))
