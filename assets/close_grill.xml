@@ -1,6 +1,5 @@
 <!-- Close Grill: a grill whose lid (hinge at its back edge) is open; the robot pushes it shut.
-     The grill's base pose is the mocap body "object_base": a change of base pose (Δs) is data,
-     not model, so a new Δs never recompiles. -->
+     The body "object_base" is the object's base: a change of base pose (Δs) moves it. -->
 <mujoco model="close_grill">
   <compiler angle="radian"/>
   <include file="panda_arm.xml"/>
@@ -8,7 +7,7 @@
           integrator="Euler" cone="pyramidal"/>
   <worldbody>
     <light pos="0 0 2" dir="0 0 -1"/>
-    <body name="object_base" mocap="true" pos="0.55 0 0.15">
+    <body name="object_base" pos="0.55 0 0.15">
       <geom name="grill_body" type="box" size="0.13 0.15 0.06" rgba="0.15 0.15 0.15 1"
             contype="0" conaffinity="0"/>
       <body name="lid" pos="0.13 0 0.07">

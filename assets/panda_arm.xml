@@ -5,12 +5,12 @@
   <compiler angle="radian"/>
   <default>
     <default class="arm">
-      <joint damping="30" armature="0.2" limited="true"/>
+      <joint damping="50" armature="0.2" limited="true"/>
       <geom type="capsule" contype="0" conaffinity="0" rgba="0.92 0.92 0.95 1" group="1"/>
-      <position kp="600" ctrllimited="true" forcelimited="false"/>
+      <position kp="1200" ctrllimited="true" forcelimited="false"/>
       <default class="arm_wrist">
-        <joint damping="8" armature="0.05"/>
-        <position kp="150"/>
+        <joint damping="12" armature="0.05"/>
+        <position kp="300"/>
       </default>
     </default>
   </default>

@@ -1,7 +1,8 @@
 """Differentiable rollouts of a task in MuJoCo MJX.
 
 Small pure functions in MJX's own style (`f(model, data) -> data`), static shapes, and one
-jit per task: Δs enters as data (the object's base is a mocap body), so a new Δs never
+jit per task: Δs enters as a traced
+argument that moves the object's base body inside the jitted function, so a new Δs never
 recompiles. Everything is float64: float32 gives NaN gradients through the solver's line search.
 """
 
@@ -84,7 +85,7 @@ class SceneInfo:
     arm_dof: np.ndarray
     object_qpos: int
     object_dof: int
-    mocap_id: int
+    base_body: int
     base_pos0: np.ndarray
     base_quat0: np.ndarray
 
@@ -98,14 +99,14 @@ def scene_info(task: Task, m: mujoco.MjModel) -> SceneInfo:
     arm = [m.joint(n) for n in ROBOT_JOINTS]
     obj = m.joint(task.object_joint)
     body = m.body("object_base")
-    if m.body_mocapid[body.id] < 0:
-        raise ValueError(f"{task.scene}: body 'object_base' must be a mocap body")
+    if m.body_parentid[body.id] != 0 or m.body_jntnum[body.id] != 0:
+        raise ValueError(f"{task.scene}: body 'object_base' must be a child of the world without joints")
     return SceneInfo(
         arm_qpos=np.array([j.qposadr[0] for j in arm]),
         arm_dof=np.array([j.dofadr[0] for j in arm]),
         object_qpos=int(obj.qposadr[0]),
         object_dof=int(obj.dofadr[0]),
-        mocap_id=int(m.body_mocapid[body.id]),
+        base_body=int(body.id),
         base_pos0=np.array(m.body_pos[body.id]),
         base_quat0=np.array(m.body_quat[body.id]),
     )
@@ -119,10 +120,11 @@ def initial_qpos(task: Task, m: mujoco.MjModel, info: SceneInfo, robot_q0: np.nd
     return q
 
 
-def place_object(info: SceneInfo, d: mjx.Data, delta: jnp.ndarray) -> mjx.Data:
+def place_object(info: SceneInfo, m: mjx.Model, delta: jnp.ndarray) -> mjx.Model:
+    """The model with the object's base body moved by Δs (traced: no recompile per Δs)."""
     pos, quat = base_pose(info.base_pos0, info.base_quat0, delta)
-    return d.replace(mocap_pos=d.mocap_pos.at[info.mocap_id].set(pos),
-                     mocap_quat=d.mocap_quat.at[info.mocap_id].set(quat))
+    return m.replace(body_pos=m.body_pos.at[info.base_body].set(pos),
+                     body_quat=m.body_quat.at[info.base_body].set(quat))
 
 
 def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray) -> mjx.Data:
@@ -154,12 +156,13 @@ class Simulator:
         info, mx = self.info, self.mjx_model
 
         def simulate(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, jnp.ndarray]:
+            mp = place_object(info, mx, delta)
+
             def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
-                d = control_step(mx, d, a)
+                d = control_step(mp, d, a)
                 return d, (d.qpos[info.arm_qpos], d.qpos[info.object_qpos])
 
-            d = mjx.forward(mx, place_object(info, d0, delta))
-            _, (qr, qo) = jax.lax.scan(body, d, actions)
+            _, (qr, qo) = jax.lax.scan(body, mjx.forward(mp, d0), actions)
             return qr, qo
 
         def loss_fn(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, tuple[jnp.ndarray, jnp.ndarray]]:

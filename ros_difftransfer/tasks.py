@@ -1,6 +1,6 @@
 """The task registry: the paper's four articulated-object tasks and their task spaces.
 
-A task is an MJCF scene (robot + articulated object whose base is a mocap body), the joint the
+A task is an MJCF scene (robot + articulated object on a fixed base body, `object_base`), the joint the
 robot must move, its goal, the distance d that the paper reports (degrees for hinges, metres for
 the drawer), a success threshold, the bounds of the task space Δs, and the scripted waypoints
 from which its source demonstration is made.
@@ -19,12 +19,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 ASSETS_DIR = Path(__file__).resolve().parents[1] / "assets"
 BAGS_DIR = Path(__file__).resolve().parents[1] / "bags"
 
 ROBOT_JOINTS: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
-ROBOT_HOME: tuple[float, ...] = (0.0, 0.0, 0.0, -2.0, 0.0, 2.0, 0.785)
+ROBOT_HOME: tuple[float, ...] = (0.0, -0.5, 0.0, -2.4, 0.0, 1.9, 0.785)
 
 DEG = math.pi / 180.0
 
@@ -99,6 +100,15 @@ def scene_sha256(task: Task) -> str:
     return h.hexdigest()
 
 
+def arc(hinge: tuple[float, float, float], axis: str, radius_vec: tuple[float, float, float],
+        angles_deg: tuple[float, ...], steps: tuple[int, ...]) -> tuple[Waypoint, ...]:
+    """Waypoints on a circle about a hinge: `radius_vec` turned by each angle about `axis`."""
+    return tuple(
+        Waypoint(s, tuple(float(v) for v in np.asarray(hinge) + Rotation.from_euler(axis, a, degrees=True).apply(radius_vec)))
+        for a, s in zip(angles_deg, steps)
+    )
+
+
 def _bounds(xy: float, z: float, roll_pitch: float, yaw: tuple[float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
     low = (-xy, -xy, -z, -roll_pitch, -roll_pitch, yaw[0] * DEG)
     high = (xy, xy, z, roll_pitch, roll_pitch, yaw[1] * DEG)
@@ -127,8 +137,81 @@ register(Task(
     bounds_high=_GRILL_HIGH,
     hard_target=(0.12, -0.10, 0.0, 0.0, 0.0, 35 * DEG),
     steps=150,
-    waypoints=(),
+    waypoints=(
+        Waypoint(20, (-0.05, 0.0, 0.40)),
+        Waypoint(38, (0.12, 0.0, 0.40)),
+        *arc((0.13, 0.0, 0.07), "y", (-0.2, 0.0, 0.09), (70.0,), (50,)),
+        *arc((0.13, 0.0, 0.07), "y", (-0.2, 0.0, 0.033),
+             (64.0, 55.0, 45.0, 35.0, 25.0, 15.0, 5.0, -3.0), (60, 68, 76, 84, 92, 100, 110, 122)),
+    ),
     description="Close the open lid of a grill (hinge at its back edge) by pushing it down.",
+))
+
+_CLOCK_HINGE = (-0.02, 0.0, 0.0)
+register(Task(
+    name="change_clock",
+    scene="change_clock.xml",
+    object_joint="hand_hinge",
+    unit="deg",
+    initial=0.0,
+    goal=60.0,
+    success_threshold=5.0,
+    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[0],
+    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[1],
+    hard_target=(0.10, 0.12, 0.0, 0.0, 0.0, 50 * DEG),
+    steps=150,
+    waypoints=(
+        *arc((-0.10, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),
+        *arc(_CLOCK_HINGE, "x", (0.0, 0.0, 0.09), (-20.0, -10.0, 5.0, 20.0, 35.0, 41.0, 30.0), (45, 55, 67, 79, 91, 101, 110)),
+        *arc((-0.10, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (30.0,), (124,)),
+    ),
+    description="Turn a clock's hand from 12 to 2 o'clock by pushing its side.",
+))
+
+_DOOR_HINGE = (0.0, 0.25, 0.0)
+register(Task(
+    name="open_door",
+    scene="open_door.xml",
+    object_joint="door_hinge",
+    unit="deg",
+    initial=0.0,
+    goal=30.0,
+    success_threshold=5.0,
+    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
+    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
+    hard_target=(0.12, -0.12, 0.0, 0.0, 0.0, -30 * DEG),
+    steps=150,
+    waypoints=(
+        *arc(_DOOR_HINGE, "z", (-0.10, -0.40, 0.0), (0.0,), (35,)),
+        *arc(_DOOR_HINGE, "z", (-0.03, -0.40, 0.0), (-2.0, 8.0, 18.0, 26.0, 30.0), (50, 65, 80, 95, 108)),
+        *arc(_DOOR_HINGE, "z", (-0.10, -0.40, 0.0), (30.0,), (125,)),
+    ),
+    description="Push a door (hinged on its left edge, with a handle) open to 30 degrees.",
+))
+
+register(Task(
+    name="open_drawer",
+    scene="open_drawer.xml",
+    object_joint="drawer_middle_slide",
+    unit="m",
+    initial=0.0,
+    goal=0.15,
+    success_threshold=0.02,
+    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
+    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
+    hard_target=(0.10, 0.12, 0.0, 0.0, 0.0, 30 * DEG),
+    steps=150,
+    waypoints=(
+        Waypoint(30, (-0.235, 0.0, 0.10)),
+        Waypoint(45, (-0.235, 0.0, 0.0)),
+        Waypoint(60, (-0.28, 0.0, 0.0)),
+        Waypoint(75, (-0.33, 0.0, 0.0)),
+        Waypoint(90, (-0.37, 0.0, 0.0)),
+        Waypoint(105, (-0.395, 0.0, 0.0)),
+        Waypoint(112, (-0.395, 0.0, 0.0)),
+        Waypoint(125, (-0.38, 0.0, 0.10)),
+    ),
+    description="Hook the handle of the middle of three drawers and pull it out 15 cm.",
 ))
 
 TASK_NAMES: tuple[str, ...] = tuple(TASKS)

@@ -1,0 +1,76 @@
+"""Source demonstrations: scripted fingertip waypoints -> inverse kinematics -> PD targets.
+
+A demonstration A_source (T x m) holds the joint position targets of the arm's position
+actuators per control step. It is made in the C engine (no JAX) by damped least-squares IK on
+the fingertip, checked by replaying it, and saved as a rosbag2 MCAP bag under bags/.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ros_difftransfer.sim import SceneInfo, initial_qpos, load_model, scene_info
+from ros_difftransfer.tasks import ROBOT_HOME, Task, Waypoint
+
+
+def object_to_world(info: SceneInfo, delta: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """A point in the object's base frame to world coordinates, with the base moved by Δs."""
+    q0 = info.base_quat0
+    r0 = Rotation.from_quat([q0[1], q0[2], q0[3], q0[0]])
+    rd = Rotation.from_euler("ZYX", [delta[5], delta[4], delta[3]])
+    return info.base_pos0 + delta[:3] + (rd * r0).apply(p)
+
+
+def fingertip_path(task: Task, info: SceneInfo, delta: np.ndarray, home_tip: np.ndarray) -> np.ndarray:
+    """World fingertip targets per control step (T, 3), linear between the task's waypoints.
+
+    Before the first waypoint the tip stays at its home position."""
+    steps = [0] + [w.step for w in task.waypoints]
+    pts = [home_tip] + [object_to_world(info, delta, np.asarray(w.position)) if w.frame == "object"
+                        else np.asarray(w.position, float) for w in task.waypoints]
+    t = np.arange(1, task.steps + 1)
+    return np.stack([np.interp(t, steps, [p[k] for p in pts]) for k in range(3)], axis=1)
+
+
+def solve_ik(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, target: np.ndarray,
+             q_init: np.ndarray, iters: int = 60, damping: float = 0.02, posture_gain: float = 0.05) -> np.ndarray:
+    """Arm joints that put the fingertip at `target` (damped least squares, posture in the null space)."""
+    site = m.site("fingertip").id
+    q = np.array(q_init, float)
+    home = np.asarray(ROBOT_HOME)
+    low, high = m.jnt_range[[m.dof_jntid[i] for i in info.arm_dof]].T
+    jac = np.zeros((3, m.nv))
+    for _ in range(iters):
+        d.qpos[info.arm_qpos] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        err = target - d.site_xpos[site]
+        if np.linalg.norm(err) < 1e-5:
+            break
+        mujoco.mj_jacSite(m, d, jac, None, site)
+        j = jac[:, info.arm_dof]
+        jj = j @ j.T + damping**2 * np.eye(3)
+        pinv = j.T @ np.linalg.inv(jj)
+        dq = pinv @ err + (np.eye(len(q)) - pinv @ j) @ (posture_gain * (home - q))
+        q = np.clip(q + dq, low + 1e-3, high - 1e-3)
+    return q
+
+
+def make_demo(task: Task, delta: np.ndarray | None = None) -> np.ndarray:
+    """A_source (T, m) for `task` at Δs (default 0) from its scripted waypoints."""
+    delta = np.zeros(6) if delta is None else np.asarray(delta, float)
+    m = load_model(task)
+    info = scene_info(task, m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = initial_qpos(task, m, info)
+    mujoco.mj_kinematics(m, d)
+    home_tip = np.array(d.site("fingertip").xpos)
+    path = fingertip_path(task, info, delta, home_tip)
+    q = np.asarray(ROBOT_HOME, float)
+    actions = np.empty((task.steps, len(q)))
+    for t, target in enumerate(path):
+        q = solve_ik(m, d, info, target, q)
+        actions[t] = q
+    return actions

@@ -1,0 +1,112 @@
+"""Algorithm 1 (transferStep) and Direct Transfer.
+
+transfer_step adapts the actions of one sub-task to the next sub-task Δs_{i+1} by gradient
+descent on L_task through the differentiable simulator, and judges success by replaying the
+actions it returns. Non-finite gradients are detected, counted and never applied.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import optax
+
+from ros_difftransfer.sim import Simulator, Trajectory, get_simulator
+from ros_difftransfer.tasks import Task
+
+DEFAULT_N_EPOCH = 60
+DEFAULT_LEARNING_RATE = 0.01
+
+
+def default_eps_t(task: Task) -> float:
+    """ε_t: L_task at which a sub-task counts as reached; d ≤ a fifth of the success threshold."""
+    return (0.2 * task.success_threshold) ** 2
+
+
+@dataclass
+class TransferResult:
+    """What transferStep returns: L_task, X (success), the actions and their trajectory."""
+
+    loss: float
+    success: bool
+    actions: np.ndarray
+    trajectory: Trajectory
+    iterations: int  # gradient evaluations used
+    distance: float  # d of the replayed actions, task unit
+    nonfinite_gradients: int
+    rollouts: int  # simulated rollouts (gradient passes + the judging replay)
+    reason: str  # "converged", "n_epoch reached", "zero gradient", "stopped", "non-finite gradients"
+
+
+def transfer_step(
+    sim: Simulator | str,
+    actions_init: np.ndarray,
+    delta_next: np.ndarray,
+    *,
+    n_epoch: int = DEFAULT_N_EPOCH,
+    learning_rate: float = DEFAULT_LEARNING_RATE,
+    eps_t: float | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> TransferResult:
+    """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1).
+
+    Runs at most `n_epoch` Adam steps on L_task, stopping as soon as a rollout's L_task ≤ ε_t.
+    The returned actions are the last ones whose rollout was evaluated (never an unevaluated
+    update), and `success` comes from replaying them.
+    """
+    sim = get_simulator(sim) if isinstance(sim, str) else sim
+    eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
+    if n_epoch < 0 or not math.isfinite(learning_rate) or learning_rate <= 0:
+        raise ValueError(f"n_epoch must be ≥ 0 and learning_rate > 0, got {n_epoch}, {learning_rate}")
+    delta = np.asarray(delta_next, float)
+    actions = sim.check_actions(actions_init).copy()
+    opt = optax.adam(learning_rate)
+    state = opt.init(actions)
+    iterations = nonfinite = 0
+    reason = "n_epoch reached"
+    best = (math.inf, actions.copy())
+    for _ in range(n_epoch):
+        if should_stop is not None and should_stop():
+            reason = "stopped"
+            break
+        loss, grad, _ = sim.value_and_grad(actions, delta)
+        iterations += 1
+        if math.isfinite(loss) and loss < best[0]:
+            best = (loss, actions.copy())
+        if math.isfinite(loss) and loss <= eps:
+            reason = "converged"
+            break
+        if not (math.isfinite(loss) and np.all(np.isfinite(grad))):
+            nonfinite += 1
+            if nonfinite >= 5:
+                reason = "non-finite gradients"
+                break
+            continue
+        if not np.any(grad):
+            reason = "zero gradient"
+            break
+        updates, state = opt.update(grad, state, actions)
+        actions = np.clip(np.asarray(optax.apply_updates(actions, updates)), sim.ctrl_low, sim.ctrl_high)
+    final = best[1]
+    traj = sim.rollout(final, delta)
+    q_final = float(traj.object_joint[-1])
+    return TransferResult(
+        loss=traj.loss,
+        success=bool(traj.loss <= eps),
+        actions=final,
+        trajectory=traj,
+        iterations=iterations,
+        distance=sim.task.distance(q_final),
+        nonfinite_gradients=nonfinite,
+        rollouts=iterations + 1,
+        reason=reason,
+    )
+
+
+def direct_transfer(sim: Simulator | str, actions_source: np.ndarray, delta_target: np.ndarray,
+                    *, n_epoch: int = 500, **kwargs: object) -> TransferResult:
+    """The Direct Transfer baseline: one transfer_step from A_source straight to Δs_target."""
+    return transfer_step(sim, actions_source, delta_target, n_epoch=n_epoch, **kwargs)
