@@ -7,12 +7,17 @@ the fingertip, checked by replaying it, and saved as a rosbag2 MCAP bag under ba
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ros_difftransfer.bags import ActionRecord, JointStateFrame, read_actions, write_demo_bag
 from ros_difftransfer.sim import SceneInfo, initial_qpos, load_model, scene_info
-from ros_difftransfer.tasks import ROBOT_HOME, Task, Waypoint
+from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task, scene_sha256
+from ros_difftransfer.verify import Replay, replay
 
 
 def object_to_world(info: SceneInfo, delta: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -74,3 +79,70 @@ def make_demo(task: Task, delta: np.ndarray | None = None) -> np.ndarray:
         q = solve_ik(m, d, info, target, q)
         actions[t] = q
     return actions
+
+
+def action_record(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> ActionRecord:
+    """Everything a replay of `actions` needs: task, scene and its hash, Δs, dt, initial state."""
+    m = load_model(task)
+    return ActionRecord(
+        task=task.name,
+        scene_file=task.scene,
+        scene_sha256=scene_sha256(task),
+        delta=np.asarray(delta, float),
+        control_dt=float(m.opt.timestep),
+        joint_names=list(ROBOT_JOINTS),
+        actuator_targets=np.asarray(actions, float),
+        initial_qpos=np.asarray(ROBOT_HOME if robot_q0 is None else robot_q0, float),
+        initial_qvel=np.zeros(len(ROBOT_JOINTS)),
+    )
+
+
+def joint_state_frames(rep: Replay, control_dt: float, object_joint: str | None = None) -> list[JointStateFrame]:
+    """The JointState stream of a replay, one frame per control step (robot, then object joint)."""
+    names = list(ROBOT_JOINTS) + ([object_joint] if object_joint else [])
+    frames = []
+    for t in range(len(rep.object_joint)):
+        pos = np.append(rep.robot_qpos[t], rep.object_joint[t]) if object_joint else rep.robot_qpos[t]
+        vel = np.append(rep.robot_qvel[t], np.nan) if object_joint else rep.robot_qvel[t]
+        frames.append(JointStateFrame(t=(t + 1) * control_dt, names=names, position=pos, velocity=vel))
+    return frames
+
+
+def save_demo(task: Task, actions: np.ndarray, path: Path | None = None, *, force: bool = False) -> Path:
+    """Write A_source as a demonstration bag (refuses to replace one unless `force`)."""
+    path = task.source_bag if path is None else Path(path)
+    if path.exists() and force:
+        shutil.rmtree(path)
+    record = action_record(task, actions, np.zeros(6))
+    rep = replay(task, actions, np.zeros(6))
+    return write_demo_bag(path, record, joint_state_frames(rep, record.control_dt, task.object_joint))
+
+
+def load_source(task: Task, bag: Path | str | None = None) -> ActionRecord:
+    """A_source of `task` from its demonstration bag (or any recorded bag with actions).
+
+    Refuses a bag of another task or of a scene that has changed since it was recorded."""
+    path = task.source_bag if bag is None else Path(bag)
+    if not path.exists():
+        raise FileNotFoundError(f"no source demonstration at {path}: run `difftransfer demos --task {task.name}`")
+    record = read_actions(path)
+    if record.task != task.name:
+        raise ValueError(f"{path} holds actions for task {record.task!r}, not {task.name!r}")
+    if record.scene_sha256 != scene_sha256(task):
+        raise ValueError(f"{path} was recorded on another version of {task.scene}: "
+                         f"regenerate it with `difftransfer demos --task {task.name} --force`")
+    return record
+
+
+def generate_demos(names: list[str], *, force: bool = False) -> list[tuple[str, float, bool, Path]]:
+    """Make, verify (C engine) and save the source demonstration of each task."""
+    out = []
+    for name in names:
+        task = get_task(name)
+        actions = make_demo(task)
+        rep = replay(task, actions, np.zeros(6))
+        if not rep.success:
+            raise RuntimeError(f"the scripted demonstration of {name} fails (d = {rep.distance:.3g} {task.unit}); "
+                               "its waypoints no longer fit the scene")
+        out.append((name, rep.distance, rep.success, save_demo(task, actions, force=force)))
+    return out

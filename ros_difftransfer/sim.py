@@ -8,7 +8,9 @@ recompiles. Everything is float64: float32 gives NaN gradients through the solve
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +21,9 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
+    from mujoco import mjx
 
 from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task
 

@@ -1,0 +1,174 @@
+"""`difftransfer`: the command line of ros_difftransfer.
+
+Every failure caused by the user's input ends with one line on stderr saying what was wrong,
+and a non-zero exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ros_difftransfer.tasks import DEG, TASK_NAMES
+
+
+class UserError(Exception):
+    """An error in the user's input: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _json_default(o: Any) -> Any:
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    return str(o)
+
+
+def _print_json(obj: dict[str, Any]) -> None:
+    print(json.dumps(obj, default=_json_default, allow_nan=True))
+
+
+def _print_result(r: dict[str, Any]) -> None:
+    d = r["delta_target"]
+    print(f"task {r['task']}  method {r['method']}  seed {r['seed']}")
+    print(f"  Δs_target  x {d[0]:+.3f} m  y {d[1]:+.3f} m  z {d[2]:+.3f} m  "
+          f"roll {d[3] / DEG:+.1f}°  pitch {d[4] / DEG:+.1f}°  yaw {d[5] / DEG:+.1f}°")
+    print(f"  success    {r['success']}   ({r.get('reason', '')})")
+    print(f"  d          {r['distance']:.4g} {r['distance_unit']} (C MuJoCo replay)")
+    print(f"  N          {r['iterations']} gradient iterations over {len(r.get('path', []))} attempts, "
+          f"{r.get('subtasks', 0)} sub-tasks")
+    print(f"  wall       {r['wall_s']:.1f} s")
+    print(f"  bag        {r['bag']}")
+
+
+def cmd_transfer(args: argparse.Namespace) -> int:
+    from ros_difftransfer.path_search import PathSearchConfig
+
+    overrides: dict[str, Any] = {}
+    if args.budget:
+        overrides["budget"] = args.budget
+    if args.via_ros:
+        from ros_difftransfer.nodes.launch import transfer_via_ros
+
+        out = transfer_via_ros(args.task, args.delta, args.method, args.seed, args.budget or 0,
+                               str(args.source or ""), timeout=args.timeout)
+    else:
+        from ros_difftransfer.run import run_transfer
+
+        result = run_transfer(args.task, args.delta, method=args.method, seed=args.seed,
+                              config=PathSearchConfig(**overrides), source_bag=args.source, out_dir=args.out)
+        out = result.to_json()
+    _print_json(out) if args.json else _print_result(out)
+    return 0 if out["success"] else 1
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from ros_difftransfer.bags import read_actions
+    from ros_difftransfer.tasks import get_task, scene_sha256
+    from ros_difftransfer.verify import replay
+
+    rec = read_actions(args.bag)
+    task = get_task(rec.task)
+    rep = replay(task, rec.actuator_targets, rec.delta, rec.initial_qpos, rec.initial_qvel,
+                 solver_iterations=args.solver_iterations)
+    out = {"bag": str(args.bag), "task": rec.task, "delta": rec.delta.tolist(), "distance": rep.distance,
+           "distance_unit": task.unit, "success": rep.success, "scene_matches": rec.scene_sha256 == scene_sha256(task)}
+    if args.json:
+        _print_json(out)
+    else:
+        print(f"{rec.task}: d = {rep.distance:.4g} {task.unit}, success {rep.success}"
+              + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)"))
+    return 0 if rep.success else 1
+
+
+def cmd_demos(args: argparse.Namespace) -> int:
+    from ros_difftransfer.demos import generate_demos
+
+    for name, dist, ok, path in generate_demos(args.task or list(TASK_NAMES), force=args.force):
+        print(f"{name}: d = {dist:.4g} at Δs = 0, success {ok} -> {path}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from ros_difftransfer.tasks import get_task
+
+    task = get_task("close_grill")
+    ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0,
+                            budget=0, source=None, out=args.out, json=False, via_ros=False, timeout=0)
+    print(f"Diff-Transfer on {task.name}: {task.description}")
+    return cmd_transfer(ns)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from ros_difftransfer import benchmark
+
+    return benchmark.main(args.what, args.tasks or list(TASK_NAMES), args.seeds)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="difftransfer", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("demo", help="the main job: Diff-Transfer on Close Grill to its default target")
+    s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
+    s.set_defaults(fn=cmd_demo)
+
+    from ros_difftransfer.run import METHODS
+
+    s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
+    s.add_argument("--task", required=True, choices=TASK_NAMES)
+    s.add_argument("--delta", required=True, nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
+                   help="object base pose change: metres and radians")
+    s.add_argument("--method", default="diff-transfer", choices=METHODS)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops (0: default)")
+    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
+    s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--via-ros", action="store_true", help="send the request to running nodes (difftransfer up)")
+    s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
+    s.set_defaults(fn=cmd_transfer)
+
+    s = sub.add_parser("verify", help="replay a result bag in C MuJoCo and report d")
+    s.add_argument("bag", type=Path)
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--solver-iterations", type=int, default=None, help="override the MJCF's solver iterations")
+    s.set_defaults(fn=cmd_verify)
+
+    s = sub.add_parser("demos", help="regenerate the source demonstrations under bags/")
+    s.add_argument("--task", action="append", choices=TASK_NAMES)
+    s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
+    s.set_defaults(fn=cmd_demos)
+
+    s = sub.add_parser("bench", help="benchmarks that print figures")
+    s.add_argument("what", choices=("core", "methods"))
+    s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
+    s.add_argument("--seeds", type=int, default=5)
+    s.set_defaults(fn=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.fn(args))
+    except UserError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    except (ValueError, FileNotFoundError, FileExistsError) as e:
+        print(f"difftransfer: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("difftransfer: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

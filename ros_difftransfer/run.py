@@ -1,0 +1,186 @@
+"""One transfer run: pick a method, run it, judge it by a C-engine replay, record it as a bag.
+
+Methods (the paper's Diff-Transfer, its baseline and its two ablations), all on the same
+transfer_step:
+- diff-transfer: Q-network guided path search (Algorithm 2);
+- direct: one transfer_step from A_source straight to Δs_target, with the whole budget;
+- linear: evenly spaced straight path of sub-tasks, no Q-network;
+- lambda0: diff-transfer with λ_t = 0 in the reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ros_difftransfer.bags import ActionRecord, HopRecord, SummaryRecord, write_result_bag
+from ros_difftransfer.demos import action_record, joint_state_frames, load_source
+from ros_difftransfer.path_search import HopLog, PathResult, PathSearchConfig, linear_interpolation, path_search
+from ros_difftransfer.sim import get_simulator
+from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
+from ros_difftransfer.transfer_step import TransferResult, default_eps_t, transfer_step
+from ros_difftransfer.verify import Replay, replay
+
+METHODS: tuple[str, ...] = ("diff-transfer", "direct", "linear", "lambda0")
+RESULTS_DIR = BAGS_DIR / "results"
+
+HopFn = Callable[[np.ndarray, np.ndarray, int], Any]
+
+
+@dataclass
+class RunResult:
+    """One run's record: success and d from the C-engine replay of the final actions."""
+
+    task: str
+    method: str
+    seed: int
+    delta_target: np.ndarray
+    success: bool
+    iterations: int  # N: gradient iterations over all hops
+    subtasks: int
+    rejected: int
+    rollouts: int
+    distance: float  # C-engine replay, task unit
+    distance_mjx: float  # the optimiser's own replay (MJX)
+    distance_unit: str
+    wall_s: float
+    reason: str
+    hops: list[HopLog]
+    actions: np.ndarray
+    config: dict[str, Any]
+    bag: Path | None = None
+    replay: Replay | None = field(default=None, repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        """The CLI's JSON object."""
+        return {
+            "task": self.task,
+            "method": self.method,
+            "seed": self.seed,
+            "delta_target": [float(v) for v in self.delta_target],
+            "success": self.success,
+            "iterations": self.iterations,
+            "subtasks": self.subtasks,
+            "rejected": self.rejected,
+            "rollouts": self.rollouts,
+            "distance": self.distance,
+            "distance_mjx": self.distance_mjx,
+            "distance_unit": self.distance_unit,
+            "wall_s": round(self.wall_s, 3),
+            "reason": self.reason,
+            "bag": str(self.bag) if self.bag else None,
+            "path": [
+                {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,
+                 "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
+                for h in self.hops
+            ],
+            "params": self.config,
+        }
+
+
+def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> PathSearchConfig:
+    """The run's hyper-parameters: defaults, ε_t of the task when unset, λ_t = 0 for lambda0."""
+    cfg = config or PathSearchConfig()
+    if cfg.eps_t <= 0:
+        cfg = dataclasses.replace(cfg, eps_t=default_eps_t(task))
+    if method == "lambda0":
+        cfg = dataclasses.replace(cfg, lambda_t=0.0)
+    return cfg
+
+
+def local_hop_fn(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool] | None = None) -> HopFn:
+    """transferStep in this process, with the run's learning rate and ε_t."""
+    sim = get_simulator(task.name)
+
+    def hop(actions: np.ndarray, delta: np.ndarray, max_iterations: int) -> TransferResult:
+        return transfer_step(sim, actions, delta, n_epoch=max_iterations, learning_rate=cfg.learning_rate,
+                             eps_t=cfg.eps_t, should_stop=should_stop)
+
+    return hop
+
+
+def _direct(task: Task, source: np.ndarray, target: np.ndarray, hop_fn: HopFn, cfg: PathSearchConfig,
+            seed: int, on_hop: Callable[[HopLog], None] | None) -> PathResult:
+    t0 = time.perf_counter()
+    out = hop_fn(source, target, cfg.budget)
+    hop = HopLog(hop_index=0, delta=target, iterations=out.iterations, loss=out.loss, distance=out.distance,
+                 accepted=bool(out.success), q_value=float("nan"), depth=1)
+    if on_hop:
+        on_hop(hop)
+    return PathResult(success=bool(out.success), actions=np.asarray(out.actions), path=[np.zeros(6), target] if out.success else [np.zeros(6)],
+                      hops=[hop], iterations=out.iterations, rejected=0 if out.success else 1, rollouts=out.rollouts,
+                      subtasks=int(out.success), reason="reached target" if out.success else out.reason,
+                      wall_s=time.perf_counter() - t0, config=cfg.to_dict(), seed=seed, method="direct")
+
+
+def run_transfer(
+    task: str,
+    delta_target: Any,
+    *,
+    method: str = "diff-transfer",
+    seed: int = 0,
+    config: PathSearchConfig | None = None,
+    source_bag: str | Path | None = None,
+    hop_fn: HopFn | None = None,
+    on_hop: Callable[[HopLog], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    out_dir: str | Path | None = None,
+    write_bag: bool = True,
+) -> RunResult:
+    """Transfer the task's source actions to Δs_target with `method`; see the module docstring."""
+    t0 = time.perf_counter()
+    spec = get_task(task)
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+    target = validate_delta(spec, delta_target)
+    cfg = resolve_config(spec, config, method)
+    source = load_source(spec, source_bag)
+    hop = hop_fn or local_hop_fn(spec, cfg, should_stop)
+    a0 = source.actuator_targets
+    if method == "direct":
+        res = _direct(spec, a0, target, hop, cfg, seed, on_hop)
+    elif method == "linear":
+        res = linear_interpolation(source.delta, target, a0, hop, cfg, seed=seed, on_hop=on_hop, should_stop=should_stop)
+    else:
+        res = path_search(source.delta, target, a0, hop, bounds=spec.bounds, config=cfg, seed=seed,
+                          on_hop=on_hop, should_stop=should_stop, method=method)
+    rep = replay(spec, res.actions, target)
+    mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])
+    result = RunResult(
+        task=spec.name, method=method, seed=seed, delta_target=target,
+        success=bool(res.success and rep.success), iterations=res.iterations, subtasks=res.subtasks,
+        rejected=res.rejected, rollouts=res.rollouts, distance=rep.distance, distance_mjx=mjx_d,
+        distance_unit=spec.unit, wall_s=time.perf_counter() - t0, reason=res.reason, hops=res.hops,
+        actions=res.actions, config=cfg.to_dict(), replay=rep,
+    )
+    if write_bag:
+        result.bag = save_result_bag(result, source, out_dir)
+    return result
+
+
+def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None) -> Path:
+    """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states."""
+    spec = get_task(result.task)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
+    path = Path(out_dir or RESULTS_DIR) / f"{result.task}_{result.method}_s{result.seed}_{stamp}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    actions = action_record(spec, result.actions, result.delta_target)
+    hops = [HopRecord(hop_index=h.hop_index, delta=h.delta, iterations=h.iterations, loss=h.loss,
+                      distance=h.distance, accepted=h.accepted, q_value=h.q_value) for h in result.hops]
+    summary = SummaryRecord(
+        task=result.task, method=result.method, seed=result.seed, delta_target=result.delta_target,
+        success=result.success, iterations=result.iterations, subtasks=result.subtasks, rejected=result.rejected,
+        rollouts=result.rollouts, distance=result.distance, distance_unit=result.distance_unit,
+        wall_s=result.wall_s, params_yaml=yaml.safe_dump(result.config, sort_keys=True),
+    )
+    frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []
+    return write_result_bag(path, actions=actions, source=source, hops=hops, summary=summary,
+                            joint_states=frames, method=result.method, delta_target=result.delta_target)
