@@ -1,4 +1,4 @@
-<!-- Change Clock: a clock face with one hand on a hinge about the face's normal; the robot
+<!-- Change Clock: a clock face with one hand (a 6 cm deep pointer) on a hinge about the face's normal; the robot
      pushes the hand round from 12 o'clock to 2 o'clock. "object_base" is the clock's base:
      a change of base pose (Δs) moves it. -->
 <mujoco model="change_clock">
@@ -14,8 +14,8 @@
       <geom name="clock_stand" type="box" pos="0.02 0 -0.2" size="0.04 0.08 0.05" rgba="0.4 0.3 0.2 1"
             contype="0" conaffinity="0"/>
       <body name="clock_hand" pos="-0.02 0 0">
-        <joint name="hand_hinge" type="hinge" axis="1 0 0" damping="0.08" armature="0.002"/>
-        <geom name="clock_hand" type="capsule" fromto="0 0 -0.02 0 0 0.12" size="0.008" mass="0.05"
+        <joint name="hand_hinge" type="hinge" axis="1 0 0" damping="0.3" armature="0.02"/>
+        <geom name="clock_hand" type="box" pos="-0.02 0 0.05" size="0.03 0.008 0.07" mass="0.1"
               rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" condim="1"/>
       </body>
     </body>

@@ -1,0 +1,170 @@
+"""Conversions between the project's ROS messages and numpy / library objects.
+
+``float64[]`` fields are filled with ``array.array('d', x.tobytes())`` (the fastest way rclpy
+accepts) and read back with ``np.frombuffer`` (no copy). Readers validate what a peer sent and
+raise ValueError with a message meant for the response's ``message`` field.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import time
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.bags import ActionRecord, HopRecord
+from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task, validate_delta
+
+# Status codes, identical in every response of the interface package (checked in the tests).
+STATUS_OK = 0
+STATUS_FAILED = 1
+STATUS_INVALID = 2
+STATUS_BUSY = 3
+STATUS_CANCELED = 4
+STATUS_NAMES = {STATUS_OK: "OK", STATUS_FAILED: "FAILED", STATUS_INVALID: "INVALID",
+                STATUS_BUSY: "BUSY", STATUS_CANCELED: "CANCELED"}
+
+
+def f64(x: Any) -> array.array:
+    """A ``float64[]`` field value from anything array-like (C-contiguous float64 bytes)."""
+    return array.array("d", np.ascontiguousarray(np.asarray(x, dtype=np.float64)).reshape(-1).tobytes())
+
+
+def from_f64(field: Any) -> np.ndarray:
+    """A ``float64[]`` field as a float64 numpy array (a view when the field is a buffer)."""
+    if isinstance(field, array.array) and field.typecode == "d":
+        return np.frombuffer(field, dtype=np.float64) if len(field) else np.zeros(0)
+    return np.asarray(field, dtype=np.float64).reshape(-1)
+
+
+def stamp_msg(t_ns: int | None = None) -> Any:
+    """A builtin_interfaces/Time for ``t_ns`` (default: the wall clock now)."""
+    from builtin_interfaces.msg import Time
+
+    t_ns = time.time_ns() if t_ns is None else int(t_ns)
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return Time(sec=int(sec), nanosec=int(nsec))
+
+
+# --------------------------------------------------------------------------- action sequences
+
+
+def record_to_msg(record: ActionRecord, stamp: Any = None) -> Any:
+    """An ActionSequence message holding ``record`` (actuator targets flattened row-major)."""
+    from difftransfer_interfaces.msg import ActionSequence
+
+    msg = ActionSequence()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.task = record.task
+    msg.scene_file = record.scene_file
+    msg.scene_sha256 = record.scene_sha256
+    msg.delta = f64(record.delta)
+    msg.control_dt = float(record.control_dt)
+    msg.joint_names = list(record.joint_names)
+    msg.steps = int(record.steps)
+    msg.actuator_targets = f64(record.actuator_targets)
+    msg.initial_qpos = f64(record.initial_qpos)
+    msg.initial_qvel = f64(record.initial_qvel)
+    return msg
+
+
+def actions_msg(task: Task | str, actions: np.ndarray, delta: np.ndarray, stamp: Any = None) -> Any:
+    """The ActionSequence of ``actions`` (T, m) solving ``task`` at Δs ``delta``."""
+    from ros_difftransfer.demos import action_record
+
+    task = get_task(task) if isinstance(task, str) else task
+    return record_to_msg(action_record(task, np.asarray(actions, float), np.asarray(delta, float)), stamp)
+
+
+def msg_to_record(msg: Any) -> ActionRecord:
+    """The ActionRecord of an ActionSequence message; ValueError when it is malformed."""
+    m = len(msg.joint_names)
+    values = from_f64(msg.actuator_targets)
+    steps = int(msg.steps)
+    if m == 0 or steps == 0 or values.size != steps * m:
+        raise ValueError(f"ActionSequence has steps={steps}, {m} joint names and {values.size} actuator "
+                         f"targets; expected steps x joints = {steps * m} values")
+    return ActionRecord(task=msg.task, scene_file=msg.scene_file, scene_sha256=msg.scene_sha256,
+                        delta=from_f64(msg.delta), control_dt=msg.control_dt, joint_names=list(msg.joint_names),
+                        actuator_targets=values.reshape(steps, m), initial_qpos=from_f64(msg.initial_qpos),
+                        initial_qvel=from_f64(msg.initial_qvel))
+
+
+def check_task(name: str) -> Task:
+    """The task called ``name``; ValueError listing the known ones otherwise."""
+    if not name:
+        raise ValueError("no task given: set the request's task (close_grill, change_clock, open_door, open_drawer)")
+    return get_task(name)
+
+
+def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions") -> tuple[Task, np.ndarray, np.ndarray]:
+    """(task, actions (T, m), Δs) of an ActionSequence, validated; ValueError naming the problem.
+
+    Checks the task, Δs (6 values inside the task's bounds), the joint names (the robot's,
+    in order, or empty), T (``steps`` when given, else the task's) and that every value is finite.
+    The initial robot state must be the home posture at rest (or empty): the simulator starts there.
+    """
+    task = check_task(msg.task)
+    delta = validate_delta(task, from_f64(msg.delta))
+    m = len(ROBOT_JOINTS)
+    names = list(msg.joint_names)
+    if names and names != list(ROBOT_JOINTS):
+        raise ValueError(f"{what}: joint_names must be the robot's joints in order {list(ROBOT_JOINTS)}, got {names}")
+    values = from_f64(msg.actuator_targets)
+    t_expected = task.steps if steps is None else int(steps)
+    if values.size == 0:
+        raise ValueError(f"{what}: actuator_targets is empty; expected T x m = {t_expected} x {m} values")
+    if int(msg.steps) != t_expected or values.size != t_expected * m:
+        raise ValueError(f"{what}: task {task.name} needs T x m = {t_expected} x {m} actuator targets "
+                         f"(steps={t_expected}); got steps={int(msg.steps)} and {values.size} values")
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{what}: actuator_targets must be finite (found NaN or Inf)")
+    q0 = from_f64(msg.initial_qpos)
+    if q0.size and (q0.size != m or not np.allclose(q0, ROBOT_HOME, atol=1e-9)):
+        raise ValueError(f"{what}: initial_qpos must be empty or the home posture {list(ROBOT_HOME)}; "
+                         f"the simulator starts every rollout there")
+    qd0 = from_f64(msg.initial_qvel)
+    if qd0.size and (qd0.size != m or np.any(qd0 != 0)):
+        raise ValueError(f"{what}: initial_qvel must be empty or {m} zeros; the simulator starts at rest")
+    return task, values.reshape(t_expected, m).copy(), delta
+
+
+def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np.ndarray:
+    """``count`` Δs (count, 6) from a flat float64[] field, each validated against the task."""
+    flat = from_f64(values)
+    if flat.size != 6 * count:
+        raise ValueError(f"{what}: expected {count} x 6 = {6 * count} values, got {flat.size}")
+    return np.stack([validate_delta(task, d) for d in flat.reshape(count, 6)]) if count else np.zeros((0, 6))
+
+
+# --------------------------------------------------------------------------- path hops
+
+
+def hop_to_msg(hop: Any) -> Any:
+    """A PathHop message from any hop object (hop_index, delta, iterations, loss, distance,
+    accepted, q_value: path_search.HopLog, bags.HopRecord, run.py's hops)."""
+    from difftransfer_interfaces.msg import PathHop
+
+    q = getattr(hop, "q_value", math.nan)
+    return PathHop(hop_index=int(hop.hop_index), delta=f64(hop.delta), iterations=int(hop.iterations),
+                   loss=float(hop.loss), distance=float(hop.distance), accepted=bool(hop.accepted),
+                   q_value=float(math.nan if q is None else q))
+
+
+def hop_from_msg(msg: Any) -> HopRecord:
+    return HopRecord(hop_index=msg.hop_index, delta=from_f64(msg.delta), iterations=msg.iterations,
+                     loss=msg.loss, distance=msg.distance, accepted=msg.accepted, q_value=msg.q_value)
+
+
+def path_msg(task: str, method: str, delta_target: Sequence[float], hops: Iterable[Any], stamp: Any = None) -> Any:
+    """A TransferPath message: every attempt of one run, in order."""
+    from difftransfer_interfaces.msg import TransferPath
+
+    msg = TransferPath(task=task, method=method, delta_target=f64(delta_target), hops=[hop_to_msg(h) for h in hops])
+    if stamp is not None:
+        msg.header.stamp = stamp
+    return msg

@@ -1,0 +1,378 @@
+"""The planner node ``difftransfer_planner``: path search (Q-network) over transferStep hops.
+
+- ``~/transfer_to_delta`` (difftransfer_interfaces/TransferToDelta) and the action
+  ``~/transfer`` (Transfer: per-hop feedback, cancel) run the library's
+  :func:`ros_difftransfer.run.run_transfer` in a worker thread, with a hop function that calls
+  the transfer node's ``transfer_step`` service: every hop is computed by the transfer node (and
+  its gradients by the sim node).
+- Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
+  finished run, transient-local so that a late subscriber gets the last one).
+- One transfer at a time: a request (service or goal) while one runs is answered at once with
+  STATUS_BUSY and a message saying what runs. Malformed requests get STATUS_INVALID; a run that
+  ends without reaching Δs_target STATUS_FAILED (with its actions, path and bag); a missing
+  peer STATUS_FAILED with a message naming it, after ``peer_wait_s`` / ``transfer_timeout_s``.
+- Canceling a goal stops the search: the running hop is asked to stop before its next gradient
+  (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far.
+- Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
+  whole when set), plus ``transfer_node``, ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
+  ``write_bag``.
+
+``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ros_difftransfer.nodes import PLANNER_NODE, TRANSFER_NODE
+from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.convert import (
+    STATUS_BUSY,
+    STATUS_CANCELED,
+    STATUS_FAILED,
+    STATUS_INVALID,
+    STATUS_OK,
+    actions_msg,
+    check_task,
+    f64,
+    from_f64,
+    hop_to_msg,
+    path_msg,
+    stamp_msg,
+)
+from ros_difftransfer.path_search import PathSearchConfig
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+
+DEFAULT_METHOD = "diff-transfer"
+
+#: Parameters besides the PathSearchConfig fields.
+NODE_PARAMETERS = {
+    "transfer_node": ("/" + TRANSFER_NODE, "the transfer node whose transfer_step service computes each hop"),
+    "transfer_timeout_s": (900.0, "longest wait for one hop (one transferStep call), s"),
+    "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
+    "out_dir": ("", "where result bags go (empty: the library's default)"),
+    "write_bag": (True, "write a result bag of every run"),
+}
+
+
+def config_defaults() -> dict[str, Any]:
+    """Every PathSearchConfig field and its default (tuples as lists): one ROS parameter each."""
+    return PathSearchConfig().to_dict()
+
+
+def _digest(actions: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(actions, dtype=np.float64).tobytes(), digest_size=16).digest()
+
+
+@dataclass
+class HopResult:
+    """What one transferStep through the transfer node returned (TransferResult-like)."""
+
+    loss: float
+    success: bool
+    actions: np.ndarray
+    iterations: int
+    distance: float
+    nonfinite_gradients: int
+    rollouts: int
+    reason: str
+    trajectory: Any = None
+
+
+@dataclass
+class Job:
+    """One transfer request being served."""
+
+    task: Task
+    delta: np.ndarray
+    method: str
+    seed: int
+    config: PathSearchConfig
+    source_bag: str | None
+    goal_handle: Any = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    started: float = field(default_factory=time.monotonic)
+    hops: list[Any] = field(default_factory=list)
+    iterations: int = 0
+    # Δs that each seen action sequence solves (the source: zeros), to label ActionSequences.
+    solved: dict[bytes, np.ndarray] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        return (f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
+                f"{len(self.hops)} hops so far, running {time.monotonic() - self.started:.1f} s")
+
+
+@dataclass
+class Outcome:
+    status: int
+    message: str
+    result: Any = None
+
+
+class PlannerNode(Node):
+    """Serves transfers to a new Δs (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(PLANNER_NODE, **kwargs)
+        from difftransfer_interfaces.action import Transfer
+        from difftransfer_interfaces.msg import PathHop, TransferPath
+        from difftransfer_interfaces.srv import TransferStep, TransferToDelta
+        from rclpy.action import ActionServer, CancelResponse, GoalResponse
+        from std_srvs.srv import Trigger
+
+        self._Transfer = Transfer
+        self._CancelResponse = CancelResponse
+        for name, default in config_defaults().items():
+            declare(self, name, default, f"PathSearchConfig.{name}")
+        for name, (default, text) in NODE_PARAMETERS.items():
+            declare(self, name, default, text)
+        self.config()  # a bad parameter file fails at start, with the reason
+        self.add_on_set_parameters_callback(self._check_parameters)
+        peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER_NODE
+        self._step_client = self.create_client(TransferStep, f"{peer}/transfer_step")
+        self._cancel_client = self.create_client(Trigger, f"{peer}/cancel")
+        self._Trigger = Trigger
+        self._lock = threading.Lock()
+        self._job: Job | None = None
+        self._closing = threading.Event()
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.progress_pub = self.create_publisher(PathHop, "~/progress", 100)
+        self.path_pub = self.create_publisher(TransferPath, "~/path", latched)
+        group = ReentrantCallbackGroup()
+        self.create_service(TransferToDelta, "~/transfer_to_delta", self._on_transfer_to_delta, callback_group=group)
+        self._action = ActionServer(self, Transfer, "~/transfer", execute_callback=self._execute_goal,
+                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                    cancel_callback=self._on_cancel_goal, callback_group=group)
+        add_heartbeat(self)
+        self.get_logger().info(f"ready: hops by {peer}/transfer_step")
+
+    def close(self) -> None:
+        """Stop a running transfer (called on shutdown)."""
+        self._closing.set()
+        with self._lock:
+            if self._job is not None:
+                self._job.stop.set()
+        self._action.destroy()
+
+    # ------------------------------------------------------------------ parameters
+
+    def config(self, overrides: dict[str, Any] | None = None) -> PathSearchConfig:
+        """The PathSearchConfig of the current parameters (ValueError when they do not make one)."""
+        values = {name: param(self, name, default) for name, default in config_defaults().items()}
+        values.update(overrides or {})
+        try:
+            return PathSearchConfig(**values)
+        except TypeError as exc:
+            raise ValueError(f"planner parameters do not make a PathSearchConfig: {exc}") from None
+
+    def _check_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        fields = config_defaults()
+        changes = {p.name: (list(p.value) if hasattr(p.value, "tolist") or isinstance(p.value, tuple) else p.value)
+                   for p in params if p.name in fields}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self.config(changes)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ requests
+
+    def _parse(self, request, goal_handle) -> Job:
+        from ros_difftransfer.run import METHODS
+
+        task = check_task(request.task)
+        delta = validate_delta(task, from_f64(request.delta_target))
+        method = request.method or DEFAULT_METHOD
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+        overrides = {"budget": int(request.budget)} if request.budget else {}
+        config = self.config(overrides)
+        source_bag = request.source_bag or None
+        if source_bag is not None and not Path(source_bag).exists():
+            raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
+        return Job(task, delta, method, int(request.seed), config, source_bag, goal_handle)
+
+    def _begin(self, request, goal_handle=None) -> tuple[Job | None, Outcome | None]:
+        with self._lock:
+            if self._closing.is_set():
+                return None, Outcome(STATUS_FAILED, "the planner is shutting down")
+            if self._job is not None:
+                return None, Outcome(STATUS_BUSY, f"busy: one transfer at a time and one is running "
+                                                  f"({self._job.describe()}); retry when it is done or cancel it")
+            try:
+                job = self._parse(request, goal_handle)
+            except ImportError as exc:
+                return None, Outcome(STATUS_FAILED, f"the planner cannot run transfers: {exc}")
+            except ValueError as exc:
+                return None, Outcome(STATUS_INVALID, f"transfer refused: {exc}")
+            self._job = job
+            return job, None
+
+    def _end(self, job: Job) -> None:
+        with self._lock:
+            if self._job is job:
+                self._job = None
+
+    async def _on_transfer_to_delta(self, request, response):
+        job, outcome = self._begin(request)
+        if job is not None:
+            try:
+                outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
+            finally:
+                self._end(job)
+        self._fill(response, job, outcome)
+        return response
+
+    async def _execute_goal(self, goal_handle):
+        result = self._Transfer.Result()
+        job, outcome = self._begin(goal_handle.request, goal_handle)
+        if job is not None:
+            try:
+                outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
+            finally:
+                self._end(job)
+        self._fill(result, job, outcome)
+        if outcome.status == STATUS_CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif outcome.status == STATUS_OK:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _on_cancel_goal(self, goal_handle):
+        with self._lock:
+            job = self._job
+            if job is not None and job.goal_handle is not None and bytes(job.goal_handle.goal_id.uuid) == bytes(
+                    goal_handle.goal_id.uuid):
+                job.stop.set()
+                self.get_logger().info("cancel requested: stopping the search after the running hop's current gradient")
+                return self._CancelResponse.ACCEPT
+        return self._CancelResponse.REJECT
+
+    # ------------------------------------------------------------------ the run
+
+    def _execute(self, job: Job) -> Outcome:
+        from ros_difftransfer.run import run_transfer
+
+        out_dir = str(param(self, "out_dir") or "") or None
+        try:
+            result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
+                                  source_bag=job.source_bag, hop_fn=lambda a, d, k: self._hop(job, a, d, k),
+                                  on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
+                                  out_dir=out_dir, write_bag=bool(param(self, "write_bag")))
+        except PeerError as exc:
+            message = f"transfer failed: {exc}"
+            self.get_logger().error(message)
+            return Outcome(STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED, message)
+        except (ValueError, FileNotFoundError) as exc:
+            return Outcome(STATUS_INVALID, f"transfer refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 - the node keeps serving
+            message = f"transfer failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(message)
+            return Outcome(STATUS_FAILED, message)
+        summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit}, {result.iterations} iterations, "
+                   f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
+                   + (f", bag {result.bag}" if getattr(result, "bag", None) else ""))
+        self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
+        if result.success:
+            status = STATUS_OK
+        elif job.stop.is_set() and job.goal_handle is not None and job.goal_handle.is_cancel_requested:
+            status = STATUS_CANCELED
+        else:
+            status = STATUS_FAILED
+        self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
+        return Outcome(status, summary, result)
+
+    def _hop(self, job: Job, actions: np.ndarray, delta: np.ndarray, max_iterations: int) -> HopResult:
+        """One hop: TransferStep on the transfer node (called by run_transfer in the worker thread)."""
+        from difftransfer_interfaces.srv import TransferStep
+
+        actions = np.asarray(actions, dtype=float)
+        start = job.solved.setdefault(_digest(actions), np.zeros(6))  # unseen: the source's actions
+        eps_t = float(job.config.eps_t)
+        request = TransferStep.Request(initial=actions_msg(job.task, actions, start), delta_next=f64(delta),
+                                       n_epoch=int(max_iterations), learning_rate=float(job.config.learning_rate),
+                                       eps_t=eps_t if eps_t > 0 else 5e-324)  # 0 would mean "the node's default"
+        timeout = float(param(self, "transfer_timeout_s"))
+        deadline = time.monotonic() + timeout
+        while True:
+            response = call_peer(self._step_client, request, timeout_s=max(0.1, deadline - time.monotonic()),
+                                 wait_s=float(param(self, "peer_wait_s")), peer="transfer node",
+                                 should_stop=job.stop.is_set, on_stop=self._cancel_hop)
+            if response.status != STATUS_BUSY or job.stop.is_set() or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)  # another client's step is running on the transfer node
+        if response.status != STATUS_OK:
+            raise PeerError(f"the transfer node could not run the hop to Δs={np.round(delta, 5).tolist()}: "
+                            f"{response.message}", response.status)
+        m = len(ROBOT_JOINTS)
+        hop_actions = from_f64(response.actions.actuator_targets).reshape(-1, m).copy()
+        if response.success:
+            job.solved[_digest(hop_actions)] = np.asarray(delta, float).copy()
+        iterations = int(response.iterations)
+        return HopResult(loss=float(response.loss), success=bool(response.success), actions=hop_actions,
+                         iterations=iterations, distance=float(response.distance),
+                         nonfinite_gradients=int(response.nonfinite_gradients), rollouts=iterations + 1,
+                         reason=response.message)
+
+    def _cancel_hop(self) -> None:
+        if self._cancel_client.service_is_ready():
+            self._cancel_client.call_async(self._Trigger.Request())
+
+    def _on_hop(self, job: Job, hop: Any) -> None:
+        job.hops.append(hop)
+        job.iterations += int(hop.iterations)
+        self.progress_pub.publish(hop_to_msg(hop))
+        if job.goal_handle is not None:
+            feedback = self._Transfer.Feedback(hop_index=int(hop.hop_index), hop_delta=f64(hop.delta),
+                                               loss=float(hop.loss), distance=float(hop.distance),
+                                               iterations_so_far=int(job.iterations), accepted=bool(hop.accepted))
+            job.goal_handle.publish_feedback(feedback)
+
+    # ------------------------------------------------------------------ responses
+
+    def _fill(self, out, job: Job | None, outcome: Outcome) -> None:
+        """Fill a TransferToDelta response or a Transfer result (same fields)."""
+        out.status, out.message = int(outcome.status), outcome.message
+        result = outcome.result
+        out.success = bool(result is not None and result.success and outcome.status == STATUS_OK)
+        if result is None or job is None:
+            return
+        actions = np.asarray(result.actions, float)
+        final_delta = job.delta if result.success else job.solved.get(_digest(actions), np.zeros(6))
+        out.actions = actions_msg(job.task, actions, final_delta, stamp_msg())
+        out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg())
+        out.iterations = int(result.iterations)
+        out.subtasks = int(result.subtasks)
+        out.distance = float(result.distance) if math.isfinite(result.distance) else float("nan")
+        out.distance_unit = str(result.distance_unit)
+        out.wall_s = float(result.wall_s)
+        bag = getattr(result, "bag", None)
+        out.bag_path = str(bag) if bag else ""
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``difftransfer-planner-node`` (``ros2 run ros_difftransfer planner_node``)."""
+    return spin(PlannerNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""The simulation node ``difftransfer_sim``: differentiable MJX rollouts as services.
+
+Services (one compiled Simulator per task, built on first use or at start from ``tasks``):
+
+- ``~/rollout`` (difftransfer_interfaces/Rollout): L_task, d and the trajectory of one action
+  sequence at its Δs; with ``publish_joint_states`` the C-engine replay of it is published on
+  ``joint_states`` (sensor_msgs/JointState, robot joints then the object joint, one message per
+  control step, stamped now + t).
+- ``~/rollout_grad`` (RolloutGrad): L_task and dL/dA of B sequences at B deltas; B = 1 uses the
+  same compiled function as the in-process library (so a transfer through the nodes is
+  bit-for-bit the in-process one), B > 1 the vmapped one.
+
+Parameters: ``tasks`` (string list; compile these at start, before the services appear),
+``warmup`` (bool; run one rollout and gradient per listed task at start, so that the first
+request does not pay the compile).
+Both services run in one mutually exclusive callback group (JAX work is serialised; requests
+queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+
+from ros_difftransfer.nodes import SIM_NODE
+from ros_difftransfer.nodes.common import declare, param, spin
+from ros_difftransfer.nodes.convert import (
+    STATUS_FAILED,
+    STATUS_INVALID,
+    STATUS_OK,
+    actions_from_msg,
+    check_task,
+    deltas_from,
+    f64,
+    from_f64,
+    stamp_msg,
+)
+
+PARAMETERS = {
+    "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
+    "warmup": (True, "run one rollout and one gradient of every task in `tasks` before serving"),
+}
+
+
+class SimNode(Node):
+    """Serves rollouts and gradients of the library's Simulator (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(SIM_NODE, **kwargs)
+        from difftransfer_interfaces.srv import Rollout, RolloutGrad
+        from sensor_msgs.msg import JointState
+
+        self._JointState = JointState
+        values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
+        tasks = [t for t in values["tasks"] if t]
+        for name in tasks:
+            check_task(name)
+        for name in tasks:
+            self._prepare(name, bool(values["warmup"]))
+        self.joint_states = self.create_publisher(JointState, "joint_states", 10)
+        group = MutuallyExclusiveCallbackGroup()
+        self.create_service(Rollout, "~/rollout", self._on_rollout, callback_group=group)
+        self.create_service(RolloutGrad, "~/rollout_grad", self._on_rollout_grad, callback_group=group)
+        self.get_logger().info(f"ready: tasks compiled {tasks or 'lazily'}")
+
+    # ------------------------------------------------------------------ simulators
+
+    def simulator(self, name: str):
+        from ros_difftransfer.sim import get_simulator
+
+        return get_simulator(name)
+
+    def _prepare(self, name: str, warm: bool) -> None:
+        sim = self.simulator(name)
+        if not warm:
+            return
+        t0 = time.perf_counter()
+        self.get_logger().info(f"compiling {name} (rollout and gradient)...")
+        actions = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
+        sim.rollout(actions, np.zeros(6))
+        sim.value_and_grad(actions, np.zeros(6))
+        self.get_logger().info(f"{name} compiled in {time.perf_counter() - t0:.1f} s")
+
+    # ------------------------------------------------------------------ services
+
+    def _on_rollout(self, request, response):
+        try:
+            task, actions, delta = actions_from_msg(request.actions)
+            sim = self.simulator(task.name)
+            traj = sim.rollout(actions, delta)
+        except ValueError as exc:
+            return _refuse(response, STATUS_INVALID, f"rollout refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 - the node keeps serving
+            self.get_logger().error(f"rollout failed: {type(exc).__name__}: {exc}")
+            return _refuse(response, STATUS_FAILED, f"rollout failed: {type(exc).__name__}: {exc}")
+        q_final = float(traj.object_joint[-1])
+        response.loss = float(traj.loss)
+        response.distance = float(task.distance(q_final)) if np.isfinite(q_final) else float("nan")
+        response.task_success = bool(np.isfinite(q_final) and task.succeeded(q_final))
+        response.robot_qpos = f64(traj.robot_qpos)
+        response.object_joint = f64(traj.object_joint)
+        message = "ok"
+        if request.publish_joint_states:
+            try:
+                n = self.publish_replay(task, actions, delta)
+                message = f"ok; published {n} joint states of the C-engine replay on {self.joint_states.topic_name}"
+            except Exception as exc:  # noqa: BLE001
+                message = f"ok; the replay could not be published: {type(exc).__name__}: {exc}"
+        response.success, response.status, response.message = True, STATUS_OK, message
+        return response
+
+    def _on_rollout_grad(self, request, response):
+        try:
+            task = check_task(request.task)
+            sim = self.simulator(task.name)
+            batch, steps = int(request.batch), int(request.steps)
+            if batch < 1:
+                raise ValueError(f"batch must be >= 1, got {batch}")
+            if steps != sim.T:
+                raise ValueError(f"task {task.name} has T = {sim.T} steps, the request says steps={steps}")
+            values = from_f64(request.actuator_targets)
+            if values.size != batch * sim.T * sim.m:
+                raise ValueError(f"actuator_targets must hold B x T x m = {batch} x {sim.T} x {sim.m} = "
+                                 f"{batch * sim.T * sim.m} values, got {values.size}")
+            actions = values.reshape(batch, sim.T, sim.m)
+            if not np.all(np.isfinite(actions)):
+                raise ValueError("actuator_targets must be finite (found NaN or Inf)")
+            deltas = deltas_from(request.deltas, task, batch)
+            if batch == 1:
+                loss, grad, _ = sim.value_and_grad(actions[0], deltas[0])
+                losses, grads = np.array([loss]), np.asarray(grad)[None]
+            else:
+                losses, grads = sim.value_and_grad_batch(actions, deltas)
+                losses, grads = np.array(losses, dtype=float), np.array(grads, dtype=float)
+        except ValueError as exc:
+            return _refuse(response, STATUS_INVALID, f"rollout_grad refused: {exc}")
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"rollout_grad failed: {type(exc).__name__}: {exc}")
+            return _refuse(response, STATUS_FAILED, f"rollout_grad failed: {type(exc).__name__}: {exc}")
+        bad = [i for i in range(batch) if not (np.isfinite(losses[i]) and np.all(np.isfinite(grads[i])))]
+        if bad:
+            grads = grads.copy()
+            grads[bad] = 0.0
+        response.losses = f64(losses)
+        response.gradients = f64(grads)
+        response.nonfinite = [int(i) for i in bad]
+        response.success, response.status = True, STATUS_OK
+        response.message = "ok" if not bad else f"non-finite gradients for sequences {bad} (sent as zeros)"
+        return response
+
+    def publish_replay(self, task, actions: np.ndarray, delta: np.ndarray) -> int:
+        """Replay in the C engine and publish one JointState per control step; returns the count."""
+        from ros_difftransfer.demos import joint_state_frames
+        from ros_difftransfer.verify import replay
+
+        rep = replay(task, actions, delta)
+        frames = joint_state_frames(rep, self.simulator(task.name).control_dt, task.object_joint)
+        start = time.time_ns()
+        for frame in frames:
+            msg = self._JointState()
+            msg.header.stamp = stamp_msg(start + int(frame.t * 1e9))
+            msg.name = list(frame.names)
+            msg.position = f64(frame.position)
+            msg.velocity = f64(frame.velocity)
+            self.joint_states.publish(msg)
+        return len(frames)
+
+
+def _refuse(response, status: int, message: str):
+    response.success, response.status, response.message = False, status, message
+    return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``difftransfer-sim-node`` (``ros2 run ros_difftransfer sim_node``)."""
+    return spin(SimNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,247 @@
+"""The transfer node ``difftransfer_transfer``: Algorithm 1 (transferStep) as a service.
+
+``~/transfer_step`` (difftransfer_interfaces/TransferStep) runs the library's
+:func:`~ros_difftransfer.transfer_step.transfer_step` in a worker thread on a
+:class:`RemoteSimulator`, whose ``value_and_grad`` and ``rollout`` call the sim node's
+``rollout_grad`` and ``rollout`` services: every gradient comes from the sim node. The
+service callback is a coroutine awaiting the worker, so the node keeps answering (a second
+step while one runs is refused with STATUS_BUSY). ``~/cancel`` (std_srvs/Trigger) makes the
+running step stop before its next gradient and answer with what it has.
+
+A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task was reached
+(L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID, a missing or
+failing sim node STATUS_FAILED with a message that names it.
+
+Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
+``eps_t`` 0 means the task's default), ``sim_timeout_s`` (longest wait for one sim answer),
+``peer_wait_s`` (how long the sim node's services may take to appear), ``sim_node``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ros_difftransfer.nodes import SIM_NODE, TRANSFER_NODE
+from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.convert import (
+    STATUS_BUSY,
+    STATUS_FAILED,
+    STATUS_INVALID,
+    STATUS_OK,
+    actions_from_msg,
+    actions_msg,
+    f64,
+    from_f64,
+)
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+
+PARAMETERS = {
+    "n_epoch": (60, "Adam steps per transferStep when the request's n_epoch is 0"),
+    "learning_rate": (0.01, "Adam learning rate when the request's learning_rate is 0"),
+    "eps_t": (0.0, "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
+                   "0: the task's default (0.2 x success threshold)^2"),
+    "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
+    "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
+    "sim_node": ("/" + SIM_NODE, "the sim node whose rollout and rollout_grad services are called"),
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _control_limits(task_name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """(ctrl_low, ctrl_high, control_dt) of a task's model, from the C engine (no JAX compile)."""
+    from ros_difftransfer.sim import load_model
+    from ros_difftransfer.tasks import get_task
+
+    m = load_model(get_task(task_name))
+    return np.array(m.actuator_ctrlrange[:, 0]), np.array(m.actuator_ctrlrange[:, 1]), float(m.opt.timestep)
+
+
+class RemoteSimulator:
+    """The part of :class:`ros_difftransfer.sim.Simulator` that transfer_step uses, served by
+    the sim node: each ``value_and_grad`` is one RolloutGrad call (B = 1), each ``rollout``
+    one Rollout call. Call only from a worker thread (see :func:`common.call_peer`)."""
+
+    def __init__(self, task: Task, rollout_client, grad_client, *, timeout_s: float, wait_s: float) -> None:
+        self.task = task
+        self.T = task.steps
+        self.m = len(ROBOT_JOINTS)
+        self.ctrl_low, self.ctrl_high, self.control_dt = _control_limits(task.name)
+        self._rollout, self._grad = rollout_client, grad_client
+        self._timeout_s, self._wait_s = timeout_s, wait_s
+        self.calls = 0
+
+    def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        arr = np.asarray(actions, dtype=float)
+        if arr.shape != (self.T, self.m):
+            raise ValueError(f"actions for {self.task.name} must be T x m = {self.T} x {self.m}, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("actions must be finite (found NaN or Inf)")
+        return arr
+
+    def _call(self, client, request):
+        self.calls += 1
+        response = call_peer(client, request, timeout_s=self._timeout_s, wait_s=self._wait_s, peer="sim node")
+        if not response.success:
+            raise PeerError(f"the sim node refused {client.srv_name}: {response.message}", response.status)
+        return response
+
+    def value_and_grad(self, actions: np.ndarray, delta: np.ndarray):
+        from difftransfer_interfaces.srv import RolloutGrad
+
+        a = self.check_actions(actions)
+        request = RolloutGrad.Request(task=self.task.name, batch=1, steps=self.T, actuator_targets=f64(a),
+                                      deltas=f64(delta))
+        response = self._call(self._grad, request)
+        loss = float(from_f64(response.losses)[0])
+        grad = from_f64(response.gradients).reshape(self.T, self.m).copy()
+        if 0 in list(response.nonfinite):
+            grad[:] = np.nan  # the sim node sends zeros; transfer_step must see the non-finite gradient
+        return loss, grad, None
+
+    def rollout(self, actions: np.ndarray, delta: np.ndarray):
+        from difftransfer_interfaces.msg import ActionSequence
+        from difftransfer_interfaces.srv import Rollout
+
+        from ros_difftransfer.sim import Trajectory
+
+        a = self.check_actions(actions)
+        msg = ActionSequence(task=self.task.name, delta=f64(delta), control_dt=self.control_dt,
+                             joint_names=list(ROBOT_JOINTS), steps=self.T, actuator_targets=f64(a))
+        response = self._call(self._rollout, Rollout.Request(actions=msg, publish_joint_states=False))
+        delta = np.asarray(delta, float)
+        return Trajectory(from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
+                          from_f64(response.object_joint).copy(), np.tile(delta, (self.T, 1)), float(response.loss))
+
+
+@dataclass
+class StepJob:
+    task: Task
+    actions: np.ndarray
+    delta_next: np.ndarray
+    n_epoch: int
+    learning_rate: float
+    eps_t: float | None
+
+
+class TransferNode(Node):
+    """Serves transferStep (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(TRANSFER_NODE, **kwargs)
+        from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep
+        from std_srvs.srv import Trigger
+
+        for name, (default, text) in PARAMETERS.items():
+            declare(self, name, default, text)
+        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM_NODE
+        self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
+        self._grad_client = self.create_client(RolloutGrad, f"{sim}/rollout_grad")
+        self._busy = threading.Lock()
+        self._stop = threading.Event()
+        self._closing = threading.Event()
+        self._started = 0.0
+        group = ReentrantCallbackGroup()
+        self.create_service(TransferStep, "~/transfer_step", self._on_transfer_step, callback_group=group)
+        self.create_service(Trigger, "~/cancel", self._on_cancel, callback_group=group)
+        add_heartbeat(self)
+        self.get_logger().info(f"ready: gradients from {sim}")
+
+    def close(self) -> None:
+        """Stop a running step (called on shutdown)."""
+        self._closing.set()
+        self._stop.set()
+
+    # ------------------------------------------------------------------ services
+
+    def _job(self, request) -> StepJob:
+        task, actions, _ = actions_from_msg(request.initial, what="initial")
+        delta_next = validate_delta(task, from_f64(request.delta_next))
+        n_epoch = int(request.n_epoch) or int(param(self, "n_epoch"))
+        lr = float(request.learning_rate) or float(param(self, "learning_rate"))
+        eps = float(request.eps_t) or float(param(self, "eps_t"))
+        if n_epoch < 1:
+            raise ValueError(f"n_epoch must be >= 1, got {n_epoch}")
+        if not (math.isfinite(lr) and lr > 0):
+            raise ValueError(f"learning_rate must be a positive number, got {lr}")
+        if not (math.isfinite(eps) and eps >= 0):
+            raise ValueError(f"eps_t must be >= 0 (0: the task's default), got {eps}")
+        return StepJob(task, actions, delta_next, n_epoch, lr, eps if eps > 0 else None)
+
+    async def _on_transfer_step(self, request, response):
+        if not self._busy.acquire(blocking=False):
+            response.success, response.status = False, STATUS_BUSY
+            response.message = (f"busy: a transferStep has been running for {time.monotonic() - self._started:.1f} s; "
+                                "retry when it is done (one step at a time)")
+            return response
+        try:
+            try:
+                job = self._job(request)
+            except ValueError as exc:
+                response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
+                return response
+            self._stop.clear()
+            if self._closing.is_set():
+                self._stop.set()
+            self._started = time.monotonic()
+            return await run_in_thread(self, lambda: self._run(job, response), "transfer_step")
+        finally:
+            self._busy.release()
+
+    def _run(self, job: StepJob, response):
+        from ros_difftransfer.transfer_step import transfer_step
+
+        sim = RemoteSimulator(job.task, self._rollout_client, self._grad_client,
+                              timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
+        t0 = time.perf_counter()
+        try:
+            result = transfer_step(sim, job.actions, job.delta_next, n_epoch=job.n_epoch,
+                                   learning_rate=job.learning_rate, eps_t=job.eps_t, should_stop=self._stop.is_set)
+        except PeerError as exc:
+            status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
+            response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"
+            self.get_logger().error(response.message)
+            return response
+        except ValueError as exc:
+            response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
+            return response
+        except Exception as exc:  # noqa: BLE001 - the node keeps serving
+            response.success, response.status = False, STATUS_FAILED
+            response.message = f"transfer_step failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(response.message)
+            return response
+        response.success, response.status = bool(result.success), STATUS_OK
+        response.loss = float(result.loss)
+        response.distance = float(result.distance)
+        response.iterations = int(result.iterations)
+        response.nonfinite_gradients = int(result.nonfinite_gradients)
+        response.actions = actions_msg(job.task, result.actions, job.delta_next)
+        response.message = (f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
+                            f"after {result.iterations} iterations ({sim.calls} sim calls, "
+                            f"{time.perf_counter() - t0:.2f} s)")
+        return response
+
+    def _on_cancel(self, request, response):
+        if self._busy.locked():
+            self._stop.set()
+            response.success, response.message = True, "the running transferStep stops before its next gradient"
+        else:
+            response.success, response.message = False, "no transferStep is running"
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``difftransfer-transfer-node`` (``ros2 run ros_difftransfer transfer_node``)."""
+    return spin(TransferNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""transfer_step (Algorithm 1): recovers small Δs, judges by replay, never applies NaN."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from ros_difftransfer.demos import load_source
+from ros_difftransfer.sim import Trajectory, get_simulator
+from ros_difftransfer.tasks import DEG, TASK_NAMES, get_task
+from ros_difftransfer.transfer_step import default_eps_t, direct_transfer, transfer_step
+from ros_difftransfer.verify import replay
+
+# about 3 cm and 10 degrees; per task, the sign where the source actions lose most
+SMALL_DELTA = {
+    "close_grill": (0.03, 0.0, 0.0, 0.0, 0.0, 10 * DEG),
+    "change_clock": (0.0, -0.03, 0.0, 0.0, 0.0, 10 * DEG),
+    "open_door": (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG),
+    "open_drawer": (0.03, 0.03, 0.0, 0.0, 0.0, 10 * DEG),
+}
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_transfer_step_recovers_a_small_delta(name: str) -> None:
+    task = get_task(name)
+    sim = get_simulator(name)
+    source = load_source(task).actuator_targets
+    delta = np.array(SMALL_DELTA[name])
+    before = sim.rollout(source, delta).loss
+    # ask for better than the source achieves there, so the optimiser has work to do
+    eps_t = min(default_eps_t(task), 0.25 * before)
+    result = transfer_step(sim, source, delta, n_epoch=80, eps_t=eps_t)
+    assert result.success, f"{name}: {result.reason}, d {result.distance}"
+    assert result.iterations > 1 and result.loss <= eps_t < before
+    assert result.trajectory.loss == pytest.approx(result.loss)
+    # the C engine agrees with the optimiser's replay
+    rep = replay(task, result.actions, delta)
+    assert rep.success
+    assert abs(rep.distance - result.distance) <= (0.5 if task.unit == "deg" else 0.005)
+
+
+@dataclass
+class _FakeSim:
+    """A simulator whose gradient is NaN on chosen calls: L = |A - 1|^2."""
+
+    nan_calls: set[int]
+
+    def __post_init__(self) -> None:
+        self.task = get_task("close_grill")
+        self.calls = 0
+        self.ctrl_low, self.ctrl_high = -10.0, 10.0
+
+    def check_actions(self, a: np.ndarray) -> np.ndarray:
+        return np.asarray(a, float)
+
+    def _traj(self, a: np.ndarray) -> Trajectory:
+        loss = float(np.sum((a - 1.0) ** 2))
+        q = np.full(3, self.task.from_unit(np.sqrt(loss)))
+        return Trajectory(a, q, np.zeros((3, 6)), loss)
+
+    def value_and_grad(self, a: np.ndarray, delta: np.ndarray):
+        self.calls += 1
+        g = 2 * (a - 1.0)
+        if self.calls in self.nan_calls:
+            g = np.full_like(a, np.nan)
+        return float(np.sum((a - 1.0) ** 2)), g, self._traj(a)
+
+    def rollout(self, a: np.ndarray, delta: np.ndarray) -> Trajectory:
+        return self._traj(a)
+
+
+def test_nonfinite_gradients_are_counted_and_never_applied() -> None:
+    sim = _FakeSim(nan_calls={2, 3})
+    a0 = np.zeros((3, 2))
+    result = transfer_step(sim, a0, np.zeros(6), n_epoch=400, learning_rate=0.05, eps_t=1e-6)
+    assert result.nonfinite_gradients == 2
+    assert np.all(np.isfinite(result.actions))
+    assert result.success and result.loss <= 1e-6
+
+
+def test_persistent_nan_stops_with_reason() -> None:
+    sim = _FakeSim(nan_calls=set(range(1, 100)))
+    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=50, eps_t=1e-6)
+    assert result.reason == "non-finite gradients" and not result.success
+    np.testing.assert_array_equal(result.actions, np.zeros((3, 2)))
+
+
+def test_direct_transfer_stops_on_zero_gradient_when_contact_is_lost() -> None:
+    task = get_task("close_grill")
+    source = load_source(task).actuator_targets
+    result = direct_transfer("close_grill", source, np.array(task.hard_target), n_epoch=50)
+    assert not result.success
+    assert result.reason == "zero gradient" and result.iterations == 1
