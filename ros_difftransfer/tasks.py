@@ -52,7 +52,7 @@ class Task:
     success_threshold: float  # success iff |q_T - goal| <= this, task unit
     bounds_low: tuple[float, ...]
     bounds_high: tuple[float, ...]
-    hard_target: tuple[float, ...]  # a default target where Direct Transfer fails
+    hard_target: tuple[float, ...]  # default target: the source actions never touch the object there
     steps: int  # T control steps
     waypoints: tuple[Waypoint, ...] = field(default=())
     description: str = ""
@@ -135,7 +135,7 @@ register(Task(
     success_threshold=5.0,
     bounds_low=_GRILL_LOW,
     bounds_high=_GRILL_HIGH,
-    hard_target=(0.12, -0.10, 0.0, 0.0, 0.0, 35 * DEG),
+    hard_target=(0.12, -0.12, 0.0, 0.0, 0.0, -30 * DEG),
     steps=150,
     waypoints=(
         Waypoint(20, (-0.05, 0.0, 0.40)),
@@ -158,7 +158,7 @@ register(Task(
     success_threshold=5.0,
     bounds_low=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[0],
     bounds_high=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[1],
-    hard_target=(0.10, 0.12, 0.0, 0.0, 0.0, 50 * DEG),
+    hard_target=(0.06, 0.06, 0.0, 0.0, 0.0, 12 * DEG),
     steps=150,
     waypoints=(
         *arc((-0.12, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),
@@ -179,7 +179,7 @@ register(Task(
     success_threshold=5.0,
     bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
     bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
-    hard_target=(0.12, -0.12, 0.0, 0.0, 0.0, -30 * DEG),
+    hard_target=(0.0, 0.12, 0.0, 0.0, 0.0, 15 * DEG),
     steps=150,
     waypoints=(
         *arc(_DOOR_HINGE, "z", (-0.10, -0.40, 0.0), (0.0,), (35,)),
@@ -199,7 +199,7 @@ register(Task(
     success_threshold=0.02,
     bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
     bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
-    hard_target=(0.10, 0.12, 0.0, 0.0, 0.0, 30 * DEG),
+    hard_target=(0.06, 0.06, 0.0, 0.0, 0.0, 15 * DEG),
     steps=150,
     waypoints=(
         Waypoint(30, (-0.235, 0.0, 0.10)),

@@ -18,7 +18,23 @@ from ros_difftransfer.sim import Simulator, Trajectory, get_simulator
 from ros_difftransfer.tasks import Task
 
 DEFAULT_N_EPOCH = 60
-DEFAULT_LEARNING_RATE = 0.01
+DEFAULT_LEARNING_RATE = 0.02
+DEFAULT_KNOTS = 16
+
+
+def knot_basis(steps: int, knots: int) -> np.ndarray:
+    """W (T, K): piecewise-linear hat functions on K evenly spaced knots over T control steps.
+
+    transfer_step optimises an offset θ (K, m) with A = A_init + W θ: the update stays smooth in
+    time, so the optimiser does not chase the contact events of single control steps, and
+    dL/dθ = Wᵀ dL/dA comes from the same gradient. knots = T gives back the plain T x m update.
+    """
+    if not 2 <= knots <= steps:
+        raise ValueError(f"knots must be in [2, T={steps}], got {knots}")
+    if knots == steps:
+        return np.eye(steps)
+    t = np.arange(steps) / (steps - 1) * (knots - 1)
+    return np.maximum(0.0, 1.0 - np.abs(t[:, None] - np.arange(knots)[None, :]))
 
 
 def default_eps_t(task: Task) -> float:
@@ -49,11 +65,13 @@ def transfer_step(
     n_epoch: int = DEFAULT_N_EPOCH,
     learning_rate: float = DEFAULT_LEARNING_RATE,
     eps_t: float | None = None,
+    knots: int = DEFAULT_KNOTS,
     should_stop: Callable[[], bool] | None = None,
 ) -> TransferResult:
     """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1).
 
-    Runs at most `n_epoch` Adam steps on L_task, stopping as soon as a rollout's L_task ≤ ε_t.
+    Runs at most `n_epoch` Adam steps on L_task (in the knot basis, see `knot_basis`), stopping
+    as soon as a rollout's L_task ≤ ε_t.
     The returned actions are the last ones whose rollout was evaluated (never an unevaluated
     update), and `success` comes from replaying them.
     """
@@ -62,9 +80,12 @@ def transfer_step(
     if n_epoch < 0 or not math.isfinite(learning_rate) or learning_rate <= 0:
         raise ValueError(f"n_epoch must be ≥ 0 and learning_rate > 0, got {n_epoch}, {learning_rate}")
     delta = np.asarray(delta_next, float)
-    actions = sim.check_actions(actions_init).copy()
+    base = sim.check_actions(actions_init).copy()
+    w = knot_basis(base.shape[0], min(knots, base.shape[0]))
+    theta = np.zeros((w.shape[1], base.shape[1]))
+    actions = base
     opt = optax.adam(learning_rate)
-    state = opt.init(actions)
+    state = opt.init(theta)
     iterations = nonfinite = 0
     reason = "n_epoch reached"
     best = (math.inf, actions.copy())
@@ -88,8 +109,9 @@ def transfer_step(
         if not np.any(grad):
             reason = "zero gradient"
             break
-        updates, state = opt.update(grad, state, actions)
-        actions = np.clip(np.asarray(optax.apply_updates(actions, updates)), sim.ctrl_low, sim.ctrl_high)
+        updates, state = opt.update(w.T @ grad, state, theta)
+        theta = np.asarray(optax.apply_updates(theta, updates))
+        actions = np.clip(base + w @ theta, sim.ctrl_low, sim.ctrl_high)
     final = best[1]
     traj = sim.rollout(final, delta)
     q_final = float(traj.object_joint[-1])

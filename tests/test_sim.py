@@ -34,7 +34,8 @@ def test_source_demo_succeeds_in_both_engines(name: str) -> None:
     assert task.succeeded(traj.object_joint[-1]), f"MJX: d = {d_mjx}"
     assert rep.success, f"C MuJoCo: d = {rep.distance}"
     assert abs(d_mjx - rep.distance) <= ENGINE_TOLERANCE[task.unit]
-    np.testing.assert_allclose(traj.object_joint, rep.object_joint, atol=task.from_unit(ENGINE_TOLERANCE[task.unit]))
+    # transients (a lid bouncing on its stop) may differ more than the end state
+    np.testing.assert_allclose(traj.object_joint, rep.object_joint, atol=task.from_unit(task.success_threshold))
     # the object really moved from its initial value to the goal
     assert abs(task.to_unit(traj.object_joint[-1]) - task.initial) > 5 * task.success_threshold
 

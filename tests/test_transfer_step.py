@@ -85,9 +85,12 @@ def test_persistent_nan_stops_with_reason() -> None:
     np.testing.assert_array_equal(result.actions, np.zeros((3, 2)))
 
 
-def test_direct_transfer_stops_on_zero_gradient_when_contact_is_lost() -> None:
-    task = get_task("close_grill")
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_direct_transfer_fails_on_the_default_hard_target(name: str) -> None:
+    task = get_task(name)
     source = load_source(task).actuator_targets
-    result = direct_transfer("close_grill", source, np.array(task.hard_target), n_epoch=50)
+    result = direct_transfer(name, source, np.array(task.hard_target), n_epoch=50)
     assert not result.success
+    # the source actions never touch the moved object: no gradient to follow
     assert result.reason == "zero gradient" and result.iterations == 1
+    assert result.distance == pytest.approx(abs(task.goal - task.initial))
