@@ -109,7 +109,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from ros_difftransfer import benchmark
 
-    return benchmark.main(args.what, args.tasks or list(TASK_NAMES), args.seeds)
+    return benchmark.main(args.what, args.tasks or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
+                          methods=tuple(args.methods))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -151,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("what", choices=("core", "methods"))
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5)
+    s.add_argument("--methods", nargs="*", choices=METHODS, default=list(METHODS))
+    s.add_argument("--jobs", type=int, default=None, help="parallel processes (methods; default: cores / 2)")
+    s.add_argument("--out", default=None, help="JSON lines of every run (methods)")
     s.set_defaults(fn=cmd_bench)
     return p
 
