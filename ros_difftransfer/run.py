@@ -87,10 +87,13 @@ class RunResult:
 
 
 def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> PathSearchConfig:
-    """The run's hyper-parameters: defaults, ε_t of the task when unset, λ_t = 0 for lambda0."""
+    """The run's hyper-parameters: defaults, the task's ε_t when unset, L_task's scale in the
+    reward (an untouched object costs 1), λ_t = 0 for lambda0."""
     cfg = config or PathSearchConfig()
     if cfg.eps_t <= 0:
         cfg = dataclasses.replace(cfg, eps_t=default_eps_t(task))
+    if cfg.loss_scale <= 0:
+        cfg = dataclasses.replace(cfg, loss_scale=(task.goal - task.initial) ** 2)
     if method == "lambda0":
         cfg = dataclasses.replace(cfg, lambda_t=0.0)
     return cfg
@@ -102,7 +105,7 @@ def local_hop_fn(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bo
 
     def hop(actions: np.ndarray, delta: np.ndarray, max_iterations: int) -> TransferResult:
         return transfer_step(sim, actions, delta, n_epoch=max_iterations, learning_rate=cfg.learning_rate,
-                             eps_t=cfg.eps_t, should_stop=should_stop)
+                             eps_t=cfg.eps_t, knots=cfg.knots, should_stop=should_stop)
 
     return hop
 

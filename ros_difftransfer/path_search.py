@@ -1,0 +1,395 @@
+"""Sub-task path search in the task space Δs (paper, Algorithm 2) and its ablations.
+
+Δs = (dx, dy, dz [m], droll, dpitch, dyaw [rad]). A path P = [Δs_source, ..., Δs_target] is
+built hop by hop: from the current sub-task Δs_i, n candidates are sampled in the scaled ball
+‖Δs_i - x‖ < eps_sample, ranked by the Q-network's estimated loss, and the best one is tried
+with the injected transfer step warm-started from Δs_i's actions. A success pushes a new
+sub-task, a failure drops the candidate, an exhausted sub-task is popped (backtracking).
+
+The transfer step (differentiable physics) is injected as `hop_fn`, so this module is pure:
+no ROS, no JAX. Every attempt, accepted or not, counts towards the iteration budget N.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from ros_difftransfer.q_network import DEFAULT_SCALE, QPlanner, as_delta, check_bounds, check_scale, scaled_norm
+
+METHOD_DIFF_TRANSFER = "diff-transfer"
+METHOD_LAMBDA0 = "diff-transfer-lambda0"
+METHOD_LINEAR = "linear-interpolation"
+
+REASON_REACHED = "reached target"
+REASON_BUDGET = "budget exhausted"
+REASON_EXHAUSTED = "candidates exhausted"
+REASON_STOPPED = "stopped"
+REASON_MAX_DEPTH = "max depth reached"
+REASON_HOP_FAILED = "hop failed"
+
+
+class HopOutcome(Protocol):
+    """What one transfer step returns (transfer_step.TransferResult satisfies it)."""
+
+    @property
+    def loss(self) -> float:
+        """L_task after optimisation."""
+
+    @property
+    def success(self) -> bool:
+        """Whether L_task reached eps_t, judged by replay."""
+
+    @property
+    def actions(self) -> np.ndarray:
+        """(T, m) optimised actions."""
+
+    @property
+    def iterations(self) -> int:
+        """Gradient iterations used."""
+
+    @property
+    def distance(self) -> float:
+        """The paper's d, in the task's unit."""
+
+    @property
+    def rollouts(self) -> int:
+        """Simulated rollouts used."""
+
+
+HopFn = Callable[[np.ndarray, np.ndarray, int], HopOutcome]
+"""(A_init, Δs_next, max_iterations) -> outcome; max_iterations = min(n_epoch, budget left)."""
+
+
+@dataclass(frozen=True)
+class PathSearchConfig:
+    """Every hyper-parameter of the path search, recorded with each result via `to_dict`.
+
+    Distances are in the scaled norm ‖v / scale‖ (default 10 cm ≙ 30° ≙ 1). In the reward,
+    L_task is divided by `loss_scale` (0: by 1; the runner sets it to the task's (goal - initial)², so an
+    untouched object costs about λ_t = 1, one hop's worth of distance²); `c_t` is then the
+    normalised loss of a typical successful hop. `learning_rate`, `eps_t` (0: the task's
+    default) and `knots` belong to the transfer step; they live here so one config records
+    the run.
+    """
+
+    n_candidates: int = 8
+    eps_sample: float = 0.5
+    eps_pose: float = 1e-6
+    lambda_t: float = 1.0
+    lambda_d: float = 1.0
+    c_t: float = 1e-4
+    loss_scale: float = 0.0
+    hidden: tuple[int, ...] = (64, 64)
+    lr_pretrain: float = 1e-2
+    lr_finetune: float = 1e-3
+    pretrain_samples: int = 2048
+    pretrain_epochs: int = 200
+    pretrain_batch: int = 256
+    finetune_steps: int = 10
+    budget: int = 1500
+    n_epoch: int = 60
+    max_depth: int = 64
+    scale: tuple[float, ...] = DEFAULT_SCALE
+    learning_rate: float = 0.02
+    eps_t: float = 0.0
+    knots: int = 16
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        object.__setattr__(self, "scale", tuple(float(s) for s in self.scale))
+        check_scale(self.scale)
+        positive_ints = ("n_candidates", "pretrain_samples", "pretrain_batch", "budget", "n_epoch", "max_depth", "knots")
+        for name in positive_ints:
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"PathSearchConfig.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("pretrain_epochs", "finetune_steps"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("eps_sample", "lr_pretrain", "lr_finetune", "learning_rate"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"PathSearchConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "loss_scale"):
+            if not float(getattr(self, name)) >= 0:
+                raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if not self.hidden or min(self.hidden) < 1:
+            raise ValueError(f"PathSearchConfig.hidden must be non-empty positive layer sizes, got {self.hidden}")
+        if self.lambda_t == 0 and self.lambda_d == 0:
+            raise ValueError("PathSearchConfig: λ_t and λ_d are both 0, so Q has nothing to rank by")
+
+    def with_(self, **changes: Any) -> PathSearchConfig:
+        """A copy with some fields changed, e.g. `config.with_(lambda_t=0.0)` for the λ_t = 0 ablation."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON/YAML-friendly dict (tuples as lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+
+@dataclass
+class HopLog:
+    """One transfer-step attempt: where to, its cost and outcome, and Q's estimate when chosen."""
+
+    hop_index: int
+    delta: np.ndarray
+    iterations: int
+    loss: float
+    distance: float
+    accepted: bool
+    q_value: float
+    depth: int
+
+
+@dataclass
+class PathResult:
+    """The outcome of a search: success, final actions, the path and every attempt.
+
+    `actions` and `path` belong to the target on success; on failure, to the deepest accepted
+    sub-task (the source when none was accepted), so the two always describe the same node.
+    `iterations` is N over all attempts, rejected ones included; `subtasks` counts accepted hops
+    (those of popped dead ends included), `len(path) - 1` is the final path's number of hops.
+    """
+
+    success: bool
+    actions: np.ndarray
+    path: list[np.ndarray]
+    hops: list[HopLog]
+    iterations: int
+    rejected: int
+    rollouts: int
+    subtasks: int
+    reason: str
+    wall_s: float
+    config: dict[str, Any]
+    seed: int
+    method: str
+    backtracks: int = 0
+    final_hop: int | None = None
+
+
+@dataclass
+class _Frame:
+    """One sub-task on the search stack: its Δs, actions, depth and untried candidates."""
+
+    delta: np.ndarray
+    actions: np.ndarray
+    depth: int
+    path: list[np.ndarray]
+    candidates: list[np.ndarray] = field(default_factory=list)
+
+
+def sample_candidates(center: np.ndarray, n: int, eps_sample: float, scale: np.ndarray,
+                      bounds: tuple[np.ndarray, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+    """n points uniform in the scaled ball ‖center - x‖ < eps_sample, inside the bounds.
+
+    Dimensions whose bounds have zero width are fixed at that value. Points outside the bounds
+    are rejected and redrawn; after a bounded number of rounds (centre in a tight corner) the
+    rest are clipped, which keeps them inside the ball because the box is convex.
+    """
+    low, high = bounds
+    free = high > low
+    k = int(free.sum())
+    base = np.where(free, center, low)
+    if k == 0:
+        return np.repeat(base[None], n, axis=0)
+    accepted = np.empty((0, center.size))
+    points = accepted
+    for _ in range(32):
+        direction = rng.standard_normal((4 * n, k))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        radius = eps_sample * rng.random(4 * n) ** (1.0 / k)
+        points = np.repeat(base[None], 4 * n, axis=0)
+        points[:, free] += direction * radius[:, None] * scale[free]
+        accepted = np.concatenate([accepted, points[np.all((points >= low) & (points <= high), axis=1)]])
+        if len(accepted) >= n:
+            return accepted[:n]
+    return np.concatenate([accepted, np.clip(points[: n - len(accepted)], low, high)])
+
+
+def _check_outcome(outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:
+    """Validated (iterations, loss, success, actions) of one hop, or a ValueError naming the hop."""
+    iterations = int(outcome.iterations)
+    if not 0 <= iterations <= max_iterations:
+        raise ValueError(f"hop_fn used {iterations} iterations for Δs={delta.tolist()} but was allowed "
+                         f"max_iterations={max_iterations}; the transfer step must stop at max_iterations")
+    loss = float(outcome.loss)
+    if not math.isfinite(loss):
+        raise ValueError(f"hop_fn returned a non-finite loss ({loss}) for Δs={delta.tolist()}; the transfer "
+                         f"step must report a finite L_task (e.g. the last finite one) so Q can learn from it")
+    actions = np.array(outcome.actions, dtype=float)
+    if actions.ndim != 2:
+        raise ValueError(f"hop_fn returned actions of shape {actions.shape} for Δs={delta.tolist()}; expected (T, m)")
+    return iterations, loss, bool(outcome.success), actions
+
+
+def _check_inputs(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Source, target and source actions as validated float arrays."""
+    source = as_delta(delta_source, "Δs_source")
+    target = as_delta(delta_target, "Δs_target")
+    actions = np.array(actions_source, dtype=float)
+    if actions.ndim != 2:
+        raise ValueError(f"actions_source must be a (T, m) array, got shape {actions.shape}")
+    return source, target, actions
+
+
+def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, int]:
+    """Independent streams from one seed: candidate sampling, D_pre, and the torch init seed."""
+    sampling, pretraining, init = np.random.SeedSequence(seed).spawn(3)
+    return (np.random.default_rng(sampling), np.random.default_rng(pretraining),
+            int(init.generate_state(1)[0]))
+
+
+def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray, hop_fn: HopFn,
+                bounds: tuple[np.ndarray, np.ndarray], config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
+                on_hop: Callable[[HopLog], None] | None = None, should_stop: Callable[[], bool] | None = None,
+                method: str = METHOD_DIFF_TRANSFER) -> PathResult:
+    """Q-guided path search from Δs_source to Δs_target (Algorithm 2), with an explicit stack.
+
+    Ends when a hop at Δs_target (within eps_pose) succeeds, or with success False when the
+    budget of gradient iterations is spent, the source's candidates are exhausted, a path reaches
+    max_depth, or `should_stop()` returns True. `on_hop` sees every attempt's HopLog.
+    """
+    start = time.perf_counter()
+    source, target, actions_source = _check_inputs(delta_source, delta_target, actions_source)
+    low, high = check_bounds(bounds)
+    for name, point in (("Δs_source", source), ("Δs_target", target)):
+        if np.any(point < low) or np.any(point > high):
+            raise ValueError(f"{name}={point.tolist()} lies outside the task-space bounds "
+                             f"low={low.tolist()}, high={high.tolist()}; widen the bounds or move it")
+    scale = np.asarray(config.scale)
+    sample_rng, pretrain_rng, torch_seed = _seed_streams(seed)
+
+    hops: list[HopLog] = []
+    n_iter = rollouts = backtracks = 0
+    best = _Frame(source, actions_source, 0, [source])
+    best_hop: int | None = None
+
+    def result(success: bool, reason: str) -> PathResult:
+        return PathResult(
+            success=success, actions=best.actions, path=list(best.path), hops=hops, iterations=n_iter,
+            rejected=sum(not h.accepted for h in hops), rollouts=rollouts,
+            subtasks=sum(h.accepted for h in hops), reason=reason, wall_s=time.perf_counter() - start,
+            config=config.to_dict(), seed=seed, method=method, backtracks=backtracks, final_hop=best_hop)
+
+    if scaled_norm(source - target, scale) <= config.eps_pose:
+        return result(True, REASON_REACHED)
+    if should_stop is not None and should_stop():
+        return result(False, REASON_STOPPED)
+
+    planner = QPlanner((low, high), target, lambda_t=config.lambda_t, lambda_d=config.lambda_d, c_t=config.c_t,
+                       scale=scale, hidden=config.hidden, lr_finetune=config.lr_finetune,
+                       finetune_steps=config.finetune_steps, seed=torch_seed)
+    planner.pretrain(config.pretrain_samples, config.pretrain_epochs, config.lr_pretrain, pretrain_rng,
+                     config.pretrain_batch)
+
+    def new_frame(delta: np.ndarray, actions: np.ndarray, depth: int, path: list[np.ndarray]) -> _Frame:
+        candidates = list(sample_candidates(delta, config.n_candidates, config.eps_sample, scale, (low, high),
+                                            sample_rng))
+        if scaled_norm(delta - target, scale) <= config.eps_sample:
+            candidates[-1] = target.copy()
+        return _Frame(delta, actions, depth, path, candidates)
+
+    stack = [new_frame(source, actions_source, 0, [source])]
+    while True:
+        if should_stop is not None and should_stop():
+            return result(False, REASON_STOPPED)
+        budget_left = config.budget - n_iter
+        if budget_left <= 0:
+            return result(False, REASON_BUDGET)
+        frame = stack[-1]
+        if not frame.candidates:
+            stack.pop()
+            backtracks += 1
+            if not stack:
+                return result(False, REASON_EXHAUSTED)
+            continue
+        estimates = planner.estimate(np.array(frame.candidates))
+        k = int(np.argmin(estimates))
+        x = frame.candidates.pop(k)
+        max_iterations = min(config.n_epoch, budget_left)
+        outcome = hop_fn(frame.actions.copy(), x.copy(), max_iterations)
+        iterations, loss, success, actions = _check_outcome(outcome, x, max_iterations)
+        n_iter += iterations
+        rollouts += int(outcome.rollouts)
+        planner.observe(x, loss / (config.loss_scale or 1.0))
+        log = HopLog(hop_index=len(hops), delta=x, iterations=iterations, loss=loss,
+                     distance=float(outcome.distance), accepted=success, q_value=float(estimates[k]),
+                     depth=frame.depth + 1)
+        hops.append(log)
+        if on_hop is not None:
+            on_hop(log)
+        if not success:
+            continue
+        child_path = [*frame.path, x]
+        at_target = scaled_norm(x - target, scale) <= config.eps_pose
+        if at_target or frame.depth + 1 > best.depth:
+            best = _Frame(x, actions, frame.depth + 1, child_path)
+            best_hop = log.hop_index
+        if at_target:
+            return result(True, REASON_REACHED)
+        if frame.depth + 1 >= config.max_depth:
+            return result(False, REASON_MAX_DEPTH)
+        stack.append(new_frame(x, actions, frame.depth + 1, child_path))
+
+
+def linear_interpolation(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray,
+                         hop_fn: HopFn, config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
+                         on_hop: Callable[[HopLog], None] | None = None,
+                         should_stop: Callable[[], bool] | None = None) -> PathResult:
+    """The Linear Interpolation ablation: evenly spaced waypoints on the straight line, no Q.
+
+    Spacing is the largest even step <= eps_sample in the scaled norm; one hop per waypoint,
+    each warm-started from the previous one. A failed hop ends the run ("hop failed"). The
+    search is deterministic; `seed` is only recorded.
+    """
+    start = time.perf_counter()
+    source, target, actions = _check_inputs(delta_source, delta_target, actions_source)
+    scale = np.asarray(config.scale)
+    total = float(scaled_norm(target - source, scale))
+    waypoints: list[np.ndarray] = []
+    if total > config.eps_pose:
+        n_hops = math.ceil(total / config.eps_sample)
+        if n_hops > 1 and total / (n_hops - 1) <= config.eps_sample:
+            n_hops -= 1
+        waypoints = [source + (target - source) * (i / n_hops) for i in range(1, n_hops)] + [target.copy()]
+
+    hops: list[HopLog] = []
+    path = [source]
+    n_iter = rollouts = 0
+    final_hop: int | None = None
+
+    def result(success: bool, reason: str) -> PathResult:
+        return PathResult(
+            success=success, actions=actions, path=list(path), hops=hops, iterations=n_iter,
+            rejected=sum(not h.accepted for h in hops), rollouts=rollouts, subtasks=sum(h.accepted for h in hops),
+            reason=reason, wall_s=time.perf_counter() - start, config=config.to_dict(), seed=seed,
+            method=METHOD_LINEAR, final_hop=final_hop)
+
+    for depth, x in enumerate(waypoints, start=1):
+        if should_stop is not None and should_stop():
+            return result(False, REASON_STOPPED)
+        budget_left = config.budget - n_iter
+        if budget_left <= 0:
+            return result(False, REASON_BUDGET)
+        max_iterations = min(config.n_epoch, budget_left)
+        outcome = hop_fn(actions.copy(), x.copy(), max_iterations)
+        iterations, loss, success, hop_actions = _check_outcome(outcome, x, max_iterations)
+        n_iter += iterations
+        rollouts += int(outcome.rollouts)
+        log = HopLog(hop_index=len(hops), delta=x, iterations=iterations, loss=loss,
+                     distance=float(outcome.distance), accepted=success, q_value=math.nan, depth=depth)
+        hops.append(log)
+        if on_hop is not None:
+            on_hop(log)
+        if not success:
+            return result(False, REASON_HOP_FAILED)
+        actions, final_hop = hop_actions, log.hop_index
+        path.append(x)
+    return result(True, REASON_REACHED)
