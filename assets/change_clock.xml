@@ -1,4 +1,4 @@
-<!-- Change Clock: a clock face with one hand (a 6 cm deep pointer) on a hinge about the face's normal; the robot
+<!-- Change Clock: a clock face with one hand (a 12 cm deep lever) on a hinge about the face's normal; the robot
      pushes the hand round from 12 o'clock to 2 o'clock. "object_base" is the clock's base:
      a change of base pose (Δs) moves it. -->
 <mujoco model="change_clock">
@@ -15,7 +15,7 @@
             contype="0" conaffinity="0"/>
       <body name="clock_hand" pos="-0.02 0 0">
         <joint name="hand_hinge" type="hinge" axis="1 0 0" damping="0.3" armature="0.02"/>
-        <geom name="clock_hand" type="box" pos="-0.02 0 0.05" size="0.03 0.008 0.07" mass="0.1"
+        <geom name="clock_hand" type="box" pos="-0.05 0 0.05" size="0.06 0.008 0.07" mass="0.15"
               rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" condim="1"/>
       </body>
     </body>

@@ -99,6 +99,15 @@ def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> 
     return cfg
 
 
+def subtask_bounds(task: Task, source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The task space the sub-tasks are sampled in: the task's bounds, with each coordinate in
+    which the target equals the source held there (zero width). A pose change in x, y and yaw
+    (RLBench's variations) is searched in those three, not in z, roll and pitch as well."""
+    low, high = task.bounds
+    fixed = np.isclose(source, target, atol=1e-9)
+    return np.where(fixed, target, low), np.where(fixed, target, high)
+
+
 def local_hop_fn(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool] | None = None) -> HopFn:
     """transferStep in this process, with the run's learning rate and ε_t."""
     sim = get_simulator(task.name)
@@ -153,7 +162,7 @@ def run_transfer(
     elif method == "linear":
         res = linear_interpolation(source.delta, target, a0, hop, cfg, seed=seed, on_hop=on_hop, should_stop=should_stop)
     else:
-        res = path_search(source.delta, target, a0, hop, bounds=spec.bounds, config=cfg, seed=seed,
+        res = path_search(source.delta, target, a0, hop, bounds=subtask_bounds(spec, source.delta, target), config=cfg, seed=seed,
                           on_hop=on_hop, should_stop=should_stop, method=method)
     rep = replay(spec, res.actions, target)
     mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])

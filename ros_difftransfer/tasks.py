@@ -147,7 +147,7 @@ register(Task(
     description="Close the open lid of a grill (hinge at its back edge) by pushing it down.",
 ))
 
-_CLOCK_HINGE = (-0.04, 0.0, 0.0)
+_CLOCK_HINGE = (-0.07, 0.0, 0.0)
 register(Task(
     name="change_clock",
     scene="change_clock.xml",
@@ -161,9 +161,9 @@ register(Task(
     hard_target=(0.06, 0.06, 0.0, 0.0, 0.0, 12 * DEG),
     steps=150,
     waypoints=(
-        *arc((-0.12, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),
+        *arc((-0.18, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),
         *arc(_CLOCK_HINGE, "x", (0.0, 0.0, 0.09), (-20.0, -10.0, 5.0, 20.0, 35.0, 41.0, 30.0), (45, 55, 67, 79, 91, 101, 110)),
-        *arc((-0.12, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (30.0,), (124,)),
+        *arc((-0.18, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (30.0,), (124,)),
     ),
     description="Turn a clock's hand from 12 to 2 o'clock by pushing its side.",
 ))

@@ -38,8 +38,8 @@ def knot_basis(steps: int, knots: int) -> np.ndarray:
 
 
 def default_eps_t(task: Task) -> float:
-    """ε_t: L_task at which a sub-task counts as reached; d ≤ a fifth of the success threshold."""
-    return (0.2 * task.success_threshold) ** 2
+    """ε_t: L_task at which a sub-task counts as reached; d ≤ 0.3 x the success threshold."""
+    return (0.3 * task.success_threshold) ** 2
 
 
 @dataclass
