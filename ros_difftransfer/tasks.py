@@ -158,7 +158,7 @@ register(Task(
     success_threshold=5.0,
     bounds_low=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[0],
     bounds_high=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[1],
-    hard_target=(0.06, 0.06, 0.0, 0.0, 0.0, 12 * DEG),
+    hard_target=(0.06, -0.06, 0.0, 0.0, 0.0, 12 * DEG),
     steps=150,
     waypoints=(
         *arc((-0.18, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),

@@ -20,6 +20,7 @@ from ros_difftransfer.tasks import Task
 DEFAULT_N_EPOCH = 60
 DEFAULT_LEARNING_RATE = 0.02
 DEFAULT_KNOTS = 16
+MAX_BACKOFFS = 4
 
 
 def knot_basis(steps: int, knots: int) -> np.ndarray:
@@ -71,7 +72,9 @@ def transfer_step(
     """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1).
 
     Runs at most `n_epoch` Adam steps on L_task (in the knot basis, see `knot_basis`), stopping
-    as soon as a rollout's L_task ≤ ε_t.
+    as soon as a rollout's L_task ≤ ε_t. A step into a zero or non-finite gradient is undone
+    and the step size halved (at most MAX_BACKOFFS times); non-finite gradients are counted
+    and never applied.
     The returned actions are the last ones whose rollout was evaluated (never an unevaluated
     update), and `success` comes from replaying them.
     """
@@ -84,31 +87,39 @@ def transfer_step(
     w = knot_basis(base.shape[0], min(knots, base.shape[0]))
     theta = np.zeros((w.shape[1], base.shape[1]))
     actions = base
-    opt = optax.adam(learning_rate)
+    lr = learning_rate
+    opt = optax.adam(lr)
     state = opt.init(theta)
-    iterations = nonfinite = 0
+    iterations = nonfinite = backoffs = 0
     reason = "n_epoch reached"
-    best = (math.inf, actions.copy())
+    best = (math.inf, actions.copy(), theta.copy())
     for _ in range(n_epoch):
         if should_stop is not None and should_stop():
             reason = "stopped"
             break
         loss, grad, _ = sim.value_and_grad(actions, delta)
         iterations += 1
-        if math.isfinite(loss) and loss < best[0]:
-            best = (loss, actions.copy())
-        if math.isfinite(loss) and loss <= eps:
+        finite = math.isfinite(loss) and bool(np.all(np.isfinite(grad)))
+        nonfinite += not finite
+        if finite and loss < best[0]:
+            best = (loss, actions.copy(), theta.copy())
+        if finite and loss <= eps:
             reason = "converged"
             break
-        if not (math.isfinite(loss) and np.all(np.isfinite(grad))):
-            nonfinite += 1
-            if nonfinite >= 5:
-                reason = "non-finite gradients"
+        if not finite or not np.any(grad):
+            # A step that lost contact (zero gradient) or reached a non-finite state is undone:
+            # back to the best actions so far with half the step size. At the start there is
+            # nothing to undo: the actions never touch the object.
+            if iterations == 1 or backoffs >= MAX_BACKOFFS:
+                reason = "zero gradient" if finite else "non-finite gradients"
                 break
+            backoffs += 1
+            lr *= 0.5
+            theta = best[2].copy()
+            actions = best[1].copy()
+            opt = optax.adam(lr)
+            state = opt.init(theta)
             continue
-        if not np.any(grad):
-            reason = "zero gradient"
-            break
         updates, state = opt.update(w.T @ grad, state, theta)
         theta = np.asarray(optax.apply_updates(theta, updates))
         actions = np.clip(base + w @ theta, sim.ctrl_low, sim.ctrl_high)

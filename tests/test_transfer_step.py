@@ -72,15 +72,31 @@ class _FakeSim:
 def test_nonfinite_gradients_are_counted_and_never_applied() -> None:
     sim = _FakeSim(nan_calls={2, 3})
     a0 = np.zeros((3, 2))
-    result = transfer_step(sim, a0, np.zeros(6), n_epoch=400, learning_rate=0.05, eps_t=1e-6)
+    result = transfer_step(sim, a0, np.zeros(6), n_epoch=400, learning_rate=0.05, eps_t=1e-6, knots=3)
     assert result.nonfinite_gradients == 2
     assert np.all(np.isfinite(result.actions))
     assert result.success and result.loss <= 1e-6
 
 
+def test_a_step_that_loses_contact_is_undone_with_a_smaller_step() -> None:
+    class _Cliff(_FakeSim):
+        """L = |A - 1|^2, but flat (no contact, zero gradient) beyond A = 1.3."""
+
+        def value_and_grad(self, a, delta):
+            self.calls += 1
+            loss, g, traj = super().value_and_grad(a, delta)
+            if np.any(a > 1.3):
+                return 1.0, np.zeros_like(a), traj
+            return loss, g, traj
+
+    sim = _Cliff(nan_calls=set())
+    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=300, learning_rate=0.4, eps_t=1e-4, knots=3)
+    assert result.success and np.all(result.actions <= 1.3)
+
+
 def test_persistent_nan_stops_with_reason() -> None:
     sim = _FakeSim(nan_calls=set(range(1, 100)))
-    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=50, eps_t=1e-6)
+    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=50, eps_t=1e-6, knots=3)
     assert result.reason == "non-finite gradients" and not result.success
     np.testing.assert_array_equal(result.actions, np.zeros((3, 2)))
 

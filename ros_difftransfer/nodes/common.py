@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import rclpy
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -26,6 +27,8 @@ T = TypeVar("T")
 
 #: Period of the wake-up timer of nodes with async callbacks (see :func:`run_in_thread`).
 HEARTBEAT_S = 0.25
+#: Set by launch.start for the nodes it starts: the pid whose death should stop the node.
+PARENT_PID_ENV = "DIFFTRANSFER_PARENT_PID"
 
 
 class PeerError(RuntimeError):
@@ -121,12 +124,16 @@ def declare(node: Node, name: str, default: Any, description: str = "") -> Any:
     An empty list in a YAML params file reaches rclpy as an uninitialised parameter; that, and
     an empty string array, give ``default``'s empty list.
     """
-    from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+    from rcl_interfaces.msg import ParameterDescriptor
 
     descriptor = ParameterDescriptor(description=description)
     if isinstance(default, (list, tuple)) and not default:
-        descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
-        node.declare_parameter(name, [], descriptor)
+        # rclpy would type an empty list as a byte array: declare a string array, set it if unset.
+        node.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor)
+        try:
+            node.get_parameter(name).value
+        except ParameterUninitializedException:
+            node.set_parameters([Parameter(name, Parameter.Type.STRING_ARRAY, [])])
     else:
         node.declare_parameter(name, list(default) if isinstance(default, tuple) else default, descriptor)
     return param(node, name, default)
@@ -136,15 +143,28 @@ def param(node: Node, name: str, default: Any = None) -> Any:
     """A parameter's current value; ``default`` when it is unset."""
     try:
         value = node.get_parameter(name).value
-    except rclpy.exceptions.ParameterUninitializedException:
+    except ParameterUninitializedException:
         return default
     if value is None:
         return default
     return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
 
 
-def set_param(node: Node, name: str, value: Any) -> None:
-    node.set_parameters([Parameter(name, value=value)])
+def die_with_parent() -> bool:
+    """For a node started by launch.start: get SIGTERM when that process dies (Linux prctl).
+
+    Returns False when it has already died (the node should not start)."""
+    parent = os.environ.get(PARENT_PID_ENV)
+    if not parent:
+        return True
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except Exception:  # noqa: BLE001 - not Linux: `up` still stops its nodes itself
+        return True
+    return os.getppid() == int(parent)
 
 
 def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_threads: int = 4) -> int:
@@ -152,6 +172,8 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
 
     Returns the process exit code: 0 after a signal, 1 when the node could not start.
     """
+    if not die_with_parent():
+        return 1
     rclpy.init(args=args)
     node = None
     code = 0

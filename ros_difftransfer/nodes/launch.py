@@ -34,6 +34,7 @@ from typing import IO, Any
 import numpy as np
 
 from ros_difftransfer.nodes import NODE_NAMES, PLANNER_NODE, SIM_NODE, TRANSFER_NODE
+from ros_difftransfer.nodes.common import PARENT_PID_ENV
 
 MODULES = {
     "sim": "ros_difftransfer.nodes.sim_node",
@@ -106,16 +107,6 @@ def ros_node(name: str) -> Iterator[tuple[Any, Any]]:
 def _env_hint() -> str:
     return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}")
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the child gets SIGTERM when the process that started it dies."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-    except Exception:  # noqa: BLE001
-        pass
 
 
 def ready_endpoints(key: str) -> list[tuple[str, str, Any]]:
@@ -238,9 +229,12 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
             Path(log_dir).mkdir(parents=True, exist_ok=True)
             logs[key] = Path(log_dir) / f"{NODE_NAMES[key]}.log"
             out = open(logs[key], "ab")  # noqa: SIM115 - the child keeps it
-        procs[key] = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None,
-                                      env=None if env is None else {**os.environ, **env},
-                                      start_new_session=True, preexec_fn=_die_with_parent)
+        # Own session: a terminal's Ctrl-C reaches only this process, which stops the nodes in
+        # order. PARENT_PID_ENV makes each node die with this process (common.spin), with no
+        # preexec_fn (unsafe after JAX or rclpy started threads).
+        child_env = {**os.environ, **(env or {}), PARENT_PID_ENV: str(os.getpid())}
+        procs[key] = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None, env=child_env,
+                                      start_new_session=True)
         if out is not None:
             out.close()
     group = NodeProcesses(procs, logs)
@@ -435,8 +429,6 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
         from_f64,
         hop_from_msg,
     )
-    from ros_difftransfer.path_search import HopLog, PathSearchConfig
-    from ros_difftransfer.run import RunResult, resolve_config
     from ros_difftransfer.tasks import get_task
 
     fields = dict(task=task, delta_target=f64(delta), method=method or "", seed=int(seed), budget=int(budget or 0),
@@ -490,6 +482,9 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
                         Rollout.Request(actions=_with_delta(response.actions, target)), 60.0, min(peer_wait, 5.0))
         distance_mjx = float(rollout.distance) if rollout is not None and rollout.success else math.nan
         values = _planner_config(node, executor, planner, min(peer_wait, 5.0))
+    from ros_difftransfer.path_search import HopLog, PathSearchConfig  # torch and JAX: only once answered
+    from ros_difftransfer.run import RunResult, resolve_config
+
     config: dict[str, Any] = {}
     if values is not None:
         cfg = PathSearchConfig(**values)

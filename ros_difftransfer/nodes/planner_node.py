@@ -22,7 +22,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
 import sys
@@ -54,7 +53,9 @@ from ros_difftransfer.nodes.convert import (
     stamp_msg,
 )
 from ros_difftransfer.path_search import PathSearchConfig
+from ros_difftransfer.run import METHODS, resolve_config, run_transfer
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.transfer_step import DEFAULT_KNOTS
 
 DEFAULT_METHOD = "diff-transfer"
 
@@ -107,6 +108,7 @@ class Job:
     started: float = field(default_factory=time.monotonic)
     hops: list[Any] = field(default_factory=list)
     iterations: int = 0
+    warned: bool = False
     # Δs that each seen action sequence solves (the source: zeros), to label ActionSequences.
     solved: dict[bytes, np.ndarray] = field(default_factory=dict)
 
@@ -195,15 +197,14 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ requests
 
     def _parse(self, request, goal_handle) -> Job:
-        from ros_difftransfer.run import METHODS
-
         task = check_task(request.task)
         delta = validate_delta(task, from_f64(request.delta_target))
         method = request.method or DEFAULT_METHOD
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
         overrides = {"budget": int(request.budget)} if request.budget else {}
-        config = self.config(overrides)
+        # What the run will use (task's ε_t, loss scale, λ_t = 0 for lambda0): the hops need it.
+        config = resolve_config(task, self.config(overrides), method)
         source_bag = request.source_bag or None
         if source_bag is not None and not Path(source_bag).exists():
             raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
@@ -218,8 +219,6 @@ class PlannerNode(Node):
                                                   f"({self._job.describe()}); retry when it is done or cancel it")
             try:
                 job = self._parse(request, goal_handle)
-            except ImportError as exc:
-                return None, Outcome(STATUS_FAILED, f"the planner cannot run transfers: {exc}")
             except ValueError as exc:
                 return None, Outcome(STATUS_INVALID, f"transfer refused: {exc}")
             self._job = job
@@ -270,8 +269,6 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ the run
 
     def _execute(self, job: Job) -> Outcome:
-        from ros_difftransfer.run import run_transfer
-
         out_dir = str(param(self, "out_dir") or "") or None
         try:
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
@@ -311,6 +308,13 @@ class PlannerNode(Node):
         request = TransferStep.Request(initial=actions_msg(job.task, actions, start), delta_next=f64(delta),
                                        n_epoch=int(max_iterations), learning_rate=float(job.config.learning_rate),
                                        eps_t=eps_t if eps_t > 0 else 5e-324)  # 0 would mean "the node's default"
+        knots = getattr(job.config, "knots", None)
+        if knots is not None and hasattr(request, "knots"):
+            request.knots = int(knots)  # once TransferStep.srv has the field; until then: the node's parameter
+        elif knots is not None and knots != DEFAULT_KNOTS and not job.warned:
+            job.warned = True
+            self.get_logger().warning(f"knots={knots} cannot travel in TransferStep (no such field): the transfer "
+                                      f"node uses its own `knots` parameter; set it to {knots} too")
         timeout = float(param(self, "transfer_timeout_s"))
         deadline = time.monotonic() + timeout
         while True:

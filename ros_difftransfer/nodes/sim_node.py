@@ -26,8 +26,9 @@ import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
+from ros_difftransfer.demos import joint_state_frames
 from ros_difftransfer.nodes import SIM_NODE
-from ros_difftransfer.nodes.common import declare, param, spin
+from ros_difftransfer.nodes.common import declare, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_FAILED,
     STATUS_INVALID,
@@ -39,6 +40,8 @@ from ros_difftransfer.nodes.convert import (
     from_f64,
     stamp_msg,
 )
+from ros_difftransfer.sim import get_simulator
+from ros_difftransfer.verify import replay
 
 PARAMETERS = {
     "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
@@ -61,7 +64,7 @@ class SimNode(Node):
             check_task(name)
         for name in tasks:
             self._prepare(name, bool(values["warmup"]))
-        self.joint_states = self.create_publisher(JointState, "joint_states", 10)
+        self.joint_states = self.create_publisher(JointState, "joint_states", 1000)  # a whole replay
         group = MutuallyExclusiveCallbackGroup()
         self.create_service(Rollout, "~/rollout", self._on_rollout, callback_group=group)
         self.create_service(RolloutGrad, "~/rollout_grad", self._on_rollout_grad, callback_group=group)
@@ -70,8 +73,6 @@ class SimNode(Node):
     # ------------------------------------------------------------------ simulators
 
     def simulator(self, name: str):
-        from ros_difftransfer.sim import get_simulator
-
         return get_simulator(name)
 
     def _prepare(self, name: str, warm: bool) -> None:
@@ -154,9 +155,6 @@ class SimNode(Node):
 
     def publish_replay(self, task, actions: np.ndarray, delta: np.ndarray) -> int:
         """Replay in the C engine and publish one JointState per control step; returns the count."""
-        from ros_difftransfer.demos import joint_state_frames
-        from ros_difftransfer.verify import replay
-
         rep = replay(task, actions, delta)
         frames = joint_state_frames(rep, self.simulator(task.name).control_dt, task.object_joint)
         start = time.time_ns()

@@ -13,8 +13,9 @@ A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task
 failing sim node STATUS_FAILED with a message that names it.
 
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
-``eps_t`` 0 means the task's default), ``sim_timeout_s`` (longest wait for one sim answer),
-``peer_wait_s`` (how long the sim node's services may take to appear), ``sim_node``.
+``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis; the request
+has no field for it), ``sim_timeout_s`` (longest wait for one sim answer), ``peer_wait_s`` (how
+long the sim node's services may take to appear), ``sim_node``.
 """
 
 from __future__ import annotations
@@ -42,11 +43,14 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
 )
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.sim import Trajectory, load_model
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task, validate_delta
+from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_LEARNING_RATE, DEFAULT_N_EPOCH, transfer_step
 
 PARAMETERS = {
-    "n_epoch": (60, "Adam steps per transferStep when the request's n_epoch is 0"),
-    "learning_rate": (0.01, "Adam learning rate when the request's learning_rate is 0"),
+    "n_epoch": (DEFAULT_N_EPOCH, "Adam steps per transferStep when the request's n_epoch is 0"),
+    "learning_rate": (DEFAULT_LEARNING_RATE, "Adam learning rate when the request's learning_rate is 0"),
+    "knots": (DEFAULT_KNOTS, "knots of transfer_step's piecewise-linear action offset (T: plain T x m update)"),
     "eps_t": (0.0, "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
                    "0: the task's default (0.2 x success threshold)^2"),
     "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
@@ -58,9 +62,6 @@ PARAMETERS = {
 @functools.lru_cache(maxsize=None)
 def _control_limits(task_name: str) -> tuple[np.ndarray, np.ndarray, float]:
     """(ctrl_low, ctrl_high, control_dt) of a task's model, from the C engine (no JAX compile)."""
-    from ros_difftransfer.sim import load_model
-    from ros_difftransfer.tasks import get_task
-
     m = load_model(get_task(task_name))
     return np.array(m.actuator_ctrlrange[:, 0]), np.array(m.actuator_ctrlrange[:, 1]), float(m.opt.timestep)
 
@@ -111,8 +112,6 @@ class RemoteSimulator:
         from difftransfer_interfaces.msg import ActionSequence
         from difftransfer_interfaces.srv import Rollout
 
-        from ros_difftransfer.sim import Trajectory
-
         a = self.check_actions(actions)
         msg = ActionSequence(task=self.task.name, delta=f64(delta), control_dt=self.control_dt,
                              joint_names=list(ROBOT_JOINTS), steps=self.T, actuator_targets=f64(a))
@@ -130,6 +129,7 @@ class StepJob:
     n_epoch: int
     learning_rate: float
     eps_t: float | None
+    knots: int
 
 
 class TransferNode(Node):
@@ -174,7 +174,10 @@ class TransferNode(Node):
             raise ValueError(f"learning_rate must be a positive number, got {lr}")
         if not (math.isfinite(eps) and eps >= 0):
             raise ValueError(f"eps_t must be >= 0 (0: the task's default), got {eps}")
-        return StepJob(task, actions, delta_next, n_epoch, lr, eps if eps > 0 else None)
+        knots = int(getattr(request, "knots", 0) or param(self, "knots"))  # a request field, once there is one
+        if not 2 <= knots:
+            raise ValueError(f"knots must be >= 2, got {knots}")
+        return StepJob(task, actions, delta_next, n_epoch, lr, eps if eps > 0 else None, min(knots, task.steps))
 
     async def _on_transfer_step(self, request, response):
         if not self._busy.acquire(blocking=False):
@@ -197,14 +200,13 @@ class TransferNode(Node):
             self._busy.release()
 
     def _run(self, job: StepJob, response):
-        from ros_difftransfer.transfer_step import transfer_step
-
         sim = RemoteSimulator(job.task, self._rollout_client, self._grad_client,
                               timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
         t0 = time.perf_counter()
         try:
             result = transfer_step(sim, job.actions, job.delta_next, n_epoch=job.n_epoch,
-                                   learning_rate=job.learning_rate, eps_t=job.eps_t, should_stop=self._stop.is_set)
+                                   learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
+                                   should_stop=self._stop.is_set)
         except PeerError as exc:
             status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
             response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"

@@ -1,0 +1,433 @@
+"""The bag player ``difftransfer_player``: republish a bag, or execute its actions in the sim node.
+
+Two modes, both usable from the CLI (:func:`play`) and as a process (:func:`main`,
+console script ``difftransfer-player``):
+
+- playback (default): every recorded message is republished as the raw CDR it was recorded as
+  (``publisher.publish(bytes)``) on its topic, at its recorded offset from the bag's start
+  divided by ``rate``; ``loop`` repeats the bag; ``topics`` selects topics by name. Timing,
+  selection and QoS come from :mod:`ros_difftransfer.playback` (latched topics are republished
+  transient_local, best-effort ones best effort). Before it exits the player waits (bounded) until
+  reliable subscribers acknowledged what it sent.
+- ``execute``: the bag's action sequence (its final actions for a result bag, the demonstration
+  for a demo bag) goes to the sim node's ``~/rollout`` with ``publish_joint_states``; the sim
+  node publishes the C-engine replay as sensor_msgs/JointState on ``joint_states``. The player
+  reports d and success of that replay (from the last JointState: the object joint, in the
+  task's unit, the engine that ``difftransfer verify`` uses) and the MJX rollout's d from the
+  service's response. A sim node that is missing or silent gives a PeerTimeout naming it.
+
+The player's node lives in a private rclpy context without signal handlers, so :func:`play` can
+be called from any program; Ctrl-C ends a playback early (``interrupted`` in the result).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import itertools
+import json
+import math
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
+from ros_difftransfer.nodes import SIM_NODE
+from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
+from ros_difftransfer.playback import Playback, PlaybackError, PlaybackQos
+
+PLAYER_NODE = "difftransfer_player"
+DEFAULT_SIM = "/" + SIM_NODE
+#: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
+ACK_WAIT_S = 5.0
+#: Seconds to wait for the sim node's JointState replay after its rollout answered.
+JOINT_STATES_WAIT_S = 10.0
+
+__all__ = ["PLAYER_NODE", "execute_via_ros", "main", "message_class", "play", "qos_profile"]
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``pkg/msg/Name``; PlaybackError when it is not installed here."""
+    parts = msgtype.split("/")
+    if len(parts) != 3 or parts[1] != "msg" or not all(parts):
+        raise PlaybackError(f"cannot publish {msgtype!r}: not a ROS 2 message type 'pkg/msg/Name'")
+    try:
+        cls = getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise PlaybackError(f"cannot publish {msgtype}: its Python message class is not installed in this "
+                            f"environment ({exc}); build/install the {parts[0]} package, or leave the topic out "
+                            "with --topics") from None
+    return cls
+
+
+def qos_profile(qos: PlaybackQos) -> Any:
+    """The rclpy QoSProfile of a :class:`~ros_difftransfer.playback.PlaybackQos`."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if qos.keep_all else HistoryPolicy.KEEP_LAST,
+        depth=qos.publisher_depth,
+        reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE)
+
+
+_counter = itertools.count()
+
+
+@contextlib.contextmanager
+def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> Iterator[tuple[Any, Any]]:
+    """The player's node in a private context (no signal handlers) and its executor."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    args = None if ros_args is None else ["difftransfer-player", *ros_args]
+    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        node = rclpy.create_node(PLAYER_NODE, context=context, start_parameter_services=False, enable_rosout=False)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        yield node, executor
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=0)
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> bool:
+    """Sleep until ``time.monotonic() >= deadline``; False when ``should_stop()`` turned true."""
+    while True:
+        if should_stop is not None and should_stop():
+            return False
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return True
+        time.sleep(min(left, 0.05))
+
+
+# --------------------------------------------------------------------------- playback
+
+
+def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscribers: int, start_delay_s: float,
+              ros_args: Sequence[str] | None, domain_id: int | None, should_stop: Callable[[], bool] | None,
+              on_message: Callable[[Any], None] | None) -> dict[str, Any]:
+    from rclpy.duration import Duration
+
+    classes: dict[str, type] = {}
+    skipped: dict[str, str] = {}
+    for name, plan in pb.topics.items():
+        try:
+            classes[name] = message_class(plan.msgtype)
+        except PlaybackError as exc:
+            if explicit:
+                raise
+            skipped[name] = str(exc)
+    if not classes:
+        raise PlaybackError(f"{pb.info['path']}: none of its topics can be published here: "
+                            + "; ".join(skipped.values()))
+    published = {name: 0 for name in classes}
+    scheduled = 0
+    interrupted = False
+    lag = 0.0
+    with _ros(ros_args, domain_id) as (node, _executor):
+        log = node.get_logger()
+        for name, reason in skipped.items():
+            log.warning(f"skipping {name}: {reason}")
+        pubs = {name: node.create_publisher(classes[name], name, qos_profile(pb.topics[name].qos))
+                for name in classes}
+        t_start = time.monotonic()
+        try:
+            if wait_for_subscribers > 0:
+                deadline = t_start + timeout
+                while True:
+                    short = {n: p.get_subscription_count() for n, p in pubs.items()
+                             if p.get_subscription_count() < wait_for_subscribers}
+                    if not short:
+                        break
+                    if time.monotonic() >= deadline:
+                        raise PeerTimeout(
+                            f"fewer than {wait_for_subscribers} subscriber(s) on "
+                            + ", ".join(f"{n} ({c})" for n, c in short.items())
+                            + f" after {timeout:g} s ({ros_env_hint()})")
+                    if not _sleep_until(time.monotonic() + 0.02, should_stop):
+                        raise KeyboardInterrupt
+            if start_delay_s > 0 and not _sleep_until(time.monotonic() + start_delay_s, should_stop):
+                raise KeyboardInterrupt
+            t0 = time.monotonic()
+            for item in pb:
+                scheduled += 1
+                pub = pubs.get(item.topic)
+                if pub is None:
+                    continue
+                if not _sleep_until(t0 + item.delay_s, should_stop):
+                    raise KeyboardInterrupt
+                lag = max(lag, time.monotonic() - t0 - item.delay_s)
+                pub.publish(item.raw)
+                published[item.topic] += 1
+                if on_message is not None:
+                    on_message(item)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            wall = time.monotonic() - t_start
+            # Hand over what was sent before the process (or context) goes away.
+            ack_deadline = time.monotonic() + ACK_WAIT_S
+            for name, pub in pubs.items():
+                if pb.topics[name].qos.reliable and published[name]:
+                    left = max(0.0, ack_deadline - time.monotonic())
+                    with contextlib.suppress(Exception):
+                        pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+    per_pass = pb.messages_per_pass
+    return {
+        "bag": str(pb.bag),
+        "mode": "play",
+        "rate": pb.rate,
+        "loop": pb.loop,
+        "loops": scheduled // per_pass if per_pass else 0,
+        "published": sum(published.values()),
+        "topics": {name: {"type": pb.topics[name].msgtype, "published": published[name],
+                          "reliable": pb.topics[name].qos.reliable,
+                          "transient_local": pb.topics[name].qos.transient_local} for name in classes},
+        "skipped": skipped,
+        "wall_s": round(wall, 3),
+        "max_lag_s": round(lag, 4),
+        "interrupted": interrupted,
+    }
+
+
+# --------------------------------------------------------------------------- execute
+
+
+def _sim_topic(sim: str, relative: str) -> str:
+    ns = sim.rstrip("/").rpartition("/")[0]
+    return f"{ns}/{relative}" if ns else f"/{relative}"
+
+
+def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer_wait: float = 10.0,
+                    sim: str = DEFAULT_SIM, actions_topic: str = TOPIC_ACTIONS,
+                    ros_args: Sequence[str] | None = None, domain_id: int | None = None) -> dict[str, Any]:
+    """Send the bag's action sequence to the sim node's ``~/rollout`` (publish_joint_states) and
+    report the replay's d and success; see the module docstring.
+
+    ``peer_wait``: seconds for the sim node's service to appear; ``timeout``: seconds for its
+    answer (the first request of a task compiles its rollout). Raises PeerTimeout when the sim
+    node is missing or does not answer, PeerError when it refuses the sequence or its JointState
+    replay does not arrive, BagError when the bag holds no action sequence.
+    """
+    import numpy as np
+    from difftransfer_interfaces.srv import Rollout
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from ros_difftransfer.bags import read_actions
+    from ros_difftransfer.nodes.convert import STATUS_NAMES, record_to_msg
+    from ros_difftransfer.tasks import ROBOT_JOINTS, get_task, scene_sha256
+
+    rec = read_actions(bag, actions_topic)
+    task = get_task(rec.task)
+    names = [*ROBOT_JOINTS, task.object_joint]
+    request = Rollout.Request(actions=record_to_msg(rec), publish_joint_states=True)
+    service = f"{sim.rstrip('/')}/rollout"
+    topic = _sim_topic(sim, "joint_states")
+    t_start = time.monotonic()
+    with _ros(ros_args, domain_id) as (node, executor):
+        frames: list[tuple[list[str], np.ndarray]] = []
+        listening = [False]
+
+        def on_state(msg: Any) -> None:
+            if listening[0] and list(msg.name) == names:
+                frames.append((list(msg.name), np.array(msg.position, dtype=float)))
+
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1000, 2 * rec.steps),
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        sub = node.create_subscription(JointState, topic, on_state, qos)
+        client = node.create_client(Rollout, service)
+
+        def spin_until(done: Callable[[], bool], deadline: float) -> bool:
+            while not done():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                executor.spin_once(timeout_sec=min(0.05, left))
+            return True
+
+        deadline = time.monotonic() + peer_wait
+        if not spin_until(client.service_is_ready, deadline):
+            raise PeerTimeout(f"service {service} is not available after {peer_wait:g} s: is the sim node running "
+                              f"({ros_env_hint()})? Start it with `difftransfer up` or `difftransfer run sim`")
+        if not spin_until(lambda: sub.get_publisher_count() > 0, deadline + 5.0):
+            raise PeerTimeout(f"the sim node's {topic} publisher did not appear within {peer_wait + 5.0:g} s "
+                              f"({ros_env_hint()})")
+        response = None
+        for attempt in (1, 2):  # a second try if the replay was lost to a discovery race
+            frames.clear()
+            listening[0] = True
+            future = client.call_async(request)
+            if not spin_until(future.done, time.monotonic() + timeout):
+                client.remove_pending_request(future)
+                raise PeerTimeout(f"the sim node did not answer {service} within {timeout:g} s (raise the "
+                                  "timeout if it is compiling the task on a busy machine)")
+            if future.exception() is not None:
+                raise PeerError(f"call to {service} failed: {future.exception()}")
+            response = future.result()
+            if not response.success:
+                raise PeerError(f"the sim node refused the bag's actions "
+                                f"({STATUS_NAMES.get(response.status, response.status)}): {response.message}",
+                                int(response.status))
+            if spin_until(lambda: len(frames) >= rec.steps, time.monotonic() + JOINT_STATES_WAIT_S):
+                break
+            if attempt == 2:
+                raise PeerError(f"the sim node answered, but only {len(frames)} of its {rec.steps} JointState "
+                                f"messages arrived on {topic} within {JOINT_STATES_WAIT_S:g} s")
+        listening[0] = False
+    assert response is not None
+    q_final = float(frames[rec.steps - 1][1][-1])
+    distance = task.distance(q_final) if math.isfinite(q_final) else math.nan
+    return {
+        "bag": str(bag),
+        "mode": "execute",
+        "engine": "mujoco (sim node replay)",
+        "task": rec.task,
+        "delta": [float(v) for v in rec.delta],
+        "steps": rec.steps,
+        "distance": float(distance),
+        "distance_unit": task.unit,
+        "success": bool(math.isfinite(q_final) and task.succeeded(q_final)),
+        "final_object_joint": q_final,
+        "distance_mjx": float(response.distance),
+        "success_mjx": bool(response.task_success),
+        "loss": float(response.loss),
+        "joint_states": rec.steps,
+        "scene_matches": rec.scene_sha256 == scene_sha256(task),
+        "message": response.message,
+        "wall_s": round(time.monotonic() - t_start, 3),
+    }
+
+
+# --------------------------------------------------------------------------- entry points
+
+
+def play(bag: str | os.PathLike[str], rate: float = 1.0, loop: bool = False, topics: Iterable[str] | None = None,
+         execute: bool = False, timeout: float = 120.0, *, max_loops: int | None = None,
+         wait_for_subscribers: int = 0, start_delay_s: float = 0.0, peer_wait: float = 10.0,
+         sim: str = DEFAULT_SIM, actions_topic: str = TOPIC_ACTIONS, ros_args: Sequence[str] | None = None,
+         domain_id: int | None = None, should_stop: Callable[[], bool] | None = None,
+         on_message: Callable[[Any], None] | None = None) -> dict[str, Any]:
+    """``difftransfer bag play``: republish ``bag`` (or, with ``execute``, run its actions in the sim node).
+
+    Playback: ``rate`` (> 0) scales the recorded timing (2 = twice as fast), ``loop`` repeats
+    (``max_loops`` passes; None: until Ctrl-C or ``should_stop()``), ``topics`` selects topic
+    names (None: every topic whose message class is installed; the others are skipped and listed).
+    ``wait_for_subscribers`` N > 0 first waits, up to ``timeout`` s, until every played topic has N
+    matched subscribers; ``start_delay_s`` waits before the first message. Returns a dict: mode
+    ``play``, ``published`` (total), per-topic counts, ``loops``, ``wall_s``, ``interrupted``.
+
+    Execute: see :func:`execute_via_ros` (``timeout`` bounds the sim node's answer, ``peer_wait``
+    its discovery); ``rate``/``loop``/``topics`` do not apply. Returns mode ``execute``, ``distance``
+    and ``success`` of the C-engine replay, ``distance_mjx``, ``success_mjx``.
+
+    Raises PlaybackError (a ValueError and BagError) for bad arguments or an empty bag, BagError
+    for an unreadable bag, PeerTimeout/PeerError (RuntimeError) for peers.
+    """
+    if execute:
+        if loop or topics is not None or float(rate) != 1.0:
+            raise PlaybackError("--execute sends the bag's action sequence to the sim node; "
+                                "--rate, --loop and --topics apply to playback only")
+        return execute_via_ros(bag, timeout=timeout, peer_wait=peer_wait, sim=sim, actions_topic=actions_topic,
+                               ros_args=ros_args, domain_id=domain_id)
+    if not (math.isfinite(float(timeout)) and timeout > 0):
+        raise PlaybackError(f"timeout must be > 0 seconds, got {timeout!r}")
+    if int(wait_for_subscribers) < 0 or float(start_delay_s) < 0:
+        raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
+    pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
+    return _playback(pb, explicit=topics is not None, timeout=float(timeout),
+                     wait_for_subscribers=int(wait_for_subscribers), start_delay_s=float(start_delay_s),
+                     ros_args=ros_args, domain_id=domain_id, should_stop=should_stop, on_message=on_message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="difftransfer-player", description=__doc__.splitlines()[0])
+    p.add_argument("bag", help="a rosbag2 bag directory (or its .mcap file)")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2: twice as fast)")
+    p.add_argument("--loop", action="store_true", help="repeat the bag until interrupted")
+    p.add_argument("--max-loops", type=int, default=None, help="with --loop: stop after this many passes")
+    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="play only these topics")
+    p.add_argument("--execute", action="store_true",
+                   help="send the bag's action sequence to the sim node and report d and success")
+    p.add_argument("--timeout", type=float, default=120.0,
+                   help="seconds to wait for the sim node's answer (--execute) or for subscribers")
+    p.add_argument("--peer-wait", type=float, default=10.0, help="seconds for the sim node to appear (--execute)")
+    p.add_argument("--sim", default=DEFAULT_SIM, help="the sim node's name (--execute)")
+    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                   help="wait until every played topic has N subscribers before starting")
+    p.add_argument("--start-delay", type=float, default=0.0, help="seconds to wait before the first message")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    return p
+
+
+def format_result(out: dict[str, Any]) -> str:
+    if out["mode"] == "execute":
+        return (f"{out['task']}: d = {out['distance']:.4g} {out['distance_unit']} (C-engine replay by the sim node), "
+                f"success {out['success']}; MJX d = {out['distance_mjx']:.4g} {out['distance_unit']}; "
+                f"{out['joint_states']} joint states published"
+                + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)"))
+    lines = [f"played {out['published']} messages from {out['bag']} at rate {out['rate']:g}"
+             + (f", {out['loops']} loop(s)" if out["loop"] else "") + f" in {out['wall_s']:.2f} s"
+             + (" (interrupted)" if out["interrupted"] else "")]
+    lines += [f"  {name}  {t['type']}  {t['published']}" for name, t in out["topics"].items()]
+    lines += [f"  skipped {name}: {why}" for name, why in out["skipped"].items()]
+    return "\n".join(lines)
+
+
+def _interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends a playback as Ctrl-C does (acknowledged, reported)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``difftransfer-player BAG [--rate R] [--loop] [--topics ...] [--execute] [--ros-args ...]``.
+
+    ``args`` is a full argv (program name first), as ``sys.argv``. Exit status: 0 when played
+    (or executed with success), 1 when the executed actions fail the task, 2 for a user error,
+    3 when a peer is missing or fails."""
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if args is None else args)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        ros_args = argv[i:]
+    parser = build_parser()
+    ns = parser.parse_args(remove_ros_args(argv)[1:])
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        out = play(ns.bag, ns.rate, ns.loop, ns.topics, ns.execute, ns.timeout, max_loops=ns.max_loops,
+                   wait_for_subscribers=ns.wait_subscribers, start_delay_s=ns.start_delay, peer_wait=ns.peer_wait,
+                   sim=ns.sim, ros_args=ros_args or None)
+    except (PlaybackError, ValueError, FileNotFoundError) as exc:
+        print(f"difftransfer-player: error: {exc}", file=sys.stderr)
+        return 2
+    except (PeerError, BagError) as exc:
+        print(f"difftransfer-player: error: {exc}", file=sys.stderr)
+        return 3 if isinstance(exc, PeerError) else 2
+    except KeyboardInterrupt:
+        print("difftransfer-player: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(json.dumps(out) if ns.json else format_result(out), flush=True)
+    if out["mode"] == "execute":
+        return 0 if out["success"] else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,311 @@
+"""The bag recorder ``difftransfer_recorder``: record chosen topics, as raw CDR, into a new bag.
+
+Console script ``difftransfer-recorder [TOPIC ...] -o OUTPUT [--ros-args ...]``; the same as
+parameters: ``topics`` (string list; names are resolved in the node's namespace), ``output``
+(a new bag directory; an existing path is refused, never overwritten), ``poll_period_s``
+(how often the graph is checked for topics that have no publisher yet).
+
+A topic is subscribed once a publisher of it appears: its type comes from the graph, and the
+subscription's QoS matches the publishers (reliable unless one is best effort; transient_local
+when every publisher is latched, so that their history is recorded too). Messages are taken with
+``raw=True`` (the exact wire CDR, as ``ros2 bag record`` stores it) and written by
+:class:`ros_difftransfer.bags.RawBagWriter` with the receive time, the publishers' offered QoS
+profiles, the ros2msg definition and the RIHS01 type hash. On SIGINT or SIGTERM the recorder
+first takes what its subscriptions still hold, then closes the bag (MCAP summary, footer,
+metadata.yaml); a context shutdown closes it too. A bag whose recorder was killed is still read
+up to its last complete chunk by :mod:`ros_difftransfer.bags`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ros_difftransfer.bags import BagError, RawBagWriter
+from ros_difftransfer.nodes.common import declare
+
+RECORDER_NODE = "difftransfer_recorder"
+#: Subscription history: enough for bursts (a whole replay) and for latched publishers' history.
+SUBSCRIPTION_DEPTH = 1000
+
+PARAMETERS = {
+    "topics": ([], "topic names to record (relative names resolve in this node's namespace)"),
+    "output": ("", "the bag directory to create (refused if it exists)"),
+    "poll_period_s": (0.5, "seconds between looks at the graph for topics not yet subscribed"),
+}
+
+__all__ = ["RECORDER_NODE", "RecorderNode", "main", "offered_qos", "subscription_qos"]
+
+
+def _qos_time(duration: Any) -> Any:
+    from rosbags.interfaces import QosTime
+
+    sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+    return QosTime(sec, nsec)
+
+
+def offered_qos(profile: Any) -> Any:
+    """A publisher's rclpy QoSProfile (from the graph) as a rosbags ``Qos`` for the bag's metadata.
+
+    Recorded as the graph reports it, as ``ros2 bag record`` does."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+
+    def enum(cls: Any, value: Any) -> Any:
+        try:
+            return cls(int(value))
+        except ValueError:
+            return cls.UNKNOWN
+
+    return Qos(enum(QosHistory, profile.history), int(profile.depth), enum(QosReliability, profile.reliability),
+               enum(QosDurability, profile.durability), _qos_time(profile.deadline), _qos_time(profile.lifespan),
+               enum(QosLiveliness, profile.liveliness), _qos_time(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(profiles: list[Any]) -> Any:
+    """The recorder's QoS for a topic whose publishers offer ``profiles`` (rclpy QoSProfiles)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+    latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _find_msg_file(msgtype: str) -> Path | None:
+    """The installed ``share/<pkg>/msg/<Name>.msg`` of a type (AMENT_PREFIX_PATH, then this prefix)."""
+    pkg, _, name = msgtype.split("/")
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p] + [sys.prefix]
+    for prefix in prefixes:
+        path = Path(prefix) / "share" / pkg / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path
+    return None
+
+
+def _add_topic(writer: RawBagWriter, topic: str, msgtype: str, profiles: list[Any]) -> None:
+    """Declare ``topic`` in the bag with the publishers' offered QoS profiles.
+
+    RawBagWriter takes per-topic QoS and extra definitions only at construction, and topics
+    appear here one by one; until it takes them in add_topic, they go into its tables."""
+    writer._qos[topic] = profiles  # noqa: SLF001 - see the docstring
+    try:
+        writer.add_topic(topic, msgtype)
+    except ValueError as exc:
+        path = _find_msg_file(msgtype) if "unknown message type" in str(exc) else None
+        if path is None:
+            raise
+        writer._msgdefs[msgtype] = path.read_text(encoding="utf-8")  # noqa: SLF001
+        writer.add_topic(topic, msgtype)
+
+
+class RecorderNode(Node):
+    """Records the ``topics`` parameter's topics into the ``output`` bag (module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(RECORDER_NODE, **kwargs)
+        values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
+        wanted = [t for t in (str(v).strip() for v in values["topics"]) if t]
+        if not wanted:
+            raise ValueError("no topics to record: pass topic names (difftransfer-recorder TOPIC ... -o BAG) "
+                             "or set the parameter `topics`")
+        self.wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in wanted))
+        output = str(values["output"] or "").strip()
+        if not output:
+            raise ValueError("no output bag: pass -o BAG or set the parameter `output` to a new directory")
+        period = float(values["poll_period_s"])
+        if not period > 0:
+            raise ValueError(f"poll_period_s must be > 0, got {period}")
+        self.output = Path(output)
+        self._lock = threading.Lock()
+        self._subs: dict[str, Any] = {}
+        self._failed: dict[str, str] = {}
+        self._last_ns = 0
+        self._final_counts: dict[str, int] = {}
+        self._timer: Any = None
+        self.writer: RawBagWriter | None = RawBagWriter(
+            self.output, custom_data={"ros_difftransfer.kind": "recording"})
+        self.writer.open()  # claims the path now (FileExistsError for an existing one)
+        try:
+            self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.output}")
+            self._discover()
+            self._timer = self.create_timer(period, self._discover)
+        except BaseException:
+            self.close()  # nobody else can: the node was never built
+            raise
+
+    # ------------------------------------------------------------------ discovery
+
+    def _discover(self) -> None:
+        pending = [t for t in self.wanted if t not in self._subs]
+        if not pending:
+            if self._timer is not None:
+                self._timer.cancel()
+            return
+        types = dict(self.get_topic_names_and_types())
+        for topic in pending:
+            if topic not in types:
+                continue
+            infos = [i for i in self.get_publishers_info_by_topic(topic)]
+            if not infos:
+                continue
+            names = sorted({i.topic_type for i in infos})
+            try:
+                if len(names) != 1:
+                    raise ValueError(f"its publishers disagree on the type ({', '.join(names)})")
+                msgtype = names[0]
+                pkg, kind, name = msgtype.split("/")
+                try:
+                    cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+                except (ImportError, AttributeError) as exc:
+                    raise ValueError(f"the Python message class of {msgtype} is not installed ({exc})") from None
+                profiles = [i.qos_profile for i in infos]
+                with self._lock:
+                    if self.writer is None:
+                        return
+                    _add_topic(self.writer, topic, msgtype, [offered_qos(p) for p in profiles])
+                qos = subscription_qos(profiles)
+                self._subs[topic] = self.create_subscription(
+                    cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
+            except (ValueError, BagError) as exc:
+                if self._failed.get(topic) != str(exc):
+                    self._failed[topic] = str(exc)
+                    self.get_logger().error(f"cannot record {topic}: {exc}")
+                continue
+            self._failed.pop(topic, None)
+            self.get_logger().info(f"subscribed to {topic} [{msgtype}] "
+                                   f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    # ------------------------------------------------------------------ recording
+
+    def _on_message(self, topic: str, raw: bytes) -> None:
+        with self._lock:
+            if self.writer is None:
+                return
+            # Receive time, kept non-decreasing so that the bag is written in time order.
+            ts = max(time.time_ns(), self._last_ns)
+            self._last_ns = ts
+            self.writer.write(topic, ts, raw)
+
+    def drain(self, executor: Any, quiet_s: float = 0.2, limit_s: float = 3.0) -> None:
+        """Take the messages the subscriptions still hold (until none came for ``quiet_s``)."""
+        deadline = time.monotonic() + limit_s
+        last, quiet_since = -1, time.monotonic()
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+            total = sum(self.counts.values())
+            if total != last:
+                last, quiet_since = total, time.monotonic()
+            elif time.monotonic() - quiet_since >= quiet_s:
+                break
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self.writer.counts) if self.writer is not None else dict(self._final_counts)
+
+    def close(self) -> Path | None:
+        """Finalize the bag (idempotent); called by :func:`run` (or common.spin) after the executor stopped."""
+        with self._lock:
+            writer, self.writer = self.writer, None
+        if writer is None:
+            return None
+        self._final_counts = dict(writer.counts)
+        path = writer.close()
+        total = sum(self._final_counts.values())
+        text = (f"closed {path}: {total} messages ("
+                + ", ".join(f"{t} {n}" for t, n in self._final_counts.items()) + ")")
+        missing = [t for t in self.wanted if t not in self._final_counts]
+        if missing:
+            text += f"; never published: {', '.join(missing)}"
+        # After SIGINT/SIGTERM the context is gone and the logger cannot reach rosout: plain stderr.
+        print(f"[INFO] [{time.time():.9f}] [{self.get_name()}]: {text}", file=sys.stderr, flush=True)
+        return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="difftransfer-recorder", description=__doc__.splitlines()[0])
+    p.add_argument("topics", nargs="*", help="topics to record (or the parameter `topics`)")
+    p.add_argument("-o", "--output", default=None, help="the bag directory to create (or the parameter `output`)")
+    return p
+
+
+def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
+        stop: threading.Event | None = None) -> int:
+    """Run a RecorderNode until SIGINT/SIGTERM (or ``stop``), then drain and close its bag.
+
+    Unlike common.spin, the signals only set a flag: the executor then takes what the
+    subscriptions already hold (messages the publishers saw acknowledged) before the bag is
+    closed and the context shut down. Returns 0, or 1 when the node could not start."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from ros_difftransfer.nodes.common import die_with_parent
+
+    if not die_with_parent():
+        return 1
+    stop = stop or threading.Event()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = {}
+    if main_thread:
+        previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = RecorderNode(parameter_overrides=list(overrides or []))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+            node.drain(executor)
+        except ExternalShutdownException:
+            pass  # the context was shut down: close what was recorded
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+    except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
+        (node.get_logger() if node is not None else rclpy.logging.get_logger(RECORDER_NODE)).fatal(
+            f"{type(exc).__name__}: {exc}")
+        code = 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``difftransfer-recorder``; ``args`` is a full argv (program name first).
+
+    Exit status 0 after SIGINT/SIGTERM with the bag closed, 1 when it could not start
+    (existing output, no topics)."""
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if args is None else args)
+    ns = build_parser().parse_args(remove_ros_args(argv)[1:])
+    overrides = []
+    if ns.topics:
+        overrides.append(Parameter("topics", Parameter.Type.STRING_ARRAY, list(ns.topics)))
+    if ns.output:
+        overrides.append(Parameter("output", Parameter.Type.STRING, str(ns.output)))
+    return run(overrides, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
