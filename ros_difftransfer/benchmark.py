@@ -85,7 +85,7 @@ def _one_run(job: tuple[str, str, int, int]) -> dict[str, Any]:
 def bench_methods(names: list[str], seeds: int, methods: tuple[str, ...], jobs: int, out: Path,
                   budget: int = 0) -> list[dict[str, Any]]:
     """Every (task, method, seed) run on the hard targets, `jobs` processes at a time."""
-    work = [(n, m, s, budget) for n in names for m in methods for s in range(seeds)]
+    work = [(n, m, s, budget) for m in methods for n in names for s in range(seeds)]
     results = []
     with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("w") as fh:
         for r in pool.map(_one_run, work):
