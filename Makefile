@@ -33,7 +33,7 @@ $(VENV)/.interfaces: $(VENV)/.deps $(shell find msgs_schemas -type f 2>/dev/null
 	touch $@
 
 demo: venv interfaces
-	$(VENV)/bin/difftransfer demo
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/difftransfer demo
 
 test: venv interfaces
 	$(VENV)/bin/python -m pytest -q

@@ -97,13 +97,57 @@ def cmd_demos(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """The main job: bring the three nodes up, request a transfer by service, print it, stop."""
     from ros_difftransfer.tasks import get_task
 
     task = get_task("close_grill")
-    ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0,
-                            budget=0, source=None, out=args.out, json=False, via_ros=False, timeout=0)
-    print(f"Diff-Transfer on {task.name}: {task.description}")
-    return cmd_transfer(ns)
+    print(f"Diff-Transfer on {task.name} to its default target: {task.description}", flush=True)
+    if args.in_process:
+        ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0,
+                                budget=0, source=None, out=args.out, json=False, via_ros=False, timeout=0)
+        return cmd_transfer(ns)
+    from ros_difftransfer.nodes.launch import start, transfer_via_ros
+
+    with start() as nodes:
+        print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by service", flush=True)
+        out = transfer_via_ros(task.name, list(task.hard_target), "diff-transfer", 0, 0, "", timeout=1800.0)
+    _print_result(out)
+    return 0 if out["success"] else 1
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    from ros_difftransfer.nodes.launch import up
+
+    return up(args.nodes or None, args.params_file)
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from ros_difftransfer.nodes.launch import graph
+
+    print(graph(timeout=args.timeout))
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ros_difftransfer.nodes.launch import run_node
+
+    return run_node(args.node, args.ros_args)
+
+
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    from ros_difftransfer.bags import bag_info, format_bag_info
+
+    info = bag_info(args.bag)
+    _print_json(info) if args.json else print(format_bag_info(info))
+    return 0
+
+
+def cmd_bag_play(args: argparse.Namespace) -> int:
+    from ros_difftransfer.nodes.player_node import format_result, play
+
+    out = play(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, execute=args.execute, timeout=args.timeout)
+    _print_json(out) if args.json else print(format_result(out))
+    return 0 if out.get("success", True) else 1
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -117,8 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="difftransfer", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    s = sub.add_parser("demo", help="the main job: Diff-Transfer on Close Grill to its default target")
-    s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
+    s = sub.add_parser("demo", help="the main job: Diff-Transfer on Close Grill to its default target, via the nodes")
+    s.add_argument("--out", type=Path, default=None, help="directory for the result bag (with --in-process)")
+    s.add_argument("--in-process", action="store_true", help="run the library in this process, without ROS")
     s.set_defaults(fn=cmd_demo)
 
     from ros_difftransfer.run import METHODS
@@ -148,6 +193,36 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
     s.set_defaults(fn=cmd_demos)
 
+    s = sub.add_parser("up", help="start the sim, transfer and planner nodes; Ctrl-C stops them")
+    s.add_argument("--nodes", nargs="*", choices=("sim", "transfer", "planner"))
+    s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
+    s.set_defaults(fn=cmd_up)
+
+    s = sub.add_parser("graph", help="list the ROS graph: nodes, topics, services, actions")
+    s.add_argument("--timeout", type=float, default=5.0)
+    s.set_defaults(fn=cmd_graph)
+
+    s = sub.add_parser("run", help="run one node in this process (sim, transfer, planner)")
+    s.add_argument("node", help="sim, transfer or planner")
+    s.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ...")
+    s.set_defaults(fn=cmd_run)
+
+    s = sub.add_parser("bag", help="rosbag2 MCAP bags: info, play")
+    bag = s.add_subparsers(dest="bag_command", required=True, parser_class=_Parser)
+    b = bag.add_parser("info", help="topics, types, counts and duration, like `ros2 bag info`")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(fn=cmd_bag_info)
+    b = bag.add_parser("play", help="republish a bag with its recorded timing, or --execute its actions")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--rate", type=float, default=1.0)
+    b.add_argument("--loop", action="store_true")
+    b.add_argument("--topics", nargs="*", default=None)
+    b.add_argument("--execute", action="store_true", help="send the recorded actions to the sim node, report d")
+    b.add_argument("--timeout", type=float, default=120.0)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(fn=cmd_bag_play)
+
     s = sub.add_parser("bench", help="benchmarks that print figures")
     s.add_argument("what", choices=("core", "methods"))
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
@@ -169,6 +244,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, FileExistsError) as e:
         print(f"difftransfer: error: {e}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # BagError, a missing ROS peer (PeerError), a transfer the nodes refused
+        print(f"difftransfer: error: {e}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("difftransfer: interrupted", file=sys.stderr)
         return 130
