@@ -76,7 +76,9 @@ class PathSearchConfig:
     untouched object costs about λ_t = 1, one hop's worth of distance²); `c_t` is then the
     normalised loss of a typical successful hop. `learning_rate`, `eps_t` (0: the task's
     default) and `knots` belong to the transfer step; they live here so one config records
-    the run.
+    the run. `target_first`: when Δs_target is among a sub-task's candidates it is tried
+    before the Q-ranked ones (a goal bias): Q depends on x alone, so one failed attempt at the
+    target from far away would otherwise rank the target low from every later, nearer sub-task.
     """
 
     n_candidates: int = 8
@@ -100,6 +102,7 @@ class PathSearchConfig:
     learning_rate: float = 0.02
     eps_t: float = 0.0
     knots: int = 16
+    target_first: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -312,6 +315,9 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
             continue
         estimates = planner.estimate(np.array(frame.candidates))
         k = int(np.argmin(estimates))
+        if config.target_first:
+            at_target = [i for i, c in enumerate(frame.candidates) if scaled_norm(c - target, scale) <= config.eps_pose]
+            k = at_target[0] if at_target else k
         x = frame.candidates.pop(k)
         max_iterations = min(config.n_epoch, budget_left)
         outcome = hop_fn(frame.actions.copy(), x.copy(), max_iterations)

@@ -135,7 +135,7 @@ def test_reaches_target_on_free_space_and_warm_starts_every_hop() -> None:
 
 def test_first_candidate_tried_has_lowest_q_and_each_pick_is_rescored(estimates) -> None:
     hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
-    result = run(hop)
+    result = run(hop, FAST.with_(target_first=False))
     assert result.success
     assert len(estimates) == len(result.hops) == len(hop.calls)
     for (candidates, values), log in zip(estimates, result.hops):
@@ -367,3 +367,15 @@ def test_config_records_everything_and_validates() -> None:
         PathSearchConfig(n_candidates=0)
     with pytest.raises(ValueError, match="scale"):
         PathSearchConfig(scale=(0.1, 0.1, 0.0, 0.5, 0.5, 0.5))
+
+
+@pytest.mark.parametrize("target_first", [True, False])
+def test_target_within_reach_is_tried_before_the_q_ranked_candidates(monkeypatch, target_first: bool) -> None:
+    # a Q that ranks the target itself worst of all, as one early failure there can make it
+    monkeypatch.setattr(qn.QPlanner, "estimate", lambda self, xs: np.array(
+        [100.0 if dist(x, TARGET) <= FAST.eps_pose else dist(x, TARGET) for x in np.atleast_2d(xs)]))
+    hop = StandIn()
+    result = run(hop, FAST.with_(target_first=target_first, budget=400, max_depth=12))
+    assert result.success == target_first
+    tried_target = [h for h in result.hops if dist(h.delta, TARGET) <= FAST.eps_pose]
+    assert bool(tried_target) == target_first

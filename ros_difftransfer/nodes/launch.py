@@ -80,15 +80,17 @@ _counter = itertools.count()
 
 
 @contextlib.contextmanager
-def ros_node(name: str) -> Iterator[tuple[Any, Any]]:
-    """A short-lived node in a private context (no signal handlers), with its executor."""
+def ros_node(name: str, domain_id: int | None = None) -> Iterator[tuple[Any, Any]]:
+    """A short-lived node in a private context (no signal handlers), with its executor.
+
+    ``domain_id`` None: ROS_DOMAIN_ID of this process."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     context = Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
     try:
         node = rclpy.create_node(f"{name}_{os.getpid()}_{next(_counter)}", context=context,
@@ -128,9 +130,11 @@ def ready_endpoints(key: str) -> list[tuple[str, str, Any]]:
 class NodeProcesses:
     """Node processes started by :func:`start`; a context manager that stops them on exit."""
 
-    def __init__(self, procs: dict[str, subprocess.Popen], logs: dict[str, Path | None]) -> None:
+    def __init__(self, procs: dict[str, subprocess.Popen], logs: dict[str, Path | None],
+                 domain_id: int | None = None) -> None:
         self.procs = procs
         self.logs = logs
+        self.domain_id = domain_id  # the nodes' DDS domain when it is not this process's
         self.ready_s: float | None = None
 
     def __enter__(self) -> NodeProcesses:
@@ -165,7 +169,7 @@ class NodeProcesses:
 
         t0 = time.monotonic()
         deadline = t0 + timeout
-        with ros_node("difftransfer_up") as (node, _executor):
+        with ros_node("difftransfer_up", self.domain_id) as (node, _executor):
             for key in self.procs:
                 for kind, name, typ in ready_endpoints(key):
                     client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
@@ -209,7 +213,8 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
     """Start nodes (default: all three) as subprocesses; wait until ready unless ``ready_timeout`` is None.
 
     ``params_file`` defaults to the package's config/params.yaml. With ``log_dir`` each node's
-    output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr.
+    output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr. ``env`` adds
+    to the children's environment; a ROS_DOMAIN_ID there is also where readiness is checked.
     """
     keys = [node_key(n) for n in (nodes or ORDER)]
     keys = [k for k in ORDER if k in keys]
@@ -237,7 +242,8 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
                                       start_new_session=True)
         if out is not None:
             out.close()
-    group = NodeProcesses(procs, logs)
+    domain = (env or {}).get("ROS_DOMAIN_ID")
+    group = NodeProcesses(procs, logs, int(domain) if domain not in (None, "") else None)
     if ready_timeout is not None:
         try:
             group.wait_ready(ready_timeout)

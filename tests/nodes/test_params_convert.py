@@ -1,0 +1,124 @@
+"""config/params.yaml against the nodes' declared parameters, and the message conversions.
+
+No DDS traffic: only message classes and the node modules' parameter tables.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from ros_support import REPO, SKIP_REASON, TASK
+
+pytestmark = pytest.mark.ros
+if SKIP_REASON:
+    pytest.skip(SKIP_REASON, allow_module_level=True)
+
+from ros_difftransfer.nodes import convert  # noqa: E402
+from ros_difftransfer.tasks import get_task  # noqa: E402
+
+
+def _declared() -> dict[str, dict]:
+    from ros_difftransfer.nodes import planner_node, sim_node, transfer_node
+
+    return {
+        "difftransfer_sim": {k: v for k, (v, _) in sim_node.PARAMETERS.items()},
+        "difftransfer_transfer": {k: v for k, (v, _) in transfer_node.PARAMETERS.items()},
+        "difftransfer_planner": {**planner_node.config_defaults(),
+                                 **{k: v for k, (v, _) in planner_node.NODE_PARAMETERS.items()}},
+    }
+
+
+def test_params_yaml_is_generated_from_the_declared_parameters():
+    from ros_difftransfer.nodes.params import params_yaml
+
+    assert (REPO / "config" / "params.yaml").read_text() == params_yaml(), (
+        "config/params.yaml is stale: regenerate it with `python -m ros_difftransfer.nodes.params`")
+
+
+def test_params_yaml_holds_every_parameter_with_its_default():
+    params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
+    declared = _declared()
+    assert params.keys() == declared.keys()
+    for node, defaults in declared.items():
+        values = params[node]["ros__parameters"]
+        assert values.keys() == defaults.keys(), node
+        for name, default in defaults.items():
+            assert values[name] == default, (node, name)
+            # ROS refuses an integer for a double parameter: floats must be written as floats.
+            assert type(values[name]) is type(default) or (isinstance(default, list) and not default), (node, name)
+
+
+def test_every_path_search_hyper_parameter_is_a_planner_parameter():
+    import dataclasses
+
+    from ros_difftransfer.nodes.planner_node import config_defaults
+    from ros_difftransfer.path_search import PathSearchConfig
+
+    assert set(config_defaults()) == {f.name for f in dataclasses.fields(PathSearchConfig)}
+
+
+def test_action_sequence_round_trip():
+    from ros_difftransfer.demos import load_source
+
+    record = load_source(get_task(TASK))
+    msg = convert.record_to_msg(record)
+    assert msg.steps == record.steps and len(msg.actuator_targets) == record.actuator_targets.size
+    assert convert.msg_to_record(msg) == record
+    task, actions, delta = convert.actions_from_msg(msg)
+    assert task.name == TASK and np.array_equal(actions, record.actuator_targets) and np.array_equal(delta, record.delta)
+    view = convert.from_f64(msg.actuator_targets)
+    assert view.dtype == np.float64 and not view.flags.owndata  # read back without a copy
+
+
+@pytest.mark.parametrize("change, fragment", [
+    ({"task": "open_fridge"}, "unknown task"),
+    ({"task": ""}, "no task given"),
+    ({"delta": [0.0] * 5}, "6 values"),
+    ({"delta": [math.nan] + [0.0] * 5}, "finite"),
+    ({"delta": [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]}, "outside the bounds"),
+    ({"actuator_targets": [], "steps": 0}, "empty"),
+    ({"steps": 149}, "needs T x m"),
+    ({"actuator_targets": [0.0] * 7}, "needs T x m"),
+    ({"actuator_targets": [math.inf] * (150 * 7)}, "finite"),
+    ({"joint_names": ["a"] * 7}, "joint_names"),
+    ({"initial_qpos": [0.0] * 7}, "home posture"),
+    ({"initial_qvel": [1.0] * 7}, "at rest"),
+])
+def test_malformed_action_sequences_are_refused_with_a_message(change, fragment):
+    from ros_difftransfer.demos import load_source
+
+    msg = convert.record_to_msg(load_source(get_task(TASK)))
+    for key, value in change.items():
+        setattr(msg, key, convert.f64(value) if key in ("delta", "actuator_targets", "initial_qpos", "initial_qvel")
+                else value)
+    with pytest.raises(ValueError, match=fragment):
+        convert.actions_from_msg(msg)
+
+
+def test_path_hop_and_path_messages():
+    from ros_difftransfer.path_search import HopLog
+
+    hop = HopLog(hop_index=3, delta=np.arange(6) * 0.01, iterations=7, loss=0.5, distance=0.7, accepted=True,
+                 q_value=-1.5, depth=2)
+    msg = convert.hop_to_msg(hop)
+    back = convert.hop_from_msg(msg)
+    assert (back.hop_index, back.iterations, back.loss, back.distance, back.accepted, back.q_value) == (3, 7, 0.5, 0.7,
+                                                                                                       True, -1.5)
+    assert np.array_equal(back.delta, hop.delta)
+    path = convert.path_msg(TASK, "diff-transfer", [0.1] * 6, [hop, hop])
+    assert [h.hop_index for h in path.hops] == [3, 3] and list(path.delta_target) == [0.1] * 6
+
+
+def test_status_constants_agree_with_the_interfaces():
+    from difftransfer_interfaces.action import Transfer
+    from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep, TransferToDelta
+
+    for srv in (Rollout, RolloutGrad, TransferStep, TransferToDelta):
+        r = srv.Response
+        assert (r.STATUS_OK, r.STATUS_FAILED, r.STATUS_INVALID, r.STATUS_BUSY) == (
+            convert.STATUS_OK, convert.STATUS_FAILED, convert.STATUS_INVALID, convert.STATUS_BUSY)
+    assert Transfer.Result.STATUS_CANCELED == convert.STATUS_CANCELED
+    assert (Transfer.Result.STATUS_OK, Transfer.Result.STATUS_BUSY) == (convert.STATUS_OK, convert.STATUS_BUSY)
