@@ -108,7 +108,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return cmd_transfer(ns)
     from ros_difftransfer.nodes.launch import start, transfer_via_ros
 
-    with start() as nodes:
+    with start(ready_timeout=None) as nodes:
         print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by service", flush=True)
         out = transfer_via_ros(task.name, list(task.hard_target), "diff-transfer", 0, 0, "", timeout=1800.0)
     _print_result(out)
