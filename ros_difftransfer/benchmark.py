@@ -3,6 +3,8 @@
 - `core`: per task, compile seconds (forward, gradient), forward control steps per second,
   milliseconds per value_and_grad, the vmap speed-up over a loop, and transfer_step wall time
   on the small Δs of the tests.
+- `nodes`: per-iteration cost of transfer_step through the nodes against in-process, and the
+  nodes' start-up time (`difftransfer up`'s).
 - `methods`: tasks x seeds x {diff-transfer, direct, linear, lambda0} on the default hard
   targets: success rate, N̄ ± σ, d̄ ± σ, wall time; each run's JSON line to a file.
 """
@@ -69,6 +71,51 @@ def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
     return rows
 
 
+def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]:
+    """Per-iteration cost of transfer_step through the nodes (transfer node, every gradient from
+    the sim node) against the in-process library, in one run; and the nodes' start-up time."""
+    from difftransfer_interfaces.srv import TransferStep
+
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.nodes.convert import actions_msg
+    from ros_difftransfer.nodes.launch import _call, ros_node, start
+    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.transfer_step import transfer_step
+
+    task = get_task(name)
+    source = load_source(task).actuator_targets
+    delta = np.clip(SMALL_DELTA, *task.bounds)
+    sim = get_simulator(name)
+
+    def local(n: int) -> float:
+        t0 = time.perf_counter()
+        r = transfer_step(sim, source, delta, n_epoch=n, eps_t=1e-12)
+        assert r.iterations == n
+        return time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    with start(ready_timeout=None) as nodes, ros_node("difftransfer_bench") as (node, executor):
+        ready = nodes.wait_ready(900.0)
+        startup = time.perf_counter() - t0
+
+        def remote(n: int) -> float:
+            req = TransferStep.Request(initial=actions_msg(task, source, np.zeros(6)), delta_next=list(delta),
+                                       n_epoch=n, learning_rate=0.0, eps_t=1e-12, knots=0)
+            t = time.perf_counter()
+            res = _call(node, executor, TransferStep, "/difftransfer_transfer/transfer_step", req, 900.0, 30.0)
+            if res is None or res.iterations != n:
+                raise RuntimeError(f"transfer node did not answer with {n} iterations: {res}")
+            return time.perf_counter() - t
+
+        local(2), remote(2)  # compile both sides
+        t_local, t_remote = local(iterations), remote(iterations)
+    row = {"task": name, "iterations": iterations, "ms_per_iteration_local": round(1000 * t_local / iterations, 1),
+           "ms_per_iteration_nodes": round(1000 * t_remote / iterations, 1), "ratio": round(t_remote / t_local, 3),
+           "nodes_ready_s": round(ready, 2), "start_to_ready_s": round(startup, 2)}
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def _one_run(job: tuple[str, str, int, int]) -> dict[str, Any]:
     from ros_difftransfer.path_search import PathSearchConfig
     from ros_difftransfer.run import run_transfer
@@ -116,6 +163,9 @@ def main(what: str, names: list[str], seeds: int = 5, jobs: int | None = None, o
          methods: tuple[str, ...] = ("diff-transfer", "direct", "linear", "lambda0")) -> int:
     if what == "core":
         bench_core(names)
+        return 0
+    if what == "nodes":
+        bench_nodes(names[0] if len(names) == 1 else "open_door")
         return 0
     jobs = jobs or max(1, (os.cpu_count() or 2) // 2)
     path = Path(out or "bench_methods.jsonl")

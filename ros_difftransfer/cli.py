@@ -224,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "methods"))
+    s.add_argument("what", choices=("core", "nodes", "methods"))
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5)
     s.add_argument("--methods", nargs="*", choices=METHODS, default=list(METHODS))
