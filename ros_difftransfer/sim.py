@@ -136,6 +136,16 @@ def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray) -> mjx.Data:
     return mjx.step(m, d.replace(ctrl=a))
 
 
+def check_actions(task: Task, actions: np.ndarray, steps: int, dof: int) -> np.ndarray:
+    """`actions` as a finite float64 (T, m) array, or ValueError saying what is wrong."""
+    arr = np.asarray(actions, dtype=float)
+    if arr.shape != (steps, dof):
+        raise ValueError(f"actions for {task.name} must be T x m = {steps} x {dof}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("actions must be finite (found NaN or Inf)")
+    return arr
+
+
 class Simulator:
     """The compiled MJX functions of one task: rollout, value_and_grad, and their vmapped forms.
 
@@ -186,12 +196,7 @@ class Simulator:
         return self._d0.replace(qpos=q, ctrl=jnp.asarray(robot_q0, float))
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
-        arr = np.asarray(actions, dtype=float)
-        if arr.shape != (self.T, self.m):
-            raise ValueError(f"actions for {self.task.name} must be T x m = {self.T} x {self.m}, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError("actions must be finite (found NaN or Inf)")
-        return arr
+        return check_actions(self.task, actions, self.T, self.m)
 
     def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
         """Simulate A at Δs: the trajectory per control step and L_task."""

@@ -80,20 +80,24 @@ _counter = itertools.count()
 
 
 @contextlib.contextmanager
-def ros_node(name: str, domain_id: int | None = None) -> Iterator[tuple[Any, Any]]:
+def ros_node(name: str, domain_id: int | None = None, *, ros_args: Sequence[str] | None = None,
+             unique: bool = True) -> Iterator[tuple[Any, Any]]:
     """A short-lived node in a private context (no signal handlers), with its executor.
 
-    ``domain_id`` None: ROS_DOMAIN_ID of this process."""
+    ``domain_id`` None: ROS_DOMAIN_ID of this process. ``ros_args``: ``--ros-args ...`` for the
+    context. ``unique``: suffix the name with the pid and a counter (a helper node), else use
+    ``name`` as it is (a node that others look up by name)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    args = None if ros_args is None else [name, *ros_args]
+    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
     try:
-        node = rclpy.create_node(f"{name}_{os.getpid()}_{next(_counter)}", context=context,
+        node = rclpy.create_node(f"{name}_{os.getpid()}_{next(_counter)}" if unique else name, context=context,
                                  start_parameter_services=False, enable_rosout=False)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

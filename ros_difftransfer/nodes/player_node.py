@@ -32,7 +32,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
@@ -78,29 +78,11 @@ def qos_profile(qos: PlaybackQos) -> Any:
 _counter = itertools.count()
 
 
-@contextlib.contextmanager
-def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> Iterator[tuple[Any, Any]]:
+def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> contextlib.AbstractContextManager:
     """The player's node in a private context (no signal handlers) and its executor."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    from ros_difftransfer.nodes.launch import ros_node
 
-    context = Context()
-    args = None if ros_args is None else ["difftransfer-player", *ros_args]
-    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
-    try:
-        node = rclpy.create_node(PLAYER_NODE, context=context, start_parameter_services=False, enable_rosout=False)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        yield node, executor
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=0)
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
+    return ros_node(PLAYER_NODE, domain_id, ros_args=ros_args, unique=False)
 
 
 def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> bool:

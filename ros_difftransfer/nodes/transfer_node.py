@@ -43,7 +43,7 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
 )
-from ros_difftransfer.sim import Trajectory, load_model
+from ros_difftransfer.sim import Trajectory, check_actions, load_model
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task, validate_delta
 from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_LEARNING_RATE, DEFAULT_N_EPOCH, transfer_step
 
@@ -81,12 +81,7 @@ class RemoteSimulator:
         self.calls = 0
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
-        arr = np.asarray(actions, dtype=float)
-        if arr.shape != (self.T, self.m):
-            raise ValueError(f"actions for {self.task.name} must be T x m = {self.T} x {self.m}, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError("actions must be finite (found NaN or Inf)")
-        return arr
+        return check_actions(self.task, actions, self.T, self.m)
 
     def _call(self, client, request):
         self.calls += 1
