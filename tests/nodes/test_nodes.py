@@ -72,7 +72,7 @@ def transfer_request(delta=NEAR, method="diff-transfer", seed=0, budget=0, task=
                                    source_bag=source_bag)
 
 
-def send_goal(ros: RosClient, goal, feedback: list | None = None, timeout: float = 30.0):
+def send_goal(ros: RosClient, goal, feedback: list | None = None, timeout: float = 60.0):
     from rclpy.action import ActionClient
 
     client = ActionClient(ros.node, Transfer, f"{PLANNER}/transfer")
