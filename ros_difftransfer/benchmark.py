@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -131,17 +131,45 @@ def _one_run(job: tuple[str, str, int, int]) -> dict[str, Any]:
 
 def bench_methods(names: list[str], seeds: int, methods: tuple[str, ...], jobs: int, out: Path,
                   budget: int = 0) -> list[dict[str, Any]]:
-    """Every (task, method, seed) run on the hard targets, `jobs` processes at a time."""
-    work = [(n, m, s, budget) for m in methods for n in names for s in range(seeds)]
-    results = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("w") as fh:
-        for r in pool.map(_one_run, work):
-            fh.write(json.dumps(r) + "\n")
-            fh.flush()
-            results.append(r)
-            print(f"{r['task']:13s} {r['method']:13s} seed {r['seed']}: success {r['success']}  N {r['iterations']}  "
-                  f"d {r['distance']:.3g} {r['distance_unit']}  {r['wall_s']:.0f} s", flush=True)
+    """Every (task, method, seed) run on the hard targets, `jobs` processes at a time.
+
+    Each run's JSON line is appended to `out` as it finishes; runs already in `out` are kept and
+    not run again, so a table interrupted by a time limit resumes where it stopped."""
+    done = read_runs(out) if out.exists() else []
+    have = {(r["task"], r["method"], r["seed"]) for r in done}
+    work = [(n, m, s, budget) for m in methods for n in names for s in range(seeds) if (n, m, s) not in have]
+    results = [r for r in done if r["task"] in names and r["method"] in methods and r["seed"] < seeds]
+    if results:
+        print(f"{len(results)} runs already in {out}; {len(work)} to run", flush=True)
+    # One run per task first, in parallel: its compiles fill the persistent JAX cache, so the
+    # other processes load the executables instead of all compiling the same task at once.
+    # Direct runs are the short ones, so they do this and come last otherwise.
+    first: dict[str, tuple[str, str, int, int]] = {}
+    for w in sorted(work, key=lambda w: w[1] != "direct"):
+        first.setdefault(w[0], w)
+    rest = sorted((w for w in work if w not in first.values()), key=lambda w: w[1] == "direct")
+    phases = [list(first.values()), rest]
+    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh:
+        for phase in phases:
+            for fut in as_completed([pool.submit(_one_run, w) for w in phase]):
+                r = fut.result()
+                fh.write(json.dumps(r) + "\n")
+                fh.flush()
+                results.append(r)
+                print(f"{r['task']:13s} {r['method']:13s} seed {r['seed']}: success {r['success']}  N {r['iterations']}  "
+                      f"d {r['distance']:.3g} {r['distance_unit']}  {r['wall_s']:.0f} s", flush=True)
     return results
+
+
+def read_runs(path: Path) -> list[dict[str, Any]]:
+    """The runs of a `bench methods` JSON-lines file; a torn last line (a killed run) is skipped."""
+    runs = []
+    for line in path.read_text().splitlines():
+        try:
+            runs.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return runs
 
 
 def format_table(results: list[dict[str, Any]]) -> str:
