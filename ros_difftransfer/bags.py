@@ -110,6 +110,7 @@ TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[1] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
 _MSG_PACKAGE = "difftransfer_interfaces"
+ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_FOOTER = 0x01, 0x02
@@ -525,8 +526,21 @@ class _McapStorage(McapWriter):
         write_channel(self.chunk.bio, self.channels[-1], self.schemas)
 
 
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, _jazzy_distro(metadata))
+
+
+def _jazzy_distro(metadata: str) -> str:
+    """rosbags writes ``ros_distro: rosbags``; the bag's types and layout are Jazzy's."""
+    return metadata.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}")
+
+
 class _Writer(Writer):
     STORAGE_PLUGINS = {StoragePlugin.MCAP: _McapStorage}  # type: ignore[dict-item]
+
+    def close(self) -> None:
+        super().close()
+        self.metapath.write_text(_jazzy_distro(self.metapath.read_text("utf8")), "utf8")
 
 
 def _refuse_existing(path: Path) -> None:
@@ -572,8 +586,16 @@ class RawBagWriter:
         for topic, msgtype in (topics or {}).items():
             self.add_topic(topic, msgtype)
 
-    def add_topic(self, topic: str, msgtype: str, *, latched: bool | None = None) -> None:
-        """Declare a topic (before or after opening); its type must be resolvable."""
+    def add_topic(self, topic: str, msgtype: str, *, latched: bool | None = None,
+                  qos: Qos | Sequence[Qos] | None = None, msgdef: str | None = None) -> None:
+        """Declare a topic (before or after opening); its type must be resolvable.
+
+        ``qos`` gives the topic's offered profiles (as the constructor's ``qos`` does) and
+        ``msgdef`` the ``.msg`` text of a type that :func:`typestore` does not know."""
+        if qos is not None:
+            self._qos[topic] = qos
+        if msgdef is not None:
+            self._msgdefs.setdefault(msgtype, msgdef)
         if not isinstance(topic, str) or not topic.startswith("/"):
             raise ValueError(f"topic {topic!r} must be an absolute name starting with '/'")
         if topic in self._pending or topic in self._conns:

@@ -561,7 +561,11 @@ def test_raw_bag_writer(tmp_path: Path) -> None:
                 for t in meta["topics_with_message_count"]}
     assert by_topic[TOPIC_ACTIONS]["offered_qos_profiles"][0]["durability"] == "transient_local"
     assert by_topic[TOPIC_JOINT_STATES]["offered_qos_profiles"][0]["durability"] == "volatile"
+    assert meta["ros_distro"] == "jazzy"
     with (path / "rec_0.mcap").open("rb") as fh:
+        (record,) = [m for m in make_reader(fh).iter_metadata() if m.name == "rosbag2"]
+        assert "ros_distro: jazzy" in record.metadata["serialized_metadata"]
+        fh.seek(0)
         summary = make_reader(fh).get_summary()
     for ch in summary.channels.values():
         msgtype = summary.schemas[ch.schema_id].name
@@ -589,6 +593,19 @@ def test_raw_bag_writer_custom_msgdef(tmp_path: Path) -> None:
         (_, ch, _, msg), = list(reader.iter_decoded_messages())
     assert (msg.seq, msg.note) == (7, "hi")
     assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+
+
+def test_raw_bag_writer_add_topic_takes_qos_and_msgdef(tmp_path: Path) -> None:
+    """A recorder meets topics one by one: each brings its offered QoS and maybe a new type."""
+    with RawBagWriter(tmp_path / "late", {}) as w:
+        w.add_topic("/ping", "my_pkg/msg/Ping", qos=bags.make_qos(reliable=False, depth=3),
+                    msgdef="uint32 seq\nstring note\n")
+        w.write("/ping", START, b"\x00\x01\x00\x00" + (7).to_bytes(4, "little")
+                + (3).to_bytes(4, "little") + b"hi\x00")
+    meta = yaml.safe_load((tmp_path / "late" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    (topic,) = meta["topics_with_message_count"]
+    profile = topic["topic_metadata"]["offered_qos_profiles"][0]
+    assert topic["message_count"] == 1 and profile["reliability"] == "best_effort" and profile["depth"] == 3
 
 
 def test_raw_bag_writer_keeps_data_when_body_raises(tmp_path: Path) -> None:

@@ -96,19 +96,15 @@ def _find_msg_file(msgtype: str) -> Path | None:
 
 
 def _add_topic(writer: RawBagWriter, topic: str, msgtype: str, profiles: list[Any]) -> None:
-    """Declare ``topic`` in the bag with the publishers' offered QoS profiles.
-
-    RawBagWriter takes per-topic QoS and extra definitions only at construction, and topics
-    appear here one by one; until it takes them in add_topic, they go into its tables."""
-    writer._qos[topic] = profiles  # noqa: SLF001 - see the docstring
+    """Declare ``topic`` in the bag with the publishers' offered QoS profiles; a type the
+    bag's typestore does not know is read from its installed ``.msg`` file."""
     try:
-        writer.add_topic(topic, msgtype)
+        writer.add_topic(topic, msgtype, qos=profiles)
     except ValueError as exc:
         path = _find_msg_file(msgtype) if "unknown message type" in str(exc) else None
         if path is None:
             raise
-        writer._msgdefs[msgtype] = path.read_text(encoding="utf-8")  # noqa: SLF001
-        writer.add_topic(topic, msgtype)
+        writer.add_topic(topic, msgtype, qos=profiles, msgdef=path.read_text(encoding="utf-8"))
 
 
 class RecorderNode(Node):
