@@ -23,10 +23,10 @@
       <body name="drawer_middle" pos="0 0 0">
         <joint name="drawer_middle_slide"/>
         <geom name="drawer_middle_front" type="box" pos="-0.205 0 0" size="0.005 0.16 0.05" mass="1"/>
-        <geom name="drawer_middle_handle" type="capsule" fromto="-0.27 -0.06 0 -0.27 0.06 0" size="0.01"
+        <geom name="drawer_middle_handle" type="capsule" fromto="-0.29 -0.10 0 -0.29 0.10 0" size="0.01"
               mass="0.05" rgba="0.7 0.7 0.7 1" condim="1"/>
-        <geom name="handle_post_left" type="box" pos="-0.24 0.055 0" size="0.03 0.005 0.005" mass="0.01"/>
-        <geom name="handle_post_right" type="box" pos="-0.24 -0.055 0" size="0.03 0.005 0.005" mass="0.01"/>
+        <geom name="handle_post_left" type="box" pos="-0.25 0.095 0" size="0.04 0.005 0.005" mass="0.01"/>
+        <geom name="handle_post_right" type="box" pos="-0.25 -0.095 0" size="0.04 0.005 0.005" mass="0.01"/>
       </body>
       <body name="drawer_bottom" pos="0 0 -0.12">
         <joint name="drawer_bottom_slide"/>

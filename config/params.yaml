@@ -14,9 +14,9 @@ difftransfer_sim:
 difftransfer_transfer:
   ros__parameters:
     n_epoch: 60                          # Adam steps per transferStep when the request's n_epoch is 0
-    learning_rate: 0.02                  # Adam learning rate when the request's learning_rate is 0
+    learning_rate: 0.0                   # Adam learning rate when the request's learning_rate is 0; 0: the task's default
     knots: 16                            # knots of transfer_step's piecewise-linear action offset (T: plain T x m update)
-    eps_t: 0.0                           # ε_t (L_task at which a sub-task counts as reached) when the request's is 0; 0: the task's default (0.2 x success threshold)^2
+    eps_t: 0.0                           # ε_t (L_task at which a sub-task counts as reached) when the request's is 0; 0: the task's default (0.3 x success threshold)^2
     sim_timeout_s: 300.0                 # longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
     sim_node: /difftransfer_sim          # the sim node whose rollout and rollout_grad services are called
@@ -41,11 +41,12 @@ difftransfer_planner:
     n_epoch: 60                          # most iterations per hop
     max_depth: 64                        # most sub-tasks on one path
     scale: [0.1, 0.1, 0.1, 0.5236, 0.5236, 0.5236] # dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm
-    learning_rate: 0.02                  # transferStep's Adam learning rate
+    learning_rate: 0.0                   # transferStep's Adam learning rate; <= 0: the task's default
     eps_t: 0.0                           # transferStep's L_task threshold; <= 0: the task's default
     knots: 16                            # transferStep's piecewise-linear action basis
     target_first: true                   # PathSearchConfig.target_first
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop
+    sim_node: /difftransfer_sim          # the sim node whose rollout service gives the final actions' MJX d
     transfer_timeout_s: 900.0            # longest wait for one hop (one transferStep call), s
     peer_wait_s: 10.0                    # how long the transfer node's service may take to appear, s
     out_dir: ""                          # where result bags go (empty: the library's default)

@@ -75,7 +75,7 @@ class PathSearchConfig:
     L_task is divided by `loss_scale` (0: by 1; the runner sets it to the task's (goal - initial)², so an
     untouched object costs about λ_t = 1, one hop's worth of distance²); `c_t` is then the
     normalised loss of a typical successful hop. `learning_rate`, `eps_t` (0: the task's
-    default) and `knots` belong to the transfer step; they live here so one config records
+    defaults) and `knots` belong to the transfer step; they live here so one config records
     the run. `target_first`: when Δs_target is among a sub-task's candidates it is tried
     before the Q-ranked ones (a goal bias): Q depends on x alone, so one failed attempt at the
     target from far away would otherwise rank the target low from every later, nearer sub-task.
@@ -99,7 +99,7 @@ class PathSearchConfig:
     n_epoch: int = 60
     max_depth: int = 64
     scale: tuple[float, ...] = DEFAULT_SCALE
-    learning_rate: float = 0.02
+    learning_rate: float = 0.0
     eps_t: float = 0.0
     knots: int = 16
     target_first: bool = True
@@ -115,10 +115,10 @@ class PathSearchConfig:
         for name in ("pretrain_epochs", "finetune_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("eps_sample", "lr_pretrain", "lr_finetune", "learning_rate"):
+        for name in ("eps_sample", "lr_pretrain", "lr_finetune"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"PathSearchConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "loss_scale"):
+        for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "loss_scale", "learning_rate"):
             if not float(getattr(self, name)) >= 0:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
         if not self.hidden or min(self.hidden) < 1:

@@ -87,11 +87,13 @@ class RunResult:
 
 
 def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> PathSearchConfig:
-    """The run's hyper-parameters: defaults, the task's ε_t when unset, L_task's scale in the
+    """The run's hyper-parameters: defaults, the task's ε_t and learning rate when unset, L_task's scale in the
     reward (an untouched object costs 1), λ_t = 0 for lambda0."""
     cfg = config or PathSearchConfig()
     if cfg.eps_t <= 0:
         cfg = dataclasses.replace(cfg, eps_t=default_eps_t(task))
+    if cfg.learning_rate <= 0:
+        cfg = dataclasses.replace(cfg, learning_rate=task.learning_rate)
     if cfg.loss_scale <= 0:
         cfg = dataclasses.replace(cfg, loss_scale=(task.goal - task.initial) ** 2)
     if method == "lambda0":
@@ -146,8 +148,12 @@ def run_transfer(
     should_stop: Callable[[], bool] | None = None,
     out_dir: str | Path | None = None,
     write_bag: bool = True,
+    mjx_distance: Callable[[np.ndarray, np.ndarray], float] | None = None,
 ) -> RunResult:
-    """Transfer the task's source actions to Δs_target with `method`; see the module docstring."""
+    """Transfer the task's source actions to Δs_target with `method`; see the module docstring.
+
+    `mjx_distance(actions, Δs)` gives the optimiser's own d of the final actions (default: this
+    process's MJX rollout; the planner node asks the sim node instead, so it compiles nothing)."""
     t0 = time.perf_counter()
     spec = get_task(task)
     if method not in METHODS:
@@ -165,7 +171,10 @@ def run_transfer(
         res = path_search(source.delta, target, a0, hop, bounds=subtask_bounds(spec, source.delta, target), config=cfg, seed=seed,
                           on_hop=on_hop, should_stop=should_stop, method=method)
     rep = replay(spec, res.actions, target)
-    mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])
+    if mjx_distance is None:
+        mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])
+    else:
+        mjx_d = float(mjx_distance(res.actions, target))
     result = RunResult(
         task=spec.name, method=method, seed=seed, delta_target=target,
         success=bool(res.success and rep.success), iterations=res.iterations, subtasks=res.subtasks,

@@ -54,6 +54,9 @@ class Task:
     bounds_high: tuple[float, ...]
     hard_target: tuple[float, ...]  # default target: the source actions never touch the object there
     steps: int  # T control steps
+    # transferStep's default Adam step, in joint-target radians per knot: a step that moves the
+    # fingertip further than the contact it relies on loses the object (zero gradient).
+    learning_rate: float = 0.02
     waypoints: tuple[Waypoint, ...] = field(default=())
     description: str = ""
 
@@ -199,17 +202,18 @@ register(Task(
     success_threshold=0.02,
     bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
     bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
-    hard_target=(0.06, 0.06, 0.0, 0.0, 0.0, 15 * DEG),
+    hard_target=(-0.03, 0.03, 0.0, 0.0, 0.0, 30 * DEG),
     steps=150,
+    learning_rate=0.005,  # at 0.02 the first step pulls the fingertip out from behind the handle
     waypoints=(
-        Waypoint(30, (-0.235, 0.0, 0.10)),
-        Waypoint(45, (-0.235, 0.0, 0.0)),
-        Waypoint(60, (-0.28, 0.0, 0.0)),
-        Waypoint(75, (-0.33, 0.0, 0.0)),
-        Waypoint(90, (-0.37, 0.0, 0.0)),
-        Waypoint(105, (-0.395, 0.0, 0.0)),
-        Waypoint(112, (-0.395, 0.0, 0.0)),
-        Waypoint(125, (-0.38, 0.0, 0.10)),
+        Waypoint(30, (-0.232, 0.0, 0.10)),
+        Waypoint(45, (-0.232, 0.0, 0.0)),
+        Waypoint(60, (-0.30, 0.0, 0.0)),
+        Waypoint(75, (-0.35, 0.0, 0.0)),
+        Waypoint(90, (-0.39, 0.0, 0.0)),
+        Waypoint(105, (-0.415, 0.0, 0.0)),
+        Waypoint(112, (-0.415, 0.0, 0.0)),
+        Waypoint(125, (-0.40, 0.0, 0.10)),
     ),
     description="Hook the handle of the middle of three drawers and pull it out 15 cm.",
 ))

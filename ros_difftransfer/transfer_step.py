@@ -18,7 +18,6 @@ from ros_difftransfer.sim import Simulator, Trajectory, get_simulator
 from ros_difftransfer.tasks import Task
 
 DEFAULT_N_EPOCH = 60
-DEFAULT_LEARNING_RATE = 0.02
 DEFAULT_KNOTS = 16
 MAX_BACKOFFS = 4
 
@@ -64,7 +63,7 @@ def transfer_step(
     delta_next: np.ndarray,
     *,
     n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float = DEFAULT_LEARNING_RATE,
+    learning_rate: float | None = None,
     eps_t: float | None = None,
     knots: int = DEFAULT_KNOTS,
     should_stop: Callable[[], bool] | None = None,
@@ -74,12 +73,13 @@ def transfer_step(
     Runs at most `n_epoch` Adam steps on L_task (in the knot basis, see `knot_basis`), stopping
     as soon as a rollout's L_task ≤ ε_t. A step into a zero or non-finite gradient is undone
     and the step size halved (at most MAX_BACKOFFS times); non-finite gradients are counted
-    and never applied.
+    and never applied. `learning_rate` and `eps_t` default to the task's.
     The returned actions are the last ones whose rollout was evaluated (never an unevaluated
     update), and `success` comes from replaying them.
     """
     sim = get_simulator(sim) if isinstance(sim, str) else sim
     eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
+    learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
     if n_epoch < 0 or not math.isfinite(learning_rate) or learning_rate <= 0:
         raise ValueError(f"n_epoch must be ≥ 0 and learning_rate > 0, got {n_epoch}, {learning_rate}")
     delta = np.asarray(delta_next, float)

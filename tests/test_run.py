@@ -40,7 +40,17 @@ def test_same_seed_same_path_and_n(runs) -> None:
 def test_config_is_recorded_with_the_task_defaults(runs) -> None:
     cfg = runs[0].config
     assert cfg["n_candidates"] == 4 and cfg["eps_t"] > 0 and cfg["loss_scale"] == pytest.approx(60.0**2)
+    assert cfg["learning_rate"] == get_task("change_clock").learning_rate
     assert resolve_config(get_task("change_clock"), None, "lambda0").lambda_t == 0.0
+
+
+def test_learning_rate_is_the_tasks_unless_set() -> None:
+    drawer = get_task("open_drawer")
+    assert drawer.learning_rate < get_task("open_door").learning_rate
+    assert resolve_config(drawer, None, "diff-transfer").learning_rate == drawer.learning_rate
+    assert resolve_config(drawer, PathSearchConfig(learning_rate=0.03), "diff-transfer").learning_rate == 0.03
+    with pytest.raises(ValueError, match="learning_rate"):
+        PathSearchConfig(learning_rate=-1.0)
 
 
 def test_subtasks_vary_only_what_the_target_changes() -> None:

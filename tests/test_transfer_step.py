@@ -94,6 +94,16 @@ def test_a_step_that_loses_contact_is_undone_with_a_smaller_step() -> None:
     assert result.success and np.all(result.actions <= 1.3)
 
 
+def test_the_step_size_defaults_to_the_tasks() -> None:
+    def one_step(lr):
+        return transfer_step(_FakeSim(nan_calls=set()), np.zeros((3, 2)), np.zeros(6), n_epoch=2, learning_rate=lr,
+                             eps_t=0.0, knots=3).actions
+
+    default = one_step(None)
+    np.testing.assert_array_equal(default, one_step(get_task("close_grill").learning_rate))
+    assert not np.allclose(default, one_step(4 * get_task("close_grill").learning_rate))
+
+
 def test_persistent_nan_stops_with_reason() -> None:
     sim = _FakeSim(nan_calls=set(range(1, 100)))
     result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=50, eps_t=1e-6, knots=3)

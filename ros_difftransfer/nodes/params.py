@@ -50,7 +50,7 @@ CONFIG_NOTES = {
     "budget": "gradient iterations over all hops (a request's budget > 0 overrides it)",
     "n_epoch": "most iterations per hop",
     "scale": "dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm",
-    "learning_rate": "transferStep's Adam learning rate",
+    "learning_rate": "transferStep's Adam learning rate; <= 0: the task's default",
     "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
     "knots": "transferStep's piecewise-linear action basis",
 }

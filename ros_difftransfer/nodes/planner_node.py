@@ -14,7 +14,8 @@
 - Canceling a goal stops the search: the running hop is asked to stop before its next gradient
   (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far.
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
-  whole when set), plus ``transfer_node``, ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
+  whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout`` gives the final
+  actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
   ``write_bag``.
 
 ``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
@@ -36,7 +37,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes import PLANNER_NODE, TRANSFER_NODE
+from ros_difftransfer.nodes import PLANNER_NODE, SIM_NODE, TRANSFER_NODE
 from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
@@ -62,6 +63,7 @@ DEFAULT_METHOD = "diff-transfer"
 #: Parameters besides the PathSearchConfig fields.
 NODE_PARAMETERS = {
     "transfer_node": ("/" + TRANSFER_NODE, "the transfer node whose transfer_step service computes each hop"),
+    "sim_node": ("/" + SIM_NODE, "the sim node whose rollout service gives the final actions' MJX d"),
     "transfer_timeout_s": (900.0, "longest wait for one hop (one transferStep call), s"),
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
@@ -131,7 +133,7 @@ class PlannerNode(Node):
         super().__init__(PLANNER_NODE, **kwargs)
         from difftransfer_interfaces.action import Transfer
         from difftransfer_interfaces.msg import PathHop, TransferPath
-        from difftransfer_interfaces.srv import TransferStep, TransferToDelta
+        from difftransfer_interfaces.srv import Rollout, TransferStep, TransferToDelta
         from rclpy.action import ActionServer, CancelResponse, GoalResponse
         from std_srvs.srv import Trigger
 
@@ -146,6 +148,8 @@ class PlannerNode(Node):
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER_NODE
         self._step_client = self.create_client(TransferStep, f"{peer}/transfer_step")
         self._cancel_client = self.create_client(Trigger, f"{peer}/cancel")
+        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM_NODE
+        self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
         self._Trigger = Trigger
         self._lock = threading.Lock()
         self._job: Job | None = None
@@ -274,7 +278,8 @@ class PlannerNode(Node):
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
                                   source_bag=job.source_bag, hop_fn=lambda a, d, k: self._hop(job, a, d, k),
                                   on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
-                                  out_dir=out_dir, write_bag=bool(param(self, "write_bag")))
+                                  out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
+                                  mjx_distance=lambda a, d: self._mjx_distance(job, a, d))
         except PeerError as exc:
             message = f"transfer failed: {exc}"
             self.get_logger().error(message)
@@ -285,7 +290,8 @@ class PlannerNode(Node):
             message = f"transfer failed: {type(exc).__name__}: {exc}"
             self.get_logger().error(message)
             return Outcome(STATUS_FAILED, message)
-        summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit}, {result.iterations} iterations, "
+        summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit} (MJX {result.distance_mjx:.3g}), "
+                   f"{result.iterations} iterations, "
                    f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
                    + (f", bag {result.bag}" if getattr(result, "bag", None) else ""))
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
@@ -336,6 +342,22 @@ class PlannerNode(Node):
                          iterations=iterations, distance=float(response.distance),
                          nonfinite_gradients=int(response.nonfinite_gradients), rollouts=iterations + 1,
                          reason=response.message)
+
+    def _mjx_distance(self, job: Job, actions: np.ndarray, delta: np.ndarray) -> float:
+        """d of `actions` at Δs in the sim node's MJX rollout; NaN (and a warning) without one."""
+        from difftransfer_interfaces.srv import Rollout
+
+        request = Rollout.Request(actions=actions_msg(job.task, actions, delta))
+        try:
+            response = call_peer(self._rollout_client, request, timeout_s=float(param(self, "transfer_timeout_s")),
+                                 wait_s=float(param(self, "peer_wait_s")), peer="sim node")
+        except PeerError as exc:
+            self.get_logger().warning(f"no MJX replay of the final actions: {exc}")
+            return math.nan
+        if response.status != STATUS_OK:
+            self.get_logger().warning(f"the sim node could not replay the final actions: {response.message}")
+            return math.nan
+        return float(response.distance)
 
     def _cancel_hop(self) -> None:
         if self._cancel_client.service_is_ready():

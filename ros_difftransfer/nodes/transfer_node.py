@@ -45,14 +45,14 @@ from ros_difftransfer.nodes.convert import (
 )
 from ros_difftransfer.sim import Trajectory, check_actions, load_model
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task, validate_delta
-from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_LEARNING_RATE, DEFAULT_N_EPOCH, transfer_step
+from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 
 PARAMETERS = {
     "n_epoch": (DEFAULT_N_EPOCH, "Adam steps per transferStep when the request's n_epoch is 0"),
-    "learning_rate": (DEFAULT_LEARNING_RATE, "Adam learning rate when the request's learning_rate is 0"),
+    "learning_rate": (0.0, "Adam learning rate when the request's learning_rate is 0; 0: the task's default"),
     "knots": (DEFAULT_KNOTS, "knots of transfer_step's piecewise-linear action offset (T: plain T x m update)"),
     "eps_t": (0.0, "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
-                   "0: the task's default (0.2 x success threshold)^2"),
+                   "0: the task's default (0.3 x success threshold)^2"),
     "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
     "sim_node": ("/" + SIM_NODE, "the sim node whose rollout and rollout_grad services are called"),
@@ -122,7 +122,7 @@ class StepJob:
     actions: np.ndarray
     delta_next: np.ndarray
     n_epoch: int
-    learning_rate: float
+    learning_rate: float | None
     eps_t: float | None
     knots: int
 
@@ -165,14 +165,15 @@ class TransferNode(Node):
         eps = float(request.eps_t) or float(param(self, "eps_t"))
         if n_epoch < 1:
             raise ValueError(f"n_epoch must be >= 1, got {n_epoch}")
-        if not (math.isfinite(lr) and lr > 0):
-            raise ValueError(f"learning_rate must be a positive number, got {lr}")
+        if not (math.isfinite(lr) and lr >= 0):
+            raise ValueError(f"learning_rate must be >= 0 (0: the task's default), got {lr}")
         if not (math.isfinite(eps) and eps >= 0):
             raise ValueError(f"eps_t must be >= 0 (0: the task's default), got {eps}")
         knots = int(getattr(request, "knots", 0) or param(self, "knots"))  # a request field, once there is one
         if not 2 <= knots:
             raise ValueError(f"knots must be >= 2, got {knots}")
-        return StepJob(task, actions, delta_next, n_epoch, lr, eps if eps > 0 else None, min(knots, task.steps))
+        return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
+                       min(knots, task.steps))
 
     async def _on_transfer_step(self, request, response):
         if not self._busy.acquire(blocking=False):

@@ -207,6 +207,7 @@ def test_transfer_by_service_succeeds_and_equals_library(ros, ros_nodes):
     assert np.array_equal(from_f64(response.actions.actuator_targets).reshape(local.actions.shape), local.actions)
     assert (response.iterations, response.subtasks, response.distance) == (local.iterations, local.subtasks,
                                                                           local.distance)
+    assert f"(MJX {local.distance_mjx:.3g})" in response.message  # the sim node's replay, not the planner's
 
 
 def test_action_transfer_gives_feedback_per_hop(ros):
