@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ros_difftransfer.bags import HopRecord
 from ros_difftransfer.q_network import DEFAULT_SCALE, QPlanner, as_delta, check_bounds, check_scale, scaled_norm
 
 METHOD_DIFF_TRANSFER = "diff-transfer"
@@ -135,18 +136,16 @@ class PathSearchConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
 
-@dataclass
-class HopLog:
-    """One transfer-step attempt: where to, its cost and outcome, and Q's estimate when chosen."""
+@dataclass(eq=False)
+class HopLog(HopRecord):
+    """One transfer-step attempt as a bag records it (where to, its cost and outcome, Q's
+    estimate when chosen), plus the depth of the sub-task it extended on the search stack."""
 
-    hop_index: int
-    delta: np.ndarray
-    iterations: int
-    loss: float
-    distance: float
-    accepted: bool
-    q_value: float
-    depth: int
+    depth: int = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.depth = int(self.depth)
 
 
 @dataclass
