@@ -43,6 +43,7 @@ difftransfer_planner:
     scale: [0.1, 0.1, 0.1, 0.5236, 0.5236, 0.5236] # dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm
     learning_rate: 0.0                   # transferStep's Adam learning rate; <= 0: the task's default
     eps_t: 0.0                           # transferStep's L_task threshold; <= 0: the task's default
+    eps_final: 0.0                       # L_task a reached target is refined to (one more transferStep); <= 0: the task's default
     knots: 16                            # transferStep's piecewise-linear action basis
     target_first: true                   # PathSearchConfig.target_first
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop

@@ -77,7 +77,9 @@ class PathSearchConfig:
     untouched object costs about λ_t = 1, one hop's worth of distance²); `c_t` is then the
     normalised loss of a typical successful hop. `learning_rate`, `eps_t` (0: the task's
     defaults) and `knots` belong to the transfer step; they live here so one config records
-    the run. `target_first`: when Δs_target is among a sub-task's candidates it is tried
+    the run. `eps_final` (0: the task's default; ≥ eps_t: off) is the runner's: once the target
+    is reached at eps_t, one more transfer step at the target refines it toward eps_final,
+    within n_epoch and the budget, its iterations counted in N. `target_first`: when Δs_target is among a sub-task's candidates it is tried
     before the Q-ranked ones (a goal bias): Q depends on x alone, so one failed attempt at the
     target from far away would otherwise rank the target low from every later, nearer sub-task.
     """
@@ -102,6 +104,7 @@ class PathSearchConfig:
     scale: tuple[float, ...] = DEFAULT_SCALE
     learning_rate: float = 0.0
     eps_t: float = 0.0
+    eps_final: float = 0.0
     knots: int = 16
     target_first: bool = True
 
@@ -119,7 +122,7 @@ class PathSearchConfig:
         for name in ("eps_sample", "lr_pretrain", "lr_finetune"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"PathSearchConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "loss_scale", "learning_rate"):
+        for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "eps_final", "loss_scale", "learning_rate"):
             if not float(getattr(self, name)) >= 0:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
         if not self.hidden or min(self.hidden) < 1:

@@ -6,11 +6,13 @@ transfer_step:
 - direct: one transfer_step from A_source straight to Δs_target, with the whole budget;
 - linear: evenly spaced straight path of sub-tasks, no Q-network;
 - lambda0: diff-transfer with λ_t = 0 in the reward.
+Each, once it has reached the target at ε_t, refines it there toward ε_final (`refine_target`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,13 +28,13 @@ from ros_difftransfer.demos import action_record, joint_state_frames, load_sourc
 from ros_difftransfer.path_search import HopLog, PathResult, PathSearchConfig, linear_interpolation, path_search
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
-from ros_difftransfer.transfer_step import TransferResult, default_eps_t, transfer_step
+from ros_difftransfer.transfer_step import TransferResult, default_eps_final, default_eps_t, transfer_step
 from ros_difftransfer.verify import Replay, replay
 
 METHODS: tuple[str, ...] = ("diff-transfer", "direct", "linear", "lambda0")
 RESULTS_DIR = BAGS_DIR / "results"
 
-HopFn = Callable[[np.ndarray, np.ndarray, int], Any]
+HopFn = Callable[..., Any]  # (actions, Δs, max_iterations, eps_t=None) -> TransferResult-like
 
 
 @dataclass
@@ -92,6 +94,8 @@ def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> 
     cfg = config or PathSearchConfig()
     if cfg.eps_t <= 0:
         cfg = dataclasses.replace(cfg, eps_t=default_eps_t(task))
+    if cfg.eps_final <= 0:
+        cfg = dataclasses.replace(cfg, eps_final=default_eps_final(task))
     if cfg.learning_rate <= 0:
         cfg = dataclasses.replace(cfg, learning_rate=task.learning_rate)
     if cfg.loss_scale <= 0:
@@ -111,12 +115,12 @@ def subtask_bounds(task: Task, source: np.ndarray, target: np.ndarray) -> tuple[
 
 
 def local_hop_fn(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool] | None = None) -> HopFn:
-    """transferStep in this process, with the run's learning rate and ε_t."""
+    """transferStep in this process, with the run's learning rate and ε_t (or the given `eps_t`)."""
     sim = get_simulator(task.name)
 
-    def hop(actions: np.ndarray, delta: np.ndarray, max_iterations: int) -> TransferResult:
+    def hop(actions: np.ndarray, delta: np.ndarray, max_iterations: int, eps_t: float | None = None) -> TransferResult:
         return transfer_step(sim, actions, delta, n_epoch=max_iterations, learning_rate=cfg.learning_rate,
-                             eps_t=cfg.eps_t, knots=cfg.knots, should_stop=should_stop)
+                             eps_t=cfg.eps_t if eps_t is None else eps_t, knots=cfg.knots, should_stop=should_stop)
 
     return hop
 
@@ -133,6 +137,30 @@ def _direct(task: Task, source: np.ndarray, target: np.ndarray, hop_fn: HopFn, c
                       hops=[hop], iterations=out.iterations, rejected=0 if out.success else 1, rollouts=out.rollouts,
                       subtasks=int(out.success), reason="reached target" if out.success else out.reason,
                       wall_s=time.perf_counter() - t0, config=cfg.to_dict(), seed=seed, method="direct")
+
+
+def refine_target(res: PathResult, target: np.ndarray, hop_fn: HopFn, cfg: PathSearchConfig,
+                  on_hop: Callable[[HopLog], None] | None = None) -> PathResult:
+    """A reached target, refined by one more transfer step there toward ε_final.
+
+    Every hop stops at ε_t, the target's too, so a run would end anywhere within ε_t of the
+    goal. The step starts from the reached actions and keeps the best it evaluates, so it never
+    ends worse; its iterations count in N and it is logged as a last hop to Δs_target (q_value
+    NaN). No-op on failure, with ε_final ≥ ε_t, or without budget left."""
+    allowed = min(cfg.n_epoch, cfg.budget - res.iterations)
+    if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1:
+        return res
+    out = hop_fn(res.actions, target, allowed, cfg.eps_final)
+    if not math.isfinite(out.loss):
+        return dataclasses.replace(res, iterations=res.iterations + out.iterations,
+                                   rollouts=res.rollouts + out.rollouts)
+    log = HopLog(hop_index=len(res.hops), delta=target, iterations=out.iterations, loss=out.loss,
+                 distance=out.distance, accepted=True, q_value=float("nan"),
+                 depth=res.hops[-1].depth if res.hops else 0)
+    if on_hop:
+        on_hop(log)
+    return dataclasses.replace(res, actions=np.asarray(out.actions), hops=[*res.hops, log],
+                               iterations=res.iterations + out.iterations, rollouts=res.rollouts + out.rollouts)
 
 
 def run_transfer(
@@ -170,6 +198,7 @@ def run_transfer(
     else:
         res = path_search(source.delta, target, a0, hop, bounds=subtask_bounds(spec, source.delta, target), config=cfg, seed=seed,
                           on_hop=on_hop, should_stop=should_stop, method=method)
+    res = refine_target(res, target, hop, cfg, on_hop)
     rep = replay(spec, res.actions, target)
     if mjx_distance is None:
         mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])

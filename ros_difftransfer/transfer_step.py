@@ -42,6 +42,11 @@ def default_eps_t(task: Task) -> float:
     return (0.3 * task.success_threshold) ** 2
 
 
+def default_eps_final(task: Task) -> float:
+    """ε_final: L_task to which a reached target is refined; d ≤ 0.1 x the success threshold."""
+    return (0.1 * task.success_threshold) ** 2
+
+
 @dataclass
 class TransferResult:
     """What transferStep returns: L_task, X (success), the actions and their trajectory."""

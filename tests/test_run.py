@@ -6,6 +6,7 @@ import pytest
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.run import resolve_config, run_transfer, subtask_bounds
 from ros_difftransfer.tasks import DEG, get_task
+from ros_difftransfer.transfer_step import default_eps_t
 from ros_difftransfer.verify import replay
 
 # the clock moved 4 cm away and turned 12 degrees
@@ -57,3 +58,55 @@ def test_subtasks_vary_only_what_the_target_changes() -> None:
     low, high = subtask_bounds(get_task("close_grill"), np.zeros(6), np.array([0.1, 0, 0, 0, 0, 0.2]))
     assert low[0] < 0 < high[0] and low[5] < 0 < high[5]
     assert low[1] == high[1] == 0 and low[2] == high[2] == 0 and low[4] == high[4] == 0
+
+
+def _reached(iterations: int, loss: float, success: bool = True):
+    from ros_difftransfer.path_search import HopLog, PathResult
+
+    target = np.array(TARGET)
+    hop = HopLog(hop_index=0, delta=target, iterations=iterations, loss=loss, distance=np.sqrt(loss), accepted=success,
+                 q_value=0.0, depth=1)
+    return PathResult(success=success, actions=np.zeros((4, 7)), path=[np.zeros(6), target], hops=[hop],
+                      iterations=iterations, rejected=0, rollouts=iterations + 1, subtasks=1, reason="reached target",
+                      wall_s=0.0, config={}, seed=0, method="diff-transfer")
+
+
+class _Hop:
+    """A stand-in transfer step that records its calls and halves the loss per iteration."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[int, float | None]] = []
+
+    def __call__(self, actions, delta, max_iterations, eps_t=None):
+        from types import SimpleNamespace
+
+        self.calls.append((max_iterations, eps_t))
+        n = min(3, max_iterations)
+        return SimpleNamespace(actions=actions + 1.0, loss=0.5**n, distance=0.5 ** (n / 2), iterations=n, rollouts=n + 1)
+
+
+def test_refine_target_runs_one_more_step_at_eps_final_within_the_budget() -> None:
+    from ros_difftransfer.run import refine_target
+
+    cfg = resolve_config(get_task("change_clock"), PathSearchConfig(budget=12, n_epoch=60), "diff-transfer")
+    assert cfg.eps_final < cfg.eps_t
+    hop, seen = _Hop(), []
+    out = refine_target(_reached(10, 1.0), np.array(TARGET), hop, cfg, seen.append)
+    assert hop.calls == [(2, cfg.eps_final)]  # what the budget leaves, not n_epoch
+    assert out.iterations == 12 and out.rollouts == 11 + 3 and np.all(out.actions == 1.0)
+    assert len(out.hops) == 2 and seen == [out.hops[-1]] and np.isnan(out.hops[-1].q_value)
+    assert out.hops[-1].accepted and out.hops[-1].delta.tolist() == list(TARGET) and out.subtasks == 1
+
+
+def test_refine_target_leaves_failures_and_a_disabled_eps_final_alone() -> None:
+    from ros_difftransfer.run import refine_target
+
+    task = get_task("change_clock")
+    hop = _Hop()
+    cfg = resolve_config(task, None, "diff-transfer")
+    assert refine_target(_reached(10, 1.0, success=False), np.array(TARGET), hop, cfg).iterations == 10
+    off = resolve_config(task, PathSearchConfig(eps_final=default_eps_t(task)), "diff-transfer")
+    assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, off).iterations == 10
+    spent = resolve_config(task, PathSearchConfig(budget=10), "diff-transfer")
+    assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, spent).iterations == 10
+    assert hop.calls == []

@@ -52,6 +52,7 @@ CONFIG_NOTES = {
     "scale": "dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm",
     "learning_rate": "transferStep's Adam learning rate; <= 0: the task's default",
     "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
+    "eps_final": "L_task a reached target is refined to (one more transferStep); <= 0: the task's default",
     "knots": "transferStep's piecewise-linear action basis",
 }
 

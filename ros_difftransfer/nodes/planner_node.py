@@ -276,7 +276,7 @@ class PlannerNode(Node):
         out_dir = str(param(self, "out_dir") or "") or None
         try:
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
-                                  source_bag=job.source_bag, hop_fn=lambda a, d, k: self._hop(job, a, d, k),
+                                  source_bag=job.source_bag, hop_fn=lambda a, d, k, e=None: self._hop(job, a, d, k, e),
                                   on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
                                   out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
                                   mjx_distance=lambda a, d: self._mjx_distance(job, a, d))
@@ -304,13 +304,15 @@ class PlannerNode(Node):
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
 
-    def _hop(self, job: Job, actions: np.ndarray, delta: np.ndarray, max_iterations: int) -> HopResult:
-        """One hop: TransferStep on the transfer node (called by run_transfer in the worker thread)."""
+    def _hop(self, job: Job, actions: np.ndarray, delta: np.ndarray, max_iterations: int,
+             eps_t: float | None = None) -> HopResult:
+        """One hop: TransferStep on the transfer node (called by run_transfer in the worker thread);
+        `eps_t` overrides the run's (the target's refinement)."""
         from difftransfer_interfaces.srv import TransferStep
 
         actions = np.asarray(actions, dtype=float)
         start = job.solved.setdefault(_digest(actions), np.zeros(6))  # unseen: the source's actions
-        eps_t = float(job.config.eps_t)
+        eps_t = float(job.config.eps_t if eps_t is None else eps_t)
         request = TransferStep.Request(initial=actions_msg(job.task, actions, start), delta_next=f64(delta),
                                        n_epoch=int(max_iterations), learning_rate=float(job.config.learning_rate),
                                        eps_t=eps_t if eps_t > 0 else 5e-324)  # 0 would mean "the node's default"

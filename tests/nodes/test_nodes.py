@@ -227,15 +227,17 @@ def test_action_transfer_gives_feedback_per_hop(ros):
 
     assert wrapped.status == GoalStatus.STATUS_SUCCEEDED
     hops = list(result.path.hops)
-    assert len(hops) == 2 and all(h.accepted for h in hops)  # the linear path to LINE has two hops
+    # the linear path to LINE has two hops, then maybe the target's refinement (a third to LINE)
+    assert len(hops) in (2, 3) and all(h.accepted for h in hops)
+    assert from_f64(hops[1].delta).tolist() == LINE and from_f64(hops[-1].delta).tolist() == LINE
     ros.wait_for(lambda: len(feedback) >= len(hops), 5.0, "one feedback per hop")
-    assert [f.hop_index for f in feedback] == [h.hop_index for h in hops] == [0, 1]
+    assert [f.hop_index for f in feedback] == [h.hop_index for h in hops] == list(range(len(hops)))
     assert [from_f64(f.hop_delta).tolist() for f in feedback] == [from_f64(h.delta).tolist() for h in hops]
     assert [f.iterations_so_far for f in feedback] == list(np.cumsum([h.iterations for h in hops]))
     assert feedback[-1].iterations_so_far == result.iterations
-    ros.wait_for(lambda: len(progress) >= 2 and len(paths) >= 1, 10.0, "progress and path messages")
-    assert [p.hop_index for p in progress[-2:]] == [0, 1]
-    assert paths[-1].method == "linear" and [h.hop_index for h in paths[-1].hops] == [0, 1]
+    ros.wait_for(lambda: len(progress) >= len(hops) and len(paths) >= 1, 10.0, "progress and path messages")
+    assert [p.hop_index for p in progress[-len(hops):]] == list(range(len(hops)))
+    assert paths[-1].method == "linear" and [h.hop_index for h in paths[-1].hops] == list(range(len(hops)))
 
 
 def test_via_ros_json_equals_in_process_run(ros_nodes):
