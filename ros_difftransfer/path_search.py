@@ -217,7 +217,7 @@ def sample_candidates(center: np.ndarray, n: int, eps_sample: float, scale: np.n
     return np.concatenate([accepted, np.clip(points[: n - len(accepted)], low, high)])
 
 
-def _check_outcome(outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:
+def check_outcome(outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:
     """Validated (iterations, loss, success, actions) of one hop, or a ValueError naming the hop."""
     iterations = int(outcome.iterations)
     if not 0 <= iterations <= max_iterations:
@@ -323,7 +323,7 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
         x = frame.candidates.pop(k)
         max_iterations = min(config.n_epoch, budget_left)
         outcome = hop_fn(frame.actions.copy(), x.copy(), max_iterations)
-        iterations, loss, success, actions = _check_outcome(outcome, x, max_iterations)
+        iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)
         n_iter += iterations
         rollouts += int(outcome.rollouts)
         planner.observe(x, loss / (config.loss_scale or 1.0))
@@ -388,7 +388,7 @@ def linear_interpolation(delta_source: np.ndarray, delta_target: np.ndarray, act
             return result(False, REASON_BUDGET)
         max_iterations = min(config.n_epoch, budget_left)
         outcome = hop_fn(actions.copy(), x.copy(), max_iterations)
-        iterations, loss, success, hop_actions = _check_outcome(outcome, x, max_iterations)
+        iterations, loss, success, hop_actions = check_outcome(outcome, x, max_iterations)
         n_iter += iterations
         rollouts += int(outcome.rollouts)
         log = HopLog(hop_index=len(hops), delta=x, iterations=iterations, loss=loss,

@@ -12,7 +12,6 @@ Each, once it has reached the target at ε_t, refines it there toward ε_final (
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,7 +24,14 @@ import yaml
 
 from ros_difftransfer.bags import ActionRecord, SummaryRecord, write_result_bag
 from ros_difftransfer.demos import action_record, joint_state_frames, load_source
-from ros_difftransfer.path_search import HopLog, PathResult, PathSearchConfig, linear_interpolation, path_search
+from ros_difftransfer.path_search import (
+    HopLog,
+    PathResult,
+    PathSearchConfig,
+    check_outcome,
+    linear_interpolation,
+    path_search,
+)
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
 from ros_difftransfer.transfer_step import TransferResult, default_eps_final, default_eps_t, transfer_step
@@ -146,21 +152,20 @@ def refine_target(res: PathResult, target: np.ndarray, hop_fn: HopFn, cfg: PathS
     Every hop stops at ε_t, the target's too, so a run would end anywhere within ε_t of the
     goal. The step starts from the reached actions and keeps the best it evaluates, so it never
     ends worse; its iterations count in N and it is logged as a last hop to Δs_target (q_value
-    NaN). No-op on failure, with ε_final ≥ ε_t, or without budget left."""
+    NaN). No-op on failure, with ε_final ≥ ε_t, or without budget left. Its outcome is checked
+    as a search hop's is (`check_outcome`)."""
     allowed = min(cfg.n_epoch, cfg.budget - res.iterations)
     if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1:
         return res
     out = hop_fn(res.actions, target, allowed, cfg.eps_final)
-    if not math.isfinite(out.loss):
-        return dataclasses.replace(res, iterations=res.iterations + out.iterations,
-                                   rollouts=res.rollouts + out.rollouts)
-    log = HopLog(hop_index=len(res.hops), delta=target, iterations=out.iterations, loss=out.loss,
+    iterations, loss, _, actions = check_outcome(out, target, allowed)
+    log = HopLog(hop_index=len(res.hops), delta=target, iterations=iterations, loss=loss,
                  distance=out.distance, accepted=True, q_value=float("nan"),
                  depth=res.hops[-1].depth if res.hops else 0)
     if on_hop:
         on_hop(log)
-    return dataclasses.replace(res, actions=np.asarray(out.actions), hops=[*res.hops, log],
-                               iterations=res.iterations + out.iterations, rollouts=res.rollouts + out.rollouts)
+    return dataclasses.replace(res, actions=actions, hops=[*res.hops, log],
+                               iterations=res.iterations + iterations, rollouts=res.rollouts + out.rollouts)
 
 
 def run_transfer(

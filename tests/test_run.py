@@ -82,7 +82,8 @@ class _Hop:
 
         self.calls.append((max_iterations, eps_t))
         n = min(3, max_iterations)
-        return SimpleNamespace(actions=actions + 1.0, loss=0.5**n, distance=0.5 ** (n / 2), iterations=n, rollouts=n + 1)
+        return SimpleNamespace(actions=actions + 1.0, loss=0.5**n, distance=0.5 ** (n / 2), iterations=n, rollouts=n + 1,
+                               success=True)
 
 
 def test_refine_target_runs_one_more_step_at_eps_final_within_the_budget() -> None:
@@ -110,3 +111,17 @@ def test_refine_target_leaves_failures_and_a_disabled_eps_final_alone() -> None:
     spent = resolve_config(task, PathSearchConfig(budget=10), "diff-transfer")
     assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, spent).iterations == 10
     assert hop.calls == []
+
+
+def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
+    from ros_difftransfer.run import refine_target
+
+    class _NaN(_Hop):
+        def __call__(self, actions, delta, max_iterations, eps_t=None):
+            out = super().__call__(actions, delta, max_iterations, eps_t)
+            out.loss = float("nan")
+            return out
+
+    cfg = resolve_config(get_task("change_clock"), None, "diff-transfer")
+    with pytest.raises(ValueError, match="non-finite loss"):
+        refine_target(_reached(10, 1.0), np.array(TARGET), _NaN(), cfg)
