@@ -525,7 +525,6 @@ class _McapStorage(McapWriter):
         self.channel_stats[connection.id] = 0
         write_channel(self.chunk.bio, self.channels[-1], self.schemas)
 
-
     def close(self, version: int, metadata: str) -> None:
         super().close(version, _jazzy_distro(metadata))
 
