@@ -233,24 +233,24 @@ class PlannerNode(Node):
             if self._job is job:
                 self._job = None
 
-    async def _on_transfer_to_delta(self, request, response):
-        job, outcome = self._begin(request)
+    async def _run(self, request, goal_handle=None) -> tuple[Job | None, Outcome]:
+        """Begin a job (or refuse it), run it in a worker thread, end it: service and action alike."""
+        job, outcome = self._begin(request, goal_handle)
         if job is not None:
             try:
                 outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
             finally:
                 self._end(job)
+        return job, outcome
+
+    async def _on_transfer_to_delta(self, request, response):
+        job, outcome = await self._run(request)
         self._fill(response, job, outcome)
         return response
 
     async def _execute_goal(self, goal_handle):
         result = self._Transfer.Result()
-        job, outcome = self._begin(goal_handle.request, goal_handle)
-        if job is not None:
-            try:
-                outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
-            finally:
-                self._end(job)
+        job, outcome = await self._run(goal_handle.request, goal_handle)
         self._fill(result, job, outcome)
         if outcome.status == STATUS_CANCELED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
