@@ -259,24 +259,33 @@ def execute_bag(bag: str | os.PathLike[str], actions_topic: str = TOPIC_ACTIONS)
     ``recorded_distance`` is the result bag's summary d (None for a bag without one).
     """
     from ros_difftransfer.bags import read_actions, read_summary
-    from ros_difftransfer.tasks import get_task, scene_sha256
+    from ros_difftransfer.tasks import get_task
     from ros_difftransfer.verify import replay
 
     rec = read_actions(bag, actions_topic)
-    task = get_task(rec.task)
-    rep = replay(task, rec.actuator_targets, rec.delta, rec.initial_qpos, rec.initial_qvel)
+    rep = replay(get_task(rec.task), rec.actuator_targets, rec.delta, rec.initial_qpos, rec.initial_qvel)
     summary = read_summary(bag)
+    return {**execute_report(bag, rec, float(rep.object_joint[-1]), "mujoco"),
+            "recorded_distance": None if summary is None else float(summary.distance)}
+
+
+def execute_report(bag: str | os.PathLike[str], rec: Any, q_final: float, engine: str) -> dict[str, Any]:
+    """What every execute report holds: the bag and its action sequence `rec`, and d and
+    success of the replay's final object joint `q_final` (d NaN when that is not finite)."""
+    from ros_difftransfer.tasks import get_task, scene_sha256
+
+    task = get_task(rec.task)
+    finite = math.isfinite(q_final)
     return {
         "bag": str(bag),
         "mode": "execute",
-        "engine": "mujoco",
+        "engine": engine,
         "task": rec.task,
         "delta": [float(v) for v in rec.delta],
         "steps": rec.steps,
-        "distance": float(rep.distance),
+        "distance": float(task.distance(q_final)) if finite else math.nan,
         "distance_unit": task.unit,
-        "success": bool(rep.success),
-        "final_object_joint": float(rep.object_joint[-1]),
+        "success": bool(finite and task.succeeded(q_final)),
+        "final_object_joint": q_final,
         "scene_matches": rec.scene_sha256 == scene_sha256(task),
-        "recorded_distance": None if summary is None else float(summary.distance),
     }

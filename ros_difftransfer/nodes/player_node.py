@@ -38,7 +38,7 @@ from typing import Any
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
 from ros_difftransfer.nodes import SIM_NODE
 from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.playback import Playback, PlaybackError, PlaybackQos
+from ros_difftransfer.playback import Playback, PlaybackError, PlaybackQos, execute_report
 
 PLAYER_NODE = "difftransfer_player"
 DEFAULT_SIM = "/" + SIM_NODE
@@ -212,7 +212,7 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
 
     from ros_difftransfer.bags import read_actions
     from ros_difftransfer.nodes.convert import STATUS_NAMES, record_to_msg
-    from ros_difftransfer.tasks import ROBOT_JOINTS, get_task, scene_sha256
+    from ros_difftransfer.tasks import ROBOT_JOINTS, get_task
 
     rec = read_actions(bag, actions_topic)
     task = get_task(rec.task)
@@ -273,23 +273,12 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
         listening[0] = False
     assert response is not None
     q_final = float(frames[rec.steps - 1][1][-1])
-    distance = task.distance(q_final) if math.isfinite(q_final) else math.nan
     return {
-        "bag": str(bag),
-        "mode": "execute",
-        "engine": "mujoco (sim node replay)",
-        "task": rec.task,
-        "delta": [float(v) for v in rec.delta],
-        "steps": rec.steps,
-        "distance": float(distance),
-        "distance_unit": task.unit,
-        "success": bool(math.isfinite(q_final) and task.succeeded(q_final)),
-        "final_object_joint": q_final,
+        **execute_report(bag, rec, q_final, "mujoco (sim node replay)"),
         "distance_mjx": float(response.distance),
         "success_mjx": bool(response.task_success),
         "loss": float(response.loss),
         "joint_states": rec.steps,
-        "scene_matches": rec.scene_sha256 == scene_sha256(task),
         "message": response.message,
         "wall_s": round(time.monotonic() - t_start, 3),
     }
