@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ros_difftransfer.bags import HopRecord
+from ros_difftransfer.bags.records import HopRecord
 from ros_difftransfer.q_network import DEFAULT_SCALE, QPlanner, as_delta, check_bounds, check_scale, scaled_norm
 
 METHOD_DIFF_TRANSFER = "diff-transfer"

@@ -31,7 +31,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from ros_difftransfer.bags import TOPIC_ACTIONS, BagError, bag_info, iter_raw_messages
+from ros_difftransfer.bags import TOPIC_ACTIONS, BagError, bag_info, iter_raw_messages, topic_qos
 
 __all__ = [
     "DEFAULT_DEPTH",
@@ -45,7 +45,6 @@ __all__ = [
     "normalize_topics",
     "playback_qos",
     "schedule",
-    "topic_qos",
 ]
 
 #: A looped bag restarts at most this often (a bag whose messages share one instant).
@@ -129,23 +128,6 @@ def playback_qos(profiles: Sequence[Any]) -> PlaybackQos:
     depths = [int(p.depth) for p in profiles if int(p.depth) > 0]
     return PlaybackQos(reliable=reliable, transient_local=latched,
                        depth=max(depths) if depths else DEFAULT_DEPTH, keep_all=keep_all)
-
-
-def topic_qos(bag: str | os.PathLike[str]) -> dict[str, list[Any]]:
-    """The recorded offered QoS profiles (rosbags ``Qos``) of every topic of a bag.
-
-    From the storage's channels (so it also works for a bag without metadata.yaml);
-    empty lists where the bag holds none.
-    """
-    # bags.py has no public accessor for the channels' QoS yet: read its resolved bag object.
-    from ros_difftransfer.bags import _Bag
-
-    out: dict[str, list[Any]] = {}
-    for source in _Bag(bag, warn=False).sources:
-        for conn in source.conns:
-            have = out.setdefault(conn.topic, [])
-            have.extend(q for q in conn.qos if q not in have)
-    return out
 
 
 def normalize_topics(topics: Iterable[str] | str | None) -> list[str] | None:

@@ -204,16 +204,6 @@ def test_playback_qos_follows_the_recorded_offers() -> None:
     assert PlaybackQos(True, False, 10).publisher_depth >= 1000
 
 
-def test_topic_qos_reads_the_bags_channels(bag: Path) -> None:
-    qos = playback.topic_qos(bag)
-    assert playback.playback_qos(qos["/a"]).transient_local
-    assert not playback.playback_qos(qos["/b"]).transient_local
-    (bag / "metadata.yaml").unlink()  # a killed writer: the channels still carry the QoS
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", BagTruncatedWarning)
-        assert playback.topic_qos(bag) == qos
-
-
 # --------------------------------------------------------------------------- execute (no ROS)
 
 

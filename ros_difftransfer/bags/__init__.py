@@ -1,0 +1,82 @@
+"""Rosbag2 bags (MCAP storage, metadata.yaml version 9) for Diff-Transfer results.
+
+The project's one place that writes and reads bags, pure Python on top of ``rosbags``
+(rosbag2 layout, CDR serialization, RIHS01 type hashes) and ``mcap`` (recovery of truncated
+files); it never imports rclpy, so the library core can produce and inspect bags on machines
+without ROS. One module a job:
+
+- :mod:`.records`: the record types, topics and message type names (what the core uses);
+- :mod:`.cdr`: the typestore and CDR encoding of records;
+- :mod:`.writer`: :class:`RawBagWriter` and the bags of a run and of a demonstration;
+- :mod:`.reader`: :class:`BagReader` (tolerant of killed writers) and the ``read_*`` functions;
+- :mod:`.info`: ``bag info``.
+"""
+
+from ros_difftransfer.bags.cdr import MSG_DIR, decode_record, encode_record, typestore
+from ros_difftransfer.bags.errors import BagError, BagNotFoundError, BagTruncatedWarning
+from ros_difftransfer.bags.info import bag_info, format_bag_info
+from ros_difftransfer.bags.reader import (
+    BagReader,
+    iter_raw_messages,
+    read_actions,
+    read_hops,
+    read_joint_states,
+    read_summary,
+    topic_qos,
+)
+from ros_difftransfer.bags.records import (
+    TOPIC_ACTIONS,
+    TOPIC_JOINT_STATES,
+    TOPIC_PATH,
+    TOPIC_PROGRESS,
+    TOPIC_SOURCE_ACTIONS,
+    TOPIC_SUMMARY,
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_PATH_HOP,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    SummaryRecord,
+)
+from ros_difftransfer.bags.writer import RawBagWriter, make_qos, write_demo_bag, write_result_bag
+
+__all__ = [
+    "MSG_DIR",
+    "TOPIC_ACTIONS",
+    "TOPIC_JOINT_STATES",
+    "TOPIC_PATH",
+    "TOPIC_PROGRESS",
+    "TOPIC_SOURCE_ACTIONS",
+    "TOPIC_SUMMARY",
+    "TYPE_ACTION_SEQUENCE",
+    "TYPE_JOINT_STATE",
+    "TYPE_PATH_HOP",
+    "TYPE_TRANSFER_PATH",
+    "TYPE_TRANSFER_SUMMARY",
+    "ActionRecord",
+    "BagError",
+    "BagNotFoundError",
+    "BagReader",
+    "BagTruncatedWarning",
+    "HopRecord",
+    "JointStateFrame",
+    "RawBagWriter",
+    "SummaryRecord",
+    "bag_info",
+    "decode_record",
+    "encode_record",
+    "format_bag_info",
+    "iter_raw_messages",
+    "make_qos",
+    "read_actions",
+    "read_hops",
+    "read_joint_states",
+    "read_summary",
+    "topic_qos",
+    "typestore",
+    "write_demo_bag",
+    "write_result_bag",
+]

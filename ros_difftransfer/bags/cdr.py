@@ -1,0 +1,226 @@
+"""CDR encoding of the project's records, and the message definitions behind it.
+
+The project's message types are registered from the ``.msg`` files in ``msgs_schemas/`` next
+to the package; ``std_msgs``, ``sensor_msgs`` and ``builtin_interfaces`` come from the rosbags
+Jazzy typestore. Pure Python on top of ``rosbags``: no rclpy.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from ros_difftransfer.bags.errors import BagError
+from ros_difftransfer.bags.records import (
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_PATH_HOP,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    Record,
+    SummaryRecord,
+    message_fields,
+    record_from_fields,
+)
+
+#: The project's interface definitions, found relative to the package (not installed ROS).
+MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
+MSG_PACKAGE = "difftransfer_interfaces"
+
+_MSGTYPE_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/(msg|srv|action)/[A-Za-z][A-Za-z0-9_]*$")
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Typestore:
+    """The rosbags Jazzy typestore with the project's messages registered from MSG_DIR.
+
+    Cached: the project's ``.msg`` files are parsed once per process.
+    """
+    store = get_typestore(Stores.ROS2_JAZZY)
+    files = sorted(MSG_DIR.glob("*.msg")) if MSG_DIR.is_dir() else []
+    if not files:
+        raise BagError(
+            f"no .msg files in {MSG_DIR}: the difftransfer_interfaces definitions are "
+            "needed to encode/decode the project's messages (is msgs_schemas/ next to "
+            "the ros_difftransfer package?)"
+        )
+    types: dict[str, Any] = {}
+    for msg_file in files:
+        name = f"{MSG_PACKAGE}/msg/{msg_file.stem}"
+        try:
+            types.update(get_types_from_msg(msg_file.read_text(encoding="utf-8"), name))
+        except Exception as exc:  # rosbags' parser raises several error types
+            raise BagError(f"{msg_file}: cannot parse the message definition: {exc}") from exc
+    try:
+        store.register(types)
+    except Exception as exc:
+        raise BagError(f"{MSG_DIR}: cannot register the message types: {exc}") from exc
+    return store
+
+
+@lru_cache(maxsize=1)
+def _jazzy_store() -> Typestore:
+    """The plain Jazzy store, for standard types when MSG_DIR may be absent."""
+    if MSG_DIR.is_dir():
+        return typestore()
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def is_project_type(msgtype: str) -> bool:
+    """Whether ``msgtype`` is one of difftransfer_interfaces' (defined by MSG_DIR)."""
+    return msgtype.startswith(MSG_PACKAGE + "/")
+
+
+def store_for(msgtype: str) -> Typestore:
+    """The typestore that decodes ``msgtype``: the project's for its own types, Jazzy's otherwise."""
+    return typestore() if is_project_type(msgtype) else _jazzy_store()
+
+
+def type_definition(msgtype: str, msgdefs: Mapping[str, str] | None = None) -> tuple[str, str]:
+    """The ros2msg definition text (with dependencies) and RIHS01 hash of ``msgtype``.
+
+    Known types come from :func:`typestore`; others need their ``.msg`` text in
+    ``msgdefs`` (registered into a private copy, so the shared store stays clean).
+    """
+    if not _MSGTYPE_RE.match(msgtype):
+        raise ValueError(
+            f"message type {msgtype!r} is not in ROS 2 form 'package/msg/Name' "
+            "(e.g. 'sensor_msgs/msg/JointState')"
+        )
+    store = store_for(msgtype)
+    if msgdefs and msgtype in msgdefs and msgtype not in store.fielddefs:
+        store = get_typestore(Stores.ROS2_JAZZY)
+        if MSG_DIR.is_dir():
+            own = {k: v for k, v in typestore().fielddefs.items() if is_project_type(k)}
+            store.register(own)  # keep the project's types resolvable
+        try:
+            store.register(get_types_from_msg(msgdefs[msgtype], msgtype))
+        except Exception as exc:
+            raise ValueError(f"cannot parse the definition given for {msgtype}: {exc}") from exc
+    if msgtype not in store.fielddefs:
+        if is_project_type(msgtype):
+            raise ValueError(f"{msgtype} is not defined by any .msg file in {MSG_DIR}")
+        raise ValueError(
+            f"unknown message type {msgtype!r}: it is neither in rosbags' Jazzy typestore "
+            f"nor in {MSG_DIR}; pass its .msg text as msgdefs={{{msgtype!r}: ...}}"
+        )
+    try:
+        msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
+        rihs01 = store.hash_rihs01(msgtype)
+    except Exception as exc:
+        raise ValueError(f"cannot build the definition/hash of {msgtype}: {exc}") from exc
+    return msgdef, rihs01
+
+
+# --------------------------------------------------------------------------- records -> messages
+
+
+def _header(store: Typestore, stamp_ns: int) -> Any:
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    time_cls = store.types["builtin_interfaces/msg/Time"]
+    return store.types["std_msgs/msg/Header"](stamp=time_cls(sec=sec, nanosec=nanosec), frame_id="")
+
+
+def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
+    """The rosbags message object (and its type) for a record."""
+    store = typestore()
+    if isinstance(record, ActionRecord):
+        return TYPE_ACTION_SEQUENCE, store.types[TYPE_ACTION_SEQUENCE](
+            header=_header(store, stamp_ns), task=record.task, scene_file=record.scene_file,
+            scene_sha256=record.scene_sha256, delta=record.delta, control_dt=record.control_dt,
+            joint_names=list(record.joint_names), steps=record.steps,
+            actuator_targets=np.ascontiguousarray(record.actuator_targets).reshape(-1),
+            initial_qpos=record.initial_qpos, initial_qvel=record.initial_qvel)
+    if isinstance(record, HopRecord):
+        return TYPE_PATH_HOP, store.types[TYPE_PATH_HOP](**message_fields(record))
+    if isinstance(record, SummaryRecord):
+        return TYPE_TRANSFER_SUMMARY, store.types[TYPE_TRANSFER_SUMMARY](
+            header=_header(store, stamp_ns), **message_fields(record))
+    if isinstance(record, JointStateFrame):
+        return TYPE_JOINT_STATE, store.types[TYPE_JOINT_STATE](
+            header=_header(store, stamp_ns), name=list(record.names),
+            position=record.position, velocity=record.velocity, effort=np.zeros(0))
+    raise TypeError(f"cannot encode {type(record).__name__}; expected one of the *Record types")
+
+
+def _serialize(msg: Any, msgtype: str) -> bytes:
+    try:
+        return bytes(typestore().serialize_cdr(msg, msgtype))
+    except (struct.error, OverflowError, ValueError, TypeError) as exc:
+        raise ValueError(f"cannot encode a {msgtype}: a field is out of range ({exc})") from exc
+
+
+def encode_record(record: Record, stamp_ns: int = 0) -> tuple[str, bytes]:
+    """Serialize a record to (ROS msgtype, CDR bytes), header stamped at ``stamp_ns``.
+
+    Useful to publish raw CDR (rclpy accepts bytes) exactly as the bags hold it.
+    """
+    msgtype, msg = _to_msg(record, stamp_ns)
+    return msgtype, _serialize(msg, msgtype)
+
+
+def encode_transfer_path(task: str, method: str, delta_target: np.ndarray,
+                         hops: Sequence[HopRecord], stamp_ns: int) -> bytes:
+    """The CDR bytes of a TransferPath: every hop of one run, in order."""
+    store = typestore()
+    hop_cls = store.types[TYPE_PATH_HOP]
+    msg = store.types[TYPE_TRANSFER_PATH](
+        header=_header(store, stamp_ns), task=task, method=method,
+        delta_target=delta_target, hops=[hop_cls(**message_fields(h)) for h in hops])
+    return _serialize(msg, TYPE_TRANSFER_PATH)
+
+
+# --------------------------------------------------------------------------- messages -> records
+
+
+def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
+    """A record (or list of hops, for TransferPath) from a rosbags message object."""
+    if msgtype == TYPE_ACTION_SEQUENCE:
+        m = len(msg.joint_names)
+        flat = np.asarray(msg.actuator_targets, dtype=np.float64)
+        if flat.size != int(msg.steps) * m:
+            raise ValueError(
+                f"actuator_targets holds {flat.size} values but steps*joints = "
+                f"{msg.steps}*{m} = {int(msg.steps) * m}")
+        return ActionRecord(
+            task=msg.task, scene_file=msg.scene_file, scene_sha256=msg.scene_sha256,
+            delta=msg.delta, control_dt=msg.control_dt, joint_names=list(msg.joint_names),
+            actuator_targets=flat.reshape(int(msg.steps), m),
+            initial_qpos=msg.initial_qpos, initial_qvel=msg.initial_qvel)
+    if msgtype == TYPE_PATH_HOP:
+        return record_from_fields(HopRecord, msg)
+    if msgtype == TYPE_TRANSFER_PATH:
+        return [record_from_fields(HopRecord, h) for h in msg.hops]
+    if msgtype == TYPE_TRANSFER_SUMMARY:
+        return record_from_fields(SummaryRecord, msg)
+    if msgtype == TYPE_JOINT_STATE:
+        return JointStateFrame(t=t, names=list(msg.name), position=msg.position,
+                               velocity=msg.velocity)
+    raise ValueError(f"no record type for {msgtype}")
+
+
+def deserialize(raw_cdr: bytes, msgtype: str) -> Any:
+    """The rosbags message object of ``msgtype`` in ``raw_cdr`` (raises what rosbags raises)."""
+    return store_for(msgtype).deserialize_cdr(raw_cdr, msgtype)
+
+
+def decode_record(msgtype: str, raw_cdr: bytes) -> Any:
+    """Inverse of :func:`encode_record` (a TransferPath decodes to its list of hops)."""
+    try:
+        msg = typestore().deserialize_cdr(raw_cdr, msgtype)
+        return record_from_msg(msg, msgtype)
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f"cannot decode a {msgtype} from {len(raw_cdr)} CDR bytes: {exc}") from exc

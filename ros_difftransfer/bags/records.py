@@ -1,0 +1,194 @@
+"""What the project's bags hold: the record types, their topics and their ROS message types.
+
+The library core depends on this module alone (plain dataclasses over numpy, no rosbags): a
+record is one message of a bag, validated when it is made, compared field by field (arrays by
+value). :mod:`.cdr` turns records into CDR bytes and back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, TypeVar
+
+import numpy as np
+
+TOPIC_SOURCE_ACTIONS = "/difftransfer/source_actions"
+TOPIC_ACTIONS = "/difftransfer/actions"
+TOPIC_PATH = "/difftransfer/path"
+TOPIC_PROGRESS = "/difftransfer/progress"
+TOPIC_SUMMARY = "/difftransfer/summary"
+TOPIC_JOINT_STATES = "/joint_states"
+
+TYPE_ACTION_SEQUENCE = "difftransfer_interfaces/msg/ActionSequence"
+TYPE_PATH_HOP = "difftransfer_interfaces/msg/PathHop"
+TYPE_TRANSFER_PATH = "difftransfer_interfaces/msg/TransferPath"
+TYPE_TRANSFER_SUMMARY = "difftransfer_interfaces/msg/TransferSummary"
+TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+def as_f64(value: Any, name: str, shape: tuple[int | None, ...] | None = None) -> np.ndarray:
+    """``value`` as a float64 array (copied), checking its shape; ``None`` in shape is free."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numeric, got {value!r}") from exc
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+        if not ok:
+            want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+            raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    return arr
+
+
+class _ArrayEq:
+    """Field-wise equality that compares numpy arrays by value (dataclass eq cannot)."""
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        for f in fields(self):  # type: ignore[arg-type]
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                if not np.array_equal(np.asarray(a), np.asarray(b)):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(eq=False)
+class ActionRecord(_ArrayEq):
+    """An action sequence for one task and object pose change (ActionSequence.msg).
+
+    ``actuator_targets`` is (T, m) with one column per entry of ``joint_names``;
+    in the message it is flattened row-major (step, joint) and ``steps`` = T.
+    """
+
+    task: str
+    scene_file: str
+    scene_sha256: str
+    delta: np.ndarray
+    control_dt: float
+    joint_names: list[str]
+    actuator_targets: np.ndarray
+    initial_qpos: np.ndarray
+    initial_qvel: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.task, self.scene_file, self.scene_sha256 = (
+            str(self.task), str(self.scene_file), str(self.scene_sha256))
+        self.joint_names = [str(n) for n in self.joint_names]
+        m = len(self.joint_names)
+        self.delta = as_f64(self.delta, "ActionRecord.delta", (6,))
+        self.control_dt = float(self.control_dt)
+        if not (math.isfinite(self.control_dt) and self.control_dt > 0):
+            raise ValueError(f"ActionRecord.control_dt must be > 0 seconds, got {self.control_dt}")
+        self.actuator_targets = as_f64(
+            self.actuator_targets, f"ActionRecord.actuator_targets (T, m={m} joints)", (None, m))
+        self.initial_qpos = as_f64(self.initial_qpos, "ActionRecord.initial_qpos", (m,))
+        self.initial_qvel = as_f64(self.initial_qvel, "ActionRecord.initial_qvel", (m,))
+
+    @property
+    def steps(self) -> int:
+        """T, the number of control steps."""
+        return int(self.actuator_targets.shape[0])
+
+
+@dataclass(eq=False)
+class HopRecord(_ArrayEq):
+    """One transferStep attempt of the path search (PathHop.msg)."""
+
+    hop_index: int
+    delta: np.ndarray
+    iterations: int
+    loss: float
+    distance: float
+    accepted: bool
+    q_value: float
+
+    def __post_init__(self) -> None:
+        self.hop_index = int(self.hop_index)
+        self.delta = as_f64(self.delta, "HopRecord.delta", (6,))
+        self.iterations = int(self.iterations)
+        self.loss, self.distance, self.q_value = (
+            float(self.loss), float(self.distance), float(self.q_value))
+        self.accepted = bool(self.accepted)
+
+
+@dataclass(eq=False)
+class SummaryRecord(_ArrayEq):
+    """The outcome of one transfer run (TransferSummary.msg without its header)."""
+
+    task: str
+    method: str
+    seed: int
+    delta_target: np.ndarray
+    success: bool
+    iterations: int
+    subtasks: int
+    rejected: int
+    rollouts: int
+    distance: float
+    distance_unit: str
+    wall_s: float
+    params_yaml: str
+
+    def __post_init__(self) -> None:
+        self.task, self.method = str(self.task), str(self.method)
+        self.seed = int(self.seed)
+        self.delta_target = as_f64(self.delta_target, "SummaryRecord.delta_target", (None,))
+        self.success = bool(self.success)
+        self.iterations, self.subtasks = int(self.iterations), int(self.subtasks)
+        self.rejected, self.rollouts = int(self.rejected), int(self.rollouts)
+        self.distance, self.wall_s = float(self.distance), float(self.wall_s)
+        self.distance_unit, self.params_yaml = str(self.distance_unit), str(self.params_yaml)
+
+
+@dataclass(eq=False)
+class JointStateFrame(_ArrayEq):
+    """One sensor_msgs/JointState sample, ``t`` seconds after the bag's start.
+
+    ``position`` and ``velocity`` are each either empty or one value per name,
+    as in ROS.
+    """
+
+    t: float
+    names: list[str]
+    position: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        self.t = float(self.t)
+        if not (math.isfinite(self.t) and self.t >= 0):
+            raise ValueError(f"JointStateFrame.t must be >= 0 seconds from start, got {self.t}")
+        self.names = [str(n) for n in self.names]
+        n = len(self.names)
+        for attr in ("position", "velocity"):
+            arr = as_f64(getattr(self, attr), f"JointStateFrame.{attr}", (None,))
+            if arr.size not in (0, n):
+                raise ValueError(
+                    f"JointStateFrame.{attr} has {arr.size} values for {n} names "
+                    "(must be empty or one per name)")
+            setattr(self, attr, arr)
+
+
+Record = ActionRecord | HopRecord | SummaryRecord | JointStateFrame
+
+
+def message_fields(record: HopRecord | SummaryRecord) -> dict[str, Any]:
+    """The fields of a hop or summary record by name, which are its message's fields (no header).
+
+    A subclass's extra fields (path_search's hop depth) are left out: they are not in the message."""
+    cls = HopRecord if isinstance(record, HopRecord) else SummaryRecord
+    return {f.name: getattr(record, f.name) for f in fields(cls)}
+
+
+FieldRecord = TypeVar("FieldRecord", HopRecord, SummaryRecord)
+
+
+def record_from_fields(cls: type[FieldRecord], msg: Any) -> FieldRecord:
+    """A hop or summary record from a message object with its fields (rosbags' or rclpy's)."""
+    return cls(**{f.name: getattr(msg, f.name) for f in fields(cls)})

@@ -1,0 +1,389 @@
+"""Writing rosbag2 bags: a raw-CDR writer, and the bags of a transfer run and of a demonstration.
+
+Bags are directories laid out as ``ros2 bag record`` (Jazzy) lays them out: ``metadata.yaml``
+(version 9) plus ``<dirname>_0.mcap`` whose channels carry ``offered_qos_profiles`` and
+``topic_type_hash`` metadata, ``ros2msg`` schemas and ``cdr`` messages. An existing path is
+never overwritten.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from rosbags.interfaces import (
+    Connection,
+    ConnectionExtRosbag2,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+
+from ros_difftransfer.bags.cdr import encode_record, encode_transfer_path, type_definition
+from ros_difftransfer.bags.errors import BagError
+from ros_difftransfer.bags.records import (
+    TOPIC_ACTIONS,
+    TOPIC_JOINT_STATES,
+    TOPIC_PATH,
+    TOPIC_PROGRESS,
+    TOPIC_SOURCE_ACTIONS,
+    TOPIC_SUMMARY,
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_PATH_HOP,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    SummaryRecord,
+    as_f64,
+)
+
+ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
+# rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.
+_INFINITE = QosTime(9223372036, 854775807)
+
+
+def make_qos(*, reliable: bool = True, transient_local: bool = False, depth: int = 10) -> Qos:
+    """A QoS profile for ``offered_qos_profiles`` (keep_last, infinite deadlines).
+
+    ``transient_local=True`` marks a latched topic, which ``ros2 bag play``
+    republishes latched.
+    """
+    return Qos(
+        QosHistory.KEEP_LAST, int(depth),
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+class _McapStorage(McapWriter):
+    """rosbags' MCAP writer, with ``ros2 bag record``'s file name and channel metadata.
+
+    rosbags names the file ``<bag>.mcap`` and puts only ``offered_qos_profiles``
+    on channels; ros2 bag (Jazzy) writes ``<bag>_0.mcap`` and also ``topic_type_hash``.
+    """
+
+    def __init__(self, path: Path, compression: Any) -> None:
+        super().__init__(path, compression)  # creates <bag>.mcap and writes its header
+        self.bio.close()
+        target = path / f"{path.name}_0.mcap"
+        self.path.rename(target)
+        self.path = target
+        self.bio = target.open("r+b")
+        self.bio.seek(0, os.SEEK_END)
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        metadata = io.BytesIO()
+        write_string(metadata, "offered_qos_profiles")
+        write_string(metadata, offered_qos_profiles)
+        if connection.digest:
+            write_string(metadata, "topic_type_hash")
+            write_string(metadata, connection.digest)
+        ext = connection.ext
+        assert isinstance(ext, ConnectionExtRosbag2)
+        self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                     ext.serialization_format, metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, _jazzy_distro(metadata))
+
+
+def _jazzy_distro(metadata: str) -> str:
+    """rosbags writes ``ros_distro: rosbags``; the bag's types and layout are Jazzy's."""
+    return metadata.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}")
+
+
+class _Writer(Writer):
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: _McapStorage}  # type: ignore[dict-item]
+
+    def close(self) -> None:
+        super().close()
+        self.metapath.write_text(_jazzy_distro(self.metapath.read_text("utf8")), "utf8")
+
+
+def _refuse_existing(path: Path) -> None:
+    if os.path.lexists(path):
+        raise FileExistsError(
+            f"{path} already exists; refusing to overwrite a bag. "
+            "Choose a new path or remove the old bag first.")
+
+
+class RawBagWriter:
+    """Writes already-serialized CDR messages into a new rosbag2 MCAP bag.
+
+    For a recorder that subscribes with ``raw=True`` and so gets the exact wire
+    bytes. ``topics`` maps topic name to ROS type (``pkg/msg/Name``); more can be
+    added with :meth:`add_topic`. Types must be known to :func:`typestore` or
+    given as ``.msg`` text in ``msgdefs``. Use as a context manager; the bag is
+    finalized (footer, index, metadata.yaml) even if the body raises, so what
+    was recorded is kept. Messages are buffered in 1 MiB chunks before they
+    reach the disk.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        topics: Mapping[str, str] | None = None,
+        *,
+        latched: Iterable[str] = (),
+        qos: Mapping[str, Qos | Sequence[Qos]] | None = None,
+        msgdefs: Mapping[str, str] | None = None,
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        _refuse_existing(self.path)
+        self._latched = set(latched)
+        self._qos = dict(qos or {})
+        self._msgdefs = dict(msgdefs or {})
+        self._custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self._pending: dict[str, tuple[str, str, str, list[Qos]]] = {}
+        self._conns: dict[str, Connection] = {}
+        self._writer: _Writer | None = None
+        self._closed = False
+        self.counts: dict[str, int] = {}
+        for topic, msgtype in (topics or {}).items():
+            self.add_topic(topic, msgtype)
+
+    def add_topic(self, topic: str, msgtype: str, *, latched: bool | None = None,
+                  qos: Qos | Sequence[Qos] | None = None, msgdef: str | None = None) -> None:
+        """Declare a topic (before or after opening); its type must be resolvable.
+
+        ``qos`` gives the topic's offered profiles (as the constructor's ``qos`` does) and
+        ``msgdef`` the ``.msg`` text of a type that :func:`typestore` does not know."""
+        if qos is not None:
+            self._qos[topic] = qos
+        if msgdef is not None:
+            self._msgdefs.setdefault(msgtype, msgdef)
+        if not isinstance(topic, str) or not topic.startswith("/"):
+            raise ValueError(f"topic {topic!r} must be an absolute name starting with '/'")
+        if topic in self._pending or topic in self._conns:
+            have = (self._pending.get(topic) or (self._conns[topic].msgtype,))[0]
+            if have != msgtype:
+                raise ValueError(f"topic {topic} is already declared with type {have}")
+            return
+        msgdef, rihs01 = type_definition(msgtype, self._msgdefs)
+        profile = self._qos.get(topic)
+        if profile is None:
+            is_latched = topic in self._latched if latched is None else latched
+            profiles = [make_qos(transient_local=is_latched, depth=1 if is_latched else 10)]
+        else:
+            profiles = [profile] if isinstance(profile, Qos) else list(profile)
+        self._pending[topic] = (msgtype, msgdef, rihs01, profiles)
+        self.counts[topic] = 0
+        if self._writer is not None:
+            self._connect(topic)
+
+    def _connect(self, topic: str) -> None:
+        assert self._writer is not None
+        msgtype, msgdef, rihs01, profiles = self._pending.pop(topic)
+        self._conns[topic] = self._writer.add_connection(
+            topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=profiles)
+
+    def open(self) -> RawBagWriter:
+        """Create the bag directory and its .mcap file."""
+        if self._writer is not None or self._closed:
+            raise BagError(f"{self.path}: RawBagWriter can be opened only once")
+        _refuse_existing(self.path)
+        writer = _Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        for key, value in self._custom.items():
+            writer.set_custom_data(key, value)
+        try:
+            writer.open()
+        except Exception as exc:
+            raise BagError(f"{self.path}: cannot create the bag: {exc}") from exc
+        self._writer = writer
+        for topic in list(self._pending):
+            self._connect(topic)
+        return self
+
+    def write(self, topic: str, timestamp_ns: int, raw_cdr: bytes | bytearray | memoryview) -> None:
+        """Append one serialized message received at ``timestamp_ns`` (ns since epoch)."""
+        if self._writer is None:
+            raise BagError(f"{self.path}: writer is not open (use 'with RawBagWriter(...)')")
+        conn = self._conns.get(topic)
+        if conn is None:
+            raise KeyError(
+                f"topic {topic!r} was not declared for {self.path}; declared: "
+                f"{sorted(self._conns)} (use add_topic first)")
+        if not isinstance(raw_cdr, (bytes, bytearray, memoryview)):
+            raise TypeError(
+                f"raw_cdr for {topic} must be bytes, got {type(raw_cdr).__name__} "
+                "(subscribe with raw=True, or serialize the message first)")
+        data = bytes(raw_cdr)
+        if len(data) < 4 or data[0] != 0 or data[1] > 0x0B:
+            raise ValueError(
+                f"message for {topic} is not serialized CDR (no 4-byte encapsulation "
+                f"header, starts {data[:4].hex() or 'empty'}); record with raw=True")
+        ts = int(timestamp_ns)
+        if ts < 0:
+            raise ValueError(f"timestamp_ns must be >= 0, got {ts}")
+        self._writer.write(conn, ts, data)
+        self.counts[topic] += 1
+
+    def close(self) -> Path:
+        """Finalize the bag: MCAP summary and footer, then metadata.yaml."""
+        if self._writer is None:
+            if not self._closed:
+                raise BagError(f"{self.path}: writer was never opened")
+            return self.path
+        writer, self._writer = self._writer, None
+        self._closed = True
+        try:
+            writer.close()
+        except Exception as exc:
+            raise BagError(f"{self.path}: could not finalize the bag: {exc}") from exc
+        return self.path
+
+    def __enter__(self) -> RawBagWriter:
+        return self.open()
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if self._writer is not None:
+            if exc_type is None:
+                self.close()
+            else:  # keep what was recorded, but let the original exception through
+                try:
+                    self.close()
+                except Exception:
+                    pass
+
+
+_LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY)
+
+
+def _write_bag(path: Path, topics: dict[str, str],
+               messages: list[tuple[str, int, bytes]], custom: dict[str, str]) -> Path:
+    """Write pre-encoded messages; on failure remove the directory this call created."""
+    _refuse_existing(path)
+    writer = RawBagWriter(path, topics, latched=_LATCHED_TOPICS, custom_data=custom)
+    try:
+        writer.open()
+        for topic, ts, raw in messages:
+            writer.write(topic, ts, raw)
+        writer.close()
+    except BaseException:
+        if writer._writer is not None:
+            writer._writer.abort()
+        shutil.rmtree(path, ignore_errors=True)  # we created it: the pre-check refused existing paths
+        raise
+    return path
+
+
+def _start(start_ns: int | None) -> int:
+    start = time.time_ns() if start_ns is None else int(start_ns)
+    if start < 0:
+        raise ValueError(f"start_ns must be >= 0, got {start}")
+    return start
+
+
+def _joint_messages(frames: Iterable[JointStateFrame], start: int) -> list[tuple[str, int, bytes]]:
+    out = []
+    for frame in frames:
+        if not isinstance(frame, JointStateFrame):
+            raise TypeError(f"joint_states must hold JointStateFrame, got {type(frame).__name__}")
+        ts = start + round(frame.t * 1e9)
+        out.append((TOPIC_JOINT_STATES, ts, encode_record(frame, ts)[1]))
+    return out
+
+
+def write_result_bag(
+    path: str | os.PathLike[str],
+    *,
+    actions: ActionRecord,
+    source: ActionRecord | None = None,
+    hops: Sequence[HopRecord] = (),
+    summary: SummaryRecord | None = None,
+    joint_states: Sequence[JointStateFrame] = (),
+    method: str = "",
+    delta_target: Any = None,
+    start_ns: int | None = None,
+) -> Path:
+    """Write the bag of one transfer run; returns its directory.
+
+    Topics: TOPIC_ACTIONS (final actions), TOPIC_SOURCE_ACTIONS (if ``source``),
+    TOPIC_PATH (one TransferPath with all hops), TOPIC_PROGRESS (one PathHop per
+    hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t. All
+    but the joint states are stamped at ``start_ns`` (default: now).
+    ``delta_target`` defaults to the summary's, else to ``actions.delta``.
+    Refuses to overwrite an existing path (FileExistsError).
+    """
+    path = Path(path)
+    _refuse_existing(path)
+    if not isinstance(actions, ActionRecord):
+        raise TypeError(f"actions must be an ActionRecord, got {type(actions).__name__}")
+    if source is not None and not isinstance(source, ActionRecord):
+        raise TypeError(f"source must be an ActionRecord or None, got {type(source).__name__}")
+    if summary is not None and not isinstance(summary, SummaryRecord):
+        raise TypeError(f"summary must be a SummaryRecord or None, got {type(summary).__name__}")
+    hops = list(hops)
+    for hop in hops:
+        if not isinstance(hop, HopRecord):
+            raise TypeError(f"hops must hold HopRecord, got {type(hop).__name__}")
+    if delta_target is None:
+        delta_target = summary.delta_target if summary is not None else actions.delta
+    target = as_f64(delta_target, "delta_target", (None,))
+    start = _start(start_ns)
+
+    topics: dict[str, str] = {}
+    msgs: list[tuple[str, int, bytes]] = []
+
+    def add(topic: str, msgtype: str, raw: bytes, ts: int = start) -> None:
+        topics.setdefault(topic, msgtype)
+        msgs.append((topic, ts, raw))
+
+    if source is not None:
+        add(TOPIC_SOURCE_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
+    add(TOPIC_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
+    add(TOPIC_PATH, TYPE_TRANSFER_PATH,
+        encode_transfer_path(actions.task, str(method), target, hops, start))
+    for hop in hops:
+        add(TOPIC_PROGRESS, TYPE_PATH_HOP, encode_record(hop, start)[1])
+    if summary is not None:
+        add(TOPIC_SUMMARY, TYPE_TRANSFER_SUMMARY, encode_record(summary, start)[1])
+    joint = _joint_messages(joint_states, start)
+    if joint:
+        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
+        msgs.extend(joint)
+    custom = {"ros_difftransfer.kind": "result", "ros_difftransfer.task": actions.task,
+              "ros_difftransfer.method": str(method)}
+    return _write_bag(path, topics, msgs, custom)
+
+
+def write_demo_bag(
+    path: str | os.PathLike[str],
+    actions: ActionRecord,
+    joint_states: Sequence[JointStateFrame] = (),
+    *,
+    start_ns: int | None = None,
+) -> Path:
+    """Write a source-demonstration bag: TOPIC_ACTIONS (at start) plus joint states."""
+    path = Path(path)
+    _refuse_existing(path)
+    if not isinstance(actions, ActionRecord):
+        raise TypeError(f"actions must be an ActionRecord, got {type(actions).__name__}")
+    start = _start(start_ns)
+    topics = {TOPIC_ACTIONS: TYPE_ACTION_SEQUENCE}
+    msgs = [(TOPIC_ACTIONS, start, encode_record(actions, start)[1])]
+    joint = _joint_messages(joint_states, start)
+    if joint:
+        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
+        msgs.extend(joint)
+    custom = {"ros_difftransfer.kind": "demo", "ros_difftransfer.task": actions.task}
+    return _write_bag(path, topics, msgs, custom)
+
