@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
@@ -71,7 +70,8 @@ def cmd_transfer(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.bags import read_actions
-    from ros_difftransfer.tasks import get_task, scene_sha256
+    from ros_difftransfer.scene import scene_facts
+    from ros_difftransfer.tasks import get_task
     from ros_difftransfer.verify import replay
 
     rec = read_actions(args.bag)
@@ -79,7 +79,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     rep = replay(task, rec.actuator_targets, rec.delta, rec.initial_qpos, rec.initial_qvel,
                  solver_iterations=args.solver_iterations)
     out = {"bag": str(args.bag), "task": rec.task, "delta": rec.delta.tolist(), "distance": rep.distance,
-           "distance_unit": task.unit, "success": rep.success, "scene_matches": rec.scene_sha256 == scene_sha256(task)}
+           "distance_unit": task.unit, "success": rep.success, "scene_matches": rec.scene_sha256 == scene_facts(task.name).sha256}
     if args.json:
         _print_json(out)
     else:

@@ -12,20 +12,12 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ros_difftransfer.bags import ActionRecord, JointStateFrame, read_actions, write_demo_bag
-from ros_difftransfer.sim import SceneInfo, initial_qpos, load_model, scene_info
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task, scene_sha256
+from ros_difftransfer.pose import object_to_world
+from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_facts, scene_info
+from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task
 from ros_difftransfer.verify import Replay, replay
-
-
-def object_to_world(info: SceneInfo, delta: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """A point in the object's base frame to world coordinates, with the base moved by Δs."""
-    q0 = info.base_quat0
-    r0 = Rotation.from_quat([q0[1], q0[2], q0[3], q0[0]])
-    rd = Rotation.from_euler("ZYX", [delta[5], delta[4], delta[3]])
-    return info.base_pos0 + delta[:3] + (rd * r0).apply(p)
 
 
 def fingertip_path(task: Task, info: SceneInfo, delta: np.ndarray, home_tip: np.ndarray) -> np.ndarray:
@@ -33,7 +25,8 @@ def fingertip_path(task: Task, info: SceneInfo, delta: np.ndarray, home_tip: np.
 
     Before the first waypoint the tip stays at its home position."""
     steps = [0] + [w.step for w in task.waypoints]
-    pts = [home_tip] + [object_to_world(info, delta, np.asarray(w.position)) if w.frame == "object"
+    pts = [home_tip] + [object_to_world(info.base_pos0, info.base_quat0, delta, np.asarray(w.position))
+                        if w.frame == "object"
                         else np.asarray(w.position, float) for w in task.waypoints]
     t = np.arange(1, task.steps + 1)
     return np.stack([np.interp(t, steps, [p[k] for p in pts]) for k in range(3)], axis=1)
@@ -82,14 +75,15 @@ def make_demo(task: Task, delta: np.ndarray | None = None) -> np.ndarray:
 
 
 def action_record(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> ActionRecord:
-    """Everything a replay of `actions` needs: task, scene and its hash, Δs, dt, initial state."""
-    m = load_model(task)
+    """Everything a replay of `actions` needs: task, scene and its hash, Δs, dt, initial state
+    (the scene's hash and dt come from `scene_facts`, computed once per task)."""
+    facts = scene_facts(task.name)
     return ActionRecord(
         task=task.name,
         scene_file=task.scene,
-        scene_sha256=scene_sha256(task),
+        scene_sha256=facts.sha256,
         delta=np.asarray(delta, float),
-        control_dt=float(m.opt.timestep),
+        control_dt=facts.control_dt,
         joint_names=list(ROBOT_JOINTS),
         actuator_targets=np.asarray(actions, float),
         initial_qpos=np.asarray(ROBOT_HOME if robot_q0 is None else robot_q0, float),
@@ -128,7 +122,7 @@ def load_source(task: Task, bag: Path | str | None = None) -> ActionRecord:
     record = read_actions(path)
     if record.task != task.name:
         raise ValueError(f"{path} holds actions for task {record.task!r}, not {task.name!r}")
-    if record.scene_sha256 != scene_sha256(task):
+    if record.scene_sha256 != scene_facts(task.name).sha256:
         raise ValueError(f"{path} was recorded on another version of {task.scene}: "
                          f"regenerate it with `difftransfer demos --task {task.name} --force`")
     return record

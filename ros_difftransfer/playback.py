@@ -254,7 +254,8 @@ def execute_bag(bag: str | os.PathLike[str], actions_topic: str = TOPIC_ACTIONS)
 def execute_report(bag: str | os.PathLike[str], rec: Any, q_final: float, engine: str) -> dict[str, Any]:
     """What every execute report holds: the bag and its action sequence `rec`, and d and
     success of the replay's final object joint `q_final` (d NaN when that is not finite)."""
-    from ros_difftransfer.tasks import get_task, scene_sha256
+    from ros_difftransfer.scene import scene_facts
+    from ros_difftransfer.tasks import get_task
 
     task = get_task(rec.task)
     finite = math.isfinite(q_final)
@@ -269,5 +270,5 @@ def execute_report(bag: str | os.PathLike[str], rec: Any, q_final: float, engine
         "distance_unit": task.unit,
         "success": bool(finite and task.succeeded(q_final)),
         "final_object_joint": q_final,
-        "scene_matches": rec.scene_sha256 == scene_sha256(task),
+        "scene_matches": rec.scene_sha256 == scene_facts(task.name).sha256,
     }

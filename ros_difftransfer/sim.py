@@ -19,13 +19,13 @@ import ros_difftransfer  # noqa: F401  (sets JAX_ENABLE_X64 and XLA_FLAGS before
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
     from mujoco import mjx
 
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task
+from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_info
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task
 
 jax.config.update("jax_enable_x64", True)
 
@@ -77,51 +77,10 @@ def quat_mul(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
 
 
 def base_pose(pos0: np.ndarray, quat0: np.ndarray, delta: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """The object's base (mocap) pose after the change Δs from its source pose."""
+    """The object's base pose after the change Δs from its source pose, traced (no recompile per Δs).
+
+    The NumPy one that the C-engine replay uses is :func:`ros_difftransfer.pose.base_pose`."""
     return pos0 + delta[:3], quat_mul(rpy_to_quat(delta[3:]), quat0)
-
-
-@dataclass(frozen=True)
-class SceneInfo:
-    """Indices into the compiled model that a rollout needs; built once per task."""
-
-    arm_qpos: np.ndarray
-    arm_dof: np.ndarray
-    object_qpos: int
-    object_dof: int
-    base_body: int
-    base_pos0: np.ndarray
-    base_quat0: np.ndarray
-
-
-def load_model(task: Task) -> mujoco.MjModel:
-    """The task's MJCF compiled by the C engine (the one `verify` replays in)."""
-    return mujoco.MjModel.from_xml_path(str(task.scene_path))
-
-
-def scene_info(task: Task, m: mujoco.MjModel) -> SceneInfo:
-    arm = [m.joint(n) for n in ROBOT_JOINTS]
-    obj = m.joint(task.object_joint)
-    body = m.body("object_base")
-    if m.body_parentid[body.id] != 0 or m.body_jntnum[body.id] != 0:
-        raise ValueError(f"{task.scene}: body 'object_base' must be a child of the world without joints")
-    return SceneInfo(
-        arm_qpos=np.array([j.qposadr[0] for j in arm]),
-        arm_dof=np.array([j.dofadr[0] for j in arm]),
-        object_qpos=int(obj.qposadr[0]),
-        object_dof=int(obj.dofadr[0]),
-        base_body=int(body.id),
-        base_pos0=np.array(m.body_pos[body.id]),
-        base_quat0=np.array(m.body_quat[body.id]),
-    )
-
-
-def initial_qpos(task: Task, m: mujoco.MjModel, info: SceneInfo, robot_q0: np.ndarray | None = None) -> np.ndarray:
-    """Full qpos at t=0: the robot at home (or `robot_q0`), the object joint at its initial value."""
-    q = np.array(m.qpos0)
-    q[info.arm_qpos] = ROBOT_HOME if robot_q0 is None else robot_q0
-    q[info.object_qpos] = task.from_unit(task.initial)
-    return q
 
 
 def place_object(info: SceneInfo, m: mjx.Model, delta: jnp.ndarray) -> mjx.Model:

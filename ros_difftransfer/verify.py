@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from ros_difftransfer.sim import initial_qpos, load_model, scene_info
+from ros_difftransfer.pose import base_pose
+from ros_difftransfer.scene import initial_qpos, load_model, scene_info
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 
 
@@ -29,11 +29,7 @@ class Replay:
 
 def move_base(m: mujoco.MjModel, body: int, pos0: np.ndarray, quat0: np.ndarray, delta: np.ndarray) -> None:
     """Move the object's base body by Δs (in place), as the MJX rollout does."""
-    r0 = Rotation.from_quat([quat0[1], quat0[2], quat0[3], quat0[0]])
-    r = Rotation.from_euler("ZYX", [delta[5], delta[4], delta[3]]) * r0
-    x, y, z, w = r.as_quat()
-    m.body_pos[body] = pos0 + delta[:3]
-    m.body_quat[body] = (w, x, y, z)
+    m.body_pos[body], m.body_quat[body] = base_pose(pos0, quat0, delta)
 
 
 def replay(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None,

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.demos import load_source
-from ros_difftransfer.sim import get_simulator, load_model
+from ros_difftransfer.scene import load_model
+from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import DEG, TASK_NAMES, get_task
 from ros_difftransfer.verify import replay
 

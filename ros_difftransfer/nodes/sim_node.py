@@ -40,6 +40,7 @@ from ros_difftransfer.nodes.convert import (
     from_f64,
     stamp_msg,
 )
+from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.verify import replay
 
@@ -156,7 +157,7 @@ class SimNode(Node):
     def publish_replay(self, task, actions: np.ndarray, delta: np.ndarray) -> int:
         """Replay in the C engine and publish one JointState per control step; returns the count."""
         rep = replay(task, actions, delta)
-        frames = joint_state_frames(rep, self.simulator(task.name).control_dt, task.object_joint)
+        frames = joint_state_frames(rep, scene_facts(task.name).control_dt, task.object_joint)
         start = time.time_ns()
         for frame in frames:
             msg = self._JointState()

@@ -20,7 +20,6 @@ long the sim node's services may take to appear), ``sim_node``.
 
 from __future__ import annotations
 
-import functools
 import math
 import sys
 import threading
@@ -43,8 +42,9 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
 )
-from ros_difftransfer.sim import Trajectory, check_actions, load_model
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task, validate_delta
+from ros_difftransfer.scene import scene_facts
+from ros_difftransfer.sim import Trajectory, check_actions
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
 from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 
 PARAMETERS = {
@@ -59,13 +59,6 @@ PARAMETERS = {
 }
 
 
-@functools.lru_cache(maxsize=None)
-def _control_limits(task_name: str) -> tuple[np.ndarray, np.ndarray, float]:
-    """(ctrl_low, ctrl_high, control_dt) of a task's model, from the C engine (no JAX compile)."""
-    m = load_model(get_task(task_name))
-    return np.array(m.actuator_ctrlrange[:, 0]), np.array(m.actuator_ctrlrange[:, 1]), float(m.opt.timestep)
-
-
 class RemoteSimulator:
     """The part of :class:`ros_difftransfer.sim.Simulator` that transfer_step uses, served by
     the sim node: each ``value_and_grad`` is one RolloutGrad call (B = 1), each ``rollout``
@@ -75,7 +68,8 @@ class RemoteSimulator:
         self.task = task
         self.T = task.steps
         self.m = len(ROBOT_JOINTS)
-        self.ctrl_low, self.ctrl_high, self.control_dt = _control_limits(task.name)
+        facts = scene_facts(task.name)  # from the C engine: no JAX compile here
+        self.ctrl_low, self.ctrl_high, self.control_dt = facts.ctrl_low, facts.ctrl_high, facts.control_dt
         self._rollout, self._grad = rollout_client, grad_client
         self._timeout_s, self._wait_s = timeout_s, wait_s
         self.calls = 0
