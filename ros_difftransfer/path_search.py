@@ -7,7 +7,8 @@ with the injected transfer step warm-started from Δs_i's actions. A success pus
 sub-task, a failure drops the candidate, an exhausted sub-task is popped (backtracking).
 
 The transfer step (differentiable physics) is injected as `hop_fn`, so this module is pure:
-no ROS, no JAX. Every attempt, accepted or not, counts towards the iteration budget N.
+no ROS, no JAX. Every attempt, accepted or not, counts towards the iteration budget N. Both
+searches return an unjudged :class:`~ros_difftransfer.result.RunResult`.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ros_difftransfer.bags.records import HopRecord
 from ros_difftransfer.q_network import DEFAULT_SCALE, QPlanner, as_delta, check_bounds, check_scale, scaled_norm
+from ros_difftransfer.result import HopLog, RunResult
 
 METHOD_DIFF_TRANSFER = "diff-transfer"
 METHOD_LAMBDA0 = "diff-transfer-lambda0"
@@ -64,8 +65,15 @@ class HopOutcome(Protocol):
         """Simulated rollouts used."""
 
 
-HopFn = Callable[[np.ndarray, np.ndarray, int], HopOutcome]
-"""(A_init, Δs_next, max_iterations) -> outcome; max_iterations = min(n_epoch, budget left)."""
+class HopFn(Protocol):
+    """One transfer step: adapt `actions`, which solve the sub-task `delta_start`, to `delta_next`.
+
+    At most `max_iterations` gradient iterations (min(n_epoch, budget left)); `eps_t` overrides
+    the run's ε_t (the target's refinement). `delta_start` labels the actions it starts from, so
+    a step that runs elsewhere (the transfer node) is told where they came from."""
+
+    def __call__(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
+                 eps_t: float | None = None) -> HopOutcome: ...
 
 
 @dataclass(frozen=True)
@@ -137,45 +145,6 @@ class PathSearchConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON/YAML-friendly dict (tuples as lists)."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-
-
-@dataclass(eq=False)
-class HopLog(HopRecord):
-    """One transfer-step attempt as a bag records it (where to, its cost and outcome, Q's
-    estimate when chosen), plus the depth of the sub-task it extended on the search stack."""
-
-    depth: int = 0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self.depth = int(self.depth)
-
-
-@dataclass
-class PathResult:
-    """The outcome of a search: success, final actions, the path and every attempt.
-
-    `actions` and `path` belong to the target on success; on failure, to the deepest accepted
-    sub-task (the source when none was accepted), so the two always describe the same node.
-    `iterations` is N over all attempts, rejected ones included; `subtasks` counts accepted hops
-    (those of popped dead ends included), `len(path) - 1` is the final path's number of hops.
-    """
-
-    success: bool
-    actions: np.ndarray
-    path: list[np.ndarray]
-    hops: list[HopLog]
-    iterations: int
-    rejected: int
-    rollouts: int
-    subtasks: int
-    reason: str
-    wall_s: float
-    config: dict[str, Any]
-    seed: int
-    method: str
-    backtracks: int = 0
-    final_hop: int | None = None
 
 
 @dataclass
@@ -254,7 +223,7 @@ def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, 
 def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray, hop_fn: HopFn,
                 bounds: tuple[np.ndarray, np.ndarray], config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
                 on_hop: Callable[[HopLog], None] | None = None, should_stop: Callable[[], bool] | None = None,
-                method: str = METHOD_DIFF_TRANSFER) -> PathResult:
+                method: str = METHOD_DIFF_TRANSFER) -> RunResult:
     """Q-guided path search from Δs_source to Δs_target (Algorithm 2), with an explicit stack.
 
     Ends when a hop at Δs_target (within eps_pose) succeeds, or with success False when the
@@ -276,12 +245,11 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
     best = _Frame(source, actions_source, 0, [source])
     best_hop: int | None = None
 
-    def result(success: bool, reason: str) -> PathResult:
-        return PathResult(
-            success=success, actions=best.actions, path=list(best.path), hops=hops, iterations=n_iter,
-            rejected=sum(not h.accepted for h in hops), rollouts=rollouts,
-            subtasks=sum(h.accepted for h in hops), reason=reason, wall_s=time.perf_counter() - start,
-            config=config.to_dict(), seed=seed, method=method, backtracks=backtracks, final_hop=best_hop)
+    def result(success: bool, reason: str) -> RunResult:
+        return RunResult.of_hops(method=method, seed=seed, delta_target=target, success=success, reason=reason,
+                                 actions=best.actions, path=best.path, hops=hops, rollouts=rollouts,
+                                 wall_s=time.perf_counter() - start, config=config.to_dict(),
+                                 backtracks=backtracks, final_hop=best_hop)
 
     if scaled_norm(source - target, scale) <= config.eps_pose:
         return result(True, REASON_REACHED)
@@ -322,7 +290,7 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
             k = at_target[0] if at_target else k
         x = frame.candidates.pop(k)
         max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(frame.actions.copy(), x.copy(), max_iterations)
+        outcome = hop_fn(frame.actions.copy(), frame.delta.copy(), x.copy(), max_iterations)
         iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)
         n_iter += iterations
         rollouts += int(outcome.rollouts)
@@ -350,7 +318,7 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
 def linear_interpolation(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray,
                          hop_fn: HopFn, config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
                          on_hop: Callable[[HopLog], None] | None = None,
-                         should_stop: Callable[[], bool] | None = None) -> PathResult:
+                         should_stop: Callable[[], bool] | None = None) -> RunResult:
     """The Linear Interpolation ablation: evenly spaced waypoints on the straight line, no Q.
 
     Spacing is the largest even step <= eps_sample in the scaled norm; one hop per waypoint,
@@ -373,12 +341,10 @@ def linear_interpolation(delta_source: np.ndarray, delta_target: np.ndarray, act
     n_iter = rollouts = 0
     final_hop: int | None = None
 
-    def result(success: bool, reason: str) -> PathResult:
-        return PathResult(
-            success=success, actions=actions, path=list(path), hops=hops, iterations=n_iter,
-            rejected=sum(not h.accepted for h in hops), rollouts=rollouts, subtasks=sum(h.accepted for h in hops),
-            reason=reason, wall_s=time.perf_counter() - start, config=config.to_dict(), seed=seed,
-            method=METHOD_LINEAR, final_hop=final_hop)
+    def result(success: bool, reason: str) -> RunResult:
+        return RunResult.of_hops(method=METHOD_LINEAR, seed=seed, delta_target=target, success=success,
+                                 reason=reason, actions=actions, path=path, hops=hops, rollouts=rollouts,
+                                 wall_s=time.perf_counter() - start, config=config.to_dict(), final_hop=final_hop)
 
     for depth, x in enumerate(waypoints, start=1):
         if should_stop is not None and should_stop():
@@ -387,7 +353,7 @@ def linear_interpolation(delta_source: np.ndarray, delta_target: np.ndarray, act
         if budget_left <= 0:
             return result(False, REASON_BUDGET)
         max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(actions.copy(), x.copy(), max_iterations)
+        outcome = hop_fn(actions.copy(), path[-1].copy(), x.copy(), max_iterations)
         iterations, loss, success, hop_actions = check_outcome(outcome, x, max_iterations)
         n_iter += iterations
         rollouts += int(outcome.rollouts)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -24,74 +23,15 @@ import yaml
 
 from ros_difftransfer.bags import ActionRecord, SummaryRecord, write_result_bag
 from ros_difftransfer.demos import action_record, joint_state_frames, load_source
-from ros_difftransfer.path_search import (
-    HopLog,
-    PathResult,
-    PathSearchConfig,
-    check_outcome,
-    linear_interpolation,
-    path_search,
-)
+from ros_difftransfer.path_search import HopFn, PathSearchConfig, check_outcome, linear_interpolation, path_search
+from ros_difftransfer.result import HopLog, RunResult
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
 from ros_difftransfer.transfer_step import TransferResult, default_eps_final, default_eps_t, transfer_step
-from ros_difftransfer.verify import Replay, replay
+from ros_difftransfer.verify import replay
 
 METHODS: tuple[str, ...] = ("diff-transfer", "direct", "linear", "lambda0")
 RESULTS_DIR = BAGS_DIR / "results"
-
-HopFn = Callable[..., Any]  # (actions, Δs, max_iterations, eps_t=None) -> TransferResult-like
-
-
-@dataclass
-class RunResult:
-    """One run's record: success and d from the C-engine replay of the final actions."""
-
-    task: str
-    method: str
-    seed: int
-    delta_target: np.ndarray
-    success: bool
-    iterations: int  # N: gradient iterations over all hops
-    subtasks: int
-    rejected: int
-    rollouts: int
-    distance: float  # C-engine replay, task unit
-    distance_mjx: float  # the optimiser's own replay (MJX)
-    distance_unit: str
-    wall_s: float
-    reason: str
-    hops: list[HopLog]
-    actions: np.ndarray
-    config: dict[str, Any]
-    bag: Path | None = None
-    replay: Replay | None = field(default=None, repr=False)
-
-    def to_json(self) -> dict[str, Any]:
-        """The CLI's JSON object."""
-        return {
-            "task": self.task,
-            "method": self.method,
-            "seed": self.seed,
-            "delta_target": [float(v) for v in self.delta_target],
-            "success": self.success,
-            "iterations": self.iterations,
-            "subtasks": self.subtasks,
-            "rejected": self.rejected,
-            "rollouts": self.rollouts,
-            "distance": self.distance,
-            "distance_mjx": self.distance_mjx,
-            "distance_unit": self.distance_unit,
-            "wall_s": round(self.wall_s, 3),
-            "reason": self.reason,
-            "bag": str(self.bag) if self.bag else None,
-            "path": [
-                {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,
-                 "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
-                for h in self.hops
-            ],
-            "params": self.config,
-        }
 
 
 def resolve_config(task: Task, config: PathSearchConfig | None, method: str) -> PathSearchConfig:
@@ -121,32 +61,37 @@ def subtask_bounds(task: Task, source: np.ndarray, target: np.ndarray) -> tuple[
 
 
 def local_hop_fn(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool] | None = None) -> HopFn:
-    """transferStep in this process, with the run's learning rate and ε_t (or the given `eps_t`)."""
+    """transferStep in this process, with the run's learning rate and ε_t (or the given `eps_t`).
+
+    The step itself needs only the actions, so `delta_start` (their label) is not used here."""
     sim = get_simulator(task.name)
 
-    def hop(actions: np.ndarray, delta: np.ndarray, max_iterations: int, eps_t: float | None = None) -> TransferResult:
-        return transfer_step(sim, actions, delta, n_epoch=max_iterations, learning_rate=cfg.learning_rate,
+    def hop(actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
+            eps_t: float | None = None) -> TransferResult:
+        return transfer_step(sim, actions, delta_next, n_epoch=max_iterations, learning_rate=cfg.learning_rate,
                              eps_t=cfg.eps_t if eps_t is None else eps_t, knots=cfg.knots, should_stop=should_stop)
 
     return hop
 
 
-def _direct(task: Task, source: np.ndarray, target: np.ndarray, hop_fn: HopFn, cfg: PathSearchConfig,
-            seed: int, on_hop: Callable[[HopLog], None] | None) -> PathResult:
+def direct(source: np.ndarray, target: np.ndarray, actions_source: np.ndarray, hop_fn: HopFn,
+           cfg: PathSearchConfig, seed: int, on_hop: Callable[[HopLog], None] | None = None) -> RunResult:
+    """Direct Transfer: one transfer step from A_source (solving Δs `source`) straight to the target,
+    with the whole budget."""
     t0 = time.perf_counter()
-    out = hop_fn(source, target, cfg.budget)
+    out = hop_fn(actions_source, source, target, cfg.budget)
     hop = HopLog(hop_index=0, delta=target, iterations=out.iterations, loss=out.loss, distance=out.distance,
                  accepted=bool(out.success), q_value=float("nan"), depth=1)
     if on_hop:
         on_hop(hop)
-    return PathResult(success=bool(out.success), actions=np.asarray(out.actions), path=[np.zeros(6), target] if out.success else [np.zeros(6)],
-                      hops=[hop], iterations=out.iterations, rejected=0 if out.success else 1, rollouts=out.rollouts,
-                      subtasks=int(out.success), reason="reached target" if out.success else out.reason,
-                      wall_s=time.perf_counter() - t0, config=cfg.to_dict(), seed=seed, method="direct")
+    return RunResult.of_hops(method="direct", seed=seed, delta_target=target, success=bool(out.success),
+                             reason="reached target" if out.success else out.reason, actions=out.actions,
+                             path=[source, target] if out.success else [source], hops=[hop], rollouts=out.rollouts,
+                             wall_s=time.perf_counter() - t0, config=cfg.to_dict(), final_hop=0 if out.success else None)
 
 
-def refine_target(res: PathResult, target: np.ndarray, hop_fn: HopFn, cfg: PathSearchConfig,
-                  on_hop: Callable[[HopLog], None] | None = None) -> PathResult:
+def refine_target(res: RunResult, target: np.ndarray, hop_fn: HopFn, cfg: PathSearchConfig,
+                  on_hop: Callable[[HopLog], None] | None = None) -> RunResult:
     """A reached target, refined by one more transfer step there toward ε_final.
 
     Every hop stops at ε_t, the target's too, so a run would end anywhere within ε_t of the
@@ -157,7 +102,7 @@ def refine_target(res: PathResult, target: np.ndarray, hop_fn: HopFn, cfg: PathS
     allowed = min(cfg.n_epoch, cfg.budget - res.iterations)
     if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1:
         return res
-    out = hop_fn(res.actions, target, allowed, cfg.eps_final)
+    out = hop_fn(res.actions, res.final_delta, target, allowed, cfg.eps_final)
     iterations, loss, _, actions = check_outcome(out, target, allowed)
     log = HopLog(hop_index=len(res.hops), delta=target, iterations=iterations, loss=loss,
                  distance=out.distance, accepted=True, q_value=float("nan"),
@@ -197,7 +142,7 @@ def run_transfer(
     hop = hop_fn or local_hop_fn(spec, cfg, should_stop)
     a0 = source.actuator_targets
     if method == "direct":
-        res = _direct(spec, a0, target, hop, cfg, seed, on_hop)
+        res = direct(source.delta, target, a0, hop, cfg, seed, on_hop)
     elif method == "linear":
         res = linear_interpolation(source.delta, target, a0, hop, cfg, seed=seed, on_hop=on_hop, should_stop=should_stop)
     else:
@@ -209,13 +154,9 @@ def run_transfer(
         mjx_d = spec.distance(get_simulator(spec.name).rollout(res.actions, target).object_joint[-1])
     else:
         mjx_d = float(mjx_distance(res.actions, target))
-    result = RunResult(
-        task=spec.name, method=method, seed=seed, delta_target=target,
-        success=bool(res.success and rep.success), iterations=res.iterations, subtasks=res.subtasks,
-        rejected=res.rejected, rollouts=res.rollouts, distance=rep.distance, distance_mjx=mjx_d,
-        distance_unit=spec.unit, wall_s=time.perf_counter() - t0, reason=res.reason, hops=res.hops,
-        actions=res.actions, config=cfg.to_dict(), replay=rep,
-    )
+    result = dataclasses.replace(res, task=spec.name, method=method, success=bool(res.success and rep.success),
+                                 distance=rep.distance, distance_mjx=mjx_d, distance_unit=spec.unit,
+                                 wall_s=time.perf_counter() - t0, replay=rep)
     if write_bag:
         result.bag = save_result_bag(result, source, out_dir)
     return result

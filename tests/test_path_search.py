@@ -19,13 +19,8 @@ import pytest
 
 from ros_difftransfer import path_search as ps
 from ros_difftransfer import q_network as qn
-from ros_difftransfer.path_search import (
-    HopLog,
-    PathSearchConfig,
-    linear_interpolation,
-    path_search,
-    sample_candidates,
-)
+from ros_difftransfer.path_search import PathSearchConfig, linear_interpolation, path_search, sample_candidates
+from ros_difftransfer.result import HopLog, RunResult
 
 SCALE = np.array(PathSearchConfig().scale)
 LOW = np.array([-0.1, -0.25, 0.0, 0.0, 0.0, 0.0])
@@ -76,8 +71,11 @@ class StandIn:
     failure_loss: float = 1.5
     calls: list[Call] = field(default_factory=list)
 
-    def __call__(self, a_init: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
+    def __call__(self, a_init: np.ndarray, delta_start: np.ndarray, delta: np.ndarray, max_iterations: int,
+                 eps_t: float | None = None) -> Outcome:
         start = a_init[-1]
+        # The search names the sub-task its warm start solves: the last row of the stand-in's actions.
+        assert np.array_equal(delta_start, start), (delta_start, start)
         d = dist(start, delta)
         blocked = (d >= self.reach or any(dist(delta, c) < r for c, r in self.obstacles)
                    or any(dist(start, c) < r for c, r in self.traps)
@@ -113,7 +111,7 @@ def oracle_q(monkeypatch: pytest.MonkeyPatch) -> None:
                         lambda self, xs: np.array([-self.reward(x, self.c_t) for x in np.atleast_2d(xs)]))
 
 
-def run(hop: StandIn, config: PathSearchConfig = FAST, seed: int = 0, **kwargs) -> ps.PathResult:
+def run(hop: StandIn, config: PathSearchConfig = FAST, seed: int = 0, **kwargs) -> RunResult:
     return path_search(SOURCE, TARGET, A_SOURCE, hop, BOUNDS, config, seed=seed, **kwargs)
 
 
@@ -121,8 +119,9 @@ def test_reaches_target_on_free_space_and_warm_starts_every_hop() -> None:
     hop = StandIn()
     result = run(hop)
     assert result.success and result.reason == ps.REASON_REACHED
-    assert np.array_equal(result.path[0], SOURCE) and np.array_equal(result.path[-1], TARGET)
+    assert np.array_equal(result.path[0], SOURCE) and np.array_equal(result.final_delta, TARGET)
     assert np.array_equal(result.actions, np.array(result.path))  # the chain of warm starts is the path
+    assert np.array_equal(result.delta_target, TARGET) and np.isnan(result.distance)  # unjudged
     for call in hop.calls:
         assert dist(call.start, call.delta) < FAST.eps_sample
         assert np.all(call.delta >= LOW) and np.all(call.delta <= HIGH)
@@ -196,10 +195,11 @@ def test_budget_stops_the_run_honestly() -> None:
     deepest = max((h for h in result.hops if h.accepted), key=lambda h: h.depth)
     assert np.array_equal(result.path[-1], deepest.delta) and result.hops[result.final_hop] is deepest
     assert np.array_equal(result.actions, np.array(result.path))
+    assert np.array_equal(result.final_delta, deepest.delta)  # the Δs the final actions solve
 
 
 def test_hop_fn_overrunning_its_allowance_is_an_error() -> None:
-    def greedy(a_init: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
+    def greedy(a_init: np.ndarray, start: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
         return Outcome(0.0, True, a_init, max_iterations + 1, 0.0, 1)
 
     with pytest.raises(ValueError, match="max_iterations"):
@@ -207,7 +207,7 @@ def test_hop_fn_overrunning_its_allowance_is_an_error() -> None:
 
 
 def test_non_finite_loss_is_an_error() -> None:
-    def broken(a_init: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
+    def broken(a_init: np.ndarray, start: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
         return Outcome(math.nan, False, a_init, 1, math.nan, 1)
 
     with pytest.raises(ValueError, match="non-finite loss"):

@@ -61,14 +61,14 @@ def test_subtasks_vary_only_what_the_target_changes() -> None:
 
 
 def _reached(iterations: int, loss: float, success: bool = True):
-    from ros_difftransfer.path_search import HopLog, PathResult
+    from ros_difftransfer.result import HopLog, RunResult
 
     target = np.array(TARGET)
     hop = HopLog(hop_index=0, delta=target, iterations=iterations, loss=loss, distance=np.sqrt(loss), accepted=success,
                  q_value=0.0, depth=1)
-    return PathResult(success=success, actions=np.zeros((4, 7)), path=[np.zeros(6), target], hops=[hop],
-                      iterations=iterations, rejected=0, rollouts=iterations + 1, subtasks=1, reason="reached target",
-                      wall_s=0.0, config={}, seed=0, method="diff-transfer")
+    return RunResult.of_hops(method="diff-transfer", seed=0, delta_target=target, success=success,
+                             reason="reached target", actions=np.zeros((4, 7)), path=[np.zeros(6), target], hops=[hop],
+                             rollouts=iterations + 1, wall_s=0.0, config={})
 
 
 class _Hop:
@@ -76,11 +76,13 @@ class _Hop:
 
     def __init__(self) -> None:
         self.calls: list[tuple[int, float | None]] = []
+        self.starts: list[list[float]] = []
 
-    def __call__(self, actions, delta, max_iterations, eps_t=None):
+    def __call__(self, actions, delta_start, delta, max_iterations, eps_t=None):
         from types import SimpleNamespace
 
         self.calls.append((max_iterations, eps_t))
+        self.starts.append(list(delta_start))
         n = min(3, max_iterations)
         return SimpleNamespace(actions=actions + 1.0, loss=0.5**n, distance=0.5 ** (n / 2), iterations=n, rollouts=n + 1,
                                success=True)
@@ -94,6 +96,7 @@ def test_refine_target_runs_one_more_step_at_eps_final_within_the_budget() -> No
     hop, seen = _Hop(), []
     out = refine_target(_reached(10, 1.0), np.array(TARGET), hop, cfg, seen.append)
     assert hop.calls == [(2, cfg.eps_final)]  # what the budget leaves, not n_epoch
+    assert hop.starts == [list(TARGET)]  # it starts from the actions that solve the target
     assert out.iterations == 12 and out.rollouts == 11 + 3 and np.all(out.actions == 1.0)
     assert len(out.hops) == 2 and seen == [out.hops[-1]] and np.isnan(out.hops[-1].q_value)
     assert out.hops[-1].accepted and out.hops[-1].delta.tolist() == list(TARGET) and out.subtasks == 1
@@ -117,11 +120,23 @@ def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
     from ros_difftransfer.run import refine_target
 
     class _NaN(_Hop):
-        def __call__(self, actions, delta, max_iterations, eps_t=None):
-            out = super().__call__(actions, delta, max_iterations, eps_t)
+        def __call__(self, actions, delta_start, delta, max_iterations, eps_t=None):
+            out = super().__call__(actions, delta_start, delta, max_iterations, eps_t)
             out.loss = float("nan")
             return out
 
     cfg = resolve_config(get_task("change_clock"), None, "diff-transfer")
     with pytest.raises(ValueError, match="non-finite loss"):
         refine_target(_reached(10, 1.0), np.array(TARGET), _NaN(), cfg)
+
+
+def test_direct_is_one_step_from_the_source_with_the_whole_budget() -> None:
+    from ros_difftransfer.run import direct
+
+    cfg = resolve_config(get_task("change_clock"), PathSearchConfig(budget=40), "direct")
+    hop, source, target = _Hop(), np.full(6, 0.01), np.array(TARGET)
+    out = direct(source, target, np.zeros((4, 7)), hop, cfg, seed=3)
+    assert hop.calls == [(40, None)] and hop.starts == [list(source)]
+    assert out.success and out.method == "direct" and out.seed == 3 and out.iterations == 3
+    assert [p.tolist() for p in out.path] == [list(source), list(TARGET)] and out.final_delta.tolist() == list(TARGET)
+    assert np.isnan(out.distance)  # unjudged: run_transfer replays it

@@ -146,7 +146,7 @@ def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np
 
 def hop_to_msg(hop: Any) -> Any:
     """A PathHop message from any hop object (hop_index, delta, iterations, loss, distance,
-    accepted, q_value: bags.HopRecord and its subclass path_search.HopLog)."""
+    accepted, q_value: bags.HopRecord and its subclass result.HopLog)."""
     from difftransfer_interfaces.msg import PathHop
 
     q = getattr(hop, "q_value", math.nan)

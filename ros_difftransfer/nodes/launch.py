@@ -492,8 +492,9 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
                         Rollout.Request(actions=_with_delta(response.actions, target)), 60.0, min(peer_wait, 5.0))
         distance_mjx = float(rollout.distance) if rollout is not None and rollout.success else math.nan
         values = _planner_config(node, executor, planner, min(peer_wait, 5.0))
-    from ros_difftransfer.path_search import HopLog, PathSearchConfig  # torch and JAX: only once answered
-    from ros_difftransfer.run import RunResult, resolve_config
+    from ros_difftransfer.path_search import PathSearchConfig  # torch and JAX: only once answered
+    from ros_difftransfer.result import HopLog, RunResult
+    from ros_difftransfer.run import resolve_config
 
     config: dict[str, Any] = {}
     if values is not None:
@@ -509,7 +510,8 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
         wall_s=float(response.wall_s), reason=response.message.split("; ", 1)[0],
         hops=[HopLog(hop_index=h.hop_index, delta=h.delta, iterations=h.iterations, loss=h.loss, distance=h.distance,
                      accepted=h.accepted, q_value=h.q_value, depth=0) for h in hops],
-        actions=actions, config=config, bag=Path(response.bag_path) if response.bag_path else None)
+        actions=actions, path=[from_f64(response.actions.delta).copy()], config=config,
+        bag=Path(response.bag_path) if response.bag_path else None)
     return result.to_json()
 
 

@@ -23,7 +23,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
 import threading
@@ -56,7 +55,6 @@ from ros_difftransfer.nodes.convert import (
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.run import METHODS, resolve_config, run_transfer
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
-from ros_difftransfer.transfer_step import DEFAULT_KNOTS
 
 DEFAULT_METHOD = "diff-transfer"
 
@@ -74,10 +72,6 @@ NODE_PARAMETERS = {
 def config_defaults() -> dict[str, Any]:
     """Every PathSearchConfig field and its default (tuples as lists): one ROS parameter each."""
     return PathSearchConfig().to_dict()
-
-
-def _digest(actions: np.ndarray) -> bytes:
-    return hashlib.blake2b(np.ascontiguousarray(actions, dtype=np.float64).tobytes(), digest_size=16).digest()
 
 
 @dataclass
@@ -110,9 +104,6 @@ class Job:
     started: float = field(default_factory=time.monotonic)
     hops: list[Any] = field(default_factory=list)
     iterations: int = 0
-    warned: bool = False
-    # Δs that each seen action sequence solves (the source: zeros), to label ActionSequences.
-    solved: dict[bytes, np.ndarray] = field(default_factory=dict)
 
     def describe(self) -> str:
         return (f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
@@ -276,7 +267,7 @@ class PlannerNode(Node):
         out_dir = str(param(self, "out_dir") or "") or None
         try:
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
-                                  source_bag=job.source_bag, hop_fn=lambda a, d, k, e=None: self._hop(job, a, d, k, e),
+                                  source_bag=job.source_bag, hop_fn=lambda a, s, d, k, e=None: self._hop(job, a, s, d, k, e),
                                   on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
                                   out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
                                   mjx_distance=lambda a, d: self._mjx_distance(job, a, d))
@@ -304,25 +295,18 @@ class PlannerNode(Node):
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
 
-    def _hop(self, job: Job, actions: np.ndarray, delta: np.ndarray, max_iterations: int,
+    def _hop(self, job: Job, actions: np.ndarray, delta_start: np.ndarray, delta: np.ndarray, max_iterations: int,
              eps_t: float | None = None) -> HopResult:
-        """One hop: TransferStep on the transfer node (called by run_transfer in the worker thread);
-        `eps_t` overrides the run's (the target's refinement)."""
+        """One hop from `actions` (solving `delta_start`) to `delta`: TransferStep on the transfer node
+        (called by run_transfer in the worker thread); `eps_t` overrides the run's (the target's refinement)."""
         from difftransfer_interfaces.srv import TransferStep
 
         actions = np.asarray(actions, dtype=float)
-        start = job.solved.setdefault(_digest(actions), np.zeros(6))  # unseen: the source's actions
         eps_t = float(job.config.eps_t if eps_t is None else eps_t)
-        request = TransferStep.Request(initial=actions_msg(job.task, actions, start), delta_next=f64(delta),
+        request = TransferStep.Request(initial=actions_msg(job.task, actions, delta_start), delta_next=f64(delta),
                                        n_epoch=int(max_iterations), learning_rate=float(job.config.learning_rate),
-                                       eps_t=eps_t if eps_t > 0 else 5e-324)  # 0 would mean "the node's default"
-        knots = getattr(job.config, "knots", None)
-        if knots is not None and hasattr(request, "knots"):
-            request.knots = int(knots)  # once TransferStep.srv has the field; until then: the node's parameter
-        elif knots is not None and knots != DEFAULT_KNOTS and not job.warned:
-            job.warned = True
-            self.get_logger().warning(f"knots={knots} cannot travel in TransferStep (no such field): the transfer "
-                                      f"node uses its own `knots` parameter; set it to {knots} too")
+                                       eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
+                                       knots=int(job.config.knots))
         timeout = float(param(self, "transfer_timeout_s"))
         deadline = time.monotonic() + timeout
         while True:
@@ -337,8 +321,6 @@ class PlannerNode(Node):
                             f"{response.message}", response.status)
         m = len(ROBOT_JOINTS)
         hop_actions = from_f64(response.actions.actuator_targets).reshape(-1, m).copy()
-        if response.success:
-            job.solved[_digest(hop_actions)] = np.asarray(delta, float).copy()
         iterations = int(response.iterations)
         return HopResult(loss=float(response.loss), success=bool(response.success), actions=hop_actions,
                          iterations=iterations, distance=float(response.distance),
@@ -384,9 +366,7 @@ class PlannerNode(Node):
         out.success = bool(result is not None and result.success and outcome.status == STATUS_OK)
         if result is None or job is None:
             return
-        actions = np.asarray(result.actions, float)
-        final_delta = job.delta if result.success else job.solved.get(_digest(actions), np.zeros(6))
-        out.actions = actions_msg(job.task, actions, final_delta, stamp_msg())
+        out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp_msg())
         out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg())
         out.iterations = int(result.iterations)
         out.subtasks = int(result.subtasks)

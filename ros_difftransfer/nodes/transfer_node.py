@@ -13,8 +13,8 @@ A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task
 failing sim node STATUS_FAILED with a message that names it.
 
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
-``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis; the request
-has no field for it), ``sim_timeout_s`` (longest wait for one sim answer), ``peer_wait_s`` (how
+``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis, likewise),
+``sim_timeout_s`` (longest wait for one sim answer), ``peer_wait_s`` (how
 long the sim node's services may take to appear), ``sim_node``.
 """
 
@@ -163,7 +163,7 @@ class TransferNode(Node):
             raise ValueError(f"learning_rate must be >= 0 (0: the task's default), got {lr}")
         if not (math.isfinite(eps) and eps >= 0):
             raise ValueError(f"eps_t must be >= 0 (0: the task's default), got {eps}")
-        knots = int(getattr(request, "knots", 0) or param(self, "knots"))  # a request field, once there is one
+        knots = int(request.knots) or int(param(self, "knots"))
         if not 2 <= knots:
             raise ValueError(f"knots must be >= 2, got {knots}")
         return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,

@@ -99,7 +99,7 @@ def test_malformed_action_sequences_are_refused_with_a_message(change, fragment)
 
 
 def test_path_hop_and_path_messages():
-    from ros_difftransfer.path_search import HopLog
+    from ros_difftransfer.result import HopLog
 
     hop = HopLog(hop_index=3, delta=np.arange(6) * 0.01, iterations=7, loss=0.5, distance=0.7, accepted=True,
                  q_value=-1.5, depth=2)

@@ -1,0 +1,113 @@
+"""The outcome of one transfer run: one type from the search to the bag, the ROS messages and the JSON.
+
+A method (``path_search``, ``linear_interpolation``, ``run.direct``) returns a :class:`RunResult`
+unjudged: ``success`` says whether its hops reached Δs_target in the optimiser's simulator, and
+the distances are NaN. :func:`ros_difftransfer.run.run_transfer` then judges it by a C-engine
+replay (success and d from there, d_mjx from the optimiser's own rollout). No ROS, no JAX.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ros_difftransfer.bags.records import HopRecord
+
+if TYPE_CHECKING:
+    from ros_difftransfer.verify import Replay
+
+
+@dataclass(eq=False)
+class HopLog(HopRecord):
+    """One transfer-step attempt as a bag records it (where to, its cost and outcome, Q's
+    estimate when chosen), plus the depth of the sub-task it extended on the search stack."""
+
+    depth: int = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.depth = int(self.depth)
+
+
+@dataclass
+class RunResult:
+    """One run's record: what the method did, and (once judged) d from the C-engine replay.
+
+    `actions` and `path` belong to the target on success; on failure, to the deepest accepted
+    sub-task (the source when none was accepted), so the two always describe the same node and
+    `final_delta` is the Δs the final actions solve. `iterations` is N over all attempts,
+    rejected ones included; `subtasks` counts accepted hops (those of popped dead ends included),
+    `len(path) - 1` is the final path's number of hops.
+    """
+
+    method: str
+    seed: int
+    delta_target: np.ndarray
+    success: bool
+    actions: np.ndarray
+    path: list[np.ndarray]
+    hops: list[HopLog]
+    iterations: int  # N: gradient iterations over all hops
+    rejected: int
+    rollouts: int
+    subtasks: int
+    reason: str
+    wall_s: float
+    config: dict[str, Any]
+    backtracks: int = 0
+    final_hop: int | None = None
+    task: str = ""
+    distance: float = math.nan  # C-engine replay, task unit (set when judged)
+    distance_mjx: float = math.nan  # the optimiser's own replay (MJX)
+    distance_unit: str = ""
+    bag: Path | None = None
+    replay: Replay | None = field(default=None, repr=False)
+
+    @classmethod
+    def of_hops(cls, *, method: str, seed: int, delta_target: np.ndarray, success: bool, reason: str,
+                actions: np.ndarray, path: Sequence[np.ndarray], hops: Sequence[HopLog], rollouts: int,
+                wall_s: float, config: dict[str, Any], backtracks: int = 0,
+                final_hop: int | None = None) -> RunResult:
+        """An unjudged result whose N, sub-task and rejection counts are those of its `hops`."""
+        hops = list(hops)
+        return cls(method=method, seed=seed, delta_target=np.asarray(delta_target, float), success=success,
+                   actions=np.asarray(actions), path=list(path), hops=hops,
+                   iterations=sum(h.iterations for h in hops), rejected=sum(not h.accepted for h in hops),
+                   rollouts=int(rollouts), subtasks=sum(h.accepted for h in hops), reason=reason, wall_s=wall_s,
+                   config=config, backtracks=backtracks, final_hop=final_hop)
+
+    @property
+    def final_delta(self) -> np.ndarray:
+        """The Δs that the final actions solve (the last node of `path`)."""
+        return self.path[-1]
+
+    def to_json(self) -> dict[str, Any]:
+        """The CLI's JSON object."""
+        return {
+            "task": self.task,
+            "method": self.method,
+            "seed": self.seed,
+            "delta_target": [float(v) for v in self.delta_target],
+            "success": self.success,
+            "iterations": self.iterations,
+            "subtasks": self.subtasks,
+            "rejected": self.rejected,
+            "rollouts": self.rollouts,
+            "distance": self.distance,
+            "distance_mjx": self.distance_mjx,
+            "distance_unit": self.distance_unit,
+            "wall_s": round(self.wall_s, 3),
+            "reason": self.reason,
+            "bag": str(self.bag) if self.bag else None,
+            "path": [
+                {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,
+                 "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
+                for h in self.hops
+            ],
+            "params": self.config,
+        }
