@@ -39,7 +39,7 @@ test: venv interfaces
 	$(VENV)/bin/python -m pytest -q
 
 bench: venv interfaces
-	$(VENV)/bin/python -m benchmarks.bench_core
+	$(VENV)/bin/difftransfer bench core
 
 clean:
 	rm -rf $(VENV) build

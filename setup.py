@@ -2,8 +2,9 @@
 
 setup.cfg holds the data files (ament index marker, package.xml, config/params.yaml) and
 points `setup.py install|develop` (what colcon runs) at lib/ros_difftransfer/, where
-`ros2 run ros_difftransfer planner_node` looks. This file adds the executables `sim_node`,
-`transfer_node` and `planner_node` there.
+`ros2 run ros_difftransfer planner_node` looks. This file adds the executables of the launched
+nodes there (`sim_node`, `transfer_node`, `planner_node`), from the node table
+ros_difftransfer/nodes/spec.py, which it loads by path (the package is not importable yet).
 
 They are added only for a direct `setup.py install|develop`, so `pip install -e .` keeps the
 venv's bin/ to the console scripts of pyproject.toml, and they are injected into egg_info
@@ -12,16 +13,25 @@ whenever pyproject.toml declares [project.scripts]. `setup(cmdclass=cmdclass)` i
 this literal form: colcon-core's Python package identification looks for it.
 """
 
+import importlib.util
 import sys
+from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.egg_info import egg_info
 
-ROS_EXECUTABLES = [
-    "sim_node = ros_difftransfer.nodes.sim_node:main",
-    "transfer_node = ros_difftransfer.nodes.transfer_node:main",
-    "planner_node = ros_difftransfer.nodes.planner_node:main",
-]
+
+def _node_table():
+    """ros_difftransfer/nodes/spec.py as a module of its own (it needs the standard library only)."""
+    path = Path(__file__).resolve().parent / "ros_difftransfer" / "nodes" / "spec.py"
+    spec = importlib.util.spec_from_file_location("_ros_difftransfer_node_table", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+ROS_EXECUTABLES = _node_table().ros_executables()
 ROS_INSTALL = bool({"install", "develop"} & set(sys.argv[1:]))
 
 

@@ -78,7 +78,9 @@ def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]
 
     from ros_difftransfer.demos import load_source
     from ros_difftransfer.nodes.convert import actions_msg
-    from ros_difftransfer.nodes.launch import _call, ros_node, start
+    from ros_difftransfer.nodes.client import call_service, ros_node
+    from ros_difftransfer.nodes.spec import TRANSFER
+    from ros_difftransfer.nodes.supervisor import start
     from ros_difftransfer.sim import get_simulator
     from ros_difftransfer.transfer_step import transfer_step
 
@@ -102,7 +104,7 @@ def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]
             req = TransferStep.Request(initial=actions_msg(task, source, np.zeros(6)), delta_next=list(delta),
                                        n_epoch=n, learning_rate=0.0, eps_t=1e-12, knots=0)
             t = time.perf_counter()
-            res = _call(node, executor, TransferStep, "/difftransfer_transfer/transfer_step", req, 900.0, 30.0)
+            res = call_service(node, executor, TransferStep, f"/{TRANSFER.name}/transfer_step", req, 900.0, 30.0)
             if res is None or res.iterations != n:
                 raise RuntimeError(f"transfer node did not answer with {n} iterations: {res}")
             return time.perf_counter() - t

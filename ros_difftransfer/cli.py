@@ -54,7 +54,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
     if args.budget:
         overrides["budget"] = args.budget
     if args.via_ros:
-        from ros_difftransfer.nodes.launch import transfer_via_ros
+        from ros_difftransfer.nodes.client import transfer_via_ros
 
         out = transfer_via_ros(args.task, args.delta, args.method, args.seed, args.budget or 0,
                                str(args.source or ""), timeout=args.timeout)
@@ -106,7 +106,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0,
                                 budget=0, source=None, out=args.out, json=False, via_ros=False, timeout=0)
         return cmd_transfer(ns)
-    from ros_difftransfer.nodes.launch import start, transfer_via_ros
+    from ros_difftransfer.nodes.client import transfer_via_ros
+    from ros_difftransfer.nodes.supervisor import start
 
     with start(ready_timeout=None) as nodes:
         print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by service", flush=True)
@@ -116,20 +117,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from ros_difftransfer.nodes.launch import up
+    from ros_difftransfer.nodes.supervisor import up
 
     return up(args.nodes or None, args.params_file)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
-    from ros_difftransfer.nodes.launch import graph
+    from ros_difftransfer.nodes.graph import graph
 
     print(graph(timeout=args.timeout))
     return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from ros_difftransfer.nodes.launch import run_node
+    from ros_difftransfer.nodes.supervisor import run_node
 
     return run_node(args.node, args.ros_args)
 
@@ -166,7 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--in-process", action="store_true", help="run the library in this process, without ROS")
     s.set_defaults(fn=cmd_demo)
 
+    from ros_difftransfer.nodes.spec import LAUNCHED
     from ros_difftransfer.run import METHODS
+
+    node_keys = ", ".join(n.key for n in LAUNCHED)
 
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
     s.add_argument("--task", required=True, choices=TASK_NAMES)
@@ -193,8 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
     s.set_defaults(fn=cmd_demos)
 
-    s = sub.add_parser("up", help="start the sim, transfer and planner nodes; Ctrl-C stops them")
-    s.add_argument("--nodes", nargs="*", choices=("sim", "transfer", "planner"))
+    s = sub.add_parser("up", help=f"start the {node_keys} nodes; Ctrl-C stops them")
+    s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
     s.set_defaults(fn=cmd_up)
 
@@ -202,8 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--timeout", type=float, default=5.0)
     s.set_defaults(fn=cmd_graph)
 
-    s = sub.add_parser("run", help="run one node in this process (sim, transfer, planner)")
-    s.add_argument("node", help="sim, transfer or planner")
+    s = sub.add_parser("run", help=f"run one node in this process ({node_keys})")
+    s.add_argument("node", help=node_keys)
     s.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ...")
     s.set_defaults(fn=cmd_run)
 

@@ -23,11 +23,13 @@ from pathlib import Path
 
 import pytest
 
+from ros_difftransfer.nodes.spec import LAUNCHED
+
 pytest.importorskip("colcon_core", reason="colcon-core is not installed (pip install colcon-core==0.21.3)")
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "ros_difftransfer"
-EXECUTABLES = ("sim_node", "transfer_node", "planner_node")
+EXECUTABLES = tuple(n.executable for n in LAUNCHED)  # the node table's: sim_node, transfer_node, planner_node
 SOURCES = ("setup.py", "setup.cfg", "pyproject.toml", "package.xml", "README.md", "resource", "config", PACKAGE)
 
 

@@ -14,15 +14,8 @@ Three processes talk over DDS; every computation stays in the library:
   :func:`ros_difftransfer.run.run_transfer` with a hop function that calls the transfer node;
   publishes ``~/path`` (TransferPath) and ``~/progress`` (PathHop).
 
-:mod:`.launch` starts them as processes (``difftransfer up``), lists the graph
-(``difftransfer graph``) and sends a transfer to running nodes (``--via-ros``).
+Besides them, the bag recorder (:mod:`.recorder_node`) and player (:mod:`.player_node`). The
+one table of the nodes is :mod:`.spec`; :mod:`.supervisor` starts them as processes
+(``difftransfer up``), :mod:`.graph` lists the graph (``difftransfer graph``) and :mod:`.client`
+holds what their clients share, the transfer sent to running nodes (``--via-ros``) among it.
 """
-
-from __future__ import annotations
-
-SIM_NODE = "difftransfer_sim"
-TRANSFER_NODE = "difftransfer_transfer"
-PLANNER_NODE = "difftransfer_planner"
-
-#: Short names (``difftransfer run NODE``, ``up(nodes=...)``) -> node name.
-NODE_NAMES = {"sim": SIM_NODE, "transfer": TRANSFER_NODE, "planner": PLANNER_NODE}

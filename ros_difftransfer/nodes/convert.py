@@ -8,6 +8,7 @@ raise ValueError with a message meant for the response's ``message`` field.
 from __future__ import annotations
 
 import array
+import importlib
 import math
 import time
 from collections.abc import Iterable, Sequence
@@ -38,6 +39,20 @@ def from_f64(field: Any) -> np.ndarray:
     if isinstance(field, array.array) and field.typecode == "d":
         return np.frombuffer(field, dtype=np.float64) if len(field) else np.zeros(0)
     return np.asarray(field, dtype=np.float64).reshape(-1)
+
+
+def interface_class(type_name: str) -> Any:
+    """The Python class of a ROS 2 interface type ``pkg/msg/Name`` (or ``srv``, ``action``).
+
+    ValueError when the name is not of that form, ImportError naming the type when its Python
+    class is not installed in this environment."""
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] not in ("msg", "srv", "action") or not all(parts):
+        raise ValueError(f"{type_name!r} is not a ROS 2 interface type 'pkg/msg/Name'")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise ImportError(f"the Python class of {type_name} is not installed in this environment ({exc})") from None
 
 
 def stamp_msg(t_ns: int | None = None) -> Any:

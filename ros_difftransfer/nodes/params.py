@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ros_difftransfer.nodes.spec import LAUNCHED
+
 PATH = Path(__file__).resolve().parents[2] / "config" / "params.yaml"
 
 HEADER = """\
@@ -29,33 +31,6 @@ HEADER = """\
 #   ros2 run ros_difftransfer planner_node --ros-args --params-file <share>/ros_difftransfer/config/params.yaml
 # Floats keep a decimal point: ROS refuses an integer for a double parameter.
 """
-
-#: Comments for the PathSearchConfig fields (a new field gets a generic one).
-CONFIG_NOTES = {
-    "n_candidates": "candidates sampled per sub-task",
-    "eps_sample": "sampling radius, scaled norm (10 cm = 30 deg = 1)",
-    "eps_pose": "a candidate this close to the target is the target",
-    "lambda_t": "reward weight of the iterations a hop costs",
-    "lambda_d": "reward weight of the distance left to the target",
-    "c_t": "L_task assumed for every x in the Q-network's pretraining set D_pre",
-    "loss_scale": "L_task divisor in the reward; <= 0: the task's (goal - initial)^2",
-    "hidden": "Q-network hidden layer sizes",
-    "lr_pretrain": "Q-network pretraining learning rate",
-    "lr_finetune": "Q-network fine-tuning learning rate",
-    "pretrain_samples": "size of D_pre",
-    "pretrain_epochs": "pretraining epochs over D_pre",
-    "pretrain_batch": "pretraining batch size",
-    "finetune_steps": "Q-network updates after each hop",
-    "max_depth": "most sub-tasks on one path",
-    "budget": "gradient iterations over all hops (a request's budget > 0 overrides it)",
-    "n_epoch": "most iterations per hop",
-    "scale": "dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm",
-    "learning_rate": "transferStep's Adam learning rate; <= 0: the task's default",
-    "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
-    "eps_final": "L_task a reached target is refined to (one more transferStep); <= 0: the task's default",
-    "knots": "transferStep's piecewise-linear action basis",
-}
-
 
 def yaml_value(value: Any) -> str:
     """A YAML scalar or flow list that rcl's parser and PyYAML read back as the same type."""
@@ -79,17 +54,9 @@ def yaml_value(value: Any) -> str:
 
 
 def node_tables() -> dict[str, list[tuple[str, Any, str]]]:
-    """Node name -> [(parameter, default, comment)], as the nodes declare them."""
-    from ros_difftransfer.nodes import PLANNER_NODE, SIM_NODE, TRANSFER_NODE, planner_node, sim_node, transfer_node
-
-    planner = [(name, default, CONFIG_NOTES.get(name, f"PathSearchConfig.{name}"))
-               for name, default in planner_node.config_defaults().items()]
-    planner += [(name, default, text) for name, (default, text) in planner_node.NODE_PARAMETERS.items()]
-    return {
-        SIM_NODE: [(name, default, text) for name, (default, text) in sim_node.PARAMETERS.items()],
-        TRANSFER_NODE: [(name, default, text) for name, (default, text) in transfer_node.PARAMETERS.items()],
-        PLANNER_NODE: planner,
-    }
+    """Node name -> [(parameter, default, comment)] of every launched node, as the nodes declare them."""
+    return {spec.name: [(name, default, text) for name, (default, text) in spec.parameters().items()]
+            for spec in LAUNCHED}
 
 
 def params_yaml() -> str:

@@ -36,7 +36,6 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes import PLANNER_NODE, SIM_NODE, TRANSFER_NODE
 from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
@@ -52,16 +51,44 @@ from ros_difftransfer.nodes.convert import (
     path_msg,
     stamp_msg,
 )
+from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.run import METHODS, resolve_config, run_transfer
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
 
 DEFAULT_METHOD = "diff-transfer"
 
+#: What each PathSearchConfig field means, for its parameter (a new field gets a generic text).
+CONFIG_NOTES = {
+    "n_candidates": "candidates sampled per sub-task",
+    "eps_sample": "sampling radius, scaled norm (10 cm = 30 deg = 1)",
+    "eps_pose": "a candidate this close to the target is the target",
+    "lambda_t": "reward weight of the iterations a hop costs",
+    "lambda_d": "reward weight of the distance left to the target",
+    "c_t": "L_task assumed for every x in the Q-network's pretraining set D_pre",
+    "loss_scale": "L_task divisor in the reward; <= 0: the task's (goal - initial)^2",
+    "hidden": "Q-network hidden layer sizes",
+    "lr_pretrain": "Q-network pretraining learning rate",
+    "lr_finetune": "Q-network fine-tuning learning rate",
+    "pretrain_samples": "size of D_pre",
+    "pretrain_epochs": "pretraining epochs over D_pre",
+    "pretrain_batch": "pretraining batch size",
+    "finetune_steps": "Q-network updates after each hop",
+    "max_depth": "most sub-tasks on one path",
+    "budget": "gradient iterations over all hops (a request's budget > 0 overrides it)",
+    "n_epoch": "most iterations per hop",
+    "scale": "dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm",
+    "learning_rate": "transferStep's Adam learning rate; <= 0: the task's default",
+    "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
+    "eps_final": "L_task a reached target is refined to (one more transferStep); <= 0: the task's default",
+    "knots": "transferStep's piecewise-linear action basis",
+}
+
+
 #: Parameters besides the PathSearchConfig fields.
 NODE_PARAMETERS = {
-    "transfer_node": ("/" + TRANSFER_NODE, "the transfer node whose transfer_step service computes each hop"),
-    "sim_node": ("/" + SIM_NODE, "the sim node whose rollout service gives the final actions' MJX d"),
+    "transfer_node": ("/" + TRANSFER.name, "the transfer node whose transfer_step service computes each hop"),
+    "sim_node": ("/" + SIM.name, "the sim node whose rollout service gives the final actions' MJX d"),
     "transfer_timeout_s": (900.0, "longest wait for one hop (one transferStep call), s"),
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
@@ -72,6 +99,11 @@ NODE_PARAMETERS = {
 def config_defaults() -> dict[str, Any]:
     """Every PathSearchConfig field and its default (tuples as lists): one ROS parameter each."""
     return PathSearchConfig().to_dict()
+
+
+#: Every parameter the planner declares: {name: (default, description)}.
+PARAMETERS = {**{name: (default, CONFIG_NOTES.get(name, f"PathSearchConfig.{name}"))
+                 for name, default in config_defaults().items()}, **NODE_PARAMETERS}
 
 
 @dataclass
@@ -121,7 +153,7 @@ class PlannerNode(Node):
     """Serves transfers to a new Δs (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(PLANNER_NODE, **kwargs)
+        super().__init__(PLANNER.name, **kwargs)
         from difftransfer_interfaces.action import Transfer
         from difftransfer_interfaces.msg import PathHop, TransferPath
         from difftransfer_interfaces.srv import Rollout, TransferStep, TransferToDelta
@@ -130,16 +162,14 @@ class PlannerNode(Node):
 
         self._Transfer = Transfer
         self._CancelResponse = CancelResponse
-        for name, default in config_defaults().items():
-            declare(self, name, default, f"PathSearchConfig.{name}")
-        for name, (default, text) in NODE_PARAMETERS.items():
+        for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
         self.config()  # a bad parameter file fails at start, with the reason
         self.add_on_set_parameters_callback(self._check_parameters)
-        peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER_NODE
+        peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
         self._step_client = self.create_client(TransferStep, f"{peer}/transfer_step")
         self._cancel_client = self.create_client(Trigger, f"{peer}/cancel")
-        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM_NODE
+        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
         self._Trigger = Trigger
         self._lock = threading.Lock()

@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
-import itertools
 import json
 import math
 import os
@@ -36,32 +34,30 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
-from ros_difftransfer.nodes import SIM_NODE
+from ros_difftransfer.nodes.client import ros_node, spin_until
 from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
+from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.spec import PLAYER, SIM
 from ros_difftransfer.playback import Playback, PlaybackError, PlaybackQos, execute_report
 
-PLAYER_NODE = "difftransfer_player"
-DEFAULT_SIM = "/" + SIM_NODE
+DEFAULT_SIM = "/" + SIM.name
 #: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
 ACK_WAIT_S = 5.0
 #: Seconds to wait for the sim node's JointState replay after its rollout answered.
 JOINT_STATES_WAIT_S = 10.0
 
-__all__ = ["PLAYER_NODE", "execute_via_ros", "main", "message_class", "play", "qos_profile"]
+__all__ = ["execute_via_ros", "main", "message_class", "play", "qos_profile"]
 
 
 def message_class(msgtype: str) -> type:
     """The rclpy message class of ``pkg/msg/Name``; PlaybackError when it is not installed here."""
-    parts = msgtype.split("/")
-    if len(parts) != 3 or parts[1] != "msg" or not all(parts):
+    if msgtype.split("/")[1:2] != ["msg"]:
         raise PlaybackError(f"cannot publish {msgtype!r}: not a ROS 2 message type 'pkg/msg/Name'")
     try:
-        cls = getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
-    except (ImportError, AttributeError) as exc:
-        raise PlaybackError(f"cannot publish {msgtype}: its Python message class is not installed in this "
-                            f"environment ({exc}); build/install the {parts[0]} package, or leave the topic out "
-                            "with --topics") from None
-    return cls
+        return interface_class(msgtype)
+    except (ValueError, ImportError) as exc:
+        raise PlaybackError(f"cannot publish {msgtype}: {exc}; build/install the {msgtype.split('/')[0]} package, "
+                            "or leave the topic out with --topics") from None
 
 
 def qos_profile(qos: PlaybackQos) -> Any:
@@ -75,14 +71,9 @@ def qos_profile(qos: PlaybackQos) -> Any:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE)
 
 
-_counter = itertools.count()
-
-
 def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> contextlib.AbstractContextManager:
     """The player's node in a private context (no signal handlers) and its executor."""
-    from ros_difftransfer.nodes.launch import ros_node
-
-    return ros_node(PLAYER_NODE, domain_id, ros_args=ros_args, unique=False)
+    return ros_node(PLAYER.name, domain_id, ros_args=ros_args, unique=False)
 
 
 def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> bool:
@@ -234,19 +225,11 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
         sub = node.create_subscription(JointState, topic, on_state, qos)
         client = node.create_client(Rollout, service)
 
-        def spin_until(done: Callable[[], bool], deadline: float) -> bool:
-            while not done():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                executor.spin_once(timeout_sec=min(0.05, left))
-            return True
-
         deadline = time.monotonic() + peer_wait
-        if not spin_until(client.service_is_ready, deadline):
+        if not spin_until(executor, client.service_is_ready, deadline):
             raise PeerTimeout(f"service {service} is not available after {peer_wait:g} s: is the sim node running "
                               f"({ros_env_hint()})? Start it with `difftransfer up` or `difftransfer run sim`")
-        if not spin_until(lambda: sub.get_publisher_count() > 0, deadline + 5.0):
+        if not spin_until(executor, lambda: sub.get_publisher_count() > 0, deadline + 5.0):
             raise PeerTimeout(f"the sim node's {topic} publisher did not appear within {peer_wait + 5.0:g} s "
                               f"({ros_env_hint()})")
         response = None
@@ -254,7 +237,7 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
             frames.clear()
             listening[0] = True
             future = client.call_async(request)
-            if not spin_until(future.done, time.monotonic() + timeout):
+            if not spin_until(executor, future.done, time.monotonic() + timeout):
                 client.remove_pending_request(future)
                 raise PeerTimeout(f"the sim node did not answer {service} within {timeout:g} s (raise the "
                                   "timeout if it is compiling the task on a busy machine)")
@@ -265,7 +248,7 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
                 raise PeerError(f"the sim node refused the bag's actions "
                                 f"({STATUS_NAMES.get(response.status, response.status)}): {response.message}",
                                 int(response.status))
-            if spin_until(lambda: len(frames) >= rec.steps, time.monotonic() + JOINT_STATES_WAIT_S):
+            if spin_until(executor, lambda: len(frames) >= rec.steps, time.monotonic() + JOINT_STATES_WAIT_S):
                 break
             if attempt == 2:
                 raise PeerError(f"the sim node answered, but only {len(frames)} of its {rec.steps} JointState "

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import importlib
 import os
 import signal
 import sys
@@ -34,8 +33,9 @@ from rclpy.parameter import Parameter
 
 from ros_difftransfer.bags import BagError, RawBagWriter
 from ros_difftransfer.nodes.common import declare
+from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.spec import RECORDER
 
-RECORDER_NODE = "difftransfer_recorder"
 #: Subscription history: enough for bursts (a whole replay) and for latched publishers' history.
 SUBSCRIPTION_DEPTH = 1000
 
@@ -45,7 +45,7 @@ PARAMETERS = {
     "poll_period_s": (0.5, "seconds between looks at the graph for topics not yet subscribed"),
 }
 
-__all__ = ["RECORDER_NODE", "RecorderNode", "main", "offered_qos", "subscription_qos"]
+__all__ = ["RecorderNode", "main", "offered_qos", "subscription_qos"]
 
 
 def _qos_time(duration: Any) -> Any:
@@ -111,7 +111,7 @@ class RecorderNode(Node):
     """Records the ``topics`` parameter's topics into the ``output`` bag (module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(RECORDER_NODE, **kwargs)
+        super().__init__(RECORDER.name, **kwargs)
         values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
         wanted = [t for t in (str(v).strip() for v in values["topics"]) if t]
         if not wanted:
@@ -162,11 +162,10 @@ class RecorderNode(Node):
                 if len(names) != 1:
                     raise ValueError(f"its publishers disagree on the type ({', '.join(names)})")
                 msgtype = names[0]
-                pkg, kind, name = msgtype.split("/")
                 try:
-                    cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-                except (ImportError, AttributeError) as exc:
-                    raise ValueError(f"the Python message class of {msgtype} is not installed ({exc})") from None
+                    cls = interface_class(msgtype)
+                except ImportError as exc:
+                    raise ValueError(str(exc)) from None
                 profiles = [i.qos_profile for i in infos]
                 with self._lock:
                     if self.writer is None:
@@ -273,7 +272,7 @@ def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
         finally:
             executor.shutdown(timeout_sec=1.0)
     except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
-        (node.get_logger() if node is not None else rclpy.logging.get_logger(RECORDER_NODE)).fatal(
+        (node.get_logger() if node is not None else rclpy.logging.get_logger(RECORDER.name)).fatal(
             f"{type(exc).__name__}: {exc}")
         code = 1
     finally:

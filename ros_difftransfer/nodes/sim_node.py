@@ -27,7 +27,6 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from ros_difftransfer.demos import joint_state_frames
-from ros_difftransfer.nodes import SIM_NODE
 from ros_difftransfer.nodes.common import declare, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_FAILED,
@@ -40,6 +39,7 @@ from ros_difftransfer.nodes.convert import (
     from_f64,
     stamp_msg,
 )
+from ros_difftransfer.nodes.spec import SIM
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.verify import replay
@@ -54,7 +54,7 @@ class SimNode(Node):
     """Serves rollouts and gradients of the library's Simulator (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(SIM_NODE, **kwargs)
+        super().__init__(SIM.name, **kwargs)
         from difftransfer_interfaces.srv import Rollout, RolloutGrad
         from sensor_msgs.msg import JointState
 

@@ -30,7 +30,6 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ros_difftransfer.nodes import SIM_NODE, TRANSFER_NODE
 from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
@@ -42,6 +41,7 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
 )
+from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
@@ -55,7 +55,7 @@ PARAMETERS = {
                    "0: the task's default (0.3 x success threshold)^2"),
     "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
-    "sim_node": ("/" + SIM_NODE, "the sim node whose rollout and rollout_grad services are called"),
+    "sim_node": ("/" + SIM.name, "the sim node whose rollout and rollout_grad services are called"),
 }
 
 
@@ -125,13 +125,13 @@ class TransferNode(Node):
     """Serves transferStep (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(TRANSFER_NODE, **kwargs)
+        super().__init__(TRANSFER.name, **kwargs)
         from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep
         from std_srvs.srv import Trigger
 
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
-        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM_NODE
+        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
         self._grad_client = self.create_client(RolloutGrad, f"{sim}/rollout_grad")
         self._busy = threading.Lock()

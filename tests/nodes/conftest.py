@@ -30,7 +30,7 @@ def ros_nodes(tmp_path_factory: pytest.TempPathFactory):
     """The three nodes, up once for the session (services ready, close_grill compiled)."""
     if SKIP_REASON:
         pytest.skip(SKIP_REASON)
-    from ros_difftransfer.nodes.launch import start
+    from ros_difftransfer.nodes.supervisor import start
 
     base = tmp_path_factory.mktemp("ros_nodes")
     params = write_params(base / "params.yaml", sim={"tasks": [TASK], "warmup": True},

@@ -303,13 +303,13 @@ def sim_node(ros: RosClient, tmp_path_factory: pytest.TempPathFactory):
     """One sim node for the module (close_grill, compiled lazily by the first rollout)."""
     from difftransfer_interfaces.srv import Rollout
 
-    from ros_difftransfer.nodes.launch import start
+    from ros_difftransfer.nodes.supervisor import start
 
     base = tmp_path_factory.mktemp("bag_sim")
     params = write_params(base / "params.yaml", sim={"tasks": [TASK], "warmup": False})
     group = start(["sim"], params_file=params, env={"ROS_DOMAIN_ID": str(BAG_DOMAIN_ID)}, log_dir=base / "logs",
                   ready_timeout=None)
-    try:  # launch's own wait looks in this process's domain: wait here, in the module's
+    try:  # the supervisor's own wait looks in this process's domain: wait here, in the module's
         client = ros.node.create_client(Rollout, "/difftransfer_sim/rollout")
         deadline = time.monotonic() + 300.0
         while not client.wait_for_service(timeout_sec=1.0):

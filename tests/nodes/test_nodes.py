@@ -98,7 +98,7 @@ def same(a, b) -> bool:
 
 
 def test_graph_lists_nodes_topics_services_and_actions(ros_nodes):
-    from ros_difftransfer.nodes.launch import format_graph, graph_info
+    from ros_difftransfer.nodes.graph import format_graph, graph_info
 
     info = graph_info(timeout=20.0)
     assert not info["missing"]
@@ -242,7 +242,7 @@ def test_action_transfer_gives_feedback_per_hop(ros):
 
 def test_via_ros_json_equals_in_process_run(ros_nodes):
     """Same seed, same config: the JSON of `--via-ros` is the in-process run's, hop for hop."""
-    from ros_difftransfer.nodes.launch import transfer_via_ros
+    from ros_difftransfer.nodes.client import transfer_via_ros
     from ros_difftransfer.run import run_transfer
 
     hops: list = []
@@ -360,16 +360,17 @@ def test_bad_requests_are_refused_and_the_next_good_one_succeeds(ros):
 
 def _node_process(key: str, node_name: str, params: list[str], log: Path) -> subprocess.Popen:
     """One node through run_node (as `difftransfer run NODE`), renamed, with -p parameters."""
-    code = "import sys; from ros_difftransfer.nodes.launch import run_node; sys.exit(run_node(sys.argv[1], sys.argv[2:]))"
+    code = "import sys; from ros_difftransfer.nodes.supervisor import run_node; sys.exit(run_node(sys.argv[1], sys.argv[2:]))"
     args = ["--ros-args", "-r", f"__node:={node_name}"] + [a for p in params for a in ("-p", p)]
     return subprocess.Popen([sys.executable, "-c", code, key, *args], stdout=log.open("wb"), stderr=subprocess.STDOUT)
 
 
 def test_missing_peer_gives_a_clear_timeout_message(ros, tmp_path):
-    from ros_difftransfer.nodes.launch import RosTransferError, transfer_via_ros
+    from ros_difftransfer.nodes.client import transfer_via_ros
+    from ros_difftransfer.nodes.common import PeerTimeout
 
     t0 = time.monotonic()
-    with pytest.raises(RosTransferError, match=r"no planner: service /no_planner/transfer_to_delta is not available"):
+    with pytest.raises(PeerTimeout, match=r"no planner: service /no_planner/transfer_to_delta is not available"):
         transfer_via_ros(TASK, NEAR, planner="/no_planner", peer_wait=1.0)
     assert time.monotonic() - t0 < 10.0
 
@@ -407,7 +408,7 @@ def test_up_waits_until_ready_and_stops_all_on_sigterm(tmp_path):
     """`difftransfer up` in its own DDS domain: ready message, then SIGTERM stops every node cleanly."""
     import signal
 
-    code = "import sys; from ros_difftransfer.nodes.launch import up; sys.exit(up())"  # config/params.yaml
+    code = "import sys; from ros_difftransfer.nodes.supervisor import up; sys.exit(up())"  # config/params.yaml
     env = {**os.environ, "ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,

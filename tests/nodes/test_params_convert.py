@@ -21,14 +21,10 @@ from ros_difftransfer.tasks import get_task  # noqa: E402
 
 
 def _declared() -> dict[str, dict]:
-    from ros_difftransfer.nodes import planner_node, sim_node, transfer_node
+    """Node name -> {parameter: default} of every launched node, as its module declares them."""
+    from ros_difftransfer.nodes.spec import LAUNCHED
 
-    return {
-        "difftransfer_sim": {k: v for k, (v, _) in sim_node.PARAMETERS.items()},
-        "difftransfer_transfer": {k: v for k, (v, _) in transfer_node.PARAMETERS.items()},
-        "difftransfer_planner": {**planner_node.config_defaults(),
-                                 **{k: v for k, (v, _) in planner_node.NODE_PARAMETERS.items()}},
-    }
+    return {spec.name: {k: v for k, (v, _) in spec.parameters().items()} for spec in LAUNCHED}
 
 
 def test_params_yaml_is_generated_from_the_declared_parameters():
@@ -41,7 +37,7 @@ def test_params_yaml_is_generated_from_the_declared_parameters():
 def test_params_yaml_holds_every_parameter_with_its_default():
     params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
     declared = _declared()
-    assert params.keys() == declared.keys()
+    assert list(params) == list(declared) == ["difftransfer_sim", "difftransfer_transfer", "difftransfer_planner"]
     for node, defaults in declared.items():
         values = params[node]["ros__parameters"]
         assert values.keys() == defaults.keys(), node
@@ -54,10 +50,11 @@ def test_params_yaml_holds_every_parameter_with_its_default():
 def test_every_path_search_hyper_parameter_is_a_planner_parameter():
     import dataclasses
 
-    from ros_difftransfer.nodes.planner_node import config_defaults
+    from ros_difftransfer.nodes import planner_node
     from ros_difftransfer.path_search import PathSearchConfig
 
-    assert set(config_defaults()) == {f.name for f in dataclasses.fields(PathSearchConfig)}
+    fields = {f.name for f in dataclasses.fields(PathSearchConfig)}
+    assert set(planner_node.config_defaults()) == fields <= set(planner_node.PARAMETERS)
 
 
 def test_action_sequence_round_trip():

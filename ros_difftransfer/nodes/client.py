@@ -1,0 +1,215 @@
+"""Clients of the running nodes: short-lived helper nodes, and a transfer sent to the planner.
+
+What the CLI (``transfer --via-ros``, ``demo``), the player, the supervisor and the benchmarks
+share: :func:`ros_node` (a node in a private context, no signal handlers, so any program may
+open one), :func:`spin_until` and :func:`call_service` (bounded waits on its executor), and
+:func:`transfer_via_ros`, which asks the planner for a transfer and returns the same JSON object
+as ``RunResult.to_json()``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import math
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
+from ros_difftransfer.nodes.spec import PLANNER, SIM
+
+_counter = itertools.count()
+
+
+@contextlib.contextmanager
+def ros_node(name: str, domain_id: int | None = None, *, ros_args: Sequence[str] | None = None,
+             unique: bool = True) -> Iterator[tuple[Any, Any]]:
+    """A short-lived node in a private context (no signal handlers), with its executor.
+
+    ``domain_id`` None: ROS_DOMAIN_ID of this process. ``ros_args``: ``--ros-args ...`` for the
+    context. ``unique``: suffix the name with the pid and a counter (a helper node), else use
+    ``name`` as it is (a node that others look up by name)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    args = None if ros_args is None else [name, *ros_args]
+    rclpy.init(args=args, context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        node = rclpy.create_node(f"{name}_{os.getpid()}_{next(_counter)}" if unique else name, context=context,
+                                 start_parameter_services=False, enable_rosout=False)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        yield node, executor
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=0)
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def spin_until(executor: Any, done: Callable[[], bool], deadline: float | None, step_s: float = 0.05) -> bool:
+    """Spin ``executor`` until ``done()``; False when ``deadline`` (time.monotonic; None: none) passed first."""
+    while not done():
+        left = None if deadline is None else deadline - time.monotonic()
+        if left is not None and left <= 0:
+            return False
+        executor.spin_once(timeout_sec=step_s if left is None else min(step_s, left))
+    return True
+
+
+def call_service(node: Any, executor: Any, srv_type: Any, name: str, request: Any, timeout: float,
+                 wait: float) -> Any:
+    """Call service ``name`` from ``node``: the response, or None when the service did not appear
+    within ``wait`` seconds or did not answer within ``timeout``."""
+    client = node.create_client(srv_type, name)
+    try:
+        if not client.wait_for_service(timeout_sec=wait):
+            return None
+        future = client.call_async(request)
+        return future.result() if spin_until(executor, future.done, time.monotonic() + timeout) else None
+    finally:
+        client.destroy()
+
+
+def _planner_config(node: Any, executor: Any, planner: str, wait: float) -> dict[str, Any] | None:
+    """The planner's PathSearchConfig parameters (None when they cannot be read)."""
+    from rcl_interfaces.srv import GetParameters
+
+    from ros_difftransfer.nodes.planner_node import config_defaults
+
+    names = list(config_defaults())
+    response = call_service(node, executor, GetParameters, f"{planner}/get_parameters", GetParameters.Request(names=names),
+                     10.0, wait)
+    if response is None or len(response.values) != len(names):
+        return None
+    from rclpy.parameter import parameter_value_to_python
+
+    return {n: (list(v) if hasattr(v, "tolist") or isinstance(v, tuple) else v)
+            for n, v in zip(names, (parameter_value_to_python(p) for p in response.values))}
+
+
+def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-transfer", seed: int = 0,
+                     budget: int = 0, source_bag: str | None = "", timeout: float | None = 1800.0, *,
+                     use_action: bool = False, on_hop: Callable[[Any], None] | None = None,
+                     peer_wait: float = 10.0, planner: str = "/" + PLANNER.name, sim: str = "/" + SIM.name) -> dict:
+    """Ask the running planner (``difftransfer up``) for a transfer; the JSON of ``RunResult.to_json()``.
+
+    By service (TransferToDelta), or with ``use_action`` by the Transfer action, whose feedback
+    goes to ``on_hop`` (a Transfer.Feedback per hop) and which is canceled on Ctrl-C.
+    ``distance_mjx`` comes from the sim node's rollout of the returned actions, ``params`` and
+    ``rollouts`` from the planner's parameters and hops (as the run computed them).
+    Raises ValueError for a request the planner refuses as invalid, PeerTimeout when the planner
+    is missing or does not answer within ``timeout`` seconds (0/None: no limit), PeerError when
+    it is busy or fails.
+    """
+    import dataclasses
+
+    from difftransfer_interfaces.action import Transfer
+    from difftransfer_interfaces.srv import Rollout, TransferToDelta
+    from rclpy.action import ActionClient
+
+    from ros_difftransfer.nodes.convert import (
+        STATUS_FAILED,
+        STATUS_INVALID,
+        STATUS_NAMES,
+        f64,
+        from_f64,
+        hop_from_msg,
+    )
+    from ros_difftransfer.tasks import get_task
+
+    fields = dict(task=task, delta_target=f64(delta), method=method or "", seed=int(seed), budget=int(budget or 0),
+                  source_bag=str(source_bag or ""))
+    deadline = time.monotonic() + timeout if timeout else None
+    with ros_node("difftransfer_client") as (node, executor):
+        if use_action:
+            client = ActionClient(node, Transfer, f"{planner}/transfer")
+            if not client.wait_for_server(timeout_sec=peer_wait):
+                raise PeerTimeout(f"no planner: action {planner}/transfer is not available after {peer_wait:g} s "
+                                       f"({ros_env_hint()}); start the nodes with `difftransfer up`")
+            sent = client.send_goal_async(Transfer.Goal(**fields),
+                                          feedback_callback=(lambda fb: on_hop(fb.feedback)) if on_hop else None)
+            if not spin_until(executor, sent.done, deadline):
+                raise PeerTimeout(f"the planner did not accept the goal within {timeout:g} s")
+            goal = sent.result()
+            if not goal.accepted:
+                raise PeerError("the planner rejected the goal")
+            done = goal.get_result_async()
+            try:
+                finished = spin_until(executor, done.done, deadline)
+            except KeyboardInterrupt:
+                cancel = goal.cancel_goal_async()
+                spin_until(executor, cancel.done, time.monotonic() + 5.0)
+                raise
+            if not finished:
+                cancel = goal.cancel_goal_async()
+                spin_until(executor, cancel.done, time.monotonic() + 5.0)
+                raise PeerTimeout(f"the planner did not finish within {timeout:g} s; the goal was canceled")
+            response = done.result().result
+        else:
+            client = node.create_client(TransferToDelta, f"{planner}/transfer_to_delta")
+            if not client.wait_for_service(timeout_sec=peer_wait):
+                raise PeerTimeout(f"no planner: service {planner}/transfer_to_delta is not available after "
+                                       f"{peer_wait:g} s ({ros_env_hint()}); start the nodes with `difftransfer up`")
+            future = client.call_async(TransferToDelta.Request(**fields))
+            if not spin_until(executor, future.done, deadline):
+                client.remove_pending_request(future)
+                raise PeerTimeout(f"the planner did not answer within {timeout:g} s")
+            response = future.result()
+        if response.status == STATUS_INVALID:
+            raise ValueError(response.message)
+        if response.status != 0 and not (response.status == STATUS_FAILED and response.actions.steps):
+            raise PeerError(f"{STATUS_NAMES.get(response.status, response.status)}: {response.message}",
+                            int(response.status))
+        spec = get_task(task)
+        hops = [hop_from_msg(h) for h in response.path.hops]
+        actions = from_f64(response.actions.actuator_targets).reshape(int(response.actions.steps), -1).copy()
+        target = from_f64(response.path.delta_target).copy()
+        rollout = call_service(node, executor, Rollout, f"{sim}/rollout",
+                        Rollout.Request(actions=_with_delta(response.actions, target)), 60.0, min(peer_wait, 5.0))
+        distance_mjx = float(rollout.distance) if rollout is not None and rollout.success else math.nan
+        values = _planner_config(node, executor, planner, min(peer_wait, 5.0))
+    from ros_difftransfer.path_search import PathSearchConfig  # torch and JAX: only once answered
+    from ros_difftransfer.result import HopLog, RunResult
+    from ros_difftransfer.run import resolve_config
+
+    config: dict[str, Any] = {}
+    if values is not None:
+        cfg = PathSearchConfig(**values)
+        if budget:
+            cfg = dataclasses.replace(cfg, budget=int(budget))
+        config = resolve_config(spec, cfg, method or "diff-transfer").to_dict()
+    result = RunResult(
+        task=spec.name, method=method or "diff-transfer", seed=int(seed), delta_target=target,
+        success=bool(response.success), iterations=int(response.iterations), subtasks=int(response.subtasks),
+        rejected=sum(not h.accepted for h in hops), rollouts=sum(h.iterations + 1 for h in hops),
+        distance=float(response.distance), distance_mjx=distance_mjx, distance_unit=response.distance_unit,
+        wall_s=float(response.wall_s), reason=response.message.split("; ", 1)[0],
+        hops=[HopLog(hop_index=h.hop_index, delta=h.delta, iterations=h.iterations, loss=h.loss, distance=h.distance,
+                     accepted=h.accepted, q_value=h.q_value, depth=0) for h in hops],
+        actions=actions, path=[from_f64(response.actions.delta).copy()], config=config,
+        bag=Path(response.bag_path) if response.bag_path else None)
+    return result.to_json()
+
+
+def _with_delta(actions_msg: Any, delta: np.ndarray) -> Any:
+    """A copy of an ActionSequence message labelled with Δs ``delta`` (to roll it out there)."""
+    from difftransfer_interfaces.msg import ActionSequence
+
+    from ros_difftransfer.nodes.convert import f64
+
+    msg = ActionSequence()
+    for name in ActionSequence.get_fields_and_field_types():
+        setattr(msg, name, getattr(actions_msg, name))
+    msg.delta = f64(delta)
+    return msg

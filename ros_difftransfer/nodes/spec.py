@@ -1,0 +1,97 @@
+"""The one table of the project's ROS nodes: key, ROS name, module, console script, readiness.
+
+Everything that names a node derives from :data:`NODES`: the supervisor (``difftransfer up``,
+``difftransfer run NODE``) and its start order, config/params.yaml (each node module's
+``PARAMETERS``), the CLI's choices, the graph listing and setup.py's ROS executables
+(``ros2 run ros_difftransfer <executable>``). pyproject.toml's ``[project.scripts]`` is static
+text; a test holds it to this table. Standard library only: setup.py loads this file by path.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+PACKAGE = "ros_difftransfer"
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A service or action of a node, which must answer before the node counts as ready."""
+
+    kind: str  # "service" or "action"
+    name: str  # relative to the node, e.g. "rollout" for /difftransfer_sim/rollout
+    type: str  # ROS type name, e.g. "difftransfer_interfaces/srv/Rollout"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the package.
+
+    ``key`` is its short name (``difftransfer run sim``, ``up --nodes sim``); ``launched`` nodes
+    are the ones ``difftransfer up`` starts (in table order; stopped in reverse), whose
+    parameters config/params.yaml holds and which colcon installs as ROS executables."""
+
+    key: str
+    name: str
+    module: str
+    console_script: str
+    ready: tuple[Endpoint, ...] = ()
+    launched: bool = True
+
+    @property
+    def executable(self) -> str:
+        """The ROS executable (``ros2 run ros_difftransfer sim_node``): the module's own name."""
+        return self.module.rpartition(".")[2]
+
+    @property
+    def entry_point(self) -> str:
+        """``module:main``, the console script's and the ROS executable's target."""
+        return f"{self.module}:main"
+
+    def endpoints(self) -> list[tuple[str, str, str]]:
+        """(kind, absolute name, type) of each ready endpoint."""
+        return [(e.kind, f"/{self.name}/{e.name}", e.type) for e in self.ready]
+
+    def parameters(self) -> dict[str, tuple[Any, str]]:
+        """The node's declared parameters, {name: (default, description)}: its module's PARAMETERS.
+
+        Imports the node's module (and so rclpy)."""
+        return dict(getattr(importlib.import_module(self.module), "PARAMETERS", {}))
+
+
+SIM = NodeSpec(
+    "sim", "difftransfer_sim", f"{PACKAGE}.nodes.sim_node", "difftransfer-sim-node",
+    (Endpoint("service", "rollout", "difftransfer_interfaces/srv/Rollout"),
+     Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad")))
+TRANSFER = NodeSpec(
+    "transfer", "difftransfer_transfer", f"{PACKAGE}.nodes.transfer_node", "difftransfer-transfer-node",
+    (Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),))
+PLANNER = NodeSpec(
+    "planner", "difftransfer_planner", f"{PACKAGE}.nodes.planner_node", "difftransfer-planner-node",
+    (Endpoint("service", "transfer_to_delta", "difftransfer_interfaces/srv/TransferToDelta"),
+     Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer")))
+RECORDER = NodeSpec("recorder", "difftransfer_recorder", f"{PACKAGE}.nodes.recorder_node", "difftransfer-recorder",
+                    launched=False)
+PLAYER = NodeSpec("player", "difftransfer_player", f"{PACKAGE}.nodes.player_node", "difftransfer-player",
+                  launched=False)
+
+NODES: tuple[NodeSpec, ...] = (SIM, TRANSFER, PLANNER, RECORDER, PLAYER)
+#: The nodes ``difftransfer up`` starts, in start order.
+LAUNCHED: tuple[NodeSpec, ...] = tuple(n for n in NODES if n.launched)
+
+
+def node_spec(name: str) -> NodeSpec:
+    """The launched node called ``name``: its key, executable, node name or console script
+    (``sim``, ``sim_node``, ``difftransfer_sim``, ``difftransfer-sim-node``); ValueError otherwise."""
+    key = name.strip().strip("/").replace("-", "_").removeprefix("difftransfer_").removesuffix("_node")
+    for spec in LAUNCHED:
+        if key == spec.key:
+            return spec
+    raise ValueError(f"unknown node {name!r}: choose one of {', '.join(s.key for s in LAUNCHED)}")
+
+
+def ros_executables() -> list[str]:
+    """setup.py's console_scripts for a ROS install: ``<executable> = <module>:main`` per launched node."""
+    return [f"{s.executable} = {s.entry_point}" for s in LAUNCHED]

@@ -1,0 +1,216 @@
+"""The node processes: start them, wait until they answer, keep them running, stop them.
+
+There is no ``launch`` / ``ros2`` CLI on PyPI, so this module stands in for them:
+
+- :func:`up` (``difftransfer up``): starts the launched nodes of the node table
+  (:mod:`.spec`) as subprocesses with the package's parameter file, waits until their services
+  (and the planner's action) are ready, then keeps them running until Ctrl-C or SIGTERM, and
+  stops them all (SIGINT, then SIGTERM, then SIGKILL after timeouts). :func:`start` does the
+  same without blocking (tests, benchmarks).
+- :func:`run_node` (``difftransfer run NODE``): one node in this process.
+
+Children inherit the environment: ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` pick
+the DDS domain and how far discovery reaches.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO
+
+from ros_difftransfer.nodes.client import ros_node
+from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
+from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.spec import LAUNCHED, PACKAGE, NodeSpec, node_spec
+
+
+def default_params_file() -> Path | None:
+    """The package's config/params.yaml: installed (ament share) or next to the sources."""
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        path = Path(prefix) / "share" / PACKAGE / "config" / "params.yaml"
+        if path.is_file():
+            return path
+    path = Path(__file__).resolve().parents[2] / "config" / "params.yaml"
+    return path if path.is_file() else None
+
+
+class NodeProcesses:
+    """Node processes started by :func:`start`; a context manager that stops them on exit."""
+
+    def __init__(self, procs: dict[str, subprocess.Popen], logs: dict[str, Path | None],
+                 domain_id: int | None = None) -> None:
+        self.procs = procs
+        self.logs = logs
+        self.domain_id = domain_id  # the nodes' DDS domain when it is not this process's
+        self.ready_s: float | None = None
+
+    def __enter__(self) -> NodeProcesses:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def exited(self) -> dict[str, int]:
+        """Nodes whose process has ended, with its exit code."""
+        return {k: p.returncode for k, p in self.procs.items() if p.poll() is not None}
+
+    def log_tail(self, key: str, lines: int = 30) -> str:
+        path = self.logs.get(key)
+        if path is None or not path.exists():
+            return ""
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+
+    def _died(self) -> None:
+        dead = self.exited()
+        if dead:
+            key, code = next(iter(dead.items()))
+            tail = self.log_tail(key)
+            raise PeerError(f"node {node_spec(key).name} exited with code {code} before it was ready"
+                                   + (f"; its log ends:\n{tail}" if tail else ""))
+
+    def wait_ready(self, timeout: float = 600.0, should_stop: Callable[[], bool] | None = None) -> float:
+        """Wait (wait_for_service / wait_for_server) until every node answers; returns the seconds taken.
+
+        Raises PeerError when a node exits first, PeerTimeout when the timeout passes."""
+        from rclpy.action import ActionClient
+
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+        with ros_node("difftransfer_up", self.domain_id) as (node, _executor):
+            for key in self.procs:
+                for kind, name, type_name in node_spec(key).endpoints():
+                    typ = interface_class(type_name)
+                    client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
+                    try:
+                        while True:
+                            self._died()
+                            if should_stop is not None and should_stop():
+                                raise KeyboardInterrupt
+                            left = deadline - time.monotonic()
+                            if left <= 0:
+                                raise PeerTimeout(f"{node_spec(key).name}: {kind} {name} not ready after "
+                                                  f"{timeout:g} s ({ros_env_hint()})")
+                            ok = (client.wait_for_server(timeout_sec=min(1.0, left)) if kind == "action"
+                                  else client.wait_for_service(timeout_sec=min(1.0, left)))
+                            if ok:
+                                break
+                    finally:
+                        client.destroy()
+        self.ready_s = time.monotonic() - t0
+        return self.ready_s
+
+    def stop(self, timeout: float = 15.0) -> dict[str, int]:
+        """Stop every node: SIGINT (rclpy shuts down cleanly), SIGTERM, then SIGKILL; exit codes."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            alive = [k for k in reversed(list(self.procs)) if self.procs[k].poll() is None]
+            if not alive:
+                break
+            for k in alive:
+                with contextlib.suppress(ProcessLookupError):
+                    self.procs[k].send_signal(sig)
+            deadline = time.monotonic() + wait
+            for k in alive:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.procs[k].wait(timeout=max(0.0, deadline - time.monotonic()))
+        return {k: p.returncode for k, p in self.procs.items()}
+
+
+def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
+          ros_args: Sequence[str] = (), env: dict[str, str] | None = None, log_dir: str | Path | None = None,
+          ready_timeout: float | None = 600.0) -> NodeProcesses:
+    """Start nodes (default: every launched node of the table) as subprocesses; wait until ready unless ``ready_timeout`` is None.
+
+    ``params_file`` defaults to the package's config/params.yaml. With ``log_dir`` each node's
+    output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr. ``env`` adds
+    to the children's environment; a ROS_DOMAIN_ID there is also where readiness is checked.
+    """
+    wanted = {node_spec(n).key for n in nodes} if nodes else {s.key for s in LAUNCHED}
+    specs: list[NodeSpec] = [s for s in LAUNCHED if s.key in wanted]
+    params = Path(params_file) if params_file else default_params_file()
+    if params is not None and not params.is_file():
+        raise FileNotFoundError(f"parameter file {params} does not exist")
+    procs: dict[str, subprocess.Popen] = {}
+    logs: dict[str, Path | None] = {}
+    for spec in specs:
+        key = spec.key
+        cmd = [sys.executable, "-m", spec.module, "--ros-args"]
+        if params is not None:
+            cmd += ["--params-file", str(params)]
+        cmd += list(ros_args)
+        out: IO[bytes] | None = None
+        logs[key] = None
+        if log_dir is not None:
+            Path(log_dir).mkdir(parents=True, exist_ok=True)
+            logs[key] = Path(log_dir) / f"{spec.name}.log"
+            out = open(logs[key], "ab")  # noqa: SIM115 - the child keeps it
+        # Own session: a terminal's Ctrl-C reaches only this process, which stops the nodes in
+        # order. PARENT_PID_ENV makes each node die with this process (common.spin), with no
+        # preexec_fn (unsafe after JAX or rclpy started threads).
+        child_env = {**os.environ, **(env or {}), PARENT_PID_ENV: str(os.getpid())}
+        procs[key] = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None, env=child_env,
+                                      start_new_session=True)
+        if out is not None:
+            out.close()
+    domain = (env or {}).get("ROS_DOMAIN_ID")
+    group = NodeProcesses(procs, logs, int(domain) if domain not in (None, "") else None)
+    if ready_timeout is not None:
+        try:
+            group.wait_ready(ready_timeout)
+        except BaseException:
+            group.stop()
+            raise
+    return group
+
+
+def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
+       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None) -> int:
+    """``difftransfer up``: start the nodes, wait until ready, run until Ctrl-C/SIGTERM, stop them all.
+
+    Returns the exit status: 0 after a signal, 1 when a node died or was not ready in time."""
+    out = out or sys.stderr
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    group = start(nodes, params_file, ros_args=ros_args, ready_timeout=None)
+    names = ", ".join(node_spec(k).name for k in group.procs)
+    code = 0
+    try:
+        try:
+            seconds = group.wait_ready(ready_timeout, should_stop=stop.is_set)
+        except KeyboardInterrupt:
+            return 0
+        except PeerError as exc:
+            print(f"difftransfer up: {exc}", file=out, flush=True)
+            code = 1
+            return code
+        print(f"difftransfer up: {names} ready in {seconds:.1f} s ({ros_env_hint()}); Ctrl-C stops them",
+              file=out, flush=True)
+        while not stop.wait(0.5):
+            dead = group.exited()
+            if dead:
+                print(f"difftransfer up: {', '.join(f'{node_spec(k).name} exited with code {c}' for k, c in dead.items())};"
+                      " stopping the others", file=out, flush=True)
+                code = 1
+                break
+        return code
+    finally:
+        codes = group.stop()
+        print("difftransfer up: stopped " + ", ".join(f"{node_spec(k).name} ({c})" for k, c in codes.items()),
+              file=out, flush=True)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def run_node(name: str, args: Sequence[str] | None = None) -> int:
+    """``difftransfer run NODE [--ros-args ...]``: one node in this process; its exit status."""
+    spec = node_spec(name)
+    module = importlib.import_module(spec.module)
+    return int(module.main([spec.console_script, *(args or [])]))
