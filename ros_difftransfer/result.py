@@ -3,7 +3,10 @@
 A method (``path_search``, ``linear_interpolation``, ``run.direct``) returns a :class:`RunResult`
 unjudged: ``success`` says whether its hops reached Δs_target in the optimiser's simulator, and
 the distances are NaN. :func:`ros_difftransfer.run.run_transfer` then judges it by a C-engine
-replay (success and d from there, d_mjx from the optimiser's own rollout). No ROS, no JAX.
+replay (success and d from there, d_mjx from the optimiser's own rollout). Its bag's summary is
+:meth:`RunResult.summary`, which the planner also sends in its answer, and the CLI's JSON is
+:func:`run_json` of that summary, in this process and in a client of the nodes alike.
+No ROS, no JAX.
 """
 
 from __future__ import annotations
@@ -15,8 +18,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import yaml
 
-from ros_difftransfer.bags.records import HopRecord
+from ros_difftransfer.bags.records import HopRecord, SummaryRecord
 
 if TYPE_CHECKING:
     from ros_difftransfer.verify import Replay
@@ -86,28 +90,44 @@ class RunResult:
         """The Δs that the final actions solve (the last node of `path`)."""
         return self.path[-1]
 
+    def summary(self) -> SummaryRecord:
+        """The run's summary record: what its bag and the planner's answer hold."""
+        return SummaryRecord(
+            task=self.task, method=self.method, seed=self.seed, delta_target=self.delta_target, success=self.success,
+            iterations=self.iterations, subtasks=self.subtasks, rejected=self.rejected, rollouts=self.rollouts,
+            distance=self.distance, distance_mjx=self.distance_mjx, distance_unit=self.distance_unit,
+            wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True))
+
     def to_json(self) -> dict[str, Any]:
-        """The CLI's JSON object."""
-        return {
-            "task": self.task,
-            "method": self.method,
-            "seed": self.seed,
-            "delta_target": [float(v) for v in self.delta_target],
-            "success": self.success,
-            "iterations": self.iterations,
-            "subtasks": self.subtasks,
-            "rejected": self.rejected,
-            "rollouts": self.rollouts,
-            "distance": self.distance,
-            "distance_mjx": self.distance_mjx,
-            "distance_unit": self.distance_unit,
-            "wall_s": round(self.wall_s, 3),
-            "reason": self.reason,
-            "bag": str(self.bag) if self.bag else None,
-            "path": [
-                {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,
-                 "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
-                for h in self.hops
-            ],
-            "params": self.config,
-        }
+        """The CLI's JSON object (see :func:`run_json`)."""
+        return run_json(self.summary(), self.hops, self.bag)
+
+
+def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path | None) -> dict[str, Any]:
+    """The CLI's JSON object of a run: its summary, every attempt and where its bag is.
+
+    The one place it is made: from a RunResult in this process, and from the planner's answer
+    (or a result bag) in a client of the nodes, which so rebuild nothing."""
+    return {
+        "task": summary.task,
+        "method": summary.method,
+        "seed": summary.seed,
+        "delta_target": [float(v) for v in summary.delta_target],
+        "success": summary.success,
+        "iterations": summary.iterations,
+        "subtasks": summary.subtasks,
+        "rejected": summary.rejected,
+        "rollouts": summary.rollouts,
+        "distance": summary.distance,
+        "distance_mjx": summary.distance_mjx,
+        "distance_unit": summary.distance_unit,
+        "wall_s": round(summary.wall_s, 3),
+        "reason": summary.reason,
+        "bag": str(bag) if bag else None,
+        "path": [
+            {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,
+             "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
+            for h in hops
+        ],
+        "params": yaml.safe_load(summary.params_yaml) or {},
+    }

@@ -19,9 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from ros_difftransfer.bags import ActionRecord, SummaryRecord, write_result_bag
+from ros_difftransfer.bags import ActionRecord, write_result_bag
 from ros_difftransfer.demos import action_record, joint_state_frames, load_source
 from ros_difftransfer.path_search import HopFn, PathSearchConfig, check_outcome, linear_interpolation, path_search
 from ros_difftransfer.result import HopLog, RunResult
@@ -169,12 +168,6 @@ def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path
     path = Path(out_dir or RESULTS_DIR) / f"{result.task}_{result.method}_s{result.seed}_{stamp}"
     path.parent.mkdir(parents=True, exist_ok=True)
     actions = action_record(spec, result.actions, result.delta_target)
-    summary = SummaryRecord(
-        task=result.task, method=result.method, seed=result.seed, delta_target=result.delta_target,
-        success=result.success, iterations=result.iterations, subtasks=result.subtasks, rejected=result.rejected,
-        rollouts=result.rollouts, distance=result.distance, distance_unit=result.distance_unit,
-        wall_s=result.wall_s, params_yaml=yaml.safe_dump(result.config, sort_keys=True),
-    )
     frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []
-    return write_result_bag(path, actions=actions, source=source, hops=result.hops, summary=summary,
+    return write_result_bag(path, actions=actions, source=source, hops=result.hops, summary=result.summary(),
                             joint_states=frames, method=result.method, delta_target=result.delta_target)

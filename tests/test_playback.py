@@ -224,7 +224,8 @@ def test_execute_bag_replays_the_actions_in_c_mujoco(tmp_path: Path) -> None:
     moved = bags.ActionRecord(**{**rec.__dict__, "actuator_targets": rec.actuator_targets * 0.5})
     summary = bags.SummaryRecord(task=task.name, method="direct", seed=0, delta_target=np.zeros(6),
                                  success=False, iterations=0, subtasks=0, rejected=0, rollouts=1,
-                                 distance=12.5, distance_unit="deg", wall_s=0.0, params_yaml="")
+                                 distance=12.5, distance_mjx=12.0, distance_unit="deg", wall_s=0.0,
+                                 reason="budget exhausted", params_yaml="")
     result = bags.write_result_bag(tmp_path / "result", actions=moved, source=rec, summary=summary)
     out2 = playback.execute_bag(result)  # the final actions (not the source) are replayed
     assert out2["recorded_distance"] == 12.5 and out2["distance"] != out["distance"]

@@ -120,7 +120,11 @@ class HopRecord(_ArrayEq):
 
 @dataclass(eq=False)
 class SummaryRecord(_ArrayEq):
-    """The outcome of one transfer run (TransferSummary.msg without its header)."""
+    """The outcome of one transfer run (TransferSummary.msg without its header).
+
+    ``distance`` is d of the C-engine replay of the final actions, ``distance_mjx`` the
+    optimiser's own (MJX) d of them; ``reason`` says why the run ended.
+    """
 
     task: str
     method: str
@@ -132,8 +136,10 @@ class SummaryRecord(_ArrayEq):
     rejected: int
     rollouts: int
     distance: float
+    distance_mjx: float
     distance_unit: str
     wall_s: float
+    reason: str
     params_yaml: str
 
     def __post_init__(self) -> None:
@@ -143,8 +149,10 @@ class SummaryRecord(_ArrayEq):
         self.success = bool(self.success)
         self.iterations, self.subtasks = int(self.iterations), int(self.subtasks)
         self.rejected, self.rollouts = int(self.rejected), int(self.rollouts)
-        self.distance, self.wall_s = float(self.distance), float(self.wall_s)
-        self.distance_unit, self.params_yaml = str(self.distance_unit), str(self.params_yaml)
+        self.distance, self.distance_mjx = float(self.distance), float(self.distance_mjx)
+        self.wall_s = float(self.wall_s)
+        self.distance_unit, self.reason = str(self.distance_unit), str(self.reason)
+        self.params_yaml = str(self.params_yaml)
 
 
 @dataclass(eq=False)

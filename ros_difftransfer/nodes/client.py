@@ -11,17 +11,13 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.spec import PLANNER, SIM
+from ros_difftransfer.nodes.spec import PLANNER
 
 _counter = itertools.count()
 
@@ -81,52 +77,33 @@ def call_service(node: Any, executor: Any, srv_type: Any, name: str, request: An
         client.destroy()
 
 
-def _planner_config(node: Any, executor: Any, planner: str, wait: float) -> dict[str, Any] | None:
-    """The planner's PathSearchConfig parameters (None when they cannot be read)."""
-    from rcl_interfaces.srv import GetParameters
-
-    from ros_difftransfer.nodes.planner_node import config_defaults
-
-    names = list(config_defaults())
-    response = call_service(node, executor, GetParameters, f"{planner}/get_parameters", GetParameters.Request(names=names),
-                     10.0, wait)
-    if response is None or len(response.values) != len(names):
-        return None
-    from rclpy.parameter import parameter_value_to_python
-
-    return {n: (list(v) if hasattr(v, "tolist") or isinstance(v, tuple) else v)
-            for n, v in zip(names, (parameter_value_to_python(p) for p in response.values))}
-
-
 def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-transfer", seed: int = 0,
                      budget: int = 0, source_bag: str | None = "", timeout: float | None = 1800.0, *,
                      use_action: bool = False, on_hop: Callable[[Any], None] | None = None,
-                     peer_wait: float = 10.0, planner: str = "/" + PLANNER.name, sim: str = "/" + SIM.name) -> dict:
+                     peer_wait: float = 10.0, planner: str = "/" + PLANNER.name) -> dict[str, Any]:
     """Ask the running planner (``difftransfer up``) for a transfer; the JSON of ``RunResult.to_json()``.
 
     By service (TransferToDelta), or with ``use_action`` by the Transfer action, whose feedback
-    goes to ``on_hop`` (a Transfer.Feedback per hop) and which is canceled on Ctrl-C.
-    ``distance_mjx`` comes from the sim node's rollout of the returned actions, ``params`` and
-    ``rollouts`` from the planner's parameters and hops (as the run computed them).
+    goes to ``on_hop`` (a Transfer.Feedback per hop) and which is canceled on Ctrl-C. The JSON is
+    made from the answer's summary and path alone (:func:`ros_difftransfer.result.run_json`).
     Raises ValueError for a request the planner refuses as invalid, PeerTimeout when the planner
     is missing or does not answer within ``timeout`` seconds (0/None: no limit), PeerError when
     it is busy or fails.
     """
-    import dataclasses
-
     from difftransfer_interfaces.action import Transfer
-    from difftransfer_interfaces.srv import Rollout, TransferToDelta
+    from difftransfer_interfaces.srv import TransferToDelta
     from rclpy.action import ActionClient
 
     from ros_difftransfer.nodes.convert import (
         STATUS_FAILED,
         STATUS_INVALID,
         STATUS_NAMES,
+        STATUS_OK,
         f64,
-        from_f64,
         hop_from_msg,
+        summary_from_msg,
     )
-    from ros_difftransfer.tasks import get_task
+    from ros_difftransfer.result import run_json
 
     fields = dict(task=task, delta_target=f64(delta), method=method or "", seed=int(seed), budget=int(budget or 0),
                   source_bag=str(source_bag or ""))
@@ -136,7 +113,7 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
             client = ActionClient(node, Transfer, f"{planner}/transfer")
             if not client.wait_for_server(timeout_sec=peer_wait):
                 raise PeerTimeout(f"no planner: action {planner}/transfer is not available after {peer_wait:g} s "
-                                       f"({ros_env_hint()}); start the nodes with `difftransfer up`")
+                                  f"({ros_env_hint()}); start the nodes with `difftransfer up`")
             sent = client.send_goal_async(Transfer.Goal(**fields),
                                           feedback_callback=(lambda fb: on_hop(fb.feedback)) if on_hop else None)
             if not spin_until(executor, sent.done, deadline):
@@ -160,56 +137,16 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
             client = node.create_client(TransferToDelta, f"{planner}/transfer_to_delta")
             if not client.wait_for_service(timeout_sec=peer_wait):
                 raise PeerTimeout(f"no planner: service {planner}/transfer_to_delta is not available after "
-                                       f"{peer_wait:g} s ({ros_env_hint()}); start the nodes with `difftransfer up`")
+                                  f"{peer_wait:g} s ({ros_env_hint()}); start the nodes with `difftransfer up`")
             future = client.call_async(TransferToDelta.Request(**fields))
             if not spin_until(executor, future.done, deadline):
                 client.remove_pending_request(future)
                 raise PeerTimeout(f"the planner did not answer within {timeout:g} s")
             response = future.result()
-        if response.status == STATUS_INVALID:
-            raise ValueError(response.message)
-        if response.status != 0 and not (response.status == STATUS_FAILED and response.actions.steps):
-            raise PeerError(f"{STATUS_NAMES.get(response.status, response.status)}: {response.message}",
-                            int(response.status))
-        spec = get_task(task)
-        hops = [hop_from_msg(h) for h in response.path.hops]
-        actions = from_f64(response.actions.actuator_targets).reshape(int(response.actions.steps), -1).copy()
-        target = from_f64(response.path.delta_target).copy()
-        rollout = call_service(node, executor, Rollout, f"{sim}/rollout",
-                        Rollout.Request(actions=_with_delta(response.actions, target)), 60.0, min(peer_wait, 5.0))
-        distance_mjx = float(rollout.distance) if rollout is not None and rollout.success else math.nan
-        values = _planner_config(node, executor, planner, min(peer_wait, 5.0))
-    from ros_difftransfer.path_search import PathSearchConfig  # torch and JAX: only once answered
-    from ros_difftransfer.result import HopLog, RunResult
-    from ros_difftransfer.run import resolve_config
-
-    config: dict[str, Any] = {}
-    if values is not None:
-        cfg = PathSearchConfig(**values)
-        if budget:
-            cfg = dataclasses.replace(cfg, budget=int(budget))
-        config = resolve_config(spec, cfg, method or "diff-transfer").to_dict()
-    result = RunResult(
-        task=spec.name, method=method or "diff-transfer", seed=int(seed), delta_target=target,
-        success=bool(response.success), iterations=int(response.iterations), subtasks=int(response.subtasks),
-        rejected=sum(not h.accepted for h in hops), rollouts=sum(h.iterations + 1 for h in hops),
-        distance=float(response.distance), distance_mjx=distance_mjx, distance_unit=response.distance_unit,
-        wall_s=float(response.wall_s), reason=response.message.split("; ", 1)[0],
-        hops=[HopLog(hop_index=h.hop_index, delta=h.delta, iterations=h.iterations, loss=h.loss, distance=h.distance,
-                     accepted=h.accepted, q_value=h.q_value, depth=0) for h in hops],
-        actions=actions, path=[from_f64(response.actions.delta).copy()], config=config,
-        bag=Path(response.bag_path) if response.bag_path else None)
-    return result.to_json()
-
-
-def _with_delta(actions_msg: Any, delta: np.ndarray) -> Any:
-    """A copy of an ActionSequence message labelled with Δs ``delta`` (to roll it out there)."""
-    from difftransfer_interfaces.msg import ActionSequence
-
-    from ros_difftransfer.nodes.convert import f64
-
-    msg = ActionSequence()
-    for name in ActionSequence.get_fields_and_field_types():
-        setattr(msg, name, getattr(actions_msg, name))
-    msg.delta = f64(delta)
-    return msg
+    if response.status == STATUS_INVALID:
+        raise ValueError(response.message)
+    if response.status != STATUS_OK and not (response.status == STATUS_FAILED and response.summary.task):
+        raise PeerError(f"{STATUS_NAMES.get(response.status, response.status)}: {response.message}",
+                        int(response.status))
+    return run_json(summary_from_msg(response.summary), [hop_from_msg(h) for h in response.path.hops],
+                    response.bag_path)

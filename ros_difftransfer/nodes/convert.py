@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import array
 import importlib
-import math
 import time
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.bags import ActionRecord, HopRecord
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task, validate_delta
+from ros_difftransfer.bags import ActionRecord, HopRecord, SummaryRecord
+from ros_difftransfer.bags.records import message_fields, record_from_fields
+from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, TASK_NAMES, Task, get_task, validate_delta
 
 # Status codes, identical in every response of the interface package (checked in the tests).
 STATUS_OK = 0
@@ -112,7 +112,7 @@ def msg_to_record(msg: Any) -> ActionRecord:
 def check_task(name: str) -> Task:
     """The task called ``name``; ValueError listing the known ones otherwise."""
     if not name:
-        raise ValueError("no task given: set the request's task (close_grill, change_clock, open_door, open_drawer)")
+        raise ValueError(f"no task given: set the request's task ({', '.join(TASK_NAMES)})")
     return get_task(name)
 
 
@@ -156,23 +156,40 @@ def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np
     return np.stack([validate_delta(task, d) for d in flat.reshape(count, 6)]) if count else np.zeros((0, 6))
 
 
-# --------------------------------------------------------------------------- path hops
+# --------------------------------------------------------------------------- hops and summaries
 
 
-def hop_to_msg(hop: Any) -> Any:
-    """A PathHop message from any hop object (hop_index, delta, iterations, loss, distance,
-    accepted, q_value: bags.HopRecord and its subclass result.HopLog)."""
+def _fields_msg(msg_cls: Any, record: HopRecord | SummaryRecord) -> Any:
+    """A message of ``msg_cls`` holding a record's fields (arrays as ``float64[]``)."""
+    return msg_cls(**{name: f64(value) if isinstance(value, np.ndarray) else value
+                      for name, value in message_fields(record).items()})
+
+
+def hop_to_msg(hop: HopRecord) -> Any:
+    """A PathHop message of a hop (a bags.HopRecord, or its subclass result.HopLog)."""
     from difftransfer_interfaces.msg import PathHop
 
-    q = getattr(hop, "q_value", math.nan)
-    return PathHop(hop_index=int(hop.hop_index), delta=f64(hop.delta), iterations=int(hop.iterations),
-                   loss=float(hop.loss), distance=float(hop.distance), accepted=bool(hop.accepted),
-                   q_value=float(math.nan if q is None else q))
+    return _fields_msg(PathHop, hop)
 
 
 def hop_from_msg(msg: Any) -> HopRecord:
-    return HopRecord(hop_index=msg.hop_index, delta=from_f64(msg.delta), iterations=msg.iterations,
-                     loss=msg.loss, distance=msg.distance, accepted=msg.accepted, q_value=msg.q_value)
+    """The HopRecord of a PathHop message."""
+    return record_from_fields(HopRecord, msg)
+
+
+def summary_to_msg(summary: SummaryRecord, stamp: Any = None) -> Any:
+    """A TransferSummary message of a run's summary record (as its bag holds it)."""
+    from difftransfer_interfaces.msg import TransferSummary
+
+    msg = _fields_msg(TransferSummary, summary)
+    if stamp is not None:
+        msg.header.stamp = stamp
+    return msg
+
+
+def summary_from_msg(msg: Any) -> SummaryRecord:
+    """The SummaryRecord of a TransferSummary message."""
+    return record_from_fields(SummaryRecord, msg)
 
 
 def path_msg(task: str, method: str, delta_target: Sequence[float], hops: Iterable[Any], stamp: Any = None) -> Any:

@@ -50,9 +50,11 @@ from ros_difftransfer.nodes.convert import (
     hop_to_msg,
     path_msg,
     stamp_msg,
+    summary_to_msg,
 )
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
+from ros_difftransfer.result import RunResult
 from ros_difftransfer.run import METHODS, resolve_config, run_transfer
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
 
@@ -146,7 +148,7 @@ class Job:
 class Outcome:
     status: int
     message: str
-    result: Any = None
+    result: RunResult | None = None
 
 
 class PlannerNode(Node):
@@ -314,7 +316,7 @@ class PlannerNode(Node):
         summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit} (MJX {result.distance_mjx:.3g}), "
                    f"{result.iterations} iterations, "
                    f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
-                   + (f", bag {result.bag}" if getattr(result, "bag", None) else ""))
+                   + (f", bag {result.bag}" if result.bag else ""))
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
         if result.success:
             status = STATUS_OK
@@ -390,21 +392,18 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ responses
 
     def _fill(self, out, job: Job | None, outcome: Outcome) -> None:
-        """Fill a TransferToDelta response or a Transfer result (same fields)."""
+        """Fill a TransferToDelta response or a Transfer result (same fields): the run's summary as its
+        bag holds it, its final actions labelled with the Δs they solve, its path, its bag."""
         out.status, out.message = int(outcome.status), outcome.message
-        result = outcome.result
+        result: RunResult | None = outcome.result
         out.success = bool(result is not None and result.success and outcome.status == STATUS_OK)
         if result is None or job is None:
             return
-        out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp_msg())
-        out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg())
-        out.iterations = int(result.iterations)
-        out.subtasks = int(result.subtasks)
-        out.distance = float(result.distance) if math.isfinite(result.distance) else float("nan")
-        out.distance_unit = str(result.distance_unit)
-        out.wall_s = float(result.wall_s)
-        bag = getattr(result, "bag", None)
-        out.bag_path = str(bag) if bag else ""
+        stamp = stamp_msg()
+        out.summary = summary_to_msg(result.summary(), stamp)
+        out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp)
+        out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp)
+        out.bag_path = str(result.bag) if result.bag else ""
 
 
 def main(args: list[str] | None = None) -> int:

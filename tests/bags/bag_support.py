@@ -42,7 +42,8 @@ def make_summary() -> SummaryRecord:
     return SummaryRecord(
         task="push-0", method="diff_transfer", seed=-3, delta_target=np.array([0.1, 0, 0, 0, 0, 0.5]),
         success=True, iterations=123, subtasks=2, rejected=1, rollouts=456, distance=1.5,
-        distance_unit="deg", wall_s=12.25, params_yaml="lr: 0.01\nhops: 4\n")
+        distance_mjx=1.25, distance_unit="deg", wall_s=12.25, reason="reached target",
+        params_yaml="lr: 0.01\nhops: 4\n")
 
 
 def make_joints(n: int = 4, dt: float = 0.01) -> list[JointStateFrame]:

@@ -124,6 +124,7 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
     _, s = decoded[TOPIC_SUMMARY][0]
     assert (s.seed, s.success, s.rollouts, s.distance_unit, s.params_yaml) == (
         -3, True, 456, "deg", "lr: 0.01\nhops: 4\n")
+    assert (s.distance, s.distance_mjx, s.reason) == (1.5, 1.25, "reached target")
 
     joints = result_bag["joints"]
     assert [t for t, _ in decoded[TOPIC_JOINT_STATES]] == [START + round(f.t * 1e9) for f in joints]

@@ -201,13 +201,16 @@ def test_transfer_by_service_succeeds_and_equals_library(ros, ros_nodes):
     hops = list(response.path.hops)
     assert hops and hops[-1].accepted and from_f64(hops[-1].delta).tolist() == NEAR
     assert response.actions.steps == get_task(TASK).steps and from_f64(response.actions.delta).tolist() == NEAR
-    assert response.distance <= get_task(TASK).success_threshold and response.distance_unit == "deg"
+    summary = response.summary
+    assert summary.distance <= get_task(TASK).success_threshold and summary.distance_unit == "deg"
+    assert (summary.task, summary.method, summary.success, summary.reason) == (TASK, "direct", True, "reached target")
     assert Path(response.bag_path).is_dir() and Path(response.bag_path).parent == ros_nodes.base / "bags"
     local = run_transfer(TASK, NEAR, method="direct", seed=0, config=config(), write_bag=False)
     assert np.array_equal(from_f64(response.actions.actuator_targets).reshape(local.actions.shape), local.actions)
-    assert (response.iterations, response.subtasks, response.distance) == (local.iterations, local.subtasks,
-                                                                          local.distance)
-    assert f"(MJX {local.distance_mjx:.3g})" in response.message  # the sim node's replay, not the planner's
+    assert (summary.iterations, summary.subtasks, summary.distance) == (local.iterations, local.subtasks,
+                                                                       local.distance)
+    assert summary.distance_mjx == local.distance_mjx  # the sim node's rollout, not the planner's
+    assert f"(MJX {local.distance_mjx:.3g})" in response.message
 
 
 def test_action_transfer_gives_feedback_per_hop(ros):
@@ -234,7 +237,7 @@ def test_action_transfer_gives_feedback_per_hop(ros):
     assert [f.hop_index for f in feedback] == [h.hop_index for h in hops] == list(range(len(hops)))
     assert [from_f64(f.hop_delta).tolist() for f in feedback] == [from_f64(h.delta).tolist() for h in hops]
     assert [f.iterations_so_far for f in feedback] == list(np.cumsum([h.iterations for h in hops]))
-    assert feedback[-1].iterations_so_far == result.iterations
+    assert feedback[-1].iterations_so_far == result.summary.iterations
     ros.wait_for(lambda: len(progress) >= len(hops) and len(paths) >= 1, 10.0, "progress and path messages")
     assert [p.hop_index for p in progress[-len(hops):]] == list(range(len(hops)))
     assert paths[-1].method == "linear" and [h.hop_index for h in paths[-1].hops] == list(range(len(hops)))
@@ -261,6 +264,12 @@ def test_via_ros_json_equals_in_process_run(ros_nodes):
         if key not in ("wall_s", "bag"):
             assert same(via[key], local[key]), key
     assert via["bag"] and Path(via["bag"]).is_dir()
+    # Every field is the run's own, as its bag records it: the client rebuilt nothing.
+    from ros_difftransfer.bags import read_hops, read_summary
+    from ros_difftransfer.result import run_json
+
+    assert same(via, run_json(read_summary(via["bag"]), read_hops(via["bag"]), via["bag"]))
+    assert np.isfinite(via["distance_mjx"]) and via["rollouts"] == local["rollouts"] > via["iterations"]
 
 
 def test_cancel_stops_the_job_within_bound_and_busy_is_refused(ros):
