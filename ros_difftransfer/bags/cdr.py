@@ -19,20 +19,9 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_PATH_HOP,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
-    ActionRecord,
-    HopRecord,
-    JointStateFrame,
-    Record,
-    SummaryRecord,
-    message_fields,
-    record_from_fields,
-)
+from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_PATH_HOP, TYPE_TRANSFER_PATH,
+                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, Record,
+                                           SummaryRecord, message_fields, record_from_fields)
 
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"

@@ -28,22 +28,10 @@ from rosbags.rosbag2.metadata import parse_qos
 
 from ros_difftransfer.bags.cdr import deserialize, record_from_msg
 from ros_difftransfer.bags.errors import BagError, BagNotFoundError, BagTruncatedWarning
-from ros_difftransfer.bags.records import (
-    TOPIC_ACTIONS,
-    TOPIC_JOINT_STATES,
-    TOPIC_PATH,
-    TOPIC_PROGRESS,
-    TOPIC_SUMMARY,
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_PATH_HOP,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
-    ActionRecord,
-    HopRecord,
-    JointStateFrame,
-    SummaryRecord,
-)
+from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_PATH, TOPIC_PROGRESS,
+                                           TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_PATH_HOP,
+                                           TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord,
+                                           JointStateFrame, SummaryRecord)
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_FOOTER = 0x02

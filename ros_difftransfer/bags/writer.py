@@ -32,24 +32,10 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, wri
 
 from ros_difftransfer.bags.cdr import encode_record, encode_transfer_path, type_definition
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (
-    TOPIC_ACTIONS,
-    TOPIC_JOINT_STATES,
-    TOPIC_PATH,
-    TOPIC_PROGRESS,
-    TOPIC_SOURCE_ACTIONS,
-    TOPIC_SUMMARY,
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_PATH_HOP,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
-    ActionRecord,
-    HopRecord,
-    JointStateFrame,
-    SummaryRecord,
-    as_f64,
-)
+from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_PATH, TOPIC_PROGRESS,
+                                           TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE,
+                                           TYPE_PATH_HOP, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
+                                           HopRecord, JointStateFrame, SummaryRecord, as_f64)
 
 ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 # rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.

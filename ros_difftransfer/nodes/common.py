@@ -1,5 +1,5 @@
-"""What the three nodes share: calling a peer from a worker thread, handing a worker's result
-back to an async callback, parameters, and a clean main loop.
+"""What the nodes share: calling a peer from a worker thread, handing a worker's result back to
+an async callback, parameters, a clean main loop; and, with their clients, the peer errors.
 
 The rclpy habits that avoid deadlocks (../shared/notes/ros2-from-pypi.md): no blocking
 ``Client.call()`` and no ``spin_until_future_complete`` inside a callback. Long work runs in a
@@ -27,7 +27,7 @@ T = TypeVar("T")
 
 #: Period of the wake-up timer of nodes with async callbacks (see :func:`run_in_thread`).
 HEARTBEAT_S = 0.25
-#: Set by launch.start for the nodes it starts: the pid whose death should stop the node.
+#: Set by supervisor.start for the nodes it starts: the pid whose death should stop the node.
 PARENT_PID_ENV = "DIFFTRANSFER_PARENT_PID"
 
 
@@ -151,7 +151,7 @@ def param(node: Node, name: str, default: Any = None) -> Any:
 
 
 def die_with_parent() -> bool:
-    """For a node started by launch.start: get SIGTERM when that process dies (Linux prctl).
+    """For a node started by supervisor.start: get SIGTERM when that process dies (Linux prctl).
 
     Returns False when it has already died (the node should not start)."""
     parent = os.environ.get(PARENT_PID_ENV)
