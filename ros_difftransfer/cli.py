@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=cmd_demo)
 
     from ros_difftransfer.nodes.spec import LAUNCHED
-    from ros_difftransfer.run import METHODS
+    from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 
     node_keys = ", ".join(n.key for n in LAUNCHED)
 
@@ -176,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--task", required=True, choices=TASK_NAMES)
     s.add_argument("--delta", required=True, nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
                    help="object base pose change: metres and radians")
-    s.add_argument("--method", default="diff-transfer", choices=METHODS)
+    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops (0: default)")
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("what", choices=("core", "nodes", "methods"))
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5)
-    s.add_argument("--methods", nargs="*", choices=METHODS, default=list(METHODS))
+    s.add_argument("--methods", nargs="*", choices=method_names(), default=["diff-transfer", "direct", "linear", "lambda0"])
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (methods; default: cores / 2)")
     s.add_argument("--out", default=None, help="JSON lines of every run (methods)")
     s.set_defaults(fn=cmd_bench)

@@ -24,6 +24,7 @@ import numpy as np
 
 from ros_difftransfer.q_network import DEFAULT_SCALE, QPlanner, as_delta, check_bounds, check_scale, scaled_norm
 from ros_difftransfer.result import HopLog, RunResult
+from ros_difftransfer.tasks import Task
 
 METHOD_DIFF_TRANSFER = "diff-transfer"
 METHOD_LAMBDA0 = "diff-transfer-lambda0"
@@ -90,6 +91,10 @@ class PathSearchConfig:
     within n_epoch and the budget, its iterations counted in N. `target_first`: when Δs_target is among a sub-task's candidates it is tried
     before the Q-ranked ones (a goal bias): Q depends on x alone, so one failed attempt at the
     target from far away would otherwise rank the target low from every later, nearer sub-task.
+    `population`, `elites`, `sigma` (joint-target radians per knot), `generations` and
+    `temperature` belong to the sampling peers (``ros_difftransfer.sampling``); `hop_population`,
+    `line_steps` (with `elites` and `sigma`) to the default method's sampling transfer steps,
+    `probe_iterations` to its first attempt straight at the target.
     """
 
     n_candidates: int = 8
@@ -115,19 +120,37 @@ class PathSearchConfig:
     eps_final: float = 0.0
     knots: int = 16
     target_first: bool = True
+    population: int = 64
+    elites: int = 8
+    sigma: float = 0.08
+    generations: int = 100
+    temperature: float = 0.1
+    hop_population: int = 32
+    line_steps: int = 8
+    probe_iterations: int = 30
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "scale", tuple(float(s) for s in self.scale))
         check_scale(self.scale)
-        positive_ints = ("n_candidates", "pretrain_samples", "pretrain_batch", "budget", "n_epoch", "max_depth", "knots")
+        positive_ints = ("n_candidates", "pretrain_samples", "pretrain_batch", "budget", "n_epoch", "max_depth", "knots",
+                         "elites", "generations", "line_steps")
         for name in positive_ints:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 1, got {getattr(self, name)}")
         for name in ("pretrain_epochs", "finetune_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("eps_sample", "lr_pretrain", "lr_finetune"):
+        for name in ("population", "hop_population"):
+            if not 2 <= int(getattr(self, name)) or int(self.elites) > int(getattr(self, name)):
+                raise ValueError(f"PathSearchConfig.{name} must be >= 2 and >= elites ({self.elites}), "
+                                 f"got {getattr(self, name)}")
+        if int(self.line_steps) >= int(self.hop_population):
+            raise ValueError(f"PathSearchConfig.line_steps must be < hop_population ({self.hop_population}), "
+                             f"got {self.line_steps}")
+        if int(self.probe_iterations) < 0:
+            raise ValueError(f"PathSearchConfig.probe_iterations must be >= 0, got {self.probe_iterations}")
+        for name in ("eps_sample", "lr_pretrain", "lr_finetune", "sigma", "temperature"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"PathSearchConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("eps_pose", "lambda_t", "lambda_d", "eps_t", "eps_final", "loss_scale", "learning_rate"):
@@ -156,6 +179,15 @@ class _Frame:
     depth: int
     path: list[np.ndarray]
     candidates: list[np.ndarray] = field(default_factory=list)
+
+
+def subtask_bounds(task: Task, source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The task space the sub-tasks are sampled in: the task's bounds, with each coordinate in
+    which the target equals the source held there (zero width). A pose change in x, y and yaw
+    (RLBench's variations) is searched in those three, not in z, roll and pitch as well."""
+    low, high = task.bounds
+    fixed = np.isclose(source, target, atol=1e-9)
+    return np.where(fixed, target, low), np.where(fixed, target, high)
 
 
 def sample_candidates(center: np.ndarray, n: int, eps_sample: float, scale: np.ndarray,

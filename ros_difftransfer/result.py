@@ -11,6 +11,7 @@ No ROS, no JAX.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,6 +25,61 @@ from ros_difftransfer.bags.records import HopRecord, SummaryRecord
 
 if TYPE_CHECKING:
     from ros_difftransfer.verify import Replay
+
+
+@dataclass
+class Cost:
+    """What a run simulated, in units every method shares.
+
+    ``forward_steps`` and ``backward_steps`` count control steps simulated forward and
+    differentiated backward; ``rollouts`` counts forward simulations of T steps (those inside a
+    gradient evaluation included), ``gradient_evals`` those that were also differentiated;
+    ``batched_calls`` counts calls into the simulator (a batch of B counts once), ``sim_s`` the
+    seconds spent inside them."""
+
+    forward_steps: int = 0
+    backward_steps: int = 0
+    rollouts: int = 0
+    gradient_evals: int = 0
+    batched_calls: int = 0
+    sim_s: float = 0.0
+
+    def add_rollouts(self, count: int, steps: int, seconds: float = 0.0) -> None:
+        """Account for one call that simulated `count` rollouts of `steps` control steps forward."""
+        self.forward_steps += count * steps
+        self.rollouts += count
+        self.batched_calls += 1
+        self.sim_s += seconds
+
+    def add_gradients(self, count: int, steps: int, seconds: float = 0.0) -> None:
+        """Account for one call that evaluated `count` value_and_grads of `steps` control steps."""
+        self.forward_steps += count * steps
+        self.backward_steps += count * steps
+        self.rollouts += count
+        self.gradient_evals += count
+        self.batched_calls += 1
+        self.sim_s += seconds
+
+    def add_step(self, step: Any, steps: int, seconds: float = 0.0) -> None:
+        """Account for one transfer step (a transfer_step.TransferResult or the transfer node's
+        answer): its `rollouts` (its gradients' forward passes among them), `gradient_evals`
+        and `batched_calls`, each of `steps` control steps."""
+        self.forward_steps += int(step.rollouts) * steps
+        self.backward_steps += int(step.gradient_evals) * steps
+        self.rollouts += int(step.rollouts)
+        self.gradient_evals += int(step.gradient_evals)
+        self.batched_calls += int(step.batched_calls)
+        self.sim_s += seconds
+
+    def since(self, start: Cost) -> Cost:
+        """The cost accumulated after the snapshot `start` (a copy taken earlier)."""
+        return Cost(**{f.name: getattr(self, f.name) - getattr(start, f.name) for f in dataclasses.fields(self)})
+
+    def copy(self) -> Cost:
+        return dataclasses.replace(self)
+
+    def to_dict(self) -> dict[str, float]:
+        return {**dataclasses.asdict(self), "sim_s": round(self.sim_s, 3)}
 
 
 @dataclass(eq=False)
@@ -71,6 +127,8 @@ class RunResult:
     distance_unit: str = ""
     bag: Path | None = None
     replay: Replay | None = field(default=None, repr=False)
+    cost: Cost = field(default_factory=Cost)
+    iterations_offline: int = 0  # N spent before the run and shared by many (MAML's meta-training)
 
     @classmethod
     def of_hops(cls, *, method: str, seed: int, delta_target: np.ndarray, success: bool, reason: str,
@@ -96,7 +154,10 @@ class RunResult:
             task=self.task, method=self.method, seed=self.seed, delta_target=self.delta_target, success=self.success,
             iterations=self.iterations, subtasks=self.subtasks, rejected=self.rejected, rollouts=self.rollouts,
             distance=self.distance, distance_mjx=self.distance_mjx, distance_unit=self.distance_unit,
-            wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True))
+            wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True),
+            forward_steps=self.cost.forward_steps, backward_steps=self.cost.backward_steps,
+            gradient_evals=self.cost.gradient_evals, batched_calls=self.cost.batched_calls, sim_s=self.cost.sim_s,
+            iterations_offline=self.iterations_offline)
 
     def to_json(self) -> dict[str, Any]:
         """The CLI's JSON object (see :func:`run_json`)."""
@@ -123,6 +184,10 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
         "distance_unit": summary.distance_unit,
         "wall_s": round(summary.wall_s, 3),
         "reason": summary.reason,
+        "iterations_offline": summary.iterations_offline,
+        "cost": {"forward_steps": summary.forward_steps, "backward_steps": summary.backward_steps,
+                 "rollouts": summary.rollouts, "gradient_evals": summary.gradient_evals,
+                 "batched_calls": summary.batched_calls, "sim_s": round(summary.sim_s, 3)},
         "bag": str(bag) if bag else None,
         "path": [
             {"hop": h.hop_index, "delta": [float(v) for v in h.delta], "iterations": h.iterations,

@@ -1,8 +1,14 @@
-"""Algorithm 1 (transferStep) and Direct Transfer.
+"""Algorithm 1 (transferStep): the paper's gradient step, and this project's step that samples
+where the gradient is zero.
 
-transfer_step adapts the actions of one sub-task to the next sub-task Δs_{i+1} by gradient
-descent on L_task through the differentiable simulator, and judges success by replaying the
-actions it returns. Non-finite gradients are detected, counted and never applied.
+Both adapt the actions of one sub-task to the next sub-task Δs_{i+1} through the simulator and
+judge success by replaying the actions they return:
+- `transfer_step` (the paper's): Adam on L_task's gradient. Non-finite gradients are detected,
+  counted and never applied; a zero gradient (the fingertip misses the object) ends it.
+- `sampling_transfer_step`: where the gradient is informative, its Adam direction tried at
+  several step sizes in one batched rollout (with random perturbations beside them); where it
+  is zero, cross-entropy sampling around the best actions until a sample moves the object,
+  then gradients again.
 """
 
 from __future__ import annotations
@@ -14,27 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 import optax
 
+from ros_difftransfer.knots import KnotSpace, knot_basis
 from ros_difftransfer.sim import Simulator, Trajectory, get_simulator
 from ros_difftransfer.tasks import Task
 
 DEFAULT_N_EPOCH = 60
 DEFAULT_KNOTS = 16
 MAX_BACKOFFS = 4
-
-
-def knot_basis(steps: int, knots: int) -> np.ndarray:
-    """W (T, K): piecewise-linear hat functions on K evenly spaced knots over T control steps.
-
-    transfer_step optimises an offset θ (K, m) with A = A_init + W θ: the update stays smooth in
-    time, so the optimiser does not chase the contact events of single control steps, and
-    dL/dθ = Wᵀ dL/dA comes from the same gradient. knots = T gives back the plain T x m update.
-    """
-    if not 2 <= knots <= steps:
-        raise ValueError(f"knots must be in [2, T={steps}], got {knots}")
-    if knots == steps:
-        return np.eye(steps)
-    t = np.arange(steps) / (steps - 1) * (knots - 1)
-    return np.maximum(0.0, 1.0 - np.abs(t[:, None] - np.arange(knots)[None, :]))
 
 
 def default_eps_t(task: Task) -> float:
@@ -58,8 +50,16 @@ class TransferResult:
     iterations: int  # gradient evaluations used
     distance: float  # d of the replayed actions, task unit
     nonfinite_gradients: int
-    rollouts: int  # simulated rollouts (gradient passes + the judging replay)
+    rollouts: int  # simulated rollouts (gradient passes, sampled rollouts and the judging replay)
     reason: str  # "converged", "n_epoch reached", "zero gradient", "stopped", "non-finite gradients"
+    gradient_evals: int = -1  # value_and_grads among the iterations (-1: all of them)
+    batched_calls: int = -1  # calls into the simulator (-1: one per iteration plus the judging replay)
+
+    def __post_init__(self) -> None:
+        if self.gradient_evals < 0:
+            self.gradient_evals = self.iterations
+        if self.batched_calls < 0:
+            self.batched_calls = self.iterations + 1
 
 
 def transfer_step(
@@ -142,6 +142,140 @@ def transfer_step(
         rollouts=iterations + 1,
         reason=reason,
     )
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Settings of `sampling_transfer_step`: each batched rollout holds `population` sequences,
+    `line_steps` of them on the gradient's line; CEM keeps `elites`; σ in joint-target radians
+    per knot; `seed` makes the step reproducible."""
+
+    population: int = 32
+    elites: int = 8
+    sigma: float = 0.08
+    line_steps: int = 8
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (2 <= self.population and 1 <= self.elites <= self.population
+                and 1 <= self.line_steps < self.population and self.sigma > 0):
+            raise ValueError(f"Sampling needs population >= 2, 1 <= elites <= population, "
+                             f"1 <= line_steps < population and sigma > 0; got {self}")
+
+
+LOCAL_SIGMA = 0.02  # σ of the perturbations beside the gradient's line, joint-target radians per knot
+
+
+def sampling_transfer_step(
+    sim: Simulator | str,
+    actions_init: np.ndarray,
+    delta_next: np.ndarray,
+    *,
+    n_epoch: int = DEFAULT_N_EPOCH,
+    learning_rate: float | None = None,
+    eps_t: float | None = None,
+    knots: int = DEFAULT_KNOTS,
+    sampling: Sampling = Sampling(),
+    should_stop: Callable[[], bool] | None = None,
+) -> TransferResult:
+    """Adapt `actions_init` to `delta_next`: gradients where they inform, sampling where they are zero.
+
+    Every iteration is one simulator call, at most `n_epoch` of them, stopping as soon as the
+    best L_task ≤ ε_t. The first is a batch of `population` rollouts: the initial actions and
+    perturbations of σ around them. Then, from the best actions so far:
+    - a value_and_grad; if the gradient is finite and not zero, the next call is a batch of
+      the Adam update (learning rate `learning_rate`) scaled by `line_steps` step multipliers
+      plus perturbations of LOCAL_SIGMA; the winning multiplier is kept and a step that
+      improves nothing quarters it;
+    - if it is zero (no contact) or not finite, CEM generations (the elites' mean and σ, which
+      random-walk while every sample scores the same) until one sample changes L_task, then
+      value_and_grad again.
+    Only a batch's best sample can replace the best actions, and only when it lowers L_task, so
+    the result never ends worse than `actions_init`; `success` comes from replaying it.
+    """
+    sim = get_simulator(sim) if isinstance(sim, str) else sim
+    eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
+    learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
+    if n_epoch < 1 or not math.isfinite(learning_rate) or learning_rate <= 0:
+        raise ValueError(f"n_epoch must be >= 1 and learning_rate > 0, got {n_epoch}, {learning_rate}")
+    delta = np.asarray(delta_next, float)
+    space = KnotSpace.around(sim.check_actions(actions_init), knots, sim.ctrl_low, sim.ctrl_high)
+    rng = np.random.default_rng(sampling.seed)
+    deltas = np.repeat(delta[None], sampling.population, axis=0)
+    shape = space.shape
+    counts = {"calls": 0, "grads": 0, "rollouts": 0, "nonfinite": 0}
+
+    def evaluate(thetas: np.ndarray) -> np.ndarray:
+        losses, _ = sim.rollout_batch(space.actions(thetas), deltas)
+        counts["calls"] += 1
+        counts["rollouts"] += len(thetas)
+        return np.where(np.isfinite(losses), losses, np.inf)
+
+    theta = np.zeros(shape)
+    first = theta + sampling.sigma * rng.standard_normal((sampling.population, *shape))
+    first[0] = theta
+    losses = evaluate(first)
+    order = np.argsort(losses, kind="stable")
+    theta, loss = first[order[0]].copy(), float(losses[order[0]])
+    mean, std = theta.copy(), np.full(shape, sampling.sigma)
+    opt = optax.adam(learning_rate)
+    state = opt.init(theta)
+    multiplier, gradient_mode, flat_loss = 1.0, True, loss
+    reason = "n_epoch reached"
+    while loss > eps:
+        if counts["calls"] >= n_epoch:
+            break
+        if should_stop is not None and should_stop():
+            reason = "stopped"
+            break
+        line = np.zeros((0, *shape))
+        multipliers = np.zeros(0)
+        if gradient_mode:
+            value, grad, _ = sim.value_and_grad(space.actions(theta), delta)
+            counts["calls"] += 1
+            counts["grads"] += 1
+            counts["rollouts"] += 1
+            g = space.basis.T @ grad
+            finite = math.isfinite(value) and bool(np.all(np.isfinite(g)))
+            counts["nonfinite"] += not finite
+            if finite and np.any(g):
+                updates, state = opt.update(g, state, theta)
+                multipliers = multiplier * 2.0 ** np.arange(-2, sampling.line_steps - 2)
+                line = theta + multipliers[:, None, None] * np.asarray(updates)[None]
+                center, spread = theta, LOCAL_SIGMA
+            else:
+                gradient_mode, flat_loss = False, loss
+                mean, std = theta.copy(), np.full(shape, sampling.sigma)
+            if counts["calls"] >= n_epoch:
+                break
+        if not gradient_mode:
+            center, spread = mean, std
+        noise = center + spread * rng.standard_normal((sampling.population - len(line), *shape))
+        batch = np.concatenate([line, noise])
+        losses = evaluate(batch)
+        order = np.argsort(losses, kind="stable")
+        k = int(order[0])
+        if not gradient_mode:
+            elite = batch[order[:sampling.elites]]
+            mean, std = elite.mean(axis=0), np.maximum(elite.std(axis=0), 1e-3)
+        if losses[k] < loss:
+            if k < len(line):
+                multiplier = float(multipliers[k])
+            theta, loss = batch[k].copy(), float(losses[k])
+            if not gradient_mode and loss < flat_loss:
+                gradient_mode, multiplier = True, 1.0
+                state = opt.init(theta)
+        elif len(line):
+            multiplier = max(multiplier / 4.0, 1e-3)
+    if loss <= eps:
+        reason = "converged"
+    actions = space.actions(theta)
+    traj = sim.rollout(actions, delta)
+    return TransferResult(
+        loss=traj.loss, success=bool(traj.loss <= eps), actions=actions, trajectory=traj,
+        iterations=counts["calls"], distance=sim.task.distance(float(traj.object_joint[-1])),
+        nonfinite_gradients=counts["nonfinite"], rollouts=counts["rollouts"] + 1, reason=reason,
+        gradient_evals=counts["grads"], batched_calls=counts["calls"] + 1)
 
 
 def direct_transfer(sim: Simulator | str, actions_source: np.ndarray, delta_target: np.ndarray,

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.path_search import PathSearchConfig
-from ros_difftransfer.run import resolve_config, run_transfer, subtask_bounds
+from ros_difftransfer.path_search import subtask_bounds
+from ros_difftransfer.run import resolve_config, run_transfer
 from ros_difftransfer.tasks import DEG, get_task
 from ros_difftransfer.transfer_step import default_eps_t
 from ros_difftransfer.verify import replay
@@ -16,8 +17,8 @@ TARGET = (0.04, 0.0, 0.0, 0.0, 0.0, 12 * DEG)
 
 @pytest.fixture(scope="module")
 def runs() -> list:
-    return [run_transfer("change_clock", TARGET, method="diff-transfer", seed=s, config=SMALL_CONFIG, write_bag=False)
-            for s in (0, 0, 1)]
+    return [run_transfer("change_clock", TARGET, method="diff-transfer-paper", seed=s, config=SMALL_CONFIG,
+                         write_bag=False) for s in (0, 0, 1)]
 
 
 def test_path_search_reaches_the_target_judged_by_replay(runs) -> None:
@@ -42,14 +43,13 @@ def test_config_is_recorded_with_the_task_defaults(runs) -> None:
     cfg = runs[0].config
     assert cfg["n_candidates"] == 4 and cfg["eps_t"] > 0 and cfg["loss_scale"] == pytest.approx(60.0**2)
     assert cfg["learning_rate"] == get_task("change_clock").learning_rate
-    assert resolve_config(get_task("change_clock"), None, "lambda0").lambda_t == 0.0
 
 
 def test_learning_rate_is_the_tasks_unless_set() -> None:
     drawer = get_task("open_drawer")
     assert drawer.learning_rate < get_task("open_door").learning_rate
-    assert resolve_config(drawer, None, "diff-transfer").learning_rate == drawer.learning_rate
-    assert resolve_config(drawer, PathSearchConfig(learning_rate=0.03), "diff-transfer").learning_rate == 0.03
+    assert resolve_config(drawer, None).learning_rate == drawer.learning_rate
+    assert resolve_config(drawer, PathSearchConfig(learning_rate=0.03)).learning_rate == 0.03
     with pytest.raises(ValueError, match="learning_rate"):
         PathSearchConfig(learning_rate=-1.0)
 
@@ -72,17 +72,19 @@ def _reached(iterations: int, loss: float, success: bool = True):
 
 
 class _Hop:
-    """A stand-in transfer step that records its calls and halves the loss per iteration."""
+    """A stand-in solver port whose transfer step records its calls and halves the loss per iteration."""
 
     def __init__(self) -> None:
         self.calls: list[tuple[int, float | None]] = []
         self.starts: list[list[float]] = []
+        self.samplings: list = []
 
-    def __call__(self, actions, delta_start, delta, max_iterations, eps_t=None):
+    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
         from types import SimpleNamespace
 
         self.calls.append((max_iterations, eps_t))
         self.starts.append(list(delta_start))
+        self.samplings.append(sampling)
         n = min(3, max_iterations)
         return SimpleNamespace(actions=actions + 1.0, loss=0.5**n, distance=0.5 ** (n / 2), iterations=n, rollouts=n + 1,
                                success=True)
@@ -91,7 +93,7 @@ class _Hop:
 def test_refine_target_runs_one_more_step_at_eps_final_within_the_budget() -> None:
     from ros_difftransfer.run import refine_target
 
-    cfg = resolve_config(get_task("change_clock"), PathSearchConfig(budget=12, n_epoch=60), "diff-transfer")
+    cfg = resolve_config(get_task("change_clock"), PathSearchConfig(budget=12, n_epoch=60))
     assert cfg.eps_final < cfg.eps_t
     hop, seen = _Hop(), []
     out = refine_target(_reached(10, 1.0), np.array(TARGET), hop, cfg, seen.append)
@@ -107,11 +109,11 @@ def test_refine_target_leaves_failures_and_a_disabled_eps_final_alone() -> None:
 
     task = get_task("change_clock")
     hop = _Hop()
-    cfg = resolve_config(task, None, "diff-transfer")
+    cfg = resolve_config(task, None)
     assert refine_target(_reached(10, 1.0, success=False), np.array(TARGET), hop, cfg).iterations == 10
-    off = resolve_config(task, PathSearchConfig(eps_final=default_eps_t(task)), "diff-transfer")
+    off = resolve_config(task, PathSearchConfig(eps_final=default_eps_t(task)))
     assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, off).iterations == 10
-    spent = resolve_config(task, PathSearchConfig(budget=10), "diff-transfer")
+    spent = resolve_config(task, PathSearchConfig(budget=10))
     assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, spent).iterations == 10
     assert hop.calls == []
 
@@ -120,23 +122,32 @@ def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
     from ros_difftransfer.run import refine_target
 
     class _NaN(_Hop):
-        def __call__(self, actions, delta_start, delta, max_iterations, eps_t=None):
-            out = super().__call__(actions, delta_start, delta, max_iterations, eps_t)
+        def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
+            out = super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
             out.loss = float("nan")
             return out
 
-    cfg = resolve_config(get_task("change_clock"), None, "diff-transfer")
+    cfg = resolve_config(get_task("change_clock"), None)
     with pytest.raises(ValueError, match="non-finite loss"):
         refine_target(_reached(10, 1.0), np.array(TARGET), _NaN(), cfg)
 
 
-def test_direct_is_one_step_from_the_source_with_the_whole_budget() -> None:
-    from ros_difftransfer.run import direct
+def test_refine_target_refines_with_the_step_it_is_given() -> None:
+    from ros_difftransfer.run import refine_target
+    from ros_difftransfer.transfer_step import Sampling
 
-    cfg = resolve_config(get_task("change_clock"), PathSearchConfig(budget=40), "direct")
-    hop, source, target = _Hop(), np.full(6, 0.01), np.array(TARGET)
-    out = direct(source, target, np.zeros((4, 7)), hop, cfg, seed=3)
-    assert hop.calls == [(40, None)] and hop.starts == [list(source)]
-    assert out.success and out.method == "direct" and out.seed == 3 and out.iterations == 3
-    assert [p.tolist() for p in out.path] == [list(source), list(TARGET)] and out.final_delta.tolist() == list(TARGET)
-    assert np.isnan(out.distance)  # unjudged: run_transfer replays it
+    cfg = resolve_config(get_task("change_clock"), None)
+    hop = _Hop()
+    refine_target(_reached(10, 1.0), np.array(TARGET), hop, cfg, sampling=Sampling(seed=7))
+    assert hop.samplings == [Sampling(seed=7)]
+
+
+def test_a_run_reports_what_its_port_simulated() -> None:
+    """The cost account of a run adds up: steps = rollouts x T, gradients among the rollouts."""
+    r = run_transfer("change_clock", TARGET, method="direct", config=PathSearchConfig(budget=5), write_bag=False)
+    T = get_task("change_clock").steps
+    c = r.cost
+    assert c.gradient_evals == r.iterations >= 1
+    assert c.rollouts == c.batched_calls == c.gradient_evals + len(r.hops)  # each step: its gradients + one replay
+    assert c.forward_steps == c.rollouts * T and c.backward_steps == c.gradient_evals * T
+    assert r.rollouts == c.rollouts and r.to_json()["cost"]["forward_steps"] == c.forward_steps

@@ -120,3 +120,22 @@ def test_direct_transfer_fails_on_the_default_hard_target(name: str) -> None:
     # the source actions never touch the moved object: no gradient to follow
     assert result.reason == "zero gradient" and result.iterations == 1
     assert result.distance == pytest.approx(abs(task.goal - task.initial))
+
+
+@pytest.mark.parametrize("name", ["open_door", "close_grill"])
+def test_the_sampling_step_regains_contact_where_the_gradient_is_zero(name: str) -> None:
+    from ros_difftransfer.transfer_step import Sampling, sampling_transfer_step
+
+    task = get_task(name)
+    source = load_source(task).actuator_targets
+    target = np.array(task.hard_target)
+    plain = transfer_step(name, source, target, n_epoch=30)
+    assert plain.reason == "zero gradient" and not plain.success
+    out = sampling_transfer_step(name, source, target, n_epoch=30, sampling=Sampling(seed=0))
+    assert out.success and out.reason == "converged", out.reason
+    assert replay(task, out.actions, target).success
+    # its account: every iteration is one call, its gradients among them, plus the judging replay
+    assert out.batched_calls == out.iterations + 1 and out.gradient_evals < out.iterations
+    assert out.rollouts == 1 + out.gradient_evals + 32 * (out.iterations - out.gradient_evals)
+    again = sampling_transfer_step(name, source, target, n_epoch=30, sampling=Sampling(seed=0))
+    np.testing.assert_array_equal(again.actions, out.actions)

@@ -123,7 +123,9 @@ class SummaryRecord(_ArrayEq):
     """The outcome of one transfer run (TransferSummary.msg without its header).
 
     ``distance`` is d of the C-engine replay of the final actions, ``distance_mjx`` the
-    optimiser's own (MJX) d of them; ``reason`` says why the run ended.
+    optimiser's own (MJX) d of them; ``reason`` says why the run ended. The cost account
+    (``forward_steps`` ... ``sim_s``, see ``result.Cost``) says what the run simulated;
+    ``iterations_offline`` is N spent before the run and shared by many (MAML's meta-training).
     """
 
     task: str
@@ -141,8 +143,17 @@ class SummaryRecord(_ArrayEq):
     wall_s: float
     reason: str
     params_yaml: str
+    forward_steps: int = 0
+    backward_steps: int = 0
+    gradient_evals: int = 0
+    batched_calls: int = 0
+    sim_s: float = 0.0
+    iterations_offline: int = 0
 
     def __post_init__(self) -> None:
+        self.forward_steps, self.backward_steps = int(self.forward_steps), int(self.backward_steps)
+        self.gradient_evals, self.batched_calls = int(self.gradient_evals), int(self.batched_calls)
+        self.sim_s, self.iterations_offline = float(self.sim_s), int(self.iterations_offline)
         self.task, self.method = str(self.task), str(self.method)
         self.seed = int(self.seed)
         self.delta_target = as_f64(self.delta_target, "SummaryRecord.delta_target", (None,))

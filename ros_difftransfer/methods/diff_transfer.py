@@ -1,0 +1,90 @@
+"""Diff-Transfer as this project runs it by default: the target first, a path of sub-tasks when
+that stalls, and transfer steps that sample where the gradient is zero.
+
+1. Probe: one `sampling_transfer_step` from A_source straight to Δs_target with at most
+   `probe_iterations` iterations. Where the source actions already touch the moved object this
+   is Direct Transfer with a line search, and where they do not its sampling finds contact.
+2. If the probe stalls: the paper's Q-guided path search (Algorithm 2) from the source, every
+   hop a `sampling_transfer_step`, within the budget the probe left.
+The probe is logged as the first hop (its iterations count in N); run_transfer then refines a
+reached target toward ε_final with the same step. The paper's plain Algorithm 2 is the method
+``diff-transfer-paper``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+
+import numpy as np
+
+from ros_difftransfer.methods.registry import Method, Problem, register
+from ros_difftransfer.path_search import HopFn, path_search, subtask_bounds
+from ros_difftransfer.result import HopLog, RunResult
+from ros_difftransfer.transfer_step import Sampling
+
+
+def sampling_of(problem: Problem, hop_index: int) -> Sampling:
+    """The sampling settings of hop `hop_index` of this run: its config, a seed of its own."""
+    cfg = problem.config
+    seed = int(np.random.SeedSequence([problem.seed, hop_index]).generate_state(1)[0])
+    return Sampling(population=cfg.hop_population, elites=cfg.elites, sigma=cfg.sigma, line_steps=cfg.line_steps,
+                    seed=seed)
+
+
+def sampling_hops(problem: Problem, first_index: int = 0) -> HopFn:
+    """The port's transfer step with sampling, each call seeded by its place in the run."""
+    counter = itertools.count(first_index)
+
+    def hop(actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
+            eps_t: float | None = None):
+        return problem.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t,
+                                          sampling=sampling_of(problem, next(counter)))
+
+    return hop
+
+
+def run(problem: Problem) -> RunResult:
+    """Probe the target with a sampling transfer step; plan a path of sub-tasks if it stalls."""
+    t0, cfg = time.perf_counter(), problem.config
+    source, target = problem.source.delta, problem.target
+    a0 = problem.source.actuator_targets
+    probe_budget = min(cfg.probe_iterations, cfg.budget)
+    probe: list[HopLog] = []
+    probe_rollouts = 0
+    if probe_budget > 0:
+        out = sampling_hops(problem)(a0, source, target, probe_budget)
+        hop = HopLog(hop_index=0, delta=target, iterations=out.iterations, loss=out.loss, distance=out.distance,
+                     accepted=bool(out.success), q_value=float("nan"), depth=1)
+        problem.report(hop)
+        probe, probe_rollouts = [hop], int(out.rollouts)
+        if out.success:
+            return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=True,
+                                     reason="reached target", actions=out.actions, path=[source, target],
+                                     hops=probe, rollouts=out.rollouts, wall_s=time.perf_counter() - t0,
+                                     config=cfg.to_dict(), final_hop=0)
+    left = dataclasses.replace(cfg, budget=cfg.budget - sum(h.iterations for h in probe))
+    if left.budget < 1 or problem.stopped:
+        return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=False,
+                                 reason="stopped" if problem.stopped else "budget exhausted", actions=a0,
+                                 path=[source], hops=probe, rollouts=probe_rollouts, wall_s=time.perf_counter() - t0,
+                                 config=cfg.to_dict())
+
+    def on_hop(hop: HopLog) -> None:
+        problem.report(dataclasses.replace(hop, hop_index=hop.hop_index + len(probe)))
+
+    res = path_search(source, target, a0, sampling_hops(problem, first_index=len(probe)),
+                      bounds=subtask_bounds(problem.task, source, target), config=left, seed=problem.seed,
+                      on_hop=on_hop, should_stop=problem.should_stop)
+    hops = probe + [dataclasses.replace(h, hop_index=h.hop_index + len(probe)) for h in res.hops]
+    return dataclasses.replace(res, hops=hops, iterations=sum(h.iterations for h in hops),
+                               rollouts=res.rollouts + probe_rollouts,
+                               rejected=sum(not h.accepted for h in hops), subtasks=sum(h.accepted for h in hops),
+                               config=cfg.to_dict(), wall_s=time.perf_counter() - t0,
+                               final_hop=None if res.final_hop is None else res.final_hop + len(probe))
+
+
+register(Method("diff-transfer", run, "the default: the target first, then a Q-guided path of sub-tasks, every step "
+                "sampling where the gradient is zero", stochastic=True, label="Diff-Transfer (default)",
+                sampling_hops=True))

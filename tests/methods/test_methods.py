@@ -1,0 +1,36 @@
+"""Every registered method through run_transfer on one small target, judged by the C-engine replay."""
+
+import numpy as np
+import pytest
+
+from ros_difftransfer.methods import DEFAULT_METHOD, get_method, method_names
+from ros_difftransfer.path_search import PathSearchConfig
+from ros_difftransfer.run import run_transfer
+from ros_difftransfer.tasks import DEG, get_task
+from ros_difftransfer.verify import replay
+
+TASK = "open_door"
+NEAR = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)  # the source actions miss the goal here, a short step fixes them
+SMALL = PathSearchConfig(pretrain_samples=256, pretrain_epochs=20, budget=120, n_epoch=40, population=32,
+                         generations=30)
+ONLINE = [m for m in method_names() if m not in ("maml", "dmp")]  # those two have tests of their own
+
+
+def test_the_registry_refuses_an_unknown_method_and_lists_the_known() -> None:
+    with pytest.raises(ValueError) as err:
+        get_method("gradient-free-magic")
+    for name in method_names():
+        assert name in str(err.value)
+    assert DEFAULT_METHOD == method_names()[0] == "diff-transfer"
+    assert {"diff-transfer", "diff-transfer-paper", "direct", "linear", "lambda0", "cem", "mppi"} <= set(method_names())
+
+
+@pytest.mark.parametrize("method", ONLINE)
+def test_each_method_solves_a_small_target(method: str) -> None:
+    r = run_transfer(TASK, NEAR, method=method, seed=0, config=SMALL, write_bag=False)
+    assert r.success, f"{method}: {r.reason}, d {r.distance}"
+    assert r.method == method and r.iterations >= 1 and r.cost.rollouts >= 1
+    rep = replay(get_task(TASK), r.actions, np.array(NEAR))
+    assert rep.success and rep.distance == pytest.approx(r.distance)
+    if method in ("cem", "mppi"):
+        assert r.cost.gradient_evals == 0  # the peers never take a gradient
