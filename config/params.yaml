@@ -45,7 +45,15 @@ difftransfer_planner:
     eps_t: 0.0                           # transferStep's L_task threshold; <= 0: the task's default
     eps_final: 0.0                       # L_task a reached target is refined to (one more transferStep); <= 0: the task's default
     knots: 16                            # transferStep's piecewise-linear action basis
-    target_first: true                   # PathSearchConfig.target_first
+    target_first: true                   # try the target before the Q-ranked candidates when it is within reach
+    population: 64                       # sampling peers (cem, mppi): rollouts per generation
+    elites: 8                            # CEM elites (the sampling peers and the sampling transfer step)
+    sigma: 0.08                          # sampling perturbation, joint-target rad per knot
+    generations: 100                     # sampling peers: most generations
+    temperature: 0.1                     # MPPI temperature, as a fraction of the population's loss spread
+    hop_population: 32                   # sampling transfer step (the default method): rollouts per batched call
+    line_steps: 8                        # sampling transfer step: step sizes tried on the gradient's line
+    probe_iterations: 30                 # the default method: iterations of its first attempt straight at the target
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop
     sim_node: /difftransfer_sim          # the sim node whose rollout service gives the final actions' MJX d
     transfer_timeout_s: 900.0            # longest wait for one hop (one transferStep call), s

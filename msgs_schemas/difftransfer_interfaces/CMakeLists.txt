@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TransferPath.msg"
   "msg/TransferSummary.msg"
   "srv/Rollout.srv"
+  "srv/RolloutBatch.srv"
   "srv/RolloutGrad.srv"
   "srv/TransferStep.srv"
   "srv/TransferToDelta.srv"

@@ -1,10 +1,11 @@
-"""The planner node ``difftransfer_planner``: path search (Q-network) over transferStep hops.
+"""The planner node ``difftransfer_planner``: every registered transfer method, over the other nodes.
 
 - ``~/transfer_to_delta`` (difftransfer_interfaces/TransferToDelta) and the action
   ``~/transfer`` (Transfer: per-hop feedback, cancel) run the library's
-  :func:`ros_difftransfer.run.run_transfer` in a worker thread, with a hop function that calls
-  the transfer node's ``transfer_step`` service: every hop is computed by the transfer node (and
-  its gradients by the sim node).
+  :func:`ros_difftransfer.run.run_transfer` in a worker thread with the request's method
+  (``ros_difftransfer.methods``; empty: the default) and a solver port through the nodes
+  (:mod:`.ros_port`): every transfer step is computed by the transfer node, every batched
+  rollout and gradient by the sim node.
 - Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
   finished run, transient-local so that a late subscriber gets the last one).
 - One transfer at a time: a request (service or goal) while one runs is answered at once with
@@ -14,7 +15,7 @@
 - Canceling a goal stops the search: the running hop is asked to stop before its next gradient
   (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far.
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
-  whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout`` gives the final
+  whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
   ``write_bag``.
 
@@ -36,7 +37,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.common import PeerError, add_heartbeat, declare, param, run_in_thread, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
@@ -55,10 +56,11 @@ from ros_difftransfer.nodes.convert import (
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.result import RunResult
-from ros_difftransfer.run import METHODS, resolve_config, run_transfer
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.methods import DEFAULT_METHOD, get_method
+from ros_difftransfer.nodes.ros_port import Clients, RosSolver
+from ros_difftransfer.run import resolve_config, run_transfer
+from ros_difftransfer.tasks import Task, validate_delta
 
-DEFAULT_METHOD = "diff-transfer"
 
 #: What each PathSearchConfig field means, for its parameter (a new field gets a generic text).
 CONFIG_NOTES = {
@@ -84,6 +86,15 @@ CONFIG_NOTES = {
     "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
     "eps_final": "L_task a reached target is refined to (one more transferStep); <= 0: the task's default",
     "knots": "transferStep's piecewise-linear action basis",
+    "target_first": "try the target before the Q-ranked candidates when it is within reach",
+    "population": "sampling peers (cem, mppi): rollouts per generation",
+    "elites": "CEM elites (the sampling peers and the sampling transfer step)",
+    "sigma": "sampling perturbation, joint-target rad per knot",
+    "generations": "sampling peers: most generations",
+    "temperature": "MPPI temperature, as a fraction of the population's loss spread",
+    "hop_population": "sampling transfer step (the default method): rollouts per batched call",
+    "line_steps": "sampling transfer step: step sizes tried on the gradient's line",
+    "probe_iterations": "the default method: iterations of its first attempt straight at the target",
 }
 
 
@@ -106,21 +117,6 @@ def config_defaults() -> dict[str, Any]:
 #: Every parameter the planner declares: {name: (default, description)}.
 PARAMETERS = {**{name: (default, CONFIG_NOTES.get(name, f"PathSearchConfig.{name}"))
                  for name, default in config_defaults().items()}, **NODE_PARAMETERS}
-
-
-@dataclass
-class HopResult:
-    """What one transferStep through the transfer node returned (TransferResult-like)."""
-
-    loss: float
-    success: bool
-    actions: np.ndarray
-    iterations: int
-    distance: float
-    nonfinite_gradients: int
-    rollouts: int
-    reason: str
-    trajectory: Any = None
 
 
 @dataclass
@@ -158,7 +154,7 @@ class PlannerNode(Node):
         super().__init__(PLANNER.name, **kwargs)
         from difftransfer_interfaces.action import Transfer
         from difftransfer_interfaces.msg import PathHop, TransferPath
-        from difftransfer_interfaces.srv import Rollout, TransferStep, TransferToDelta
+        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferToDelta
         from rclpy.action import ActionServer, CancelResponse, GoalResponse
         from std_srvs.srv import Trigger
 
@@ -169,11 +165,11 @@ class PlannerNode(Node):
         self.config()  # a bad parameter file fails at start, with the reason
         self.add_on_set_parameters_callback(self._check_parameters)
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
-        self._step_client = self.create_client(TransferStep, f"{peer}/transfer_step")
-        self._cancel_client = self.create_client(Trigger, f"{peer}/cancel")
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
-        self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
-        self._Trigger = Trigger
+        self._peers = Clients(transfer_step=self.create_client(TransferStep, f"{peer}/transfer_step"),
+                                cancel=self.create_client(Trigger, f"{peer}/cancel"),
+                                rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
+                                rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"))
         self._lock = threading.Lock()
         self._job: Job | None = None
         self._closing = threading.Event()
@@ -227,11 +223,10 @@ class PlannerNode(Node):
         task = check_task(request.task)
         delta = validate_delta(task, from_f64(request.delta_target))
         method = request.method or DEFAULT_METHOD
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+        get_method(method)  # refuses an unknown method, listing the known ones
         overrides = {"budget": int(request.budget)} if request.budget else {}
-        # What the run will use (task's ε_t, loss scale, λ_t = 0 for lambda0): the hops need it.
-        config = resolve_config(task, self.config(overrides), method)
+        # What the run will use (the task's ε_t, step size, loss scale): the hops need it.
+        config = resolve_config(task, self.config(overrides))
         source_bag = request.source_bag or None
         if source_bag is not None and not Path(source_bag).exists():
             raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
@@ -298,11 +293,12 @@ class PlannerNode(Node):
     def _execute(self, job: Job) -> Outcome:
         out_dir = str(param(self, "out_dir") or "") or None
         try:
+            port = RosSolver(job.task, self._peers, learning_rate=job.config.learning_rate, eps_t=job.config.eps_t,
+                             knots=job.config.knots, timeout_s=float(param(self, "transfer_timeout_s")),
+                             wait_s=float(param(self, "peer_wait_s")), should_stop=job.stop.is_set)
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
-                                  source_bag=job.source_bag, hop_fn=lambda a, s, d, k, e=None: self._hop(job, a, s, d, k, e),
-                                  on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
-                                  out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
-                                  mjx_distance=lambda a, d: self._mjx_distance(job, a, d))
+                                  source_bag=job.source_bag, port=port, on_hop=lambda hop: self._on_hop(job, hop),
+                                  should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")))
         except PeerError as exc:
             message = f"transfer failed: {exc}"
             self.get_logger().error(message)
@@ -326,58 +322,6 @@ class PlannerNode(Node):
             status = STATUS_FAILED
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
-
-    def _hop(self, job: Job, actions: np.ndarray, delta_start: np.ndarray, delta: np.ndarray, max_iterations: int,
-             eps_t: float | None = None) -> HopResult:
-        """One hop from `actions` (solving `delta_start`) to `delta`: TransferStep on the transfer node
-        (called by run_transfer in the worker thread); `eps_t` overrides the run's (the target's refinement)."""
-        from difftransfer_interfaces.srv import TransferStep
-
-        actions = np.asarray(actions, dtype=float)
-        eps_t = float(job.config.eps_t if eps_t is None else eps_t)
-        request = TransferStep.Request(initial=actions_msg(job.task, actions, delta_start), delta_next=f64(delta),
-                                       n_epoch=int(max_iterations), learning_rate=float(job.config.learning_rate),
-                                       eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
-                                       knots=int(job.config.knots))
-        timeout = float(param(self, "transfer_timeout_s"))
-        deadline = time.monotonic() + timeout
-        while True:
-            response = call_peer(self._step_client, request, timeout_s=max(0.1, deadline - time.monotonic()),
-                                 wait_s=float(param(self, "peer_wait_s")), peer="transfer node",
-                                 should_stop=job.stop.is_set, on_stop=self._cancel_hop)
-            if response.status != STATUS_BUSY or job.stop.is_set() or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)  # another client's step is running on the transfer node
-        if response.status != STATUS_OK:
-            raise PeerError(f"the transfer node could not run the hop to Δs={np.round(delta, 5).tolist()}: "
-                            f"{response.message}", response.status)
-        m = len(ROBOT_JOINTS)
-        hop_actions = from_f64(response.actions.actuator_targets).reshape(-1, m).copy()
-        iterations = int(response.iterations)
-        return HopResult(loss=float(response.loss), success=bool(response.success), actions=hop_actions,
-                         iterations=iterations, distance=float(response.distance),
-                         nonfinite_gradients=int(response.nonfinite_gradients), rollouts=iterations + 1,
-                         reason=response.message)
-
-    def _mjx_distance(self, job: Job, actions: np.ndarray, delta: np.ndarray) -> float:
-        """d of `actions` at Δs in the sim node's MJX rollout; NaN (and a warning) without one."""
-        from difftransfer_interfaces.srv import Rollout
-
-        request = Rollout.Request(actions=actions_msg(job.task, actions, delta))
-        try:
-            response = call_peer(self._rollout_client, request, timeout_s=float(param(self, "transfer_timeout_s")),
-                                 wait_s=float(param(self, "peer_wait_s")), peer="sim node")
-        except PeerError as exc:
-            self.get_logger().warning(f"no MJX replay of the final actions: {exc}")
-            return math.nan
-        if response.status != STATUS_OK:
-            self.get_logger().warning(f"the sim node could not replay the final actions: {response.message}")
-            return math.nan
-        return float(response.distance)
-
-    def _cancel_hop(self) -> None:
-        if self._cancel_client.service_is_ready():
-            self._cancel_client.call_async(self._Trigger.Request())
 
     def _on_hop(self, job: Job, hop: Any) -> None:
         job.hops.append(hop)

@@ -9,11 +9,13 @@ Services (one compiled Simulator per task, built on first use or at start from `
 - ``~/rollout_grad`` (RolloutGrad): L_task and dL/dA of B sequences at B deltas; B = 1 uses the
   same compiled function as the in-process library (so a transfer through the nodes is
   bit-for-bit the in-process one), B > 1 the vmapped one.
+- ``~/rollout_batch`` (RolloutBatch): L_task and the final object joint of B sequences at B
+  deltas, forward only (the sampling methods' populations); B = 1 the unbatched rollout.
 
 Parameters: ``tasks`` (string list; compile these at start, before the services appear),
 ``warmup`` (bool; run one rollout and gradient per listed task at start, so that the first
 request does not pay the compile).
-Both services run in one mutually exclusive callback group (JAX work is serialised; requests
+The services run in one mutually exclusive callback group (JAX work is serialised; requests
 queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
 """
 
@@ -55,7 +57,7 @@ class SimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(SIM.name, **kwargs)
-        from difftransfer_interfaces.srv import Rollout, RolloutGrad
+        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad
         from sensor_msgs.msg import JointState
 
         self._JointState = JointState
@@ -68,6 +70,7 @@ class SimNode(Node):
         self.joint_states = self.create_publisher(JointState, "joint_states", 1000)  # a whole replay
         group = MutuallyExclusiveCallbackGroup()
         self.create_service(Rollout, "~/rollout", self._on_rollout, callback_group=group)
+        self.create_service(RolloutBatch, "~/rollout_batch", self._on_rollout_batch, callback_group=group)
         self.create_service(RolloutGrad, "~/rollout_grad", self._on_rollout_grad, callback_group=group)
         self.get_logger().info(f"ready: tasks compiled {tasks or 'lazily'}")
 
@@ -115,23 +118,48 @@ class SimNode(Node):
         response.success, response.status, response.message = True, STATUS_OK, message
         return response
 
+    def _batch(self, request):
+        """(sim, actions (B, T, m), deltas (B, 6)) of a batched request, validated; ValueError naming the field."""
+        task = check_task(request.task)
+        sim = self.simulator(task.name)
+        batch, steps = int(request.batch), int(request.steps)
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        if steps != sim.T:
+            raise ValueError(f"task {task.name} has T = {sim.T} steps, the request says steps={steps}")
+        values = from_f64(request.actuator_targets)
+        if values.size != batch * sim.T * sim.m:
+            raise ValueError(f"actuator_targets must hold B x T x m = {batch} x {sim.T} x {sim.m} = "
+                             f"{batch * sim.T * sim.m} values, got {values.size}")
+        actions = values.reshape(batch, sim.T, sim.m)
+        if not np.all(np.isfinite(actions)):
+            raise ValueError("actuator_targets must be finite (found NaN or Inf)")
+        return sim, actions, deltas_from(request.deltas, task, batch)
+
+    def _on_rollout_batch(self, request, response):
+        try:
+            sim, actions, deltas = self._batch(request)
+            if len(actions) == 1:
+                traj = sim.rollout(actions[0], deltas[0])
+                losses, q_final = np.array([traj.loss]), traj.object_joint[-1:]
+            else:
+                losses, q = sim.rollout_batch(actions, deltas)
+                q_final = np.asarray(q)[:, -1]
+        except ValueError as exc:
+            return _refuse(response, STATUS_INVALID, f"rollout_batch refused: {exc}")
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"rollout_batch failed: {type(exc).__name__}: {exc}")
+            return _refuse(response, STATUS_FAILED, f"rollout_batch failed: {type(exc).__name__}: {exc}")
+        losses = np.asarray(losses, dtype=float)
+        response.losses = f64(np.where(np.isfinite(losses), losses, np.inf))
+        response.final_object_joint = f64(q_final)
+        response.success, response.status, response.message = True, STATUS_OK, "ok"
+        return response
+
     def _on_rollout_grad(self, request, response):
         try:
-            task = check_task(request.task)
-            sim = self.simulator(task.name)
-            batch, steps = int(request.batch), int(request.steps)
-            if batch < 1:
-                raise ValueError(f"batch must be >= 1, got {batch}")
-            if steps != sim.T:
-                raise ValueError(f"task {task.name} has T = {sim.T} steps, the request says steps={steps}")
-            values = from_f64(request.actuator_targets)
-            if values.size != batch * sim.T * sim.m:
-                raise ValueError(f"actuator_targets must hold B x T x m = {batch} x {sim.T} x {sim.m} = "
-                                 f"{batch * sim.T * sim.m} values, got {values.size}")
-            actions = values.reshape(batch, sim.T, sim.m)
-            if not np.all(np.isfinite(actions)):
-                raise ValueError("actuator_targets must be finite (found NaN or Inf)")
-            deltas = deltas_from(request.deltas, task, batch)
+            sim, actions, deltas = self._batch(request)
+            batch = len(actions)
             if batch == 1:
                 loss, grad, _ = sim.value_and_grad(actions[0], deltas[0])
                 losses, grads = np.array([loss]), np.asarray(grad)[None]

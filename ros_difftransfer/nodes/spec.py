@@ -64,6 +64,7 @@ class NodeSpec:
 SIM = NodeSpec(
     "sim", "difftransfer_sim", f"{PACKAGE}.nodes.sim_node", "difftransfer-sim-node",
     (Endpoint("service", "rollout", "difftransfer_interfaces/srv/Rollout"),
+     Endpoint("service", "rollout_batch", "difftransfer_interfaces/srv/RolloutBatch"),
      Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad")))
 TRANSFER = NodeSpec(
     "transfer", "difftransfer_transfer", f"{PACKAGE}.nodes.transfer_node", "difftransfer-transfer-node",

@@ -45,7 +45,7 @@ from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
-from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
+from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step, transfer_step
 
 PARAMETERS = {
     "n_epoch": (DEFAULT_N_EPOCH, "Adam steps per transferStep when the request's n_epoch is 0"),
@@ -60,17 +60,19 @@ PARAMETERS = {
 
 
 class RemoteSimulator:
-    """The part of :class:`ros_difftransfer.sim.Simulator` that transfer_step uses, served by
+    """The part of :class:`ros_difftransfer.sim.Simulator` that the transfer steps use, served by
     the sim node: each ``value_and_grad`` is one RolloutGrad call (B = 1), each ``rollout``
-    one Rollout call. Call only from a worker thread (see :func:`common.call_peer`)."""
+    one Rollout call, each ``rollout_batch`` one RolloutBatch call. Call only from a worker
+    thread (see :func:`common.call_peer`)."""
 
-    def __init__(self, task: Task, rollout_client, grad_client, *, timeout_s: float, wait_s: float) -> None:
+    def __init__(self, task: Task, rollout_client, grad_client, batch_client, *, timeout_s: float,
+                 wait_s: float) -> None:
         self.task = task
         self.T = task.steps
         self.m = len(ROBOT_JOINTS)
         facts = scene_facts(task.name)  # from the C engine: no JAX compile here
         self.ctrl_low, self.ctrl_high, self.control_dt = facts.ctrl_low, facts.ctrl_high, facts.control_dt
-        self._rollout, self._grad = rollout_client, grad_client
+        self._rollout, self._grad, self._batch = rollout_client, grad_client, batch_client
         self._timeout_s, self._wait_s = timeout_s, wait_s
         self.calls = 0
 
@@ -97,6 +99,17 @@ class RemoteSimulator:
             grad[:] = np.nan  # the sim node sends zeros; transfer_step must see the non-finite gradient
         return loss, grad, None
 
+    def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L_task (B,) and the final object joint (B,) of B sequences: the Simulator's, whose second
+        item is the whole object trajectory (B, T); the sampling step reads only L_task."""
+        from difftransfer_interfaces.srv import RolloutBatch
+
+        actions = np.asarray(actions, float)
+        request = RolloutBatch.Request(task=self.task.name, batch=len(actions), steps=self.T,
+                                       actuator_targets=f64(actions), deltas=f64(deltas))
+        response = self._call(self._batch, request)
+        return from_f64(response.losses).copy(), from_f64(response.final_object_joint)[:, None].copy()
+
     def rollout(self, actions: np.ndarray, delta: np.ndarray):
         from difftransfer_interfaces.msg import ActionSequence
         from difftransfer_interfaces.srv import Rollout
@@ -119,6 +132,7 @@ class StepJob:
     learning_rate: float | None
     eps_t: float | None
     knots: int
+    sampling: Sampling | None
 
 
 class TransferNode(Node):
@@ -126,7 +140,7 @@ class TransferNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(TRANSFER.name, **kwargs)
-        from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep
+        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep
         from std_srvs.srv import Trigger
 
         for name, (default, text) in PARAMETERS.items():
@@ -134,6 +148,7 @@ class TransferNode(Node):
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
         self._grad_client = self.create_client(RolloutGrad, f"{sim}/rollout_grad")
+        self._batch_client = self.create_client(RolloutBatch, f"{sim}/rollout_batch")
         self._busy = threading.Lock()
         self._stop = threading.Event()
         self._closing = threading.Event()
@@ -166,8 +181,15 @@ class TransferNode(Node):
         knots = int(request.knots) or int(param(self, "knots"))
         if not 2 <= knots:
             raise ValueError(f"knots must be >= 2, got {knots}")
+        sampling = None
+        if request.sampling:
+            default = Sampling()
+            sampling = Sampling(population=int(request.population) or default.population,
+                                elites=int(request.elites) or default.elites,
+                                sigma=float(request.sigma) or default.sigma,
+                                line_steps=int(request.line_steps) or default.line_steps, seed=int(request.seed))
         return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
-                       min(knots, task.steps))
+                       min(knots, task.steps), sampling)
 
     async def _on_transfer_step(self, request, response):
         if not self._busy.acquire(blocking=False):
@@ -190,13 +212,16 @@ class TransferNode(Node):
             self._busy.release()
 
     def _run(self, job: StepJob, response):
-        sim = RemoteSimulator(job.task, self._rollout_client, self._grad_client,
+        sim = RemoteSimulator(job.task, self._rollout_client, self._grad_client, self._batch_client,
                               timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
         t0 = time.perf_counter()
+        kwargs = dict(n_epoch=job.n_epoch, learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
+                      should_stop=self._stop.is_set)
         try:
-            result = transfer_step(sim, job.actions, job.delta_next, n_epoch=job.n_epoch,
-                                   learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
-                                   should_stop=self._stop.is_set)
+            if job.sampling is None:
+                result = transfer_step(sim, job.actions, job.delta_next, **kwargs)
+            else:
+                result = sampling_transfer_step(sim, job.actions, job.delta_next, sampling=job.sampling, **kwargs)
         except PeerError as exc:
             status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
             response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"
@@ -215,6 +240,9 @@ class TransferNode(Node):
         response.distance = float(result.distance)
         response.iterations = int(result.iterations)
         response.nonfinite_gradients = int(result.nonfinite_gradients)
+        response.gradient_evals = int(result.gradient_evals)
+        response.rollouts = int(result.rollouts)
+        response.batched_calls = int(result.batched_calls)
         response.actions = actions_msg(job.task, result.actions, job.delta_next)
         response.message = (f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
                             f"after {result.iterations} iterations ({sim.calls} sim calls, "

@@ -261,8 +261,10 @@ def test_via_ros_json_equals_in_process_run(ros_nodes):
     assert [h.hop_index for h in hops] == [h["hop"] for h in via["path"]]
     assert via.keys() == local.keys()
     for key in via:
-        if key not in ("wall_s", "bag"):
+        if key not in ("wall_s", "bag", "cost"):
             assert same(via[key], local[key]), key
+    untimed = [{k: v for k, v in r["cost"].items() if k != "sim_s"} for r in (via, local)]
+    assert untimed[0] == untimed[1]  # the same simulation, counted the same way through the nodes
     assert via["bag"] and Path(via["bag"]).is_dir()
     # Every field is the run's own, as its bag records it: the client rebuilt nothing.
     from ros_difftransfer.bags import read_hops, read_summary
@@ -276,7 +278,7 @@ def test_cancel_stops_the_job_within_bound_and_busy_is_refused(ros):
     from action_msgs.msg import GoalStatus
 
     feedback: list = []
-    goal = Transfer.Goal(task=TASK, delta_target=f64(FAR), method="diff-transfer", seed=1, budget=1000)
+    goal = Transfer.Goal(task=TASK, delta_target=f64(FAR), method="diff-transfer-paper", seed=1, budget=1000)
     handle = send_goal(ros, goal, feedback)
     ros.wait_for(lambda: len(feedback) >= 1, 300.0, "the first hop's feedback")
 

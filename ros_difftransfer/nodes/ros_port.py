@@ -1,0 +1,150 @@
+"""The solver port through the nodes: what the planner's methods ask of the simulator, as services.
+
+:class:`RosSolver` satisfies :class:`ros_difftransfer.solver.SolverPort`, so the planner runs
+every registered method unchanged: a transfer step is one TransferStep call on the transfer
+node (which takes each gradient and batched rollout from the sim node), a batched rollout one
+RolloutBatch call and a batched gradient one RolloutGrad call on the sim node. Its cost
+account adds what each answer says it simulated. Call it only from a worker thread
+(:func:`common.call_peer`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.nodes.common import PeerError, call_peer
+from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, f64, from_f64
+from ros_difftransfer.result import Cost
+from ros_difftransfer.scene import scene_facts
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task
+from ros_difftransfer.transfer_step import Sampling
+
+#: Wait between retries while another client's step runs on the transfer node.
+BUSY_RETRY_S = 0.2
+
+
+@dataclass
+class HopResult:
+    """What one transferStep through the transfer node returned (TransferResult-like)."""
+
+    loss: float
+    success: bool
+    actions: np.ndarray
+    iterations: int
+    distance: float
+    nonfinite_gradients: int
+    rollouts: int
+    gradient_evals: int
+    batched_calls: int
+    reason: str
+    trajectory: Any = None
+
+
+@dataclass(frozen=True)
+class Clients:
+    """The planner's clients of its peers' services."""
+
+    transfer_step: Any
+    cancel: Any
+    rollout_batch: Any
+    rollout_grad: Any
+
+
+class RosSolver:
+    """The solver port of one run through the nodes (see the module docstring).
+
+    `learning_rate`, `eps_t` and `knots` are the run's; `should_stop()` cancels a running
+    transfer step on the transfer node (its ``~/cancel``)."""
+
+    def __init__(self, task: Task, clients: Clients, *, learning_rate: float, eps_t: float, knots: int,
+                 timeout_s: float, wait_s: float, should_stop: Callable[[], bool] | None = None) -> None:
+        self.task = task
+        self.T, self.m = task.steps, len(ROBOT_JOINTS)
+        facts = scene_facts(task.name)
+        self.ctrl_low, self.ctrl_high = facts.ctrl_low, facts.ctrl_high
+        self.clients = clients
+        self.learning_rate, self.eps_t, self.knots = float(learning_rate), float(eps_t), int(knots)
+        self.timeout_s, self.wait_s = float(timeout_s), float(wait_s)
+        self.should_stop = should_stop
+        self.cost = Cost()
+
+    def _cancel(self) -> None:
+        from std_srvs.srv import Trigger
+
+        if self.clients.cancel.service_is_ready():
+            self.clients.cancel.call_async(Trigger.Request())
+
+    def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
+                      max_iterations: int, eps_t: float | None = None,
+                      sampling: Sampling | None = None) -> HopResult:
+        """One hop from `actions` (solving `delta_start`) to `delta_next` on the transfer node;
+        `eps_t` overrides the run's (the target's refinement)."""
+        from difftransfer_interfaces.srv import TransferStep
+
+        t0 = time.perf_counter()
+        actions = np.asarray(actions, dtype=float)
+        eps_t = float(self.eps_t if eps_t is None else eps_t)
+        request = TransferStep.Request(initial=actions_msg(self.task, actions, delta_start), delta_next=f64(delta_next),
+                                       n_epoch=int(max_iterations), learning_rate=self.learning_rate,
+                                       eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
+                                       knots=self.knots)
+        if sampling is not None:
+            request.sampling = True
+            request.population, request.elites = int(sampling.population), int(sampling.elites)
+            request.sigma, request.line_steps, request.seed = float(sampling.sigma), int(sampling.line_steps), \
+                int(sampling.seed)
+        deadline = time.monotonic() + self.timeout_s
+        stop = self.should_stop
+        while True:
+            response = call_peer(self.clients.transfer_step, request, timeout_s=max(0.1, deadline - time.monotonic()),
+                                 wait_s=self.wait_s, peer="transfer node", should_stop=stop, on_stop=self._cancel)
+            if response.status != STATUS_BUSY or (stop is not None and stop()) or time.monotonic() > deadline:
+                break
+            time.sleep(BUSY_RETRY_S)
+        if response.status != STATUS_OK:
+            raise PeerError(f"the transfer node could not run the hop to Δs={np.round(delta_next, 5).tolist()}: "
+                            f"{response.message}", response.status)
+        out = HopResult(loss=float(response.loss), success=bool(response.success),
+                        actions=from_f64(response.actions.actuator_targets).reshape(-1, self.m).copy(),
+                        iterations=int(response.iterations), distance=float(response.distance),
+                        nonfinite_gradients=int(response.nonfinite_gradients), rollouts=int(response.rollouts),
+                        gradient_evals=int(response.gradient_evals), batched_calls=int(response.batched_calls),
+                        reason=response.message)
+        self.cost.add_step(out, self.T, time.perf_counter() - t0)
+        return out
+
+    def _batch_request(self, srv_type: Any, actions: np.ndarray, deltas: np.ndarray) -> Any:
+        actions = np.asarray(actions, float)
+        return srv_type.Request(task=self.task.name, batch=len(actions), steps=self.T, actuator_targets=f64(actions),
+                                deltas=f64(deltas))
+
+    def _call_sim(self, client: Any, request: Any) -> Any:
+        response = call_peer(client, request, timeout_s=self.timeout_s, wait_s=self.wait_s, peer="sim node")
+        if response.status != STATUS_OK:
+            raise PeerError(f"the sim node refused {client.srv_name}: {response.message}", response.status)
+        return response
+
+    def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from difftransfer_interfaces.srv import RolloutBatch
+
+        t0 = time.perf_counter()
+        response = self._call_sim(self.clients.rollout_batch, self._batch_request(RolloutBatch, actions, deltas))
+        losses = from_f64(response.losses).copy()
+        self.cost.add_rollouts(len(losses), self.T, time.perf_counter() - t0)
+        return losses, from_f64(response.final_object_joint).copy()
+
+    def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from difftransfer_interfaces.srv import RolloutGrad
+
+        t0 = time.perf_counter()
+        response = self._call_sim(self.clients.rollout_grad, self._batch_request(RolloutGrad, actions, deltas))
+        losses = from_f64(response.losses).copy()
+        grads = from_f64(response.gradients).reshape(len(losses), self.T, self.m).copy()
+        grads[list(response.nonfinite)] = np.nan  # the sim node sends zeros where a gradient was not finite
+        self.cost.add_gradients(len(losses), self.T, time.perf_counter() - t0)
+        return losses, grads
