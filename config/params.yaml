@@ -10,6 +10,7 @@ difftransfer_sim:
   ros__parameters:
     tasks: []                            # tasks to compile at start (empty: each task compiles on its first request)
     warmup: true                         # run one rollout and one gradient of every task in `tasks` before serving
+    task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_transfer:
   ros__parameters:
@@ -20,6 +21,7 @@ difftransfer_transfer:
     sim_timeout_s: 300.0                 # longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
     sim_node: /difftransfer_sim          # the sim node whose rollout and rollout_grad services are called
+    task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_planner:
   ros__parameters:
@@ -52,3 +54,4 @@ difftransfer_planner:
     peer_wait_s: 10.0                    # how long the transfer node's service may take to appear, s
     out_dir: ""                          # where result bags go (empty: the library's default)
     write_bag: true                      # write a result bag of every run
+    task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)

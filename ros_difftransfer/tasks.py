@@ -3,11 +3,17 @@
 A task is an MJCF scene (robot + articulated object on a fixed base body, `object_base`), the joint the
 robot must move, its goal, the distance d that the paper reports (degrees for hinges, metres for
 the drawer), a success threshold, the bounds of the task space Δs, and the scripted waypoints
-from which its source demonstration is made.
+from which its source demonstration is made (or a recorded source bag).
+
+Each task is a YAML file next to its MJCF: the four built-in ones are `assets/<name>.yaml`, loaded
+here at import; a user's own is loaded with :func:`register_task_file` (the CLI's `--task-file`,
+the nodes' `task_files` parameter). :func:`load_task_file` refuses a bad file with one line that
+names the field.
 
 Δs = (dx, dy, dz, droll, dpitch, dyaw): metres and radians (REP 103), the object base's pose
 change relative to its source pose, translation in the world frame, rotation about the base
-origin (R = Rz(yaw) Ry(pitch) Rx(roll) applied before the source orientation).
+origin (R = Rz(yaw) Ry(pitch) Rx(roll) applied before the source orientation). In a task file an
+angle may also be written in degrees, as `"15 deg"`.
 """
 
 from __future__ import annotations
@@ -15,10 +21,13 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import yaml
 from scipy.spatial.transform import Rotation
 
 ASSETS_DIR = Path(__file__).resolve().parents[1] / "assets"
@@ -29,6 +38,9 @@ ROBOT_HOME: tuple[float, ...] = (0.0, -0.5, 0.0, -2.4, 0.0, 1.9, 0.785)
 
 DEG = math.pi / 180.0
 
+#: The built-in tasks, in this order: each is assets/<name>.yaml.
+BUILTIN_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "open_drawer")
+
 
 @dataclass(frozen=True)
 class Waypoint:
@@ -37,6 +49,17 @@ class Waypoint:
     step: int
     position: tuple[float, float, float]
     frame: str = "object"  # "object": moves with Δs; "world": fixed (e.g. a retreat pose)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The fixed camera of a task's renders: MuJoCo's free camera, looking at `lookat` (m, world)
+    from `distance` m, at `azimuth` and `elevation` degrees."""
+
+    lookat: tuple[float, float, float] = (0.4, 0.0, 0.25)
+    distance: float = 1.6
+    azimuth: float = 60.0
+    elevation: float = -25.0
 
 
 @dataclass(frozen=True)
@@ -59,14 +82,18 @@ class Task:
     learning_rate: float = 0.02
     waypoints: tuple[Waypoint, ...] = field(default=())
     description: str = ""
+    camera: Camera = field(default_factory=Camera)
+    scene_dir: Path | None = None  # where `scene` is; None: ASSETS_DIR (the built-in tasks)
+    source_bag_path: Path | None = None  # the source demonstration; None: BAGS_DIR/<name>_source
+    task_file: Path | None = field(default=None, compare=False)  # the YAML file it was loaded from
 
     @property
     def scene_path(self) -> Path:
-        return ASSETS_DIR / self.scene
+        return (ASSETS_DIR if self.scene_dir is None else self.scene_dir) / self.scene
 
     @property
     def source_bag(self) -> Path:
-        return BAGS_DIR / f"{self.name}_source"
+        return BAGS_DIR / f"{self.name}_source" if self.source_bag_path is None else self.source_bag_path
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -112,13 +139,220 @@ def arc(hinge: tuple[float, float, float], axis: str, radius_vec: tuple[float, f
     )
 
 
-def _bounds(xy: float, z: float, roll_pitch: float, yaw: tuple[float, float]) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    low = (-xy, -xy, -z, -roll_pitch, -roll_pitch, yaw[0] * DEG)
-    high = (xy, xy, z, roll_pitch, roll_pitch, yaw[1] * DEG)
-    return low, high
+# --------------------------------------------------------------------------- task files
 
 
-_GRILL_LOW, _GRILL_HIGH = _bounds(0.15, 0.05, 5 * DEG, (-90, 90))
+class TaskFileError(ValueError):
+    """A task file that does not make a task: the message names the file and the field."""
+
+
+_REQUIRED = ("name", "scene", "object_joint", "unit", "initial", "goal", "success_threshold", "bounds",
+             "hard_target", "steps")
+_OPTIONAL = ("description", "learning_rate", "waypoints", "source_bag", "camera")
+_DELTA_NAMES = ("dx", "dy", "dz", "droll", "dpitch", "dyaw")
+_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+class _Fields:
+    """Typed reads of one task file's fields; every failure is a TaskFileError naming the field."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def error(self, name: str, problem: str) -> TaskFileError:
+        return TaskFileError(f"{self.path}: field '{name}': {problem}")
+
+    def number(self, value: Any, name: str, *, angle: bool = False) -> float:
+        """A finite number; with `angle`, also a string "N deg" (N degrees, in radians)."""
+        if angle and isinstance(value, str):
+            m = re.fullmatch(r"\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*deg\s*", value)
+            if m is None:
+                raise self.error(name, f"must be a number in radians or a string like \"15 deg\", got {value!r}")
+            return float(m.group(1)) * DEG
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.error(name, f"must be a finite number, got {value!r}")
+        return float(value)
+
+    def positive(self, value: Any, name: str) -> float:
+        v = self.number(value, name)
+        if v <= 0:
+            raise self.error(name, f"must be > 0, got {value!r}")
+        return v
+
+    def integer(self, value: Any, name: str, low: int = 1) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise self.error(name, f"must be a whole number >= {low}, got {value!r}")
+        return int(value)
+
+    def text(self, value: Any, name: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(name, f"must be a non-empty string, got {value!r}")
+        return value.strip()
+
+    def vector(self, value: Any, name: str, n: int, *, angles: Iterable[int] = ()) -> tuple[float, ...]:
+        """`n` numbers; those at the indices in `angles` may be written "N deg"."""
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.error(name, f"must be a list of {n} numbers, got {value!r}")
+        angles = set(angles)
+        return tuple(self.number(v, f"{name}[{i}]", angle=i in angles) for i, v in enumerate(value))
+
+    def delta(self, value: Any, name: str) -> tuple[float, ...]:
+        """A Δs: dx dy dz in metres, droll dpitch dyaw in radians or "N deg"."""
+        if not isinstance(value, (list, tuple)) or len(value) != 6:
+            raise self.error(name, f"must be 6 values ({' '.join(_DELTA_NAMES)}), got {value!r}")
+        return tuple(self.number(v, f"{name}.{_DELTA_NAMES[i]}", angle=i >= 3) for i, v in enumerate(value))
+
+    def mapping(self, value: Any, name: str, keys: Iterable[str], required: Iterable[str] = ()) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.error(name, f"must be a mapping, got {value!r}")
+        keys = tuple(keys)
+        for key in value:
+            if key not in keys:
+                raise self.error(f"{name}.{key}", f"unknown field (known: {', '.join(keys)})")
+        for key in required:
+            if key not in value:
+                raise self.error(f"{name}.{key}", "missing")
+        return value
+
+    def waypoints(self, value: Any, steps: int) -> tuple[Waypoint, ...]:
+        """Waypoints: each `{step, position, frame}` or `{arc: {hinge, axis, radius, angles_deg, steps}}`."""
+        if not isinstance(value, list):
+            raise self.error("waypoints", f"must be a list, got {value!r}")
+        out: list[Waypoint] = []
+        for i, entry in enumerate(value):
+            where = f"waypoints[{i}]"
+            if isinstance(entry, Mapping) and "arc" in entry:
+                self.mapping(entry, where, ("arc",))
+                a = self.mapping(entry["arc"], f"{where}.arc", ("hinge", "axis", "radius", "angles_deg", "steps"),
+                                 ("hinge", "axis", "radius", "angles_deg", "steps"))
+                if a["axis"] not in ("x", "y", "z"):
+                    raise self.error(f"{where}.arc.axis", f"must be x, y or z, got {a['axis']!r}")
+                angles, arc_steps = a["angles_deg"], a["steps"]
+                if not isinstance(angles, list) or not isinstance(arc_steps, list) or len(angles) != len(arc_steps) \
+                        or not angles:
+                    raise self.error(f"{where}.arc", "angles_deg and steps must be lists of the same, non-zero length")
+                out += arc(self.vector(a["hinge"], f"{where}.arc.hinge", 3), a["axis"],
+                           self.vector(a["radius"], f"{where}.arc.radius", 3),
+                           tuple(self.number(v, f"{where}.arc.angles_deg[{k}]") for k, v in enumerate(angles)),
+                           tuple(self.integer(v, f"{where}.arc.steps[{k}]") for k, v in enumerate(arc_steps)))
+            else:
+                w = self.mapping(entry, where, ("step", "position", "frame"), ("step", "position"))
+                frame = w.get("frame", "object")
+                if frame not in ("object", "world"):
+                    raise self.error(f"{where}.frame", f"must be object or world, got {frame!r}")
+                out.append(Waypoint(self.integer(w["step"], f"{where}.step"),
+                                    self.vector(w["position"], f"{where}.position", 3), frame))  # type: ignore[arg-type]
+        last = 0
+        for i, w in enumerate(out):
+            if not last < w.step <= steps:
+                raise self.error("waypoints", f"waypoint {i} is at step {w.step}: steps must increase, within 1..{steps}")
+            last = w.step
+        return tuple(out)
+
+
+def _parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
+    """The Task of a parsed task file (`scene_dir`: where its scene is; None for ASSETS_DIR)."""
+    f = _Fields(path)
+    if not isinstance(doc, Mapping):
+        raise TaskFileError(f"{path}: a task file must be a YAML mapping of fields, got {type(doc).__name__}")
+    for key in doc:
+        if key not in _REQUIRED + _OPTIONAL:
+            raise f.error(str(key), f"unknown field (known: {', '.join(_REQUIRED + _OPTIONAL)})")
+    for key in _REQUIRED:
+        if key not in doc:
+            raise f.error(key, "missing")
+    name = f.text(doc["name"], "name")
+    if not _NAME_RE.match(name):
+        raise f.error("name", f"must be lower case letters, digits and _ (it names bags and ROS requests), got {name!r}")
+    unit = doc["unit"]
+    if unit not in ("deg", "m"):
+        raise f.error("unit", f"must be deg (a hinge) or m (a slide), got {unit!r}")
+    scene = f.text(doc["scene"], "scene")
+    if not ((ASSETS_DIR if scene_dir is None else scene_dir) / scene).is_file():
+        raise f.error("scene", f"no MJCF file {scene!r} next to the task file")
+    steps = f.integer(doc["steps"], "steps")
+    bounds = f.mapping(doc["bounds"], "bounds", ("low", "high"), ("low", "high"))
+    low, high = f.delta(bounds["low"], "bounds.low"), f.delta(bounds["high"], "bounds.high")
+    for i, (lo, hi) in enumerate(zip(low, high)):
+        if lo > hi:
+            raise f.error(f"bounds.{_DELTA_NAMES[i]}", f"low {lo:.4g} is above high {hi:.4g}")
+    waypoints = f.waypoints(doc["waypoints"], steps) if "waypoints" in doc else ()
+    source_bag = None
+    if "source_bag" in doc:
+        source_bag = (path.parent / f.text(doc["source_bag"], "source_bag")).resolve()
+    if not waypoints and source_bag is None:
+        raise f.error("waypoints", "missing: a task needs demonstration waypoints or a source_bag")
+    camera = Camera()
+    if "camera" in doc:
+        c = f.mapping(doc["camera"], "camera", ("lookat", "distance", "azimuth", "elevation"))
+        camera = Camera(lookat=f.vector(c.get("lookat", camera.lookat), "camera.lookat", 3),  # type: ignore[arg-type]
+                        distance=f.positive(c.get("distance", camera.distance), "camera.distance"),
+                        azimuth=f.number(c.get("azimuth", camera.azimuth), "camera.azimuth"),
+                        elevation=f.number(c.get("elevation", camera.elevation), "camera.elevation"))
+    task = Task(
+        name=name, scene=scene, object_joint=f.text(doc["object_joint"], "object_joint"), unit=unit,
+        initial=f.number(doc["initial"], "initial"), goal=f.number(doc["goal"], "goal"),
+        success_threshold=f.positive(doc["success_threshold"], "success_threshold"),
+        bounds_low=low, bounds_high=high, hard_target=f.delta(doc["hard_target"], "hard_target"), steps=steps,
+        learning_rate=f.positive(doc.get("learning_rate", 0.02), "learning_rate"), waypoints=waypoints,
+        description=str(doc.get("description", "")).strip(), camera=camera, scene_dir=scene_dir,
+        source_bag_path=source_bag, task_file=path)
+    try:
+        validate_delta(task, task.hard_target)
+    except ValueError as exc:
+        raise f.error("hard_target", str(exc)) from None
+    return task
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no task file {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TaskFileError(f"{path}: cannot read the task file: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise TaskFileError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+
+
+def _check_scene(task: Task, path: Path) -> None:
+    """The scene compiles, has a movable `object_base` and the object joint, of the task's unit."""
+    import mujoco
+
+    try:
+        m = mujoco.MjModel.from_xml_path(str(task.scene_path))
+    except Exception as exc:  # MuJoCo's compiler raises ValueError with its own message
+        raise TaskFileError(f"{path}: field 'scene': {task.scene} does not compile: {str(exc).splitlines()[0]}") from None
+    joints = [m.joint(i).name for i in range(m.njnt)]
+    if task.object_joint not in joints:
+        raise TaskFileError(f"{path}: field 'object_joint': {task.scene} has no joint {task.object_joint!r} "
+                            f"(its joints: {', '.join(j for j in joints if j not in ROBOT_JOINTS)})")
+    kind = m.jnt_type[m.joint(task.object_joint).id]
+    want = mujoco.mjtJoint.mjJNT_HINGE if task.unit == "deg" else mujoco.mjtJoint.mjJNT_SLIDE
+    if kind != want:
+        raise TaskFileError(f"{path}: field 'unit': {task.object_joint} is a {mujoco.mjtJoint(kind).name[6:].lower()} "
+                            f"joint, so its unit is {'m' if task.unit == 'deg' else 'deg'}")
+    missing = [j for j in ROBOT_JOINTS if j not in joints]
+    if missing:
+        raise TaskFileError(f"{path}: field 'scene': {task.scene} lacks the robot's joints {', '.join(missing)}")
+    try:
+        body = m.body("object_base")
+    except KeyError:
+        raise TaskFileError(f"{path}: field 'scene': {task.scene} has no body 'object_base' (the base that Δs moves)") from None
+    if m.body_parentid[body.id] != 0 or m.body_jntnum[body.id] != 0:
+        raise TaskFileError(f"{path}: field 'scene': body 'object_base' must be a child of the world without joints")
+
+
+def load_task_file(path: str | Path) -> Task:
+    """The task a YAML file defines (its scene and source bag relative to the file), checked
+    against its MJCF; TaskFileError naming the field otherwise. Does not register it."""
+    path = Path(path).expanduser().resolve()
+    task = _parse_task(_read_yaml(path), path, path.parent)
+    _check_scene(task, path)
+    return task
+
 
 TASKS: dict[str, Task] = {}
 
@@ -128,97 +362,21 @@ def register(task: Task) -> Task:
     return task
 
 
-register(Task(
-    name="close_grill",
-    scene="close_grill.xml",
-    object_joint="lid_hinge",
-    unit="deg",
-    initial=60.0,
-    goal=0.0,
-    success_threshold=5.0,
-    bounds_low=_GRILL_LOW,
-    bounds_high=_GRILL_HIGH,
-    hard_target=(0.12, -0.12, 0.0, 0.0, 0.0, -30 * DEG),
-    steps=150,
-    waypoints=(
-        Waypoint(20, (-0.05, 0.0, 0.40)),
-        Waypoint(38, (0.12, 0.0, 0.40)),
-        *arc((0.13, 0.0, 0.07), "y", (-0.2, 0.0, 0.09), (70.0,), (50,)),
-        *arc((0.13, 0.0, 0.07), "y", (-0.2, 0.0, 0.033),
-             (64.0, 55.0, 45.0, 35.0, 25.0, 15.0, 5.0, -3.0), (60, 68, 76, 84, 92, 100, 110, 122)),
-    ),
-    description="Close the open lid of a grill (hinge at its back edge) by pushing it down.",
-))
+def register_task_file(path: str | Path) -> Task:
+    """Load a task file and register its task (get_task finds it); loading the same task again is
+    a no-op, a different task under a registered name is refused."""
+    task = load_task_file(path)
+    have = TASKS.get(task.name)
+    if have is not None and have != task:
+        where = f" (from {have.task_file})" if have.task_file else ""
+        raise TaskFileError(f"{task.task_file}: field 'name': a different task {task.name!r} is already registered"
+                            f"{where}; give this one another name")
+    return register(task) if have is None else have
 
-_CLOCK_HINGE = (-0.07, 0.0, 0.0)
-register(Task(
-    name="change_clock",
-    scene="change_clock.xml",
-    object_joint="hand_hinge",
-    unit="deg",
-    initial=0.0,
-    goal=60.0,
-    success_threshold=5.0,
-    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[0],
-    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (0, 72))[1],
-    hard_target=(0.06, -0.06, 0.0, 0.0, 0.0, 12 * DEG),
-    steps=150,
-    waypoints=(
-        *arc((-0.18, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (-20.0,), (30,)),
-        *arc(_CLOCK_HINGE, "x", (0.0, 0.0, 0.09), (-20.0, -10.0, 5.0, 20.0, 35.0, 41.0, 30.0), (45, 55, 67, 79, 91, 101, 110)),
-        *arc((-0.18, 0.0, 0.0), "x", (0.0, 0.0, 0.09), (30.0,), (124,)),
-    ),
-    description="Turn a clock's hand from 12 to 2 o'clock by pushing its side.",
-))
 
-_DOOR_HINGE = (0.0, 0.25, 0.0)
-register(Task(
-    name="open_door",
-    scene="open_door.xml",
-    object_joint="door_hinge",
-    unit="deg",
-    initial=0.0,
-    goal=30.0,
-    success_threshold=5.0,
-    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
-    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
-    hard_target=(0.0, 0.12, 0.0, 0.0, 0.0, 15 * DEG),
-    steps=150,
-    waypoints=(
-        *arc(_DOOR_HINGE, "z", (-0.10, -0.40, 0.0), (0.0,), (35,)),
-        *arc(_DOOR_HINGE, "z", (-0.03, -0.40, 0.0), (-2.0, 8.0, 18.0, 26.0, 30.0), (50, 65, 80, 95, 108)),
-        *arc(_DOOR_HINGE, "z", (-0.10, -0.40, 0.0), (30.0,), (125,)),
-    ),
-    description="Push a door (hinged on its left edge, with a handle) open to 30 degrees.",
-))
-
-register(Task(
-    name="open_drawer",
-    scene="open_drawer.xml",
-    object_joint="drawer_middle_slide",
-    unit="m",
-    initial=0.0,
-    goal=0.15,
-    success_threshold=0.02,
-    bounds_low=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[0],
-    bounds_high=_bounds(0.15, 0.05, 5 * DEG, (-45, 45))[1],
-    hard_target=(-0.03, 0.03, 0.0, 0.0, 0.0, 30 * DEG),
-    steps=150,
-    learning_rate=0.005,  # at 0.02 the first step pulls the fingertip out from behind the handle
-    waypoints=(
-        Waypoint(30, (-0.232, 0.0, 0.10)),
-        Waypoint(45, (-0.232, 0.0, 0.0)),
-        Waypoint(60, (-0.30, 0.0, 0.0)),
-        Waypoint(75, (-0.35, 0.0, 0.0)),
-        Waypoint(90, (-0.39, 0.0, 0.0)),
-        Waypoint(105, (-0.415, 0.0, 0.0)),
-        Waypoint(112, (-0.415, 0.0, 0.0)),
-        Waypoint(125, (-0.40, 0.0, 0.10)),
-    ),
-    description="Hook the handle of the middle of three drawers and pull it out 15 cm.",
-))
-
-TASK_NAMES: tuple[str, ...] = tuple(TASKS)
+def register_task_files(paths: Iterable[str | Path]) -> list[Task]:
+    """:func:`register_task_file` of each path, in order."""
+    return [register_task_file(p) for p in paths]
 
 
 def get_task(name: str) -> Task:
@@ -226,7 +384,8 @@ def get_task(name: str) -> Task:
     try:
         return TASKS[name]
     except KeyError:
-        raise ValueError(f"unknown task {name!r}: choose one of {', '.join(TASKS)}") from None
+        raise ValueError(f"unknown task {name!r}: choose one of {', '.join(TASKS)} "
+                         "(or load your own with --task-file)") from None
 
 
 def validate_delta(task: Task, delta: object) -> np.ndarray:
@@ -246,3 +405,14 @@ def validate_delta(task: Task, delta: object) -> np.ndarray:
         parts = [f"{names[i]}={arr[i]:.4g} not in [{low[i]:.4g}, {high[i]:.4g}]" for i in bad]
         raise ValueError(f"Δs outside the bounds of task {task.name}: " + "; ".join(parts))
     return arr
+
+
+def _load_builtin() -> tuple[str, ...]:
+    """Register the built-in tasks from assets/ (their scenes are in ASSETS_DIR); their names."""
+    for name in BUILTIN_TASKS:
+        path = ASSETS_DIR / f"{name}.yaml"
+        register(_parse_task(_read_yaml(path), path, None))
+    return BUILTIN_TASKS
+
+
+TASK_NAMES: tuple[str, ...] = _load_builtin()

@@ -61,3 +61,121 @@ def test_scene_hash_covers_included_robot(tmp_path, monkeypatch) -> None:
     (tmp_path / "panda_arm.xml").write_text((tmp_path / "panda_arm.xml").read_text() + "\n")
     assert scene_sha256(task) != before
     assert np.all(np.isfinite(task.bounds[0]))
+
+
+# --------------------------------------------------------------------------- task files
+
+import dataclasses  # noqa: E402
+import shutil  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import yaml  # noqa: E402
+
+from ros_difftransfer import tasks as tasks_module  # noqa: E402
+from ros_difftransfer.tasks import ASSETS_DIR, TaskFileError, load_task_file, register_task_file  # noqa: E402
+
+
+def _copy_task(tmp_path: Path, name: str = "open_door", **changes) -> Path:
+    """A copy of a built-in task file (renamed `<name>_copy`) with its scene files, and `changes` applied."""
+    for f in ASSETS_DIR.glob("*.xml"):
+        shutil.copy(f, tmp_path / f.name)
+    doc = yaml.safe_load((ASSETS_DIR / f"{name}.yaml").read_text())
+    doc["name"] = f"{name}_copy"
+    for key, value in changes.items():
+        if value is None:
+            doc.pop(key)
+        else:
+            doc[key] = value
+    path = tmp_path / f"{name}_copy.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_builtin_tasks_are_the_yaml_files_in_assets(name: str) -> None:
+    task = get_task(name)
+    assert task.task_file == ASSETS_DIR / f"{name}.yaml" and task.scene_path == ASSETS_DIR / task.scene
+    assert dataclasses.replace(load_task_file(task.task_file), scene_dir=None) == task
+
+
+def test_a_copied_task_file_is_the_same_task_under_its_name(tmp_path) -> None:
+    copy = load_task_file(_copy_task(tmp_path))
+    door = get_task("open_door")
+    assert copy.name == "open_door_copy" and copy.scene_path == tmp_path / "open_door.xml"
+    assert dataclasses.replace(copy, name="open_door", scene_dir=None) == door
+    assert scene_sha256(copy) == scene_sha256(door)
+    assert copy.waypoints == door.waypoints and copy.bounds_high[5] == 45 * DEG
+
+
+def test_register_task_file_is_idempotent_and_refuses_a_clash(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(tasks_module, "TASKS", dict(tasks_module.TASKS))
+    path = _copy_task(tmp_path)
+    task = register_task_file(path)
+    assert get_task("open_door_copy") is task and register_task_file(path) is task
+    other = tmp_path / "other"
+    other.mkdir()
+    with pytest.raises(TaskFileError, match="field 'name': a different task 'open_door_copy'"):
+        register_task_file(_copy_task(other, goal=20.0))
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"goal": None}, "goal"),
+        ({"goal": "thirty"}, "goal"),
+        ({"gaol": 30.0}, "gaol"),
+        ({"unit": "rad"}, "unit"),
+        ({"unit": "m"}, "unit"),
+        ({"object_joint": "door_hing"}, "object_joint"),
+        ({"scene": "no_such.xml"}, "scene"),
+        ({"steps": 0}, "steps"),
+        ({"success_threshold": -1.0}, "success_threshold"),
+        ({"bounds": {"low": [0, 0, 0, 0, 0], "high": [0, 0, 0, 0, 0, 0]}}, "bounds.low"),
+        ({"bounds": {"low": [0, 0, 0, 0, 0, "5 degrees"], "high": [0, 0, 0, 0, 0, 0]}}, "bounds.low.dyaw"),
+        ({"hard_target": [0.5, 0, 0, 0, 0, 0]}, "hard_target"),
+        ({"waypoints": [{"step": 500, "position": [0, 0, 0]}]}, "waypoints"),
+        ({"waypoints": [{"step": 5, "position": [0, 0]}]}, "waypoints[0].position"),
+        ({"waypoints": [{"arc": {"hinge": [0, 0, 0], "axis": "q", "radius": [0, 0, 1], "angles_deg": [0],
+                                 "steps": [5]}}]}, "waypoints[0].arc.axis"),
+        ({"waypoints": None}, "waypoints"),
+        ({"camera": {"distance": 0}}, "camera.distance"),
+    ],
+)
+def test_a_malformed_task_file_is_refused_naming_the_field(tmp_path, changes: dict, field: str) -> None:
+    path = _copy_task(tmp_path, **changes)
+    with pytest.raises(TaskFileError) as err:
+        load_task_file(path)
+    message = str(err.value)
+    assert f"field '{field}'" in message and str(path) in message, message
+    assert "\n" not in message
+
+
+def test_a_task_file_that_is_not_yaml_is_refused_with_its_line(tmp_path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: x\ngoal: [1, 2\n")
+    with pytest.raises(TaskFileError, match="not valid YAML"):
+        load_task_file(path)
+    with pytest.raises(FileNotFoundError, match="no task file"):
+        load_task_file(tmp_path / "missing.yaml")
+
+
+def test_a_task_file_with_a_source_bag_needs_no_waypoints(tmp_path) -> None:
+    task = load_task_file(_copy_task(tmp_path, waypoints=None, source_bag="my_demo"))
+    assert task.waypoints == () and task.source_bag == tmp_path / "my_demo"
+
+
+def test_a_yaml_copy_of_open_door_transfers_exactly_like_the_builtin(tmp_path, monkeypatch) -> None:
+    from ros_difftransfer.demos import make_demo
+    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.transfer_step import transfer_step
+
+    monkeypatch.setattr(tasks_module, "TASKS", dict(tasks_module.TASKS))
+    copy = register_task_file(_copy_task(tmp_path))
+    door = get_task("open_door")
+    source = make_demo(copy)
+    np.testing.assert_array_equal(source, make_demo(door))
+    delta = np.array([0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG])
+    ours, theirs = (transfer_step(get_simulator(t.name), source, delta, n_epoch=3, eps_t=1e-12) for t in (copy, door))
+    assert ours.iterations == theirs.iterations == 3
+    np.testing.assert_array_equal(ours.actions, theirs.actions)
+    assert ours.loss == theirs.loss and ours.distance == theirs.distance

@@ -139,6 +139,20 @@ def declare(node: Node, name: str, default: Any, description: str = "") -> Any:
     return param(node, name, default)
 
 
+#: The parameter of every node that serves tasks: a user's own task files, loaded at start.
+TASK_FILES_PARAMETER = {
+    "task_files": ([], "task YAML files to load at start, besides the built-in tasks (README: Your own task)"),
+}
+
+
+def load_task_files(node: Node) -> list[str]:
+    """Register the tasks of the node's ``task_files`` parameter; their names. A bad file raises
+    TaskFileError naming the file and the field, so the node does not start."""
+    from ros_difftransfer.tasks import register_task_files
+
+    return [task.name for task in register_task_files(p for p in param(node, "task_files", []) if p)]
+
+
 def param(node: Node, name: str, default: Any = None) -> Any:
     """A parameter's current value; ``default`` when it is unset."""
     try:

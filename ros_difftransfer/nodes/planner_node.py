@@ -36,7 +36,8 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.common import (TASK_FILES_PARAMETER, PeerError, add_heartbeat, call_peer, declare,
+                                           load_task_files, param, run_in_thread, spin)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
@@ -95,6 +96,7 @@ NODE_PARAMETERS = {
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
     "write_bag": (True, "write a result bag of every run"),
+    **TASK_FILES_PARAMETER,
 }
 
 
@@ -167,6 +169,7 @@ class PlannerNode(Node):
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
         self.config()  # a bad parameter file fails at start, with the reason
+        load_task_files(self)
         self.add_on_set_parameters_callback(self._check_parameters)
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
         self._step_client = self.create_client(TransferStep, f"{peer}/transfer_step")

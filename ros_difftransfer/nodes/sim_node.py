@@ -12,7 +12,7 @@ Services (one compiled Simulator per task, built on first use or at start from `
 
 Parameters: ``tasks`` (string list; compile these at start, before the services appear),
 ``warmup`` (bool; run one rollout and gradient per listed task at start, so that the first
-request does not pay the compile).
+request does not pay the compile), ``task_files`` (string list; a user's task YAML files).
 Both services run in one mutually exclusive callback group (JAX work is serialised; requests
 queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
 """
@@ -27,7 +27,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from ros_difftransfer.demos import joint_state_frames
-from ros_difftransfer.nodes.common import declare, spin
+from ros_difftransfer.nodes.common import TASK_FILES_PARAMETER, declare, load_task_files, spin
 from ros_difftransfer.nodes.convert import (
     STATUS_FAILED,
     STATUS_INVALID,
@@ -47,6 +47,7 @@ from ros_difftransfer.verify import replay
 PARAMETERS = {
     "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
     "warmup": (True, "run one rollout and one gradient of every task in `tasks` before serving"),
+    **TASK_FILES_PARAMETER,
 }
 
 
@@ -60,6 +61,7 @@ class SimNode(Node):
 
         self._JointState = JointState
         values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
+        load_task_files(self)
         tasks = [t for t in values["tasks"] if t]
         for name in tasks:
             check_task(name)

@@ -30,7 +30,8 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.common import (TASK_FILES_PARAMETER, PeerError, add_heartbeat, call_peer, declare,
+                                           load_task_files, param, run_in_thread, spin)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_FAILED,
@@ -56,6 +57,7 @@ PARAMETERS = {
     "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
     "sim_node": ("/" + SIM.name, "the sim node whose rollout and rollout_grad services are called"),
+    **TASK_FILES_PARAMETER,
 }
 
 
@@ -131,6 +133,7 @@ class TransferNode(Node):
 
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
+        load_task_files(self)
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
         self._grad_client = self.create_client(RolloutGrad, f"{sim}/rollout_grad")
