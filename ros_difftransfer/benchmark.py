@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -20,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.progress import RunsProgress, iterate
 from ros_difftransfer.tasks import DEG, get_task
 
 SMALL_DELTA = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)
@@ -43,7 +45,7 @@ def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
     from ros_difftransfer.transfer_step import transfer_step
 
     rows = []
-    for name in names:
+    for name in iterate(names, "bench core"):
         task = get_task(name)
         sim = Simulator(task)
         a = load_source(task).actuator_targets
@@ -151,15 +153,17 @@ def bench_methods(names: list[str], seeds: int, methods: tuple[str, ...], jobs: 
         first.setdefault(w[0], w)
     rest = sorted((w for w in work if w not in first.values()), key=lambda w: w[1] == "direct")
     phases = [list(first.values()), rest]
-    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh:
+    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh, \
+            RunsProgress(len(work), "bench methods", file=sys.stdout) as progress:
         for phase in phases:
             for fut in as_completed([pool.submit(_one_run, w) for w in phase]):
                 r = fut.result()
                 fh.write(json.dumps(r) + "\n")
                 fh.flush()
                 results.append(r)
-                print(f"{r['task']:13s} {r['method']:13s} seed {r['seed']}: success {r['success']}  N {r['iterations']}  "
-                      f"d {r['distance']:.3g} {r['distance_unit']}  {r['wall_s']:.0f} s", flush=True)
+                progress.write(f"{r['task']:13s} {r['method']:13s} seed {r['seed']}: success {r['success']}  "
+                               f"N {r['iterations']}  d {r['distance']:.3g} {r['distance_unit']}  {r['wall_s']:.0f} s")
+                progress.advance()
     return results
 
 
