@@ -25,6 +25,7 @@ class Replay:
     robot_qvel: np.ndarray  # (T, m)
     distance: float  # task unit
     success: bool
+    qpos: np.ndarray | None = None  # (T, nq): the whole scene's joints, for drawing it (render, bag markers)
 
 
 def move_base(m: mujoco.MjModel, body: int, pos0: np.ndarray, quat0: np.ndarray, delta: np.ndarray) -> None:
@@ -52,10 +53,12 @@ def replay(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndar
     obj = np.empty(len(actions))
     qr = np.empty_like(actions)
     qv = np.empty_like(actions)
+    qpos = np.empty((len(actions), m.nq))
     for t, a in enumerate(actions):
         d.ctrl[:] = a
         mujoco.mj_step(m, d)
+        qpos[t] = d.qpos
         obj[t] = d.qpos[info.object_qpos]
         qr[t] = d.qpos[info.arm_qpos]
         qv[t] = d.qvel[info.arm_dof]
-    return Replay(obj, qr, qv, task.distance(obj[-1]), task.succeeded(obj[-1]))
+    return Replay(obj, qr, qv, task.distance(obj[-1]), task.succeeded(obj[-1]), qpos)
