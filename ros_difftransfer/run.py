@@ -24,6 +24,7 @@ from ros_difftransfer.bags import ActionRecord, write_result_bag
 from ros_difftransfer.demos import action_record, joint_state_frames, load_source
 from ros_difftransfer.path_search import HopFn, PathSearchConfig, check_outcome, linear_interpolation, path_search
 from ros_difftransfer.result import HopLog, RunResult
+from ros_difftransfer.scene_markers import replay_scene
 from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
 from ros_difftransfer.transfer_step import TransferResult, default_eps_final, default_eps_t, transfer_step
@@ -162,12 +163,15 @@ def run_transfer(
 
 
 def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None) -> Path:
-    """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states."""
+    """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states, and
+    the final replay as markers and TF (scene_markers) for ROS viewers."""
     spec = get_task(result.task)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
     path = Path(out_dir or RESULTS_DIR) / f"{result.task}_{result.method}_s{result.seed}_{stamp}"
     path.parent.mkdir(parents=True, exist_ok=True)
     actions = action_record(spec, result.actions, result.delta_target)
     frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []
+    shapes, scene = replay_scene(spec, result.replay, result.delta_target) if result.replay else ([], [])
     return write_result_bag(path, actions=actions, source=source, hops=result.hops, summary=result.summary(),
-                            joint_states=frames, method=result.method, delta_target=result.delta_target)
+                            joint_states=frames, method=result.method, delta_target=result.delta_target,
+                            scene_shapes=shapes, scene_frames=scene)

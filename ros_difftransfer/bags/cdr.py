@@ -19,9 +19,10 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_PATH_HOP, TYPE_TRANSFER_PATH,
-                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, Record,
-                                           SummaryRecord, message_fields, record_from_fields)
+from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_MARKER_ARRAY, TYPE_PATH_HOP,
+                                           TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
+                                           HopRecord, JointStateFrame, Record, SceneFrame, SceneShape, SummaryRecord,
+                                           message_fields, record_from_fields)
 
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
@@ -115,10 +116,10 @@ def type_definition(msgtype: str, msgdefs: Mapping[str, str] | None = None) -> t
 # --------------------------------------------------------------------------- records -> messages
 
 
-def _header(store: Typestore, stamp_ns: int) -> Any:
+def _header(store: Typestore, stamp_ns: int, frame_id: str = "") -> Any:
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     time_cls = store.types["builtin_interfaces/msg/Time"]
-    return store.types["std_msgs/msg/Header"](stamp=time_cls(sec=sec, nanosec=nanosec), frame_id="")
+    return store.types["std_msgs/msg/Header"](stamp=time_cls(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
 
 def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
@@ -168,6 +169,45 @@ def encode_transfer_path(task: str, method: str, delta_target: np.ndarray,
         header=_header(store, stamp_ns), task=task, method=method,
         delta_target=delta_target, hops=[hop_cls(**message_fields(h)) for h in hops])
     return _serialize(msg, TYPE_TRANSFER_PATH)
+
+
+def encode_tf(frame: SceneFrame, stamp_ns: int) -> bytes:
+    """The CDR bytes of a tf2_msgs/TFMessage: every transform of the frame, stamped ``stamp_ns``."""
+    store = typestore()
+    t = store.types
+    transforms = [
+        t["geometry_msgs/msg/TransformStamped"](
+            header=_header(store, stamp_ns, parent), child_frame_id=child,
+            transform=t["geometry_msgs/msg/Transform"](
+                translation=t["geometry_msgs/msg/Vector3"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                rotation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
+        for parent, child, p, q in zip(frame.parents, frame.children, frame.translations, frame.rotations)]
+    return _serialize(t[TYPE_TF_MESSAGE](transforms=transforms), TYPE_TF_MESSAGE)
+
+
+def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
+    """The CDR bytes of a visualization_msgs/MarkerArray: one ADD, frame-locked Marker per shape,
+    stamped ``stamp_ns``, that never expires (each message redraws the whole scene)."""
+    store = typestore()
+    t = store.types
+    duration = t["builtin_interfaces/msg/Duration"]
+    empty_image = t["sensor_msgs/msg/CompressedImage"](header=_header(store, 0), format="", data=np.zeros(0, np.uint8))
+    no_mesh = t["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8))
+    markers = []
+    for s in shapes:
+        p, q, k, c = s.position, s.orientation, s.scale, s.color
+        markers.append(t["visualization_msgs/msg/Marker"](
+            header=_header(store, stamp_ns, s.frame_id), ns=s.ns, id=s.id, type=s.shape, action=0,
+            pose=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]),
+                                                               w=float(q[3]))),
+            scale=t["geometry_msgs/msg/Vector3"](x=float(k[0]), y=float(k[1]), z=float(k[2])),
+            color=t["std_msgs/msg/ColorRGBA"](r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3])),
+            lifetime=duration(sec=0, nanosec=0), frame_locked=True, points=[], colors=[], texture_resource="",
+            texture=empty_image, uv_coordinates=[], text="", mesh_resource="", mesh_file=no_mesh,
+            mesh_use_embedded_materials=False))
+    return _serialize(t[TYPE_MARKER_ARRAY](markers=markers), TYPE_MARKER_ARRAY)
 
 
 # --------------------------------------------------------------------------- messages -> records

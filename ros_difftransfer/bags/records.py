@@ -19,12 +19,19 @@ TOPIC_PATH = "/difftransfer/path"
 TOPIC_PROGRESS = "/difftransfer/progress"
 TOPIC_SUMMARY = "/difftransfer/summary"
 TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_SCENE_MARKERS = "/difftransfer/scene_markers"
+TOPIC_TF = "/tf"
 
 TYPE_ACTION_SEQUENCE = "difftransfer_interfaces/msg/ActionSequence"
 TYPE_PATH_HOP = "difftransfer_interfaces/msg/PathHop"
 TYPE_TRANSFER_PATH = "difftransfer_interfaces/msg/TransferPath"
 TYPE_TRANSFER_SUMMARY = "difftransfer_interfaces/msg/TransferSummary"
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
+TYPE_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+TYPE_TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+
+#: visualization_msgs/Marker's shape types that scene geoms become.
+MARKER_CUBE, MARKER_SPHERE, MARKER_CYLINDER = 1, 2, 3
 
 
 def as_f64(value: Any, name: str, shape: tuple[int | None, ...] | None = None) -> np.ndarray:
@@ -181,6 +188,57 @@ class JointStateFrame(_ArrayEq):
                     f"JointStateFrame.{attr} has {arr.size} values for {n} names "
                     "(must be empty or one per name)")
             setattr(self, attr, arr)
+
+
+@dataclass(eq=False)
+class SceneShape(_ArrayEq):
+    """One drawable part of the scene (a geom, or a capsule's cap) as a visualization_msgs/Marker,
+    fixed in the frame of the body that carries it, so TF moves it.
+
+    ``shape`` is a Marker type (MARKER_CUBE, MARKER_SPHERE, MARKER_CYLINDER); ``position`` and
+    ``orientation`` (x, y, z, w) are its pose in ``frame_id``; ``scale`` its size in metres (a
+    cube's sides, a sphere's or cylinder's diameters and a cylinder's length); ``color`` RGBA."""
+
+    frame_id: str
+    ns: str
+    id: int
+    shape: int
+    position: np.ndarray
+    orientation: np.ndarray
+    scale: np.ndarray
+    color: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.frame_id, self.ns, self.id, self.shape = str(self.frame_id), str(self.ns), int(self.id), int(self.shape)
+        if self.shape not in (MARKER_CUBE, MARKER_SPHERE, MARKER_CYLINDER):
+            raise ValueError(f"SceneShape.shape must be a Marker CUBE, SPHERE or CYLINDER, got {self.shape}")
+        self.position = as_f64(self.position, "SceneShape.position", (3,))
+        self.orientation = as_f64(self.orientation, "SceneShape.orientation (x, y, z, w)", (4,))
+        self.scale = as_f64(self.scale, "SceneShape.scale", (3,))
+        self.color = as_f64(self.color, "SceneShape.color (r, g, b, a)", (4,))
+
+
+@dataclass(eq=False)
+class SceneFrame(_ArrayEq):
+    """The scene's TF tree at one instant, ``t`` seconds after the bag's start: one transform per
+    body, from ``parents[i]`` to ``children[i]`` (translation in metres, rotation x, y, z, w)."""
+
+    t: float
+    parents: list[str]
+    children: list[str]
+    translations: np.ndarray
+    rotations: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.t = float(self.t)
+        if not (math.isfinite(self.t) and self.t >= 0):
+            raise ValueError(f"SceneFrame.t must be >= 0 seconds from start, got {self.t}")
+        self.parents, self.children = [str(p) for p in self.parents], [str(c) for c in self.children]
+        n = len(self.children)
+        if len(self.parents) != n:
+            raise ValueError(f"SceneFrame has {len(self.parents)} parents for {n} children")
+        self.translations = as_f64(self.translations, "SceneFrame.translations", (n, 3))
+        self.rotations = as_f64(self.rotations, "SceneFrame.rotations (x, y, z, w)", (n, 4))
 
 
 Record = ActionRecord | HopRecord | SummaryRecord | JointStateFrame

@@ -30,12 +30,13 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
-from ros_difftransfer.bags.cdr import encode_record, encode_transfer_path, type_definition
+from ros_difftransfer.bags.cdr import encode_markers, encode_record, encode_tf, encode_transfer_path, type_definition
 from ros_difftransfer.bags.errors import BagError
 from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_PATH, TOPIC_PROGRESS,
-                                           TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE,
-                                           TYPE_PATH_HOP, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
-                                           HopRecord, JointStateFrame, SummaryRecord, as_f64)
+                                           TOPIC_SCENE_MARKERS, TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY, TOPIC_TF,
+                                           TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_MARKER_ARRAY, TYPE_PATH_HOP,
+                                           TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
+                                           HopRecord, JointStateFrame, SceneFrame, SceneShape, SummaryRecord, as_f64)
 
 ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 # rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.
@@ -288,6 +289,23 @@ def _joint_messages(frames: Iterable[JointStateFrame], start: int) -> list[tuple
     return out
 
 
+def _scene_messages(shapes: Sequence[SceneShape], frames: Sequence[SceneFrame],
+                    start: int) -> list[tuple[str, int, bytes]]:
+    """Per scene frame, its TFMessage on TOPIC_TF and (with shapes) a MarkerArray of every shape."""
+    for shape in shapes:
+        if not isinstance(shape, SceneShape):
+            raise TypeError(f"scene_shapes must hold SceneShape, got {type(shape).__name__}")
+    out = []
+    for frame in frames:
+        if not isinstance(frame, SceneFrame):
+            raise TypeError(f"scene_frames must hold SceneFrame, got {type(frame).__name__}")
+        ts = start + round(frame.t * 1e9)
+        out.append((TOPIC_TF, ts, encode_tf(frame, ts)))
+        if shapes:
+            out.append((TOPIC_SCENE_MARKERS, ts, encode_markers(shapes, ts)))
+    return out
+
+
 def write_result_bag(
     path: str | os.PathLike[str],
     *,
@@ -299,13 +317,18 @@ def write_result_bag(
     method: str = "",
     delta_target: Any = None,
     start_ns: int | None = None,
+    scene_shapes: Sequence[SceneShape] = (),
+    scene_frames: Sequence[SceneFrame] = (),
 ) -> Path:
     """Write the bag of one transfer run; returns its directory.
 
     Topics: TOPIC_ACTIONS (final actions), TOPIC_SOURCE_ACTIONS (if ``source``),
     TOPIC_PATH (one TransferPath with all hops), TOPIC_PROGRESS (one PathHop per
-    hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t. All
-    but the joint states are stamped at ``start_ns`` (default: now).
+    hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t; with
+    ``scene_frames``, for each frame a tf2_msgs/TFMessage on TOPIC_TF and (with
+    ``scene_shapes``) a visualization_msgs/MarkerArray of the shapes on
+    TOPIC_SCENE_MARKERS, at start + t, which Foxglove and RViz draw as they are. All
+    but the joint states and scene frames are stamped at ``start_ns`` (default: now).
     ``delta_target`` defaults to the summary's, else to ``actions.delta``.
     Refuses to overwrite an existing path (FileExistsError).
     """
@@ -346,6 +369,12 @@ def write_result_bag(
     if joint:
         topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
         msgs.extend(joint)
+    scene = _scene_messages(scene_shapes, scene_frames, start)
+    if scene:
+        topics[TOPIC_TF] = TYPE_TF_MESSAGE
+        if scene_shapes:
+            topics[TOPIC_SCENE_MARKERS] = TYPE_MARKER_ARRAY
+        msgs.extend(scene)
     custom = {"ros_difftransfer.kind": "result", "ros_difftransfer.task": actions.task,
               "ros_difftransfer.method": str(method)}
     return _write_bag(path, topics, msgs, custom)
