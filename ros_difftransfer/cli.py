@@ -15,6 +15,10 @@ from typing import Any, NoReturn
 from ros_difftransfer.tasks import DEG, TASK_NAMES
 
 
+#: The plot that `plot BAG` makes (`plot bag BAG`); other plots are other words after `plot`.
+PLOT_DEFAULT = "bag"
+
+
 class UserError(Exception):
     """An error in the user's input: reported as one line, exit status 2."""
 
@@ -47,25 +51,60 @@ def _print_result(r: dict[str, Any]) -> None:
     print(f"  bag        {r['bag']}")
 
 
-def cmd_transfer(args: argparse.Namespace) -> int:
-    from ros_difftransfer.path_search import PathSearchConfig
+def _task_of(args: argparse.Namespace) -> str:
+    """The task a command names: --task, else the last --task-file's (registered by main)."""
+    return args.task or args.loaded_tasks[-1].name
 
+
+def _planner_budget(timeout: float = 5.0) -> int | None:
+    """The running planner's `budget` parameter (its iterations per run), None when it does not answer."""
+    from rcl_interfaces.srv import GetParameters
+
+    from ros_difftransfer.nodes.client import call_service, ros_node
+    from ros_difftransfer.nodes.spec import PLANNER
+
+    with ros_node("difftransfer_cli") as (node, executor):
+        response = call_service(node, executor, GetParameters, f"/{PLANNER.name}/get_parameters",
+                                GetParameters.Request(names=["budget"]), timeout, timeout)
+    if response is None or not response.values:
+        return None
+    return int(response.values[0].integer_value) or None
+
+
+def cmd_transfer(args: argparse.Namespace) -> int:
+    out = _transfer(args)
+    _print_json(out) if args.json else _print_result(out)
+    return 0 if out["success"] else 1
+
+
+def _transfer(args: argparse.Namespace) -> dict[str, Any]:
+    """Run `transfer` (in this process or through the nodes), its progress on stderr; its JSON."""
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.progress import HopProgress
+    from ros_difftransfer.tasks import get_task, validate_delta
+
+    task = get_task(_task_of(args))
+    delta = validate_delta(task, task.hard_target if args.delta is None else args.delta)
     overrides: dict[str, Any] = {}
     if args.budget:
         overrides["budget"] = args.budget
     if args.via_ros:
         from ros_difftransfer.nodes.client import transfer_via_ros
 
-        out = transfer_via_ros(args.task, args.delta, args.method, args.seed, args.budget or 0,
-                               str(args.source or ""), timeout=args.timeout)
+        budget = args.budget or (None if args.json else _planner_budget())
+        with HopProgress(task, delta, budget, enabled=not args.json) as progress:
+            out = transfer_via_ros(task.name, delta.tolist(), args.method, args.seed, args.budget or 0,
+                                   str(args.source or ""), timeout=args.timeout, use_action=True,
+                                   on_hop=progress.on_feedback)
     else:
         from ros_difftransfer.run import run_transfer
 
-        result = run_transfer(args.task, args.delta, method=args.method, seed=args.seed,
-                              config=PathSearchConfig(**overrides), source_bag=args.source, out_dir=args.out)
+        config = PathSearchConfig(**overrides)
+        with HopProgress(task, delta, config.budget, enabled=not args.json) as progress:
+            result = run_transfer(task.name, delta, method=args.method, seed=args.seed, config=config,
+                                  source_bag=args.source, out_dir=args.out, on_hop=progress.on_hop)
         out = result.to_json()
-    _print_json(out) if args.json else _print_result(out)
-    return 0 if out["success"] else 1
+    return out
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -91,35 +130,55 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def cmd_demos(args: argparse.Namespace) -> int:
     from ros_difftransfer.demos import generate_demos
 
-    for name, dist, ok, path in generate_demos(args.task or list(TASK_NAMES), force=args.force):
+    names = (args.task or []) + [t.name for t in args.loaded_tasks]
+    for name, dist, ok, path in generate_demos(names or list(TASK_NAMES), force=args.force):
         print(f"{name}: d = {dist:.4g} at Δs = 0, success {ok} -> {path}")
     return 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job: bring the three nodes up, request a transfer by service, print it, stop."""
+    """The main job: bring the three nodes up, request a transfer by the Transfer action (its
+    feedback shown per hop), print it, stop; then a video and a plot of its result bag."""
     from ros_difftransfer.tasks import get_task
 
     task = get_task("close_grill")
     print(f"Diff-Transfer on {task.name} to its default target: {task.description}", flush=True)
+    ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0, budget=0,
+                            source=None, out=args.out, json=False, via_ros=not args.in_process, timeout=1800.0)
     if args.in_process:
-        ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0,
-                                budget=0, source=None, out=args.out, json=False, via_ros=False, timeout=0)
-        return cmd_transfer(ns)
-    from ros_difftransfer.nodes.client import transfer_via_ros
-    from ros_difftransfer.nodes.supervisor import start
+        out = _transfer(ns)
+    else:
+        from ros_difftransfer.nodes.supervisor import start
 
-    with start(ready_timeout=None) as nodes:
-        print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by service", flush=True)
-        out = transfer_via_ros(task.name, list(task.hard_target), "diff-transfer", 0, 0, "", timeout=1800.0)
+        with start(ready_timeout=None) as nodes:
+            print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by the Transfer action",
+                  flush=True)
+            out = _transfer(ns)
     _print_result(out)
+    if out.get("bag"):
+        _pictures(Path(out["bag"]))
     return 0 if out["success"] else 1
+
+
+def _pictures(bag: Path) -> None:
+    """A video (MP4: a GIF of a whole replay is 20 times larger) and a plot of a result bag next to
+    it, their paths printed; a one-line note instead of the video where this machine cannot render."""
+    from ros_difftransfer.plot import plot_bag
+    from ros_difftransfer.render import RenderError, render_bag
+
+    try:
+        print(f"  video      {render_bag(bag, bag.with_name(bag.name + '.mp4'))}", flush=True)
+    except RenderError as exc:
+        print(f"  video      not made: {exc}", flush=True)
+    print(f"  plot       {plot_bag(bag)}", flush=True)
 
 
 def cmd_up(args: argparse.Namespace) -> int:
     from ros_difftransfer.nodes.supervisor import up
 
-    return up(args.nodes or None, args.params_file)
+    files = [str(p.resolve()) for p in args.task_files]
+    ros_args = ["-p", "task_files:=[" + ", ".join(repr(f) for f in files) + "]"] if files else []
+    return up(args.nodes or None, args.params_file, ros_args=ros_args)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -151,10 +210,27 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
     return 0 if out.get("success", True) else 1
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from ros_difftransfer.render import default_render_path, render_bag
+
+    out = render_bag(args.bag, args.out or default_render_path(args.bag), width=args.width, height=args.height,
+                     fps=args.fps, frame=args.frame)
+    print(out)
+    return 0
+
+
+def cmd_plot_bag(args: argparse.Namespace) -> int:
+    from ros_difftransfer.plot import plot_bag
+
+    print(plot_bag(args.bag, args.out))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from ros_difftransfer import benchmark
 
-    return benchmark.main(args.what, args.tasks or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
+    names = (args.tasks or []) + [t.name for t in args.loaded_tasks]
+    return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods))
 
 
@@ -173,15 +249,18 @@ def build_parser() -> argparse.ArgumentParser:
     node_keys = ", ".join(n.key for n in LAUNCHED)
 
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
-    s.add_argument("--task", required=True, choices=TASK_NAMES)
-    s.add_argument("--delta", required=True, nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
-                   help="object base pose change: metres and radians")
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", choices=TASK_NAMES)
+    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
+                       help="a task YAML file (README: Your own task): transfer that task")
+    s.add_argument("--delta", nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
+                   help="object base pose change: metres and radians (default: the task's hard target)")
     s.add_argument("--method", default="diff-transfer", choices=METHODS)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops (0: default)")
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
     s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
-    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--json", action="store_true", help="print one JSON object (and no progress)")
     s.add_argument("--via-ros", action="store_true", help="send the request to running nodes (difftransfer up)")
     s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
     s.set_defaults(fn=cmd_transfer)
@@ -190,16 +269,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("bag", type=Path)
     s.add_argument("--json", action="store_true")
     s.add_argument("--solver-iterations", type=int, default=None, help="override the MJCF's solver iterations")
+    _task_files_option(s)
     s.set_defaults(fn=cmd_verify)
 
     s = sub.add_parser("demos", help="regenerate the source demonstrations under bags/")
     s.add_argument("--task", action="append", choices=TASK_NAMES)
     s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
+    _task_files_option(s, "also make the demonstration of the task in this YAML file")
     s.set_defaults(fn=cmd_demos)
 
     s = sub.add_parser("up", help=f"start the {node_keys} nodes; Ctrl-C stops them")
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
+    _task_files_option(s, "a task YAML file for the nodes to load (their task_files parameter)")
     s.set_defaults(fn=cmd_up)
 
     s = sub.add_parser("graph", help="list the ROS graph: nodes, topics, services, actions")
@@ -234,13 +316,52 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--methods", nargs="*", choices=METHODS, default=list(METHODS))
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (methods; default: cores / 2)")
     s.add_argument("--out", default=None, help="JSON lines of every run (methods)")
+    _task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
+
+    s = sub.add_parser("render", help="video (.mp4, .gif) or frame (.png) of a result bag's source and final replays")
+    s.add_argument("bag", type=Path)
+    s.add_argument("--out", type=Path, default=None, help="FILE.mp4, FILE.gif or FILE.png (default: <bag>.gif)")
+    s.add_argument("--width", type=int, default=320, help="pixels per panel (even)")
+    s.add_argument("--height", type=int, default=240, help="pixels (even)")
+    s.add_argument("--fps", type=float, default=25.0, help="video frames per second of replay time")
+    s.add_argument("--frame", type=int, default=None, help="the control step a .png shows (default: the last)")
+    _task_files_option(s)
+    s.set_defaults(fn=cmd_render)
+
+    s = sub.add_parser("plot", help="plots of a result bag (PNG): `plot BAG`, or `plot KIND ...`")
+    kinds = s.add_subparsers(dest="plot_kind", required=True, parser_class=_Parser, metavar="KIND")
+    b = kinds.add_parser(PLOT_DEFAULT, help="object joint over time, the path of sub-tasks, per-hop loss and "
+                                            "iterations (what `plot BAG` does)")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--out", type=Path, default=None, help="FILE.png (default: <bag>_plot.png)")
+    _task_files_option(b)
+    b.set_defaults(fn=cmd_plot_bag)
+    p.plot_kinds = kinds  # type: ignore[attr-defined]  # parse_args puts PLOT_DEFAULT before a bag
     return p
+
+
+def _task_files_option(s: argparse.ArgumentParser, text: str = "a task YAML file whose task the bag is of") -> None:
+    s.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[], help=text)
+
+
+def parse_args(argv: list[str] | None, parser: argparse.ArgumentParser | None = None) -> argparse.Namespace:
+    """Parse the command line; `plot BAG` means `plot bag BAG`, so that `plot KIND ...` can name other
+    plots (a subparser of `plot`) beside it."""
+    parser = parser or build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    if words and words[0] == "plot" and (len(words) == 1 or words[1] not in parser.plot_kinds.choices  # type: ignore[attr-defined]
+                                         and words[1] not in ("-h", "--help")):
+        words.insert(1, PLOT_DEFAULT)
+    return parser.parse_args(words)
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        args = parse_args(argv)
+        from ros_difftransfer.tasks import register_task_files
+
+        args.loaded_tasks = register_task_files(getattr(args, "task_files", None) or [])
         return int(args.fn(args))
     except UserError as e:
         print(str(e), file=sys.stderr)

@@ -39,6 +39,7 @@ def test_direct_transfer_json_bag_and_verify(tmp_path: Path) -> None:
     out = run_cli("transfer", "--task", "open_door", "--delta", "0.02", "-0.02", "0", "0", "0", "0.1",
                   "--method", "direct", "--json", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
+    assert "hop " not in out.stderr  # --json is quiet: no progress
     result = json.loads(out.stdout)
     for key in ("task", "method", "delta_target", "success", "iterations", "distance", "distance_unit", "wall_s",
                 "bag", "subtasks", "path"):
@@ -64,3 +65,98 @@ def test_verify_refuses_a_missing_bag(tmp_path: Path) -> None:
     out = run_cli("verify", str(tmp_path / "nope"), timeout=120)
     assert out.returncode != 0
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- progress, task files, render, plot
+
+from ros_difftransfer import cli  # noqa: E402
+from ros_difftransfer.tasks import get_task  # noqa: E402
+
+
+class _FakeRun:
+    """Stands in for run_transfer: reports two hops through on_hop, records what it was asked."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, list[float]]] = []
+
+    def __call__(self, task, delta, *, on_hop=None, **_kwargs):
+        from types import SimpleNamespace
+
+        from ros_difftransfer.bags import HopRecord
+
+        self.calls.append((task, list(delta)))
+        for i in range(2):
+            on_hop(HopRecord(hop_index=i, delta=delta, iterations=3, loss=0.1, distance=0.5, accepted=True,
+                             q_value=0.0))
+        json_out = {"task": task, "method": "diff-transfer", "seed": 0, "delta_target": list(delta), "success": True,
+                    "reason": "reached target", "distance": 0.5, "distance_unit": "deg", "iterations": 6,
+                    "subtasks": 2, "path": [], "wall_s": 0.1, "bag": "none"}
+        return SimpleNamespace(to_json=lambda: json_out)
+
+
+@pytest.fixture()
+def fake_run(monkeypatch: pytest.MonkeyPatch) -> _FakeRun:
+    import ros_difftransfer.run
+
+    fake = _FakeRun()
+    monkeypatch.setattr(ros_difftransfer.run, "run_transfer", fake)
+    return fake
+
+
+def test_transfer_shows_a_line_per_hop_on_stderr_and_none_with_json(fake_run, capsys) -> None:
+    assert cli.main(["transfer", "--task", "open_door"]) == 0
+    out = capsys.readouterr()
+    hops = [line for line in out.err.splitlines() if line.startswith("hop ")]
+    assert len(hops) == 2 and "6/1500 of budget" in hops[1] and "task open_door" in out.out
+    assert fake_run.calls[0][1] == list(get_task("open_door").hard_target)  # no --delta: the task's hard target
+    assert cli.main(["transfer", "--task", "open_door", "--json"]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and json.loads(out.out)["task"] == "open_door"
+
+
+def test_transfer_of_a_task_file_and_a_bad_one(fake_run, tmp_path: Path, capsys, monkeypatch) -> None:
+    import shutil
+
+    import yaml
+
+    from ros_difftransfer import tasks
+
+    monkeypatch.setattr(tasks, "TASKS", dict(tasks.TASKS))
+    for f in tasks.ASSETS_DIR.glob("*.xml"):
+        shutil.copy(f, tmp_path / f.name)
+    doc = yaml.safe_load((tasks.ASSETS_DIR / "open_door.yaml").read_text())
+    good = tmp_path / "my_door.yaml"
+    good.write_text(yaml.safe_dump({**doc, "name": "my_door"}))
+    assert cli.main(["transfer", "--task-file", str(good), "--json"]) == 0
+    assert fake_run.calls[-1][0] == "my_door"
+    capsys.readouterr()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**doc, "name": "bad", "success_threshold": "five"}))
+    assert cli.main(["transfer", "--task-file", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "field 'success_threshold'" in err[0]
+
+
+def test_plot_bag_is_the_default_plot_and_other_kinds_are_siblings(tmp_path: Path) -> None:
+    parser = cli.build_parser()
+    assert cli.parse_args(["plot", "some_bag"], parser).plot_kind == "bag"
+    assert cli.parse_args(["plot", "bag", "some_bag"], parser).bag == Path("some_bag")
+    other = parser.plot_kinds.add_parser("landscape")
+    other.add_argument("checkpoint")
+    args = cli.parse_args(["plot", "landscape", "q.pt"], parser)
+    assert args.plot_kind == "landscape" and args.checkpoint == "q.pt"
+
+
+def test_render_and_plot_commands(tmp_path: Path, capsys, monkeypatch) -> None:
+    from viz_support import short_result_bag
+
+    bag = short_result_bag(tmp_path / "run")
+    assert cli.main(["render", str(bag), "--out", str(tmp_path / "f.png"), "--width", "64", "--height", "48"]) == 0
+    assert cli.main(["plot", str(bag), "--out", str(tmp_path / "p.png")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out == [str(tmp_path / "f.png"), str(tmp_path / "p.png")]
+    assert (tmp_path / "f.png").is_file() and (tmp_path / "p.png").is_file()
+    monkeypatch.setenv("MUJOCO_GL", "wgl")
+    assert cli.main(["render", str(bag), "--out", str(tmp_path / "g.gif")]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot render" in err[0] and not (tmp_path / "g.gif").exists()
