@@ -179,3 +179,12 @@ def test_a_yaml_copy_of_open_door_transfers_exactly_like_the_builtin(tmp_path, m
     assert ours.iterations == theirs.iterations == 3
     np.testing.assert_array_equal(ours.actions, theirs.actions)
     assert ours.loss == theirs.loss and ours.distance == theirs.distance
+
+
+def test_the_readme_example_task_loads_and_its_demonstration_succeeds() -> None:
+    from ros_difftransfer.demos import make_demo
+    from ros_difftransfer.verify import replay
+
+    task = load_task_file(ASSETS_DIR.parent / "examples" / "half_close_grill.yaml")
+    assert task.scene_path.resolve() == (ASSETS_DIR / "close_grill.xml").resolve() and task.goal == 30.0
+    assert replay(task, make_demo(task), np.zeros(6)).success
