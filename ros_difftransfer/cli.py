@@ -56,7 +56,7 @@ def _task_of(args: argparse.Namespace) -> str:
     return args.task or args.loaded_tasks[-1].name
 
 
-def _planner_budget(timeout: float = 5.0) -> int | None:
+def _planner_budget(timeout: float = 3.0) -> int | None:
     """The running planner's `budget` parameter (its iterations per run), None when it does not answer."""
     from rcl_interfaces.srv import GetParameters
 
