@@ -384,6 +384,9 @@ def get_task(name: str) -> Task:
     try:
         return TASKS[name]
     except KeyError:
+        if name in BUILTIN_TASKS:
+            raise FileNotFoundError(f"task {name!r} has no task file {ASSETS_DIR / (name + '.yaml')}: this "
+                                    "installation lacks the source tree's assets/ directory") from None
         raise ValueError(f"unknown task {name!r}: choose one of {', '.join(TASKS)} "
                          "(or load your own with --task-file)") from None
 
@@ -408,10 +411,15 @@ def validate_delta(task: Task, delta: object) -> np.ndarray:
 
 
 def _load_builtin() -> tuple[str, ...]:
-    """Register the built-in tasks from assets/ (their scenes are in ASSETS_DIR); their names."""
+    """Register the built-in tasks from assets/ (their scenes are in ASSETS_DIR); their names.
+
+    A task file missing from ASSETS_DIR is left out rather than failing the import: the Python
+    package alone (as colcon installs it, without the source tree's assets/) still imports and
+    its nodes start, and get_task names the missing file on first use."""
     for name in BUILTIN_TASKS:
         path = ASSETS_DIR / f"{name}.yaml"
-        register(_parse_task(_read_yaml(path), path, None))
+        if path.is_file():
+            register(_parse_task(_read_yaml(path), path, None))
     return BUILTIN_TASKS
 
 

@@ -188,3 +188,12 @@ def test_the_readme_example_task_loads_and_its_demonstration_succeeds() -> None:
     task = load_task_file(ASSETS_DIR.parent / "examples" / "half_close_grill.yaml")
     assert task.scene_path.resolve() == (ASSETS_DIR / "close_grill.xml").resolve() and task.goal == 30.0
     assert replay(task, make_demo(task), np.zeros(6)).success
+
+
+def test_without_its_assets_the_package_imports_and_names_the_missing_file(tmp_path, monkeypatch) -> None:
+    """As colcon installs the Python package alone: the import works, get_task says what is missing."""
+    monkeypatch.setattr(tasks_module, "ASSETS_DIR", tmp_path)
+    monkeypatch.setattr(tasks_module, "TASKS", {})
+    assert tasks_module._load_builtin() == TASK_NAMES and tasks_module.TASKS == {}
+    with pytest.raises(FileNotFoundError, match="close_grill.yaml"):
+        get_task("close_grill")
