@@ -5,29 +5,22 @@
   on the small Δs of the tests.
 - `nodes`: per-iteration cost of transfer_step through the nodes against in-process, and the
   nodes' start-up time (`difftransfer up`'s).
-- `methods`: tasks x seeds x {diff-transfer, direct, linear, lambda0} on the default hard
-  targets: success rate, N̄ ± σ, d̄ ± σ, wall time; each run's JSON line to a file.
+
+The methods' comparison on held-out targets is ``difftransfer bench paper`` (ros_difftransfer.protocol).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.progress import RunsProgress, iterate
+from ros_difftransfer.progress import iterate
 from ros_difftransfer.tasks import DEG, get_task
 
 SMALL_DELTA = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)
-PAPER_TABLE1 = {  # Diff-Transfer's N̄ and d̄ in the paper's Table 1
-    "change_clock": (55.6, 3.72), "close_grill": (66.4, 1.80), "open_door": (57.8, 0.64), "open_drawer": (123.8, 0.06),
-}
 
 
 def _timed(fn: Any, *args: Any) -> tuple[float, Any]:
@@ -120,90 +113,13 @@ def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]
     return row
 
 
-def _one_run(job: tuple[str, str, int, int]) -> dict[str, Any]:
-    from ros_difftransfer.path_search import PathSearchConfig
-    from ros_difftransfer.run import run_transfer
-
-    name, method, seed, budget = job
-    task = get_task(name)
-    cfg = PathSearchConfig(budget=budget) if budget else None
-    r = run_transfer(name, task.hard_target, method=method, seed=seed, config=cfg, write_bag=False)
-    out = r.to_json()
-    out.pop("params", None)
-    return out
-
-
-def bench_methods(names: list[str], seeds: int, methods: tuple[str, ...], jobs: int, out: Path,
-                  budget: int = 0) -> list[dict[str, Any]]:
-    """Every (task, method, seed) run on the hard targets, `jobs` processes at a time.
-
-    Each run's JSON line is appended to `out` as it finishes; runs already in `out` are kept and
-    not run again, so a table interrupted by a time limit resumes where it stopped."""
-    done = read_runs(out) if out.exists() else []
-    have = {(r["task"], r["method"], r["seed"]) for r in done}
-    work = [(n, m, s, budget) for m in methods for n in names for s in range(seeds) if (n, m, s) not in have]
-    results = [r for r in done if r["task"] in names and r["method"] in methods and r["seed"] < seeds]
-    if results:
-        print(f"{len(results)} runs already in {out}; {len(work)} to run", flush=True)
-    # One run per task first, in parallel: its compiles fill the persistent JAX cache, so the
-    # other processes load the executables instead of all compiling the same task at once.
-    # Direct runs are the short ones, so they do this and come last otherwise.
-    first: dict[str, tuple[str, str, int, int]] = {}
-    for w in sorted(work, key=lambda w: w[1] != "direct"):
-        first.setdefault(w[0], w)
-    rest = sorted((w for w in work if w not in first.values()), key=lambda w: w[1] == "direct")
-    phases = [list(first.values()), rest]
-    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh, \
-            RunsProgress(len(work), "bench methods", file=sys.stdout) as progress:
-        for phase in phases:
-            for fut in as_completed([pool.submit(_one_run, w) for w in phase]):
-                r = fut.result()
-                fh.write(json.dumps(r) + "\n")
-                fh.flush()
-                results.append(r)
-                progress.write(f"{r['task']:13s} {r['method']:13s} seed {r['seed']}: success {r['success']}  "
-                               f"N {r['iterations']}  d {r['distance']:.3g} {r['distance_unit']}  {r['wall_s']:.0f} s")
-                progress.advance()
-    return results
-
-
-def read_runs(path: Path) -> list[dict[str, Any]]:
-    """The runs of a `bench methods` JSON-lines file; a torn last line (a killed run) is skipped."""
-    runs = []
-    for line in path.read_text().splitlines():
-        try:
-            runs.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return runs
-
-
-def format_table(results: list[dict[str, Any]]) -> str:
-    """Success rate, N̄ ± σ and d̄ ± σ per task and method, with the paper's Table 1 beside."""
-    lines = [f"{'task':13s} {'method':13s} {'success':>8s} {'N mean±sd':>14s} {'d mean±sd':>18s} {'wall s':>8s}  paper N/d"]
-    keys = sorted({(r["task"], r["method"]) for r in results})
-    for task, method in keys:
-        rs = [r for r in results if r["task"] == task and r["method"] == method]
-        n = np.array([r["iterations"] for r in rs], float)
-        d = np.array([r["distance"] for r in rs], float)
-        ok = sum(r["success"] for r in rs)
-        paper = PAPER_TABLE1[task] if method == "diff-transfer" else ("", "")
-        lines.append(f"{task:13s} {method:13s} {ok:>3d}/{len(rs):<4d} {n.mean():7.1f}±{n.std():<6.1f} "
-                     f"{d.mean():9.3g}±{d.std():<8.2g} {np.mean([r['wall_s'] for r in rs]):8.1f}  {paper[0]} {paper[1]}")
-    return "\n".join(lines)
-
-
 def main(what: str, names: list[str], seeds: int = 5, jobs: int | None = None, out: str | None = None,
-         methods: tuple[str, ...] = ("diff-transfer", "direct", "linear", "lambda0")) -> int:
+         methods: tuple[str, ...] = ()) -> int:
+    """``difftransfer bench core|nodes`` (``bench paper`` is ros_difftransfer.protocol)."""
     if what == "core":
         bench_core(names)
         return 0
     if what == "nodes":
         bench_nodes(names[0] if len(names) == 1 else "open_door")
         return 0
-    jobs = jobs or max(1, (os.cpu_count() or 2) // 2)
-    path = Path(out or "bench_methods.jsonl")
-    results = bench_methods(names, seeds, methods, jobs, path)
-    print(format_table(results))
-    print(f"runs written to {path}")
-    return 0
+    raise ValueError(f"unknown benchmark {what!r}: choose core, nodes or paper")

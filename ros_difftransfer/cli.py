@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
@@ -230,6 +231,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from ros_difftransfer import benchmark
 
     names = (args.tasks or []) + [t.name for t in args.loaded_tasks]
+    if args.what == "paper":
+        from ros_difftransfer import protocol
+        from ros_difftransfer.methods import method_names
+
+        page = protocol.bench_paper(names or list(TASK_NAMES), args.methods or list(method_names()),
+                                    jobs=args.jobs or max(1, (os.cpu_count() or 2) // 2),
+                                    out=Path(args.out) if args.out else protocol.RUNS_FILE, n_targets=args.targets,
+                                    seeds=args.seeds, limit=args.limit, render_only=args.render_only)
+        print(f"wrote {page}")
+        return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods))
 
@@ -310,12 +321,16 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "methods"))
+    s.add_argument("what", choices=("core", "nodes", "paper"),
+                   help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
-    s.add_argument("--seeds", type=int, default=5)
-    s.add_argument("--methods", nargs="*", choices=method_names(), default=["diff-transfer", "direct", "linear", "lambda0"])
-    s.add_argument("--jobs", type=int, default=None, help="parallel processes (methods; default: cores / 2)")
-    s.add_argument("--out", default=None, help="JSON lines of every run (methods)")
+    s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
+    s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all)")
+    s.add_argument("--jobs", type=int, default=None, help="parallel processes (paper; default: cores / 2)")
+    s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
+    s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
+    s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
+    s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl)")
     _task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
 

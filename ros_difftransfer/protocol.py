@@ -1,0 +1,200 @@
+"""The paper's experiments on held-out targets: ``difftransfer bench paper``.
+
+For each task a fixed, seeded set of `N_TARGETS` targets drawn uniformly over the task's bounds
+in (x, y, yaw) — RLBench's variations, z, roll and pitch held at 0 — plus the task's default
+hard target. Every registered method runs on every target (`SEEDS` seeds for the stochastic
+ones, one for the deterministic), is judged by the C-engine replay (``run.run_transfer``), and
+is appended as one JSON line to a results file that is committed; a run already in the file is
+not run again, so an interrupted protocol resumes where it stopped. ``ros_difftransfer.report``
+renders the tables from that file.
+
+Each line records what its numbers depend on: the commit, the machine (host, cores, JAX backend
+and device) and the XLA CPU thread count. MJX on the CPU sums in an order that depends on the
+thread count, so a seed reproduces its run exactly only on a machine with the same count.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.tasks import Task, get_task
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "results"
+RUNS_FILE = RESULTS / "paper_runs.jsonl"
+N_TARGETS = 20
+TARGET_SEED = 0
+SEEDS = 5
+#: Methods run one after another on the same target and seed, in one worker, so their wall
+#: times are measured under the same load: the default beside its sampling peers.
+GROUPS: tuple[tuple[str, ...], ...] = (
+    ("diff-transfer", "cem", "mppi"),
+    ("direct",),
+    ("diff-transfer-paper", "lambda0", "linear"),
+)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One held-out target: its task, id (``t00`` ... or ``hard``) and Δs."""
+
+    task: str
+    id: str
+    delta: tuple[float, ...]
+
+
+def held_out_targets(task: Task, n: int = N_TARGETS, seed: int = TARGET_SEED) -> list[Target]:
+    """`n` targets uniform over the task's (x, y, yaw) bounds from `seed`, then the hard target."""
+    low, high = task.bounds
+    rng = np.random.default_rng([seed, sum(map(ord, task.name))])
+    out = []
+    for i in range(n):
+        delta = np.zeros(6)
+        for k in (0, 1, 5):
+            delta[k] = rng.uniform(low[k], high[k])
+        out.append(Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta)))
+    out.append(Target(task.name, "hard", tuple(float(v) for v in task.hard_target)))
+    return out
+
+
+@dataclass(frozen=True)
+class Job:
+    """The runs one worker makes in a row: `methods` on one target with one seed."""
+
+    target: Target
+    methods: tuple[str, ...]
+    seed: int
+
+
+def plan(tasks: Sequence[str], methods: Sequence[str], done: set[tuple[str, str, str, int]],
+         n_targets: int = N_TARGETS, seeds: int = SEEDS) -> list[Job]:
+    """The jobs still to run, most important first: group by group (GROUPS), seed by seed, each
+    seed over every task's targets, so a partial protocol covers every target evenly."""
+    from ros_difftransfer.methods import get_method
+
+    known = [m for group in GROUPS for m in group]
+    groups = [tuple(m for m in group if m in methods) for group in GROUPS]
+    groups += [(m,) for m in methods if m not in known]
+    targets = {name: held_out_targets(get_task(name), n_targets) for name in tasks}
+    jobs = []
+    for group in filter(None, groups):
+        for seed in range(seeds):
+            for i in range(n_targets + 1):
+                for name in tasks:
+                    target = targets[name][i]
+                    todo = tuple(m for m in group if (get_method(m).stochastic or seed == 0)
+                                 and (name, target.id, m, seed) not in done)
+                    if todo:
+                        jobs.append(Job(target, todo, seed))
+    return jobs
+
+
+def machine() -> dict[str, Any]:
+    """What a run's numbers depend on besides its seed: host, cores, JAX backend and device."""
+    import jax
+
+    device = jax.devices()[0]
+    return {"host": platform.node(), "cpus": os.cpu_count(), "backend": jax.default_backend(),
+            "device": getattr(device, "device_kind", str(device)), "jax": jax.__version__,
+            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+
+
+def commit() -> str:
+    """The checkout's commit (with ``+dirty`` when it has uncommitted changes), or ``unknown``."""
+    try:
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
+def run_job(job: Job, revision: str) -> list[dict[str, Any]]:
+    """Run a job's methods on its target and seed; one record each (the JSON line of the file)."""
+    from ros_difftransfer.run import run_transfer
+
+    info = machine()
+    out = []
+    for method in job.methods:
+        r = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed, write_bag=False).to_json()
+        r.pop("params", None)
+        r.pop("bag", None)
+        out.append({"target": job.target.id, **r, "machine": info, "commit": revision,
+                    "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
+    return out
+
+
+def read_runs(path: Path = RUNS_FILE) -> list[dict[str, Any]]:
+    """The runs of a results file; a torn last line (a killed writer) is skipped."""
+    if not path.exists():
+        return []
+    runs = []
+    for line in path.read_text().splitlines():
+        try:
+            runs.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return runs
+
+
+def run_key(r: dict[str, Any]) -> tuple[str, str, str, int]:
+    return r["task"], r["target"], r["method"], int(r["seed"])
+
+
+def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, out: Path = RUNS_FILE,
+                 n_targets: int = N_TARGETS, seeds: int = SEEDS, limit: int | None = None,
+                 echo: Any = None) -> int:
+    """Run what the results file lacks, `jobs` worker processes at a time; returns the runs made.
+
+    Every record is appended (and flushed) as soon as its job ends, so a killed protocol loses at
+    most the jobs in flight. `limit` caps the number of jobs (a time-boxed slice)."""
+    done = {run_key(r) for r in read_runs(out)}
+    work = plan(tasks, methods, done, n_targets, seeds)[:limit]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    revision = commit()
+    say = echo or (lambda text: print(text, flush=True))
+    say(f"{len(done)} runs in {out}; {len(work)} jobs to run with {jobs} workers (commit {revision})")
+    made = 0
+    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh:
+        futures = {pool.submit(run_job, job, revision): job for job in work}
+        for fut in as_completed(futures):
+            for r in fut.result():
+                fh.write(json.dumps(r) + "\n")
+                fh.flush()
+                made += 1
+                say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
+                    f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
+                    f"{r['distance_unit']}  {r['wall_s']:.1f} s")
+    return made
+
+
+def iter_targets(tasks: Iterable[str], n_targets: int = N_TARGETS) -> Iterator[Target]:
+    for name in tasks:
+        yield from held_out_targets(get_task(name), n_targets)
+
+
+def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, out: Path = RUNS_FILE,
+                n_targets: int = N_TARGETS, seeds: int = SEEDS, limit: int | None = None,
+                render_only: bool = False) -> Path:
+    """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
+    (next to the runs file) from every run in the file; returns the page's path."""
+    from ros_difftransfer import report
+
+    if not render_only:
+        run_protocol(tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit)
+    page = out.parent / "README.md"
+    page.write_text(report.render(read_runs(out), n_targets=n_targets, seeds=seeds))
+    return page

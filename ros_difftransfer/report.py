@@ -1,0 +1,293 @@
+"""results/README.md from the protocol's runs: the paper's two tables, the sampling peers, when
+the path search pays, and every target — each number computed here from the committed file.
+
+Means and standard deviations (population σ) are given over the successful runs and over all
+runs, each labelled; a cell with no run reads "–". Pure Python and NumPy: a test renders a small
+committed fixture and compares the text exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+Run = dict[str, Any]
+
+TASK_ORDER = ("close_grill", "change_clock", "open_door", "open_drawer")
+TASK_LABEL = {"close_grill": "Close Grill", "change_clock": "Change Clock", "open_door": "Open Door",
+              "open_drawer": "Open Drawer"}
+LABEL = {"diff-transfer": "Diff-Transfer (default)", "diff-transfer-paper": "Diff-Transfer (paper's Alg. 2)",
+         "lambda0": "λ_t = 0", "linear": "Linear Interpolation", "direct": "Direct Transfer", "maml": "MAML",
+         "dmp": "DMP", "cem": "CEM", "mppi": "MPPI"}
+#: The paper's Table 1: Diff-Transfer (N̄, σ_N, d̄, σ_d); MAML and DMG (d, success); Direct (N, d, success).
+PAPER_T1 = {
+    "change_clock": {"diff": ("55.6", "61.1", "3.72", "1.38"), "maml": ("10.27", False), "dmp": ("27.46", False),
+                     "direct": ("1000+", "19.66", False)},
+    "close_grill": {"diff": ("66.4", "11.5", "1.80", "0.55"), "maml": ("18.54", False), "dmp": ("56.71", False),
+                    "direct": ("1000+", "8.53", False)},
+    "open_door": {"diff": ("57.8", "38.2", "0.64", "0.43"), "maml": ("9.20", False), "dmp": ("41.91", False),
+                  "direct": ("255", "1.40", True)},
+    "open_drawer": {"diff": ("123.8", "103.9", "0.06", "0.00"), "maml": ("0.08", False), "dmp": ("0.18", False),
+                    "direct": ("1000+", "0.12", False)},
+}
+#: The paper's Table 2: λ_t = 0 (N̄, σ_N, d̄, σ_d) and Linear Interpolation (N, success, d).
+PAPER_T2 = {
+    "change_clock": {"lambda0": ("51.0", "28.7", "3.23", "1.70"), "linear": ("68.0", True, "5.43")},
+    "close_grill": {"lambda0": ("96.6", "28.4", "2.45", "0.55"), "linear": ("157.0", True, "3.36")},
+    "open_door": {"lambda0": ("185.4", "118.3", "2.78", "2.16"), "linear": ("113.0", True, "4.11")},
+    "open_drawer": {"lambda0": ("527.0", "712.0", "0.06", "0.00"), "linear": ("309.0", False, "0.38")},
+}
+
+
+def _ms(values: Sequence[float], digits: int = 1) -> str:
+    """``mean ± σ`` of `values` (– when empty)."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return "–"
+    return f"{v.mean():.{digits}f} ± {v.std():.{digits}f}"
+
+
+def _d(values: Sequence[float], unit: str) -> str:
+    v = np.asarray([x for x in values if math.isfinite(x)], float)
+    if v.size == 0:
+        return "–"
+    digits = 2 if unit == "deg" else 4
+    return f"{v.mean():.{digits}f} ± {v.std():.{digits}f} {'°' if unit == 'deg' else 'm'}"
+
+
+def _mean(values: Iterable[float], fmt: str = "{:.1f}") -> str:
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return fmt.format(float(np.mean(v))) if v else "–"
+
+
+def _tick(ok: bool) -> str:
+    return "✓" if ok else "×"
+
+
+def _steps(r: Run) -> int:
+    return int(r["cost"]["forward_steps"]) + int(r["cost"]["backward_steps"])
+
+
+class Runs:
+    """The runs of a protocol, indexed by task and method."""
+
+    def __init__(self, runs: Iterable[Run]) -> None:
+        self.all = list(runs)
+        self.by: dict[tuple[str, str], list[Run]] = defaultdict(list)
+        for r in self.all:
+            self.by[r["task"], r["method"]].append(r)
+        self.tasks = [t for t in TASK_ORDER if any(r["task"] == t for r in self.all)]
+
+    def get(self, task: str, method: str, where: Callable[[Run], bool] | None = None) -> list[Run]:
+        return [r for r in self.by.get((task, method), []) if where is None or where(r)]
+
+    def unit(self, task: str) -> str:
+        return next((r["distance_unit"] for r in self.all if r["task"] == task), "deg")
+
+    def zero_gradient_targets(self, task: str) -> set[str]:
+        """Targets where Direct Transfer's first gradient is exactly zero (the source never touches
+        the moved object): it stops at its first iteration."""
+        return {r["target"] for r in self.get(task, "direct") if r["reason"] == "zero gradient"
+                and r["iterations"] <= 1}
+
+
+def _row_stats(runs: list[Run], unit: str) -> list[str]:
+    ok = [r for r in runs if r["success"]]
+    if not runs:
+        return ["–"] * 5
+    n_ok = [r["iterations"] for r in ok]
+    return [f"{len(ok)}/{len(runs)}", _ms(n_ok), _d([r["distance"] for r in ok], unit),
+            _ms([r["iterations"] for r in runs]), _d([r["distance"] for r in runs], unit)]
+
+
+def _table(head: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
+    out += ["| " + " | ".join(row) + " |" for row in rows]
+    return out + [""]
+
+
+STATS_HEAD = ["success", "N̄ ± σ (successes)", "d̄ ± σ (successes)", "N̄ ± σ (all runs)", "d̄ ± σ (all runs)"]
+
+
+def _paper_t1(task: str, method: str) -> str:
+    p = PAPER_T1[task]
+    if method in ("diff-transfer", "diff-transfer-paper"):
+        n, sn, d, sd = p["diff"]
+        return f"N̄ {n} ± {sn}, d̄ {d} ± {sd}, 5/5"
+    if method in ("maml", "dmp"):
+        d, ok = p[method]
+        return f"d {d}, {_tick(ok)}"
+    if method == "direct":
+        n, d, ok = p["direct"]
+        return f"N {n}, d {d}, {_tick(ok)}"
+    return ""
+
+
+def _paper_t2(task: str, method: str) -> str:
+    if method == "diff-transfer-paper":
+        return _paper_t1(task, method)
+    p = PAPER_T2[task][method]
+    if method == "lambda0":
+        return f"N̄ {p[0]} ± {p[1]}, d̄ {p[2]} ± {p[3]}, 5/5"
+    return f"N {p[0]}, d {p[2]}, {_tick(p[1])}"
+
+
+def method_table(runs: Runs, methods: Sequence[str], paper: Callable[[str, str], str] | None) -> list[str]:
+    """One row per task and method: success, N̄ and d̄ over successes and over all runs, wall time."""
+    head = ["task", "method", *STATS_HEAD, "wall s (mean)"] + (["the paper"] if paper else [])
+    rows = []
+    for task in runs.tasks:
+        for m in methods:
+            rs = runs.get(task, m)
+            if not rs:
+                continue
+            row = [TASK_LABEL[task], LABEL.get(m, m), *_row_stats(rs, runs.unit(task)),
+                   _mean(r["wall_s"] for r in rs)]
+            if m == "maml":
+                row[5] += f" (+ {_mean((r.get('iterations_offline', 0) for r in rs), '{:.0f}')} meta-training)"
+            rows.append(row + ([paper(task, m)] if paper else []))
+    return _table(head, rows)
+
+
+def peers_table(runs: Runs, default: str = "diff-transfer", peers: Sequence[str] = ("cem", "mppi")) -> list[str]:
+    """The default against each sampling peer on the (target, seed) pairs both solved: success,
+    then mean wall time, simulated steps (forward + backward), rollouts, gradient evaluations,
+    batched calls and d of each."""
+    head = ["task", "peer", "default / peer success", "both solved", "wall s: default / peer",
+            "steps: default / peer", "rollouts: default / peer", "gradients: default / peer",
+            "calls: default / peer", "d̄: default / peer", "peer-solved runs the default missed"]
+    rows = []
+    for task in runs.tasks:
+        mine = {(r["target"], r["seed"]): r for r in runs.get(task, default)}
+        for peer in peers:
+            theirs = {(r["target"], r["seed"]): r for r in runs.get(task, peer)}
+            pairs = [k for k in theirs if k in mine]
+            if not pairs:
+                continue
+            both = [k for k in pairs if mine[k]["success"] and theirs[k]["success"]]
+            missed = sorted(f"{t} s{s}" for t, s in pairs if theirs[t, s]["success"] and not mine[t, s]["success"])
+
+            def pair(f: Callable[[Run], float], fmt: str = "{:.1f}") -> str:
+                return f"{_mean((f(mine[k]) for k in both), fmt)} / {_mean((f(theirs[k]) for k in both), fmt)}"
+
+            unit = runs.unit(task)
+            digits = "{:.2f}" if unit == "deg" else "{:.4f}"
+            rows.append([TASK_LABEL[task], LABEL[peer],
+                         f"{sum(mine[k]['success'] for k in pairs)}/{len(pairs)} / "
+                         f"{sum(theirs[k]['success'] for k in pairs)}/{len(pairs)}",
+                         str(len(both)), pair(lambda r: r["wall_s"], "{:.2f}"), pair(_steps, "{:.0f}"),
+                         pair(lambda r: r["cost"]["rollouts"], "{:.0f}"),
+                         pair(lambda r: r["cost"]["gradient_evals"], "{:.0f}"),
+                         pair(lambda r: r["cost"]["batched_calls"], "{:.0f}"), pair(lambda r: r["distance"], digits),
+                         ", ".join(missed) or "none"])
+    return _table(head, rows)
+
+
+def contact_table(runs: Runs, methods: Sequence[str] = ("direct", "diff-transfer", "diff-transfer-paper")) -> list[str]:
+    """The methods split by whether Direct Transfer's first gradient is zero at the target."""
+    head = ["task", "Direct's first gradient", "targets", *[f"{LABEL[m]}: success, N̄ (successes)" for m in methods]]
+    rows = []
+    for task in runs.tasks:
+        zero = runs.zero_gradient_targets(task)
+        known = {r["target"] for r in runs.get(task, "direct")}
+        for label, ids in (("zero (no contact)", zero), ("non-zero (contact)", known - zero)):
+            if not ids:
+                continue
+            cells = []
+            for m in methods:
+                rs = runs.get(task, m, lambda r: r["target"] in ids)
+                ok = [r for r in rs if r["success"]]
+                cells.append(f"{len(ok)}/{len(rs)}, {_mean(r['iterations'] for r in ok)}" if rs else "–")
+            rows.append([TASK_LABEL[task], label, str(len(ids)), *cells])
+    return _table(head, rows)
+
+
+def target_table(runs: Runs, methods: Sequence[str]) -> list[str]:
+    """Every target: its Δs and, per method, successes out of runs and N̄ over the successes."""
+    present = [m for m in methods if any(r["method"] == m for r in runs.all)]
+    head = ["task", "target", "dx, dy [cm], dyaw [°]", *[LABEL.get(m, m) for m in present]]
+    rows = []
+    for task in runs.tasks:
+        ids = sorted({r["target"] for r in runs.all if r["task"] == task}, key=lambda t: (t == "hard", t))
+        for t in ids:
+            delta = next(r["delta_target"] for r in runs.all if r["task"] == task and r["target"] == t)
+            cells = []
+            for m in present:
+                rs = runs.get(task, m, lambda r: r["target"] == t)
+                ok = [r for r in rs if r["success"]]
+                cells.append(f"{len(ok)}/{len(rs)} ({_mean((r['iterations'] for r in ok), '{:.0f}')})" if rs else "–")
+            rows.append([TASK_LABEL[task], t, f"{100 * delta[0]:.1f}, {100 * delta[1]:.1f}, "
+                                              f"{math.degrees(delta[5]):.1f}", *cells])
+    return _table(head, rows)
+
+
+def failures(runs: Runs, method: str = "diff-transfer") -> list[str]:
+    """Every failed run of `method`, with the reason it ended."""
+    bad = [r for r in runs.all if r["method"] == method and not r["success"]]
+    if not bad:
+        return [f"Every run of {LABEL[method]} succeeded.", ""]
+    lines = [f"Failed runs of {LABEL[method]} ({len(bad)}):", ""]
+    lines += [f"- {TASK_LABEL[r['task']]} {r['target']} seed {r['seed']}: {r['reason']}, d {r['distance']:.3g} "
+              f"{r['distance_unit']}, N {r['iterations']}" for r in sorted(bad, key=lambda r: (r["task"], r["target"]))]
+    return lines + [""]
+
+
+def machines(runs: Runs) -> list[str]:
+    seen: dict[tuple[Any, ...], int] = defaultdict(int)
+    for r in runs.all:
+        m = r.get("machine", {})
+        seen[m.get("host"), m.get("cpus"), m.get("backend"), m.get("device"), m.get("jax")] += 1
+    commits = sorted({r.get("commit", "unknown") for r in runs.all})
+    dates = sorted(r.get("date", "") for r in runs.all)
+    lines = ["Machines (host, cores, JAX backend, device, jax; runs):", ""]
+    lines += [f"- {h}, {c} cores, {b}, {d}, jax {j}: {n} runs" for (h, c, b, d, j), n in sorted(seen.items(), key=str)]
+    lines += ["", f"Commits: {', '.join(commits)}. Runs from {dates[0] if dates else '–'} to "
+                  f"{dates[-1] if dates else '–'}; {sum(r['wall_s'] for r in runs.all) / 3600:.1f} h of runs in all.", ""]
+    return lines
+
+
+def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
+    """The whole results/README.md."""
+    r = Runs(runs)
+    t1 = ("diff-transfer", "diff-transfer-paper", "maml", "dmp", "direct")
+    t2 = ("diff-transfer-paper", "lambda0", "linear")
+    every = ("diff-transfer", "diff-transfer-paper", "lambda0", "linear", "direct", "cem", "mppi", "dmp", "maml")
+    lines = [
+        "# Held-out protocol: results",
+        "",
+        "Generated by `difftransfer bench paper` from `paper_runs.jsonl` (one JSON line per run); do not edit.",
+        f"Per task: {n_targets} target{'s' if n_targets != 1 else ''} drawn uniformly over the task's bounds in (x, y, yaw) with a fixed seed, plus "
+        f"the default hard target; stochastic methods with {seeds} seeds, deterministic ones with one. Success and d "
+        "come from the C MuJoCo replay of each run's final actions. N counts optimisation-loop iterations: gradient "
+        "steps, and for the sampling steps and peers each batched call (one generation).",
+        f"{len(r.all)} runs.",
+        "",
+        "## Table 1: Diff-Transfer and the paper's baselines",
+        "",
+        *method_table(r, t1, _paper_t1),
+        "## Table 2: the paper's ablations of its path planning",
+        "",
+        *method_table(r, t2, _paper_t2),
+        "## The default against the sampling peers (same targets and seeds)",
+        "",
+        "Wall time, simulated steps (forward + backward control steps), rollouts, gradient evaluations, batched "
+        "calls and d are means over the (target, seed) pairs that both methods solved; each pair ran back to back "
+        "in one worker, so both saw the same load.",
+        "",
+        *peers_table(r),
+        "## When the path search pays: split by Direct Transfer's first gradient",
+        "",
+        *contact_table(r),
+        *failures(r),
+        "## Every target: successes / runs (N̄ over successes)",
+        "",
+        *target_table(r, every),
+        "## Where these numbers come from",
+        "",
+        *machines(r),
+    ]
+    return "\n".join(lines).rstrip() + "\n"

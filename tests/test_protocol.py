@@ -1,0 +1,59 @@
+"""The held-out protocol: seeded targets over the whole task space, a plan that resumes, records."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+from ros_difftransfer import protocol
+from ros_difftransfer.tasks import TASK_NAMES, get_task
+
+
+def test_targets_are_seeded_uniform_over_the_bounds_plus_the_hard_one() -> None:
+    for name in TASK_NAMES:
+        task = get_task(name)
+        targets = protocol.held_out_targets(task, 20)
+        assert [t.id for t in targets] == [f"t{i:02d}" for i in range(20)] + ["hard"]
+        assert targets == protocol.held_out_targets(task, 20)  # fixed by the seed
+        deltas = np.array([t.delta for t in targets[:-1]])
+        low, high = task.bounds
+        assert np.all(deltas >= low) and np.all(deltas <= high)
+        assert np.all(deltas[:, [2, 3, 4]] == 0) and len(np.unique(deltas[:, 5])) == 20
+        assert targets[-1].delta == tuple(task.hard_target)
+    grill, clock = (protocol.held_out_targets(get_task(n), 3) for n in ("close_grill", "change_clock"))
+    assert grill[0].delta != clock[0].delta  # each task its own draw
+
+
+def test_the_plan_runs_groups_seed_by_seed_and_skips_what_is_done() -> None:
+    jobs = protocol.plan(["open_door"], ["diff-transfer", "cem", "direct"], done=set(), n_targets=2, seeds=2)
+    first = jobs[0]
+    assert first.methods == ("diff-transfer", "cem") and first.seed == 0 and first.target.id == "t00"
+    direct = [j for j in jobs if j.methods == ("direct",)]
+    assert len(direct) == 3 and {j.seed for j in direct} == {0}  # deterministic: one seed
+    assert len([j for j in jobs if "cem" in j.methods]) == 3 * 2
+    done = {("open_door", "t00", "diff-transfer", 0), ("open_door", "t00", "cem", 0)}
+    again = protocol.plan(["open_door"], ["diff-transfer", "cem", "direct"], done=done, n_targets=2, seeds=2)
+    assert len(again) == len(jobs) - 1 and all(not (j.target.id == "t00" and j.seed == 0 and j.methods != ("direct",))
+                                               for j in again)
+
+
+def test_read_runs_skips_a_torn_last_line(tmp_path: Path) -> None:
+    path = tmp_path / "runs.jsonl"
+    path.write_text(json.dumps({"task": "open_door"}) + '\n{"task": "open_do')
+    assert protocol.read_runs(path) == [{"task": "open_door"}]
+    assert protocol.read_runs(tmp_path / "missing.jsonl") == []
+
+
+def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
+    target = protocol.Target("open_door", "t99", (0.03, -0.03, 0.0, 0.0, 0.0, 0.1745))
+    (r,) = protocol.run_job(protocol.Job(target, ("cem",), 0), "abc1234")
+    assert r["target"] == "t99" and r["method"] == "cem" and r["commit"] == "abc1234"
+    assert r["success"] and r["distance"] <= get_task("open_door").success_threshold
+    assert r["machine"]["backend"] == "cpu" and r["machine"]["cpus"] >= 1
+    assert r["cost"]["forward_steps"] == r["cost"]["rollouts"] * get_task("open_door").steps
+    assert "params" not in r and json.loads(json.dumps(r)) == r
+
+
+def test_every_method_of_the_protocol_is_registered() -> None:
+    from ros_difftransfer.methods import method_names
+
+    assert [m for group in protocol.GROUPS for m in group if m not in method_names()] == []

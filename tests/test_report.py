@@ -1,0 +1,27 @@
+"""results/README.md's tables: a small committed fixture renders to the committed text exactly."""
+
+from pathlib import Path
+
+from ros_difftransfer import protocol, report
+
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def test_the_renderer_reproduces_the_committed_fixture() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    assert report.render(runs, n_targets=1, seeds=2) == (FIXTURES / "report_expected.md").read_text()
+
+
+def test_the_numbers_are_the_runs_own() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    text = report.render(runs, n_targets=1, seeds=2)
+    # default on Open Door: N 10 and 15 per target -> 12.5 ± 2.5 over its 4 successes
+    assert "| Open Door | Diff-Transfer (default) | 4/4 | 12.5 ± 2.5 |" in text
+    # CEM solved t00 only: both solved 2 pairs; the default's steps there are 30000 + 3000
+    assert "| Open Door | CEM | 4/4 / 2/4 | 2 | 1.50 / 0.80 | 33000 / 28800 |" in text
+    # the hard target is Direct's zero-gradient target
+    r = report.Runs(runs)
+    assert r.zero_gradient_targets("open_door") == {"hard"}
+    assert "Every run of Diff-Transfer (default) succeeded." in text
+    failed = [dict(x, success=False, reason="budget exhausted") if x["method"] == "diff-transfer" else x for x in runs]
+    assert "Failed runs of Diff-Transfer (default) (5):" in report.render(failed)
