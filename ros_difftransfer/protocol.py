@@ -122,10 +122,34 @@ def commit() -> str:
     return head + ("+dirty" if dirty else "")
 
 
+_WARM: set[str] = set()
+
+
+def warm(task: str) -> None:
+    """Compile (or load from the JAX cache) every simulator function the methods call on `task`,
+    once per worker process, so no run's wall time holds a compile."""
+    if task in _WARM:
+        return
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.sim import get_simulator
+
+    sim = get_simulator(task)
+    a = load_source(get_task(task)).actuator_targets
+    zero = np.zeros(6)
+    sim.rollout(a, zero)
+    sim.value_and_grad(a, zero)
+    cfg = PathSearchConfig()
+    for batch in sorted({cfg.population, cfg.hop_population}):
+        sim.rollout_batch(np.repeat(a[None], batch, axis=0), np.zeros((batch, 6)))
+    _WARM.add(task)
+
+
 def run_job(job: Job, revision: str) -> list[dict[str, Any]]:
     """Run a job's methods on its target and seed; one record each (the JSON line of the file)."""
     from ros_difftransfer.run import run_transfer
 
+    warm(job.target.task)
     info = machine()
     out = []
     for method in job.methods:
