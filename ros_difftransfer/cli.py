@@ -143,6 +143,19 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bag_reindex(args: argparse.Namespace) -> int:
+    from ros_difftransfer.bags import reindex
+
+    result = reindex(args.bag)
+    if args.json:
+        _print_json({"bag": str(result.path), "changed": result.changed, "message_count": result.message_count,
+                     "counts": result.counts, "dropped_bytes": result.dropped_bytes,
+                     "backup": str(result.backup) if result.backup else None})
+    else:
+        print(result.describe())
+    return 0
+
+
 def cmd_bag_play(args: argparse.Namespace) -> int:
     from ros_difftransfer.nodes.player_node import format_result, play
 
@@ -211,12 +224,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ...")
     s.set_defaults(fn=cmd_run)
 
-    s = sub.add_parser("bag", help="rosbag2 MCAP bags: info, play")
+    s = sub.add_parser("bag", help="rosbag2 MCAP bags: info, play, reindex")
     bag = s.add_subparsers(dest="bag_command", required=True, parser_class=_Parser)
     b = bag.add_parser("info", help="topics, types, counts and duration, like `ros2 bag info`")
     b.add_argument("bag", type=Path)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=cmd_bag_info)
+    b = bag.add_parser("reindex", help="rebuild a bag whose writer died (its .mcap and metadata.yaml), "
+                                       "like `ros2 bag reindex`")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(fn=cmd_bag_reindex)
     b = bag.add_parser("play", help="republish a bag with its recorded timing, or --execute its actions")
     b.add_argument("bag", type=Path)
     b.add_argument("--rate", type=float, default=1.0)

@@ -9,7 +9,8 @@ without ROS. One module a job:
 - :mod:`.cdr`: the typestore and CDR encoding of records;
 - :mod:`.writer`: :class:`RawBagWriter` and the bags of a run and of a demonstration;
 - :mod:`.reader`: :class:`BagReader` (tolerant of killed writers) and the ``read_*`` functions;
-- :mod:`.info`: ``bag info``.
+- :mod:`.info`: ``bag info``;
+- :mod:`.reindex`: ``bag reindex``, a bag whose writer died made whole again.
 """
 
 from ros_difftransfer.bags.cdr import MSG_DIR, decode_record, encode_record, typestore
@@ -41,6 +42,7 @@ from ros_difftransfer.bags.records import (
     JointStateFrame,
     SummaryRecord,
 )
+from ros_difftransfer.bags.reindex import ReindexResult, reindex
 from ros_difftransfer.bags.writer import RawBagWriter, make_qos, write_demo_bag, write_result_bag
 
 __all__ = [
@@ -64,6 +66,7 @@ __all__ = [
     "HopRecord",
     "JointStateFrame",
     "RawBagWriter",
+    "ReindexResult",
     "SummaryRecord",
     "bag_info",
     "decode_record",
@@ -75,6 +78,7 @@ __all__ = [
     "read_hops",
     "read_joint_states",
     "read_summary",
+    "reindex",
     "topic_qos",
     "typestore",
     "write_demo_bag",

@@ -120,76 +120,109 @@ def _channel_qos(metadata: Mapping[str, str]) -> list[Qos]:
         return []
 
 
+@dataclass
+class McapScan:
+    """What a linear scan of an .mcap file found in its complete records (:func:`scan_mcap`).
+
+    ``schemas`` and ``channels`` are the ``mcap`` library's records by id; ``messages`` are
+    (log_time, file order, channel id, data), sorted. ``complete``: the file has its footer;
+    ``end``: where its last complete record ends; ``stop``: why reading stopped early, if it did."""
+
+    path: Path
+    size: int
+    end: int
+    complete: bool
+    schemas: dict[int, Any]
+    channels: dict[int, Any]
+    messages: list[tuple[int, int, int, bytes]]
+    stop: str | None = None
+
+
+def scan_mcap(target: Path) -> McapScan:
+    """Read every complete record of an .mcap file, with or without its footer (a killed writer).
+
+    Raises BagError when the file is empty or is not MCAP."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel as McapChannel
+    from mcap.records import Message as McapMessage
+    from mcap.records import Schema as McapSchema
+    from mcap.stream_reader import StreamReader
+
+    size = target.stat().st_size
+    with target.open("rb") as fh:
+        magic = fh.read(8)
+        if len(magic) == 0:
+            raise BagError(f"{target}: the file is empty (the writer stopped before "
+                           "writing anything); there is nothing to read")
+        if magic != _MCAP_MAGIC[: len(magic)] or len(magic) < 8:
+            raise BagError(f"{target}: not an MCAP file (bad magic {magic[:8]!r})")
+        end, complete, pos = 8, False, 8
+        while True:  # find the end of the last record that is wholly in the file
+            head = fh.read(9)
+            if len(head) < 9:
+                break
+            opcode, length = struct.unpack("<BQ", head)
+            if pos + 9 + length > size:
+                break
+            pos += 9 + length
+            end = pos
+            if opcode == _OP_FOOTER:
+                complete = True
+                break
+            fh.seek(pos)
+        fh.seek(0)
+        schemas: dict[int, Any] = {}
+        channels: dict[int, Any] = {}
+        found: list[tuple[int, int, int, bytes]] = []
+        stop: str | None = None
+        reader = StreamReader(io.BufferedReader(_Bounded(fh, end)), validate_crcs=True)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, McapSchema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, McapChannel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, McapMessage) and rec.channel_id in channels:
+                    found.append((rec.log_time, len(found), rec.channel_id, bytes(rec.data)))
+        except EndOfFile:
+            pass
+        except Exception as exc:  # corrupt data inside the intact part: stop there
+            stop = f"reading stopped early at corrupt data ({exc})"
+    found.sort()
+    return McapScan(target, size, end, complete, schemas, channels, found, stop)
+
+
+def channel_qos(channel: Any) -> list[Qos]:
+    """The offered QoS profiles an MCAP channel record carries (empty when none or unreadable)."""
+    return _channel_qos(channel.metadata)
+
+
 class _RecoveredSource(_Source):
     """A .mcap without footer (writer killed), read with ``mcap`` up to its last complete record."""
 
     def __init__(self, target: Path, cause: BaseException) -> None:
-        from mcap.exceptions import EndOfFile
-        from mcap.records import Channel as McapChannel
-        from mcap.records import Message as McapMessage
-        from mcap.records import Schema as McapSchema
-        from mcap.stream_reader import StreamReader
-
         self.label = target
-        size = target.stat().st_size
-        with target.open("rb") as fh:
-            magic = fh.read(8)
-            if len(magic) == 0:
-                raise BagError(f"{target}: the file is empty (the writer stopped before "
-                               "writing anything); there is nothing to read")
-            if magic != _MCAP_MAGIC[: len(magic)] or len(magic) < 8:
-                raise BagError(f"{target}: not an MCAP file (bad magic {magic[:8]!r})")
-            end, complete, pos = 8, False, 8
-            while True:  # find the end of the last record that is wholly in the file
-                head = fh.read(9)
-                if len(head) < 9:
-                    break
-                opcode, length = struct.unpack("<BQ", head)
-                if pos + 9 + length > size:
-                    break
-                pos += 9 + length
-                end = pos
-                if opcode == _OP_FOOTER:
-                    complete = True
-                    break
-                fh.seek(pos)
-            if complete:  # the file is whole, so its problem is not truncation
-                raise BagError(f"{target}: cannot read this MCAP file: {cause}") from cause
-            fh.seek(0)
-            schemas: dict[int, str] = {}
-            channels: dict[int, tuple[str, str, str, list[Qos]]] = {}
-            found: list[tuple[int, int, int, bytes]] = []
-            stop: str | None = None
-            reader = StreamReader(io.BufferedReader(_Bounded(fh, end)), validate_crcs=True)
-            try:
-                for rec in reader.records:
-                    if isinstance(rec, McapSchema):
-                        schemas[rec.id] = rec.name
-                    elif isinstance(rec, McapChannel):
-                        channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""),
-                                            rec.message_encoding, _channel_qos(rec.metadata))
-                    elif isinstance(rec, McapMessage) and rec.channel_id in channels:
-                        found.append((rec.log_time, len(found), rec.channel_id, bytes(rec.data)))
-            except EndOfFile:
-                pass
-            except Exception as exc:  # corrupt data inside the intact part: stop there
-                stop = f"; reading stopped early at corrupt data ({exc})"
-        found.sort()
+        scan = scan_mcap(target)
+        if scan.complete:  # the file is whole, so its problem is not truncation
+            raise BagError(f"{target}: cannot read this MCAP file: {cause}") from cause
+        channels = {cid: (ch.topic, scan.schemas[ch.schema_id].name if ch.schema_id in scan.schemas else "",
+                          ch.message_encoding, channel_qos(ch)) for cid, ch in scan.channels.items()}
         counts: dict[int, int] = {}
-        for _, _, cid, _ in found:
+        for _, _, cid, _ in scan.messages:
             counts[cid] = counts.get(cid, 0) + 1
         self.conns = [_Conn(t, ty, counts.get(cid, 0), enc, q)
                       for cid, (t, ty, enc, q) in channels.items()]
         self._channels = channels
-        self._found = found
-        self.message_count = len(found)
-        self.start_ns = found[0][0] if found else None
-        self.end_ns = found[-1][0] if found else None
+        self._found = scan.messages
+        self.message_count = len(scan.messages)
+        self.start_ns = scan.messages[0][0] if scan.messages else None
+        self.end_ns = scan.messages[-1][0] if scan.messages else None
         self.complete = False
         self.problem = (
-            f"{target} is truncated: no MCAP footer, {size - end} of {size} bytes at the end "
+            f"{target} is truncated: no MCAP footer, {scan.size - scan.end} of {scan.size} bytes at the end "
             f"are an incomplete record (the writer was probably killed); recovered "
-            f"{len(found)} messages from the complete records before that{stop or ''}")
+            f"{len(scan.messages)} messages from the complete records before that"
+            f"{'; ' + scan.stop if scan.stop else ''}; `difftransfer bag reindex` makes it whole")
 
     def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
         for ts, _, cid, data in self._found:

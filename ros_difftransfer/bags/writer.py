@@ -4,6 +4,10 @@ Bags are directories laid out as ``ros2 bag record`` (Jazzy) lays them out: ``me
 (version 9) plus ``<dirname>_0.mcap`` whose channels carry ``offered_qos_profiles`` and
 ``topic_type_hash`` metadata, ``ros2msg`` schemas and ``cdr`` messages. An existing path is
 never overwritten.
+
+metadata.yaml is written when a bag is opened (and again when a topic is added or the writer
+flushes), not only when it is closed, so that a bag whose writer was killed still says what it
+is; :mod:`.reindex` makes such a bag whole again.
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
 from ros_difftransfer.bags.cdr import encode_record, encode_transfer_path, type_definition
@@ -97,6 +103,48 @@ def _jazzy_distro(metadata: str) -> str:
 class _Writer(Writer):
     STORAGE_PLUGINS = {StoragePlugin.MCAP: _McapStorage}  # type: ignore[dict-item]
 
+    def write_metadata(self) -> None:
+        """metadata.yaml of what was written so far (rosbags writes it only at close), replaced
+        atomically; the same layout as rosbags' closing one, for an uncompressed MCAP bag."""
+        assert self.storage is not None
+        start = self.min_timestamp if self.counts and any(self.counts.values()) else 0
+        duration = max(0, self.max_timestamp - self.min_timestamp) if start else 0
+        count = sum(self.counts.values())
+        name = self.storage.path.name
+        info = {
+            "version": self.version,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [name],
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": c.topic, "type": c.msgtype,
+                                    "serialization_format": c.ext.serialization_format,
+                                    "offered_qos_profiles": dump_qos_v9(c.ext.offered_qos_profiles),
+                                    "type_description_hash": c.digest},
+                 "message_count": self.counts[c.id]}
+                for c in self.connections if isinstance(c.ext, ConnectionExtRosbag2)],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "custom_data": self.custom_data or None,
+            "ros_distro": ROS_DISTRO,
+        }
+        tmp = self.metapath.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False), "utf8")
+        tmp.replace(self.metapath)
+
+    def flush(self) -> None:
+        """End the pending MCAP chunk, hand the file to the OS, rewrite metadata.yaml."""
+        storage = self.storage
+        assert isinstance(storage, _McapStorage)
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        self.write_metadata()
+
     def close(self) -> None:
         super().close()
         self.metapath.write_text(_jazzy_distro(self.metapath.read_text("utf8")), "utf8")
@@ -118,7 +166,9 @@ class RawBagWriter:
     given as ``.msg`` text in ``msgdefs``. Use as a context manager; the bag is
     finalized (footer, index, metadata.yaml) even if the body raises, so what
     was recorded is kept. Messages are buffered in 1 MiB chunks before they
-    reach the disk.
+    reach the disk; with ``flush_period_s`` a message waits at most that long
+    (see :meth:`flush`, which a recorder also calls from a timer), so a writer
+    killed at any moment loses at most the last ``flush_period_s`` of messages.
     """
 
     def __init__(
@@ -130,9 +180,14 @@ class RawBagWriter:
         qos: Mapping[str, Qos | Sequence[Qos]] | None = None,
         msgdefs: Mapping[str, str] | None = None,
         custom_data: Mapping[str, str] | None = None,
+        flush_period_s: float | None = None,
     ) -> None:
         self.path = Path(path)
         _refuse_existing(self.path)
+        if flush_period_s is not None and not flush_period_s > 0:
+            raise ValueError(f"flush_period_s must be > 0 seconds (or None), got {flush_period_s!r}")
+        self.flush_period_s = flush_period_s
+        self._oldest_unflushed: float | None = None  # time.monotonic() of the oldest message not on disk
         self._latched = set(latched)
         self._qos = dict(qos or {})
         self._msgdefs = dict(msgdefs or {})
@@ -146,14 +201,17 @@ class RawBagWriter:
             self.add_topic(topic, msgtype)
 
     def add_topic(self, topic: str, msgtype: str, *, latched: bool | None = None,
-                  qos: Qos | Sequence[Qos] | None = None, msgdef: str | None = None) -> None:
+                  qos: Qos | Sequence[Qos] | None = None, msgdef: str | None = None,
+                  rihs01: str | None = None) -> None:
         """Declare a topic (before or after opening); its type must be resolvable.
 
         ``qos`` gives the topic's offered profiles (as the constructor's ``qos`` does) and
-        ``msgdef`` the ``.msg`` text of a type that :func:`typestore` does not know."""
+        ``msgdef`` the ``.msg`` text of a type that :func:`typestore` does not know. With
+        ``rihs01`` too, ``msgdef`` is a schema as a bag recorded it (with its dependencies) and
+        is stored verbatim with that type hash, the type looked up nowhere (reindexing)."""
         if qos is not None:
             self._qos[topic] = qos
-        if msgdef is not None:
+        if msgdef is not None and rihs01 is None:
             self._msgdefs.setdefault(msgtype, msgdef)
         if not isinstance(topic, str) or not topic.startswith("/"):
             raise ValueError(f"topic {topic!r} must be an absolute name starting with '/'")
@@ -162,7 +220,8 @@ class RawBagWriter:
             if have != msgtype:
                 raise ValueError(f"topic {topic} is already declared with type {have}")
             return
-        msgdef, rihs01 = type_definition(msgtype, self._msgdefs)
+        if msgdef is None or rihs01 is None:
+            msgdef, rihs01 = type_definition(msgtype, self._msgdefs)
         profile = self._qos.get(topic)
         if profile is None:
             is_latched = topic in self._latched if latched is None else latched
@@ -179,6 +238,7 @@ class RawBagWriter:
         msgtype, msgdef, rihs01, profiles = self._pending.pop(topic)
         self._conns[topic] = self._writer.add_connection(
             topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=profiles)
+        self._writer.write_metadata()
 
     def open(self) -> RawBagWriter:
         """Create the bag directory and its .mcap file."""
@@ -195,6 +255,7 @@ class RawBagWriter:
         self._writer = writer
         for topic in list(self._pending):
             self._connect(topic)
+        writer.write_metadata()
         return self
 
     def write(self, topic: str, timestamp_ns: int, raw_cdr: bytes | bytearray | memoryview) -> None:
@@ -220,6 +281,28 @@ class RawBagWriter:
             raise ValueError(f"timestamp_ns must be >= 0, got {ts}")
         self._writer.write(conn, ts, data)
         self.counts[topic] += 1
+        now = time.monotonic()
+        if self._oldest_unflushed is None:
+            self._oldest_unflushed = now
+        if self.flush_period_s is not None and now - self._oldest_unflushed >= self.flush_period_s:
+            self.flush()
+
+    @property
+    def unflushed_s(self) -> float | None:
+        """How long the oldest message not yet on disk has waited (None: every message is)."""
+        return None if self._oldest_unflushed is None else time.monotonic() - self._oldest_unflushed
+
+    def flush(self) -> None:
+        """Put every message written so far on disk: end the current MCAP chunk, hand the file to
+        the OS (so it survives the process being killed, not the machine losing power) and
+        rewrite metadata.yaml with the counts so far."""
+        if self._writer is None:
+            raise BagError(f"{self.path}: writer is not open")
+        try:
+            self._writer.flush()
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot write to the bag: {exc}") from exc
+        self._oldest_unflushed = None
 
     def close(self) -> Path:
         """Finalize the bag: MCAP summary and footer, then metadata.yaml."""

@@ -3,7 +3,8 @@
 Console script ``difftransfer-recorder [TOPIC ...] -o OUTPUT [--ros-args ...]``; the same as
 parameters: ``topics`` (string list; names are resolved in the node's namespace), ``output``
 (a new bag directory; an existing path is refused, never overwritten), ``poll_period_s``
-(how often the graph is checked for topics that have no publisher yet).
+(how often the graph is checked for topics that have no publisher yet), ``flush_period_s``
+(how long a received message may wait in memory before it is written to the disk).
 
 A topic is subscribed once a publisher of it appears: its type comes from the graph, and the
 subscription's QoS matches the publishers (reliable unless one is best effort; transient_local
@@ -12,8 +13,14 @@ when every publisher is latched, so that their history is recorded too). Message
 :class:`ros_difftransfer.bags.RawBagWriter` with the receive time, the publishers' offered QoS
 profiles, the ros2msg definition and the RIHS01 type hash. On SIGINT or SIGTERM the recorder
 first takes what its subscriptions still hold, then closes the bag (MCAP summary, footer,
-metadata.yaml); a context shutdown closes it too. A bag whose recorder was killed is still read
-up to its last complete chunk by :mod:`ros_difftransfer.bags`.
+metadata.yaml); a context shutdown closes it too.
+
+Crash safety: metadata.yaml is written when the bag is opened, and the pending MCAP chunk is
+flushed to the disk at least every ``flush_period_s`` (a timer, and the writer itself when
+messages keep coming), so a recorder killed with SIGKILL loses at most about that much. Such a
+bag is read up to its last complete chunk by :mod:`ros_difftransfer.bags`, and
+``difftransfer bag reindex`` makes it whole for any reader (rosbags included). A message that
+cannot be written is logged and counted, never the end of the recording.
 """
 
 from __future__ import annotations
@@ -43,6 +50,8 @@ PARAMETERS = {
     "topics": ([], "topic names to record (relative names resolve in this node's namespace)"),
     "output": ("", "the bag directory to create (refused if it exists)"),
     "poll_period_s": (0.5, "seconds between looks at the graph for topics not yet subscribed"),
+    "flush_period_s": (0.5, "longest time, s, a received message waits in memory before it is flushed to the disk "
+                            "(what a killed recorder can lose)"),
 }
 
 __all__ = ["RecorderNode", "main", "offered_qos", "subscription_qos"]
@@ -124,20 +133,25 @@ class RecorderNode(Node):
         period = float(values["poll_period_s"])
         if not period > 0:
             raise ValueError(f"poll_period_s must be > 0, got {period}")
+        flush_period = float(values["flush_period_s"])
+        if not flush_period > 0:
+            raise ValueError(f"flush_period_s must be > 0, got {flush_period}")
         self.output = Path(output)
         self._lock = threading.Lock()
         self._subs: dict[str, Any] = {}
         self._failed: dict[str, str] = {}
         self._last_ns = 0
         self._final_counts: dict[str, int] = {}
+        self.dropped = 0  # messages that could not be written
         self._timer: Any = None
         self.writer: RawBagWriter | None = RawBagWriter(
-            self.output, custom_data={"ros_difftransfer.kind": "recording"})
-        self.writer.open()  # claims the path now (FileExistsError for an existing one)
+            self.output, custom_data={"ros_difftransfer.kind": "recording"}, flush_period_s=flush_period)
+        self.writer.open()  # claims the path now (FileExistsError for an existing one), writes metadata.yaml
         try:
             self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.output}")
             self._discover()
             self._timer = self.create_timer(period, self._discover)
+            self.create_timer(flush_period / 2, self._flush)
         except BaseException:
             self.close()  # nobody else can: the node was never built
             raise
@@ -145,6 +159,12 @@ class RecorderNode(Node):
     # ------------------------------------------------------------------ discovery
 
     def _discover(self) -> None:
+        try:
+            self._subscribe_new()
+        except Exception as exc:  # noqa: BLE001 - tried again at the next period
+            self.get_logger().error(f"looking for topics failed: {type(exc).__name__}: {exc}")
+
+    def _subscribe_new(self) -> None:
         pending = [t for t in self.wanted if t not in self._subs]
         if not pending:
             if self._timer is not None:
@@ -186,13 +206,30 @@ class RecorderNode(Node):
     # ------------------------------------------------------------------ recording
 
     def _on_message(self, topic: str, raw: bytes) -> None:
-        with self._lock:
-            if self.writer is None:
-                return
-            # Receive time, kept non-decreasing so that the bag is written in time order.
-            ts = max(time.time_ns(), self._last_ns)
-            self._last_ns = ts
-            self.writer.write(topic, ts, raw)
+        try:
+            with self._lock:
+                if self.writer is None:
+                    return
+                # Receive time, kept non-decreasing so that the bag is written in time order.
+                ts = max(time.time_ns(), self._last_ns)
+                self._last_ns = ts
+                self.writer.write(topic, ts, raw)
+        except Exception as exc:  # noqa: BLE001 - one lost message, not the recording
+            self.dropped += 1
+            if self.dropped in (1, 10, 100) or self.dropped % 1000 == 0:
+                self.get_logger().error(f"{self.dropped} message(s) could not be written; the last on {topic}: "
+                                        f"{type(exc).__name__}: {exc}")
+
+    def _flush(self) -> None:
+        """Put what was received on disk once it has waited half a flush period (timer)."""
+        try:
+            with self._lock:
+                writer = self.writer
+                waited = writer.unflushed_s if writer is not None else None
+                if writer is not None and waited is not None and waited >= writer.flush_period_s / 2:
+                    writer.flush()
+        except Exception as exc:  # noqa: BLE001 - tried again at the next period
+            self.get_logger().error(f"flushing the bag failed: {type(exc).__name__}: {exc}")
 
     def drain(self, executor: Any, quiet_s: float = 0.2, limit_s: float = 3.0) -> None:
         """Take the messages the subscriptions still hold (until none came for ``quiet_s``)."""
@@ -224,6 +261,8 @@ class RecorderNode(Node):
         missing = [t for t in self.wanted if t not in self._final_counts]
         if missing:
             text += f"; never published: {', '.join(missing)}"
+        if self.dropped:
+            text += f"; {self.dropped} message(s) could not be written"
         # After SIGINT/SIGTERM the context is gone and the logger cannot reach rosout: plain stderr.
         print(f"[INFO] [{time.time():.9f}] [{self.get_name()}]: {text}", file=sys.stderr, flush=True)
         return path
