@@ -117,9 +117,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from ros_difftransfer.nodes.supervisor import up
+    from ros_difftransfer.nodes.supervisor import Respawn, up
 
-    return up(args.nodes or None, args.params_file)
+    return up(args.nodes or None, args.params_file, respawn=None if args.no_respawn else Respawn(),
+              log_dir=args.log_dir)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -213,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("up", help=f"start the {node_keys} nodes; Ctrl-C stops them")
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
+    s.add_argument("--no-respawn", action="store_true",
+                   help="stop every node when one dies (default: start the dead one again, with a back-off)")
+    s.add_argument("--log-dir", type=Path, default=None, help="write each node's output to LOG_DIR/<node>.log")
     s.set_defaults(fn=cmd_up)
 
     s = sub.add_parser("graph", help="list the ROS graph: nodes, topics, services, actions")

@@ -5,8 +5,10 @@ There is no ``launch`` / ``ros2`` CLI on PyPI, so this module stands in for them
 - :func:`up` (``difftransfer up``): starts the launched nodes of the node table
   (:mod:`.spec`) as subprocesses with the package's parameter file, waits until their services
   (and the planner's action) are ready, then keeps them running until Ctrl-C or SIGTERM, and
-  stops them all (SIGINT, then SIGTERM, then SIGKILL after timeouts). :func:`start` does the
-  same without blocking (tests, benchmarks).
+  stops them all (SIGINT, then SIGTERM, then SIGKILL after timeouts). A node that dies after
+  that is started again (``ros2 launch``'s respawn, with a back-off: :class:`Respawn`) while
+  the others keep running, and each step is logged. :func:`start` starts the nodes without
+  blocking and without respawning (tests, benchmarks).
 - :func:`run_node` (``difftransfer run NODE``): one node in this process.
 
 Children inherit the environment: ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` pick
@@ -24,8 +26,9 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from ros_difftransfer.nodes.client import ros_node
 from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
@@ -43,15 +46,63 @@ def default_params_file() -> Path | None:
     return path if path.is_file() else None
 
 
+@dataclass(frozen=True)
+class Respawn:
+    """When :func:`up` starts a dead node again: ``delay_s`` after its death, doubled for each
+    death in a row that came less than ``stable_s`` after its start, at most ``max_delay_s``;
+    never before its old endpoints left the graph (a peer waiting on the dead node must see it
+    gone: :func:`common.call_peer`), unless that takes more than ``gone_wait_s``."""
+
+    delay_s: float = 1.0
+    max_delay_s: float = 30.0
+    stable_s: float = 60.0
+    gone_wait_s: float = 30.0
+
+    def delay(self, quick_deaths: int) -> float:
+        """Seconds before the next start after ``quick_deaths`` (>= 1) quick deaths in a row."""
+        return min(self.max_delay_s, self.delay_s * 2.0 ** max(0, quick_deaths - 1))
+
+
 class NodeProcesses:
     """Node processes started by :func:`start`; a context manager that stops them on exit."""
 
-    def __init__(self, procs: dict[str, subprocess.Popen], logs: dict[str, Path | None],
-                 domain_id: int | None = None) -> None:
-        self.procs = procs
+    def __init__(self, commands: dict[str, list[str]], logs: dict[str, Path | None],
+                 domain_id: int | None = None, env: dict[str, str] | None = None) -> None:
+        self.commands = commands
         self.logs = logs
         self.domain_id = domain_id  # the nodes' DDS domain when it is not this process's
+        self.env = dict(env or {})
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.started: dict[str, float] = {}  # time.monotonic() of each node's last start
+        self.restarts: dict[str, int] = {key: 0 for key in commands}
         self.ready_s: float | None = None
+
+    def spawn(self, key: str) -> subprocess.Popen:
+        """Start (or start again) node ``key``'s process; its output appends to its log."""
+        out: IO[bytes] | None = None
+        path = self.logs.get(key)
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            out = open(path, "ab")  # noqa: SIM115 - the child keeps it
+        # Own session: a terminal's Ctrl-C reaches only this process, which stops the nodes in
+        # order. PARENT_PID_ENV makes each node die with this process (common.spin), with no
+        # preexec_fn (unsafe after JAX or rclpy started threads).
+        child_env = {**os.environ, **self.env, PARENT_PID_ENV: str(os.getpid())}
+        try:
+            proc = subprocess.Popen(self.commands[key], stdout=out, stderr=subprocess.STDOUT if out else None,
+                                    env=child_env, start_new_session=True)
+        finally:
+            if out is not None:
+                out.close()
+        if key in self.procs:
+            self.restarts[key] += 1
+        self.procs[key] = proc
+        self.started[key] = time.monotonic()
+        return proc
+
+    def pids(self) -> str:
+        """``name (pid N), ...`` of the running nodes, for the log."""
+        return ", ".join(f"{node_spec(k).name} (pid {p.pid})" for k, p in self.procs.items())
 
     def __enter__(self) -> NodeProcesses:
         return self
@@ -138,30 +189,18 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
     params = Path(params_file) if params_file else default_params_file()
     if params is not None and not params.is_file():
         raise FileNotFoundError(f"parameter file {params} does not exist")
-    procs: dict[str, subprocess.Popen] = {}
+    commands: dict[str, list[str]] = {}
     logs: dict[str, Path | None] = {}
     for spec in specs:
-        key = spec.key
         cmd = [sys.executable, "-m", spec.module, "--ros-args"]
         if params is not None:
             cmd += ["--params-file", str(params)]
-        cmd += list(ros_args)
-        out: IO[bytes] | None = None
-        logs[key] = None
-        if log_dir is not None:
-            Path(log_dir).mkdir(parents=True, exist_ok=True)
-            logs[key] = Path(log_dir) / f"{spec.name}.log"
-            out = open(logs[key], "ab")  # noqa: SIM115 - the child keeps it
-        # Own session: a terminal's Ctrl-C reaches only this process, which stops the nodes in
-        # order. PARENT_PID_ENV makes each node die with this process (common.spin), with no
-        # preexec_fn (unsafe after JAX or rclpy started threads).
-        child_env = {**os.environ, **(env or {}), PARENT_PID_ENV: str(os.getpid())}
-        procs[key] = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if out else None, env=child_env,
-                                      start_new_session=True)
-        if out is not None:
-            out.close()
+        commands[spec.key] = cmd + list(ros_args)
+        logs[spec.key] = Path(log_dir) / f"{spec.name}.log" if log_dir is not None else None
     domain = (env or {}).get("ROS_DOMAIN_ID")
-    group = NodeProcesses(procs, logs, int(domain) if domain not in (None, "") else None)
+    group = NodeProcesses(commands, logs, int(domain) if domain not in (None, "") else None, env)
+    for key in commands:
+        group.spawn(key)
     if ready_timeout is not None:
         try:
             group.wait_ready(ready_timeout)
@@ -171,16 +210,86 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
     return group
 
 
-def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
-       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None) -> int:
-    """``difftransfer up``: start the nodes, wait until ready, run until Ctrl-C/SIGTERM, stop them all.
+class _Endpoints:
+    """Clients of every node's ready endpoints, to read from the graph whether a node serves."""
 
-    Returns the exit status: 0 after a signal, 1 when a node died or was not ready in time."""
+    def __init__(self, node: Any, keys: Sequence[str]) -> None:
+        from rclpy.action import ActionClient
+
+        self.clients: dict[str, list[Any]] = {}
+        for key in keys:
+            for kind, name, type_name in node_spec(key).endpoints():
+                typ = interface_class(type_name)
+                client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
+                self.clients.setdefault(key, []).append(client)
+
+    @staticmethod
+    def _ready(client: Any) -> bool:
+        return bool(client.server_is_ready() if hasattr(client, "server_is_ready") else client.service_is_ready())
+
+    def ready(self, key: str) -> bool:
+        """Every endpoint of node ``key`` is served."""
+        return all(self._ready(c) for c in self.clients.get(key, []))
+
+    def gone(self, key: str) -> bool:
+        """No endpoint of node ``key`` is served (a dead node's have left the graph)."""
+        return not any(self._ready(c) for c in self.clients.get(key, []))
+
+
+class _Supervision:
+    """The respawn bookkeeping of :func:`up`: which node died, when it starts again, whether it serves."""
+
+    def __init__(self, group: NodeProcesses, policy: Respawn, say: Callable[[str], None]) -> None:
+        self.group, self.policy, self.say = group, policy, say
+        self.quick_deaths: dict[str, int] = {key: 0 for key in group.procs}
+        self.dead: dict[str, tuple[float, float]] = {}  # key: (time of death, earliest restart)
+        self.waiting: dict[str, float] = {}  # restarted, not serving yet: key -> restart time
+
+    def tick(self, endpoints: _Endpoints) -> None:
+        now = time.monotonic()
+        for key, code in self.group.exited().items():
+            if key in self.dead:
+                continue
+            ran = now - self.group.started[key]
+            self.quick_deaths[key] = self.quick_deaths[key] + 1 if ran < self.policy.stable_s else 1
+            delay = self.policy.delay(self.quick_deaths[key])
+            self.dead[key] = (now, now + delay)
+            self.waiting.pop(key, None)
+            tail = self.group.log_tail(key, 5)
+            self.say(f"{node_spec(key).name} (pid {self.group.procs[key].pid}) exited with code {code} after "
+                     f"{ran:.1f} s; starting it again in {delay:g} s (restart {self.group.restarts[key] + 1}); "
+                     f"the other nodes keep running" + (f"; its log ends:\n{tail}" if tail else ""))
+        for key, (died, due) in list(self.dead.items()):
+            if now < due or not (endpoints.gone(key) or now - died > self.policy.gone_wait_s):
+                continue
+            del self.dead[key]
+            proc = self.group.spawn(key)
+            self.waiting[key] = now
+            self.say(f"started {node_spec(key).name} again (pid {proc.pid}, restart {self.group.restarts[key]})")
+        for key, since in list(self.waiting.items()):
+            if endpoints.ready(key):
+                del self.waiting[key]
+                self.say(f"{node_spec(key).name} serves again, {now - since:.1f} s after its restart")
+
+
+def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
+       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None,
+       respawn: Respawn | None = Respawn(), log_dir: str | Path | None = None) -> int:
+    """``difftransfer up``: start the nodes, wait until ready, keep them running (a node that dies is
+    started again as ``respawn`` says; None: stop them all instead) until Ctrl-C/SIGTERM, stop them all.
+    The nodes' output goes to ``<log_dir>/<node>.log`` (None: to this process's), this
+    function's own lines to ``out`` (default stderr).
+
+    Returns the exit status: 0 after a signal, 1 when a node died before all were ready, was not
+    ready in time, or died without ``respawn``."""
     out = out or sys.stderr
+
+    def say(text: str) -> None:
+        print(f"difftransfer up: {text}", file=out, flush=True)
+
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    group = start(nodes, params_file, ros_args=ros_args, ready_timeout=None)
-    names = ", ".join(node_spec(k).name for k in group.procs)
+    group = start(nodes, params_file, ros_args=ros_args, log_dir=log_dir, ready_timeout=None)
     code = 0
     try:
         try:
@@ -188,23 +297,27 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
         except KeyboardInterrupt:
             return 0
         except PeerError as exc:
-            print(f"difftransfer up: {exc}", file=out, flush=True)
+            say(str(exc))
             code = 1
             return code
-        print(f"difftransfer up: {names} ready in {seconds:.1f} s ({ros_env_hint()}); Ctrl-C stops them",
-              file=out, flush=True)
-        while not stop.wait(0.5):
-            dead = group.exited()
-            if dead:
-                print(f"difftransfer up: {', '.join(f'{node_spec(k).name} exited with code {c}' for k, c in dead.items())};"
-                      " stopping the others", file=out, flush=True)
-                code = 1
-                break
+        say(f"{group.pids()} ready in {seconds:.1f} s ({ros_env_hint()}); Ctrl-C stops them")
+        with ros_node("difftransfer_up", group.domain_id) as (node, _executor):
+            endpoints = _Endpoints(node, list(group.procs))
+            supervision = _Supervision(group, respawn, say) if respawn is not None else None
+            while not stop.wait(0.25):
+                if supervision is not None:
+                    supervision.tick(endpoints)
+                    continue
+                dead = group.exited()
+                if dead:
+                    say(f"{', '.join(f'{node_spec(k).name} exited with code {c}' for k, c in dead.items())};"
+                        " stopping the others")
+                    code = 1
+                    break
         return code
     finally:
         codes = group.stop()
-        print("difftransfer up: stopped " + ", ".join(f"{node_spec(k).name} ({c})" for k, c in codes.items()),
-              file=out, flush=True)
+        say("stopped " + ", ".join(f"{node_spec(k).name} ({c})" for k, c in codes.items()))
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
