@@ -2,21 +2,26 @@
 
 ``float64[]`` fields are filled with ``array.array('d', x.tobytes())`` (the fastest way rclpy
 accepts) and read back with ``np.frombuffer`` (no copy). Readers validate what a peer sent and
-raise ValueError with a message meant for the response's ``message`` field.
+raise ValueError with a message meant for the response's ``message`` field: it starts with the
+field's name, and a value it echoes is cut short (:func:`short`), so that a 100 kB bad name is
+not sent back whole.
 """
 
 from __future__ import annotations
 
 import array
 import importlib
+import math
 import time
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ros_difftransfer.bags import ActionRecord, HopRecord, SummaryRecord
 from ros_difftransfer.bags.records import message_fields, record_from_fields
+from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, TASK_NAMES, Task, get_task, validate_delta
 
 # Status codes, identical in every response of the interface package (checked in the tests).
@@ -27,6 +32,15 @@ STATUS_BUSY = 3
 STATUS_CANCELED = 4
 STATUS_NAMES = {STATUS_OK: "OK", STATUS_FAILED: "FAILED", STATUS_INVALID: "INVALID",
                 STATUS_BUSY: "BUSY", STATUS_CANCELED: "CANCELED"}
+
+#: Longest echo of a request's value in a message (:func:`short`).
+ECHO_LIMIT = 200
+
+
+def short(value: Any, limit: int = ECHO_LIMIT) -> str:
+    """``repr(value)`` cut to ``limit`` characters (saying how long it was): what a refusal echoes."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def f64(x: Any) -> array.array:
@@ -109,43 +123,99 @@ def msg_to_record(msg: Any) -> ActionRecord:
                         initial_qvel=from_f64(msg.initial_qvel))
 
 
-def check_task(name: str) -> Task:
-    """The task called ``name``; ValueError listing the known ones otherwise."""
+def check_task(name: str, field: str = "task") -> Task:
+    """The task called ``name``; ValueError naming ``field`` and listing the known ones otherwise."""
     if not name:
-        raise ValueError(f"no task given: set the request's task ({', '.join(TASK_NAMES)})")
+        raise ValueError(f"{field}: no task given: set it to one of {', '.join(TASK_NAMES)}")
+    if name not in TASK_NAMES:
+        raise ValueError(f"{field}: unknown task {short(name)}: choose one of {', '.join(TASK_NAMES)}")
     return get_task(name)
 
 
-def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions") -> tuple[Task, np.ndarray, np.ndarray]:
-    """(task, actions (T, m), Δs) of an ActionSequence, validated; ValueError naming the problem.
+def check_delta(task: Task, values: Any, field: str) -> np.ndarray:
+    """A Δs field (6 values inside the task's bounds) as an array; ValueError naming ``field``."""
+    try:
+        return validate_delta(task, from_f64(values))
+    except ValueError as exc:
+        raise ValueError(f"{field}: {exc}") from None
 
-    Checks the task, Δs (6 values inside the task's bounds), the joint names (the robot's,
-    in order, or empty), T (``steps`` when given, else the task's) and that every value is finite.
-    The initial robot state must be the home posture at rest (or empty): the simulator starts there.
+
+def check_scene(task: Task, msg: Any, what: str) -> None:
+    """An ActionSequence's scene_file, scene_sha256 and control_dt against the task's scene.
+
+    Empty strings and a control_dt of 0 mean "not given" (the task's); any other value must be
+    the task's, so that actions made for another scene, another version of it or another control
+    step are refused rather than simulated as if they fitted."""
+    facts = scene_facts(task.name)
+    if msg.scene_file and msg.scene_file != task.scene:
+        raise ValueError(f"{what}.scene_file: task {task.name} is simulated in {task.scene!r}, "
+                         f"not {short(msg.scene_file)} (leave it empty or send the task's)")
+    if msg.scene_sha256 and msg.scene_sha256 != facts.sha256:
+        raise ValueError(f"{what}.scene_sha256: {short(msg.scene_sha256)} is not the hash of the {task.scene} this "
+                         f"node simulates ({facts.sha256}): the actions were made for another version of it")
+    dt = float(msg.control_dt)
+    if dt != 0.0 and not math.isclose(dt, facts.control_dt, rel_tol=1e-9, abs_tol=0.0):
+        raise ValueError(f"{what}.control_dt: task {task.name} steps at {facts.control_dt:g} s, the actions say "
+                         f"{dt!r} s (0: the task's)")
+
+
+def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions") -> tuple[Task, np.ndarray, np.ndarray]:
+    """(task, actions (T, m), Δs) of an ActionSequence, validated; ValueError naming the field.
+
+    Checks the task, its scene (:func:`check_scene`), Δs (6 values inside the task's bounds), the
+    joint names (the robot's, in order, or empty), T (``steps`` when given, else the task's) and
+    that every value is finite. The initial robot state must be the home posture at rest (or
+    empty): the simulator starts there. ``what`` is the message's field in the request.
     """
-    task = check_task(msg.task)
-    delta = validate_delta(task, from_f64(msg.delta))
+    task = check_task(msg.task, f"{what}.task")
+    check_scene(task, msg, what)
+    delta = check_delta(task, msg.delta, f"{what}.delta")
     m = len(ROBOT_JOINTS)
     names = list(msg.joint_names)
     if names and names != list(ROBOT_JOINTS):
-        raise ValueError(f"{what}: joint_names must be the robot's joints in order {list(ROBOT_JOINTS)}, got {names}")
+        raise ValueError(f"{what}.joint_names must be the robot's joints in order {list(ROBOT_JOINTS)}, "
+                         f"got {short(names)}")
     values = from_f64(msg.actuator_targets)
     t_expected = task.steps if steps is None else int(steps)
     if values.size == 0:
-        raise ValueError(f"{what}: actuator_targets is empty; expected T x m = {t_expected} x {m} values")
+        raise ValueError(f"{what}.actuator_targets is empty; expected T x m = {t_expected} x {m} values")
     if int(msg.steps) != t_expected or values.size != t_expected * m:
-        raise ValueError(f"{what}: task {task.name} needs T x m = {t_expected} x {m} actuator targets "
-                         f"(steps={t_expected}); got steps={int(msg.steps)} and {values.size} values")
+        raise ValueError(f"{what}.actuator_targets: task {task.name} needs T x m = {t_expected} x {m} actuator "
+                         f"targets (steps={t_expected}); got steps={int(msg.steps)} and {values.size} values")
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"{what}: actuator_targets must be finite (found NaN or Inf)")
+        raise ValueError(f"{what}.actuator_targets must be finite (found NaN or Inf)")
     q0 = from_f64(msg.initial_qpos)
     if q0.size and (q0.size != m or not np.allclose(q0, ROBOT_HOME, atol=1e-9)):
-        raise ValueError(f"{what}: initial_qpos must be empty or the home posture {list(ROBOT_HOME)}; "
+        raise ValueError(f"{what}.initial_qpos must be empty or the home posture {list(ROBOT_HOME)}; "
                          f"the simulator starts every rollout there")
     qd0 = from_f64(msg.initial_qvel)
     if qd0.size and (qd0.size != m or np.any(qd0 != 0)):
-        raise ValueError(f"{what}: initial_qvel must be empty or {m} zeros; the simulator starts at rest")
+        raise ValueError(f"{what}.initial_qvel must be empty or {m} zeros; the simulator starts at rest")
     return task, values.reshape(t_expected, m).copy(), delta
+
+
+def check_source_bag(task: Task, path: str | None, field: str = "source_bag") -> ActionRecord | None:
+    """The source demonstration a request names (None when ``path`` is empty): a readable bag of
+    the task's actions on its current scene; ValueError naming ``field`` otherwise (a path the OS
+    refuses, such as a name over 255 bytes, a missing path, anything that is not such a bag)."""
+    from ros_difftransfer.bags import BagError
+    from ros_difftransfer.demos import load_source
+
+    if not path:
+        return None
+    try:
+        exists = Path(path).exists()
+    except (OSError, ValueError) as exc:  # ENAMETOOLONG, an embedded NUL, ...
+        raise ValueError(f"{field}: cannot use the path {short(path)}: "
+                         f"{getattr(exc, 'strerror', None) or exc}") from None
+    if not exists:
+        raise ValueError(f"{field}: {short(path)} does not exist (on the planner's machine)")
+    try:
+        return load_source(task, path)
+    except (OSError, BagError, ValueError) as exc:
+        reason = str(exc).removeprefix(f"{path}: ").replace(path, "the bag")
+        raise ValueError(f"{field}: {short(path)} is not a source demonstration of task {task.name}: "
+                         f"{reason}") from None
 
 
 def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np.ndarray:
@@ -153,7 +223,8 @@ def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np
     flat = from_f64(values)
     if flat.size != 6 * count:
         raise ValueError(f"{what}: expected {count} x 6 = {6 * count} values, got {flat.size}")
-    return np.stack([validate_delta(task, d) for d in flat.reshape(count, 6)]) if count else np.zeros((0, 6))
+    rows = flat.reshape(count, 6)
+    return np.stack([check_delta(task, rows[i], f"{what}[{i}]") for i in range(count)]) if count else np.zeros((0, 6))
 
 
 # --------------------------------------------------------------------------- hops and summaries

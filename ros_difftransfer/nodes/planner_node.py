@@ -8,11 +8,15 @@
 - Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
   finished run, transient-local so that a late subscriber gets the last one).
 - One transfer at a time: a request (service or goal) while one runs is answered at once with
-  STATUS_BUSY and a message saying what runs. Malformed requests get STATUS_INVALID; a run that
+  STATUS_BUSY and a message saying what runs. Malformed requests get STATUS_INVALID naming the
+  field (a ``source_bag`` that is not a readable demonstration of the task included); a run that
   ends without reaching Δs_target STATUS_FAILED (with its actions, path and bag); a missing
-  peer STATUS_FAILED with a message naming it, after ``peer_wait_s`` / ``transfer_timeout_s``.
+  peer STATUS_FAILED with a message naming it, after ``peer_wait_s``; a peer that dies during
+  the run STATUS_FAILED naming it within seconds (:func:`common.call_peer`). Every callback is
+  guarded: whatever a request does, it gets an answer and the node keeps serving.
 - Canceling a goal stops the search: the running hop is asked to stop before its next gradient
-  (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far.
+  (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far. A goal
+  whose cancel was accepted always ends CANCELED, even when the cut-short run reached the target.
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout`` gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
@@ -28,7 +32,6 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,19 +39,33 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.common import (
+    PeerError,
+    add_heartbeat,
+    call_peer,
+    clip,
+    declare,
+    failure,
+    guarded,
+    param,
+    refuse,
+    run_in_thread,
+    spin,
+)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
-    STATUS_INVALID,
     STATUS_OK,
     actions_msg,
+    check_delta,
+    check_source_bag,
     check_task,
     f64,
     from_f64,
     hop_to_msg,
     path_msg,
+    short,
     stamp_msg,
     summary_to_msg,
 )
@@ -56,7 +73,7 @@ from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.result import RunResult
 from ros_difftransfer.run import METHODS, resolve_config, run_transfer
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 
 DEFAULT_METHOD = "diff-transfer"
 
@@ -138,6 +155,7 @@ class Job:
     started: float = field(default_factory=time.monotonic)
     hops: list[Any] = field(default_factory=list)
     iterations: int = 0
+    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
 
     def describe(self) -> str:
         return (f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
@@ -217,25 +235,28 @@ class PlannerNode(Node):
             return SetParametersResult(successful=True)
         try:
             self.config(changes)
-        except ValueError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+        except Exception as exc:  # noqa: BLE001 - a refused change, never a dead node
+            return SetParametersResult(successful=False, reason=clip(str(exc)))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ requests
 
     def _parse(self, request, goal_handle) -> Job:
+        """The job a request asks for; ValueError naming the first bad field."""
         task = check_task(request.task)
-        delta = validate_delta(task, from_f64(request.delta_target))
+        delta = check_delta(task, request.delta_target, "delta_target")
         method = request.method or DEFAULT_METHOD
         if method not in METHODS:
-            raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+            raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(METHODS)}")
+        seed = int(request.seed)
+        if seed < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
         overrides = {"budget": int(request.budget)} if request.budget else {}
         # What the run will use (task's ε_t, loss scale, λ_t = 0 for lambda0): the hops need it.
         config = resolve_config(task, self.config(overrides), method)
         source_bag = request.source_bag or None
-        if source_bag is not None and not Path(source_bag).exists():
-            raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
-        return Job(task, delta, method, int(request.seed), config, source_bag, goal_handle)
+        check_source_bag(task, source_bag)
+        return Job(task, delta, method, seed, config, source_bag, goal_handle)
 
     def _begin(self, request, goal_handle=None) -> tuple[Job | None, Outcome | None]:
         with self._lock:
@@ -246,15 +267,17 @@ class PlannerNode(Node):
                                                   f"({self._job.describe()}); retry when it is done or cancel it")
             try:
                 job = self._parse(request, goal_handle)
-            except ValueError as exc:
-                return None, Outcome(STATUS_INVALID, f"transfer refused: {exc}")
+            except Exception as exc:  # noqa: BLE001 - ValueError: INVALID; anything else: FAILED
+                return None, Outcome(*failure(exc, "transfer"))
             self._job = job
             return job, None
 
-    def _end(self, job: Job) -> None:
+    def _end(self, job: Job) -> bool:
+        """The job is over (no cancel is accepted from now on); whether a cancel of it was accepted."""
         with self._lock:
             if self._job is job:
                 self._job = None
+            return job.canceled
 
     async def _run(self, request, goal_handle=None) -> tuple[Job | None, Outcome]:
         """Begin a job (or refuse it), run it in a worker thread, end it: service and action alike."""
@@ -266,31 +289,59 @@ class PlannerNode(Node):
                 self._end(job)
         return job, outcome
 
+    @guarded("transfer")
     async def _on_transfer_to_delta(self, request, response):
         job, outcome = await self._run(request)
         self._fill(response, job, outcome)
         return response
 
     async def _execute_goal(self, goal_handle):
+        """A Transfer goal: run it, then end it CANCELED (its cancel was accepted), SUCCEEDED or
+        ABORTED; an exception anywhere becomes an aborted goal with a non-OK status and a message."""
         result = self._Transfer.Result()
-        job, outcome = await self._run(goal_handle.request, goal_handle)
-        self._fill(result, job, outcome)
-        if outcome.status == STATUS_CANCELED and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        elif outcome.status == STATUS_OK:
-            goal_handle.succeed()
-        else:
-            goal_handle.abort()
+        try:
+            job, outcome = await self._run(goal_handle.request, goal_handle)
+            if job is not None and job.canceled and outcome.status != STATUS_CANCELED:
+                outcome = Outcome(STATUS_CANCELED, f"canceled (the cancel was accepted before the run ended): "
+                                                   f"{outcome.message}", outcome.result)
+            self._fill(result, job, outcome)
+        except Exception as exc:  # noqa: BLE001 - the goal still gets a result
+            status, message = failure(exc, "transfer")
+            self.get_logger().error(message)
+            refuse(result, status, message)
+        self._finish_goal(goal_handle, result.status == STATUS_CANCELED, result.status == STATUS_OK)
         return result
 
+    def _finish_goal(self, goal_handle, canceled: bool, succeeded: bool) -> None:
+        """Move the goal to its terminal state. A cancel accepted by :meth:`_on_cancel_goal` puts the
+        goal in CANCELING just after that callback returns: wait for it, so that it ends CANCELED."""
+        try:
+            if canceled:
+                deadline = time.monotonic() + 2.0
+                while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
+                    time.sleep(0.005)
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            elif succeeded:
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+        except Exception as exc:  # noqa: BLE001 - the client then sees the goal aborted
+            self.get_logger().error(f"could not end the goal: {type(exc).__name__}: {exc}")
+
     def _on_cancel_goal(self, goal_handle):
-        with self._lock:
-            job = self._job
-            if job is not None and job.goal_handle is not None and bytes(job.goal_handle.goal_id.uuid) == bytes(
-                    goal_handle.goal_id.uuid):
-                job.stop.set()
-                self.get_logger().info("cancel requested: stopping the search after the running hop's current gradient")
-                return self._CancelResponse.ACCEPT
+        try:
+            with self._lock:
+                job = self._job
+                if job is not None and job.goal_handle is not None and bytes(job.goal_handle.goal_id.uuid) == bytes(
+                        goal_handle.goal_id.uuid):
+                    job.canceled = True
+                    job.stop.set()
+                    self.get_logger().info("cancel requested: stopping the search after the running hop's "
+                                           "current gradient")
+                    return self._CancelResponse.ACCEPT
+        except Exception as exc:  # noqa: BLE001 - refused, never a dead node
+            self.get_logger().error(f"cancel refused: {type(exc).__name__}: {exc}")
         return self._CancelResponse.REJECT
 
     # ------------------------------------------------------------------ the run
@@ -303,25 +354,20 @@ class PlannerNode(Node):
                                   on_hop=lambda hop: self._on_hop(job, hop), should_stop=job.stop.is_set,
                                   out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
                                   mjx_distance=lambda a, d: self._mjx_distance(job, a, d))
-        except PeerError as exc:
-            message = f"transfer failed: {exc}"
-            self.get_logger().error(message)
-            return Outcome(STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED, message)
-        except (ValueError, FileNotFoundError) as exc:
-            return Outcome(STATUS_INVALID, f"transfer refused: {exc}")
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
-            message = f"transfer failed: {type(exc).__name__}: {exc}"
-            self.get_logger().error(message)
-            return Outcome(STATUS_FAILED, message)
+            status, message = failure(exc, "transfer")
+            if status == STATUS_FAILED:
+                self.get_logger().error(clip(message))
+            return Outcome(status, message)
         summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit} (MJX {result.distance_mjx:.3g}), "
                    f"{result.iterations} iterations, "
                    f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
                    + (f", bag {result.bag}" if result.bag else ""))
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
-        if result.success:
-            status = STATUS_OK
-        elif job.stop.is_set() and job.goal_handle is not None and job.goal_handle.is_cancel_requested:
+        if job.canceled:
             status = STATUS_CANCELED
+        elif result.success:
+            status = STATUS_OK
         else:
             status = STATUS_FAILED
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")

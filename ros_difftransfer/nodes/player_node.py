@@ -217,8 +217,11 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
         listening = [False]
 
         def on_state(msg: Any) -> None:
-            if listening[0] and list(msg.name) == names:
-                frames.append((list(msg.name), np.array(msg.position, dtype=float)))
+            try:
+                if listening[0] and list(msg.name) == names:
+                    frames.append((list(msg.name), np.array(msg.position, dtype=float)))
+            except Exception as exc:  # noqa: BLE001 - a bad message is skipped, the count then tells
+                node.get_logger().warning(f"skipped a JointState on {topic}: {type(exc).__name__}: {exc}")
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1000, 2 * rec.steps),
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

@@ -15,6 +15,8 @@ Parameters: ``tasks`` (string list; compile these at start, before the services 
 request does not pay the compile).
 Both services run in one mutually exclusive callback group (JAX work is serialised; requests
 queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
+Every request is checked before any simulator is built (a malformed one never compiles a task);
+a refusal names the field (STATUS_INVALID), and a failure of the simulator is STATUS_FAILED.
 """
 
 from __future__ import annotations
@@ -27,10 +29,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from ros_difftransfer.demos import joint_state_frames
-from ros_difftransfer.nodes.common import declare, spin
+from ros_difftransfer.nodes.common import declare, guarded, spin
 from ros_difftransfer.nodes.convert import (
-    STATUS_FAILED,
-    STATUS_INVALID,
     STATUS_OK,
     actions_from_msg,
     check_task,
@@ -42,6 +42,7 @@ from ros_difftransfer.nodes.convert import (
 from ros_difftransfer.nodes.spec import SIM
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import get_simulator
+from ros_difftransfer.tasks import ROBOT_JOINTS
 from ros_difftransfer.verify import replay
 
 PARAMETERS = {
@@ -89,16 +90,10 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ services
 
+    @guarded("rollout")
     def _on_rollout(self, request, response):
-        try:
-            task, actions, delta = actions_from_msg(request.actions)
-            sim = self.simulator(task.name)
-            traj = sim.rollout(actions, delta)
-        except ValueError as exc:
-            return _refuse(response, STATUS_INVALID, f"rollout refused: {exc}")
-        except Exception as exc:  # noqa: BLE001 - the node keeps serving
-            self.get_logger().error(f"rollout failed: {type(exc).__name__}: {exc}")
-            return _refuse(response, STATUS_FAILED, f"rollout failed: {type(exc).__name__}: {exc}")
+        task, actions, delta = actions_from_msg(request.actions)
+        traj = self.simulator(task.name).rollout(actions, delta)
         q_final = float(traj.object_joint[-1])
         response.loss = float(traj.loss)
         response.distance = float(task.distance(q_final)) if np.isfinite(q_final) else float("nan")
@@ -110,39 +105,34 @@ class SimNode(Node):
             try:
                 n = self.publish_replay(task, actions, delta)
                 message = f"ok; published {n} joint states of the C-engine replay on {self.joint_states.topic_name}"
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001 - the rollout itself succeeded
                 message = f"ok; the replay could not be published: {type(exc).__name__}: {exc}"
         response.success, response.status, response.message = True, STATUS_OK, message
         return response
 
+    @guarded("rollout_grad")
     def _on_rollout_grad(self, request, response):
-        try:
-            task = check_task(request.task)
-            sim = self.simulator(task.name)
-            batch, steps = int(request.batch), int(request.steps)
-            if batch < 1:
-                raise ValueError(f"batch must be >= 1, got {batch}")
-            if steps != sim.T:
-                raise ValueError(f"task {task.name} has T = {sim.T} steps, the request says steps={steps}")
-            values = from_f64(request.actuator_targets)
-            if values.size != batch * sim.T * sim.m:
-                raise ValueError(f"actuator_targets must hold B x T x m = {batch} x {sim.T} x {sim.m} = "
-                                 f"{batch * sim.T * sim.m} values, got {values.size}")
-            actions = values.reshape(batch, sim.T, sim.m)
-            if not np.all(np.isfinite(actions)):
-                raise ValueError("actuator_targets must be finite (found NaN or Inf)")
-            deltas = deltas_from(request.deltas, task, batch)
-            if batch == 1:
-                loss, grad, _ = sim.value_and_grad(actions[0], deltas[0])
-                losses, grads = np.array([loss]), np.asarray(grad)[None]
-            else:
-                losses, grads = sim.value_and_grad_batch(actions, deltas)
-                losses, grads = np.array(losses, dtype=float), np.array(grads, dtype=float)
-        except ValueError as exc:
-            return _refuse(response, STATUS_INVALID, f"rollout_grad refused: {exc}")
-        except Exception as exc:  # noqa: BLE001
-            self.get_logger().error(f"rollout_grad failed: {type(exc).__name__}: {exc}")
-            return _refuse(response, STATUS_FAILED, f"rollout_grad failed: {type(exc).__name__}: {exc}")
+        task = check_task(request.task)
+        batch, steps, m = int(request.batch), int(request.steps), len(ROBOT_JOINTS)
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        if steps != task.steps:
+            raise ValueError(f"steps: task {task.name} has T = {task.steps} steps, the request says steps={steps}")
+        values = from_f64(request.actuator_targets)
+        if values.size != batch * steps * m:
+            raise ValueError(f"actuator_targets must hold B x T x m (batch x steps x joints) = {batch} x {steps} x "
+                             f"{m} = {batch * steps * m} values, got {values.size}")
+        actions = values.reshape(batch, steps, m)
+        if not np.all(np.isfinite(actions)):
+            raise ValueError("actuator_targets must be finite (found NaN or Inf)")
+        deltas = deltas_from(request.deltas, task, batch)
+        sim = self.simulator(task.name)
+        if batch == 1:
+            loss, grad, _ = sim.value_and_grad(actions[0], deltas[0])
+            losses, grads = np.array([loss]), np.asarray(grad)[None]
+        else:
+            losses, grads = sim.value_and_grad_batch(actions, deltas)
+            losses, grads = np.array(losses, dtype=float), np.array(grads, dtype=float)
         bad = [i for i in range(batch) if not (np.isfinite(losses[i]) and np.all(np.isfinite(grads[i])))]
         if bad:
             grads = grads.copy()
@@ -167,11 +157,6 @@ class SimNode(Node):
             msg.velocity = f64(frame.velocity)
             self.joint_states.publish(msg)
         return len(frames)
-
-
-def _refuse(response, status: int, message: str):
-    response.success, response.status, response.message = False, status, message
-    return response
 
 
 def main(args: list[str] | None = None) -> int:

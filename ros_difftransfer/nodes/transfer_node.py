@@ -9,8 +9,10 @@ step while one runs is refused with STATUS_BUSY). ``~/cancel`` (std_srvs/Trigger
 running step stop before its next gradient and answer with what it has.
 
 A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task was reached
-(L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID, a missing or
-failing sim node STATUS_FAILED with a message that names it.
+(L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID naming the field,
+a missing, failing or lost sim node STATUS_FAILED with a message that names it (a sim node that
+dies during the step is noticed within seconds: :func:`common.call_peer`). Both callbacks are
+guarded (:func:`common.guarded`): nothing a request does stops the node.
 
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
 ``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis, likewise),
@@ -30,21 +32,32 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ros_difftransfer.nodes.common import PeerError, add_heartbeat, call_peer, declare, param, run_in_thread, spin
+from ros_difftransfer.nodes.common import (
+    PeerError,
+    add_heartbeat,
+    call_peer,
+    declare,
+    failure,
+    guarded,
+    param,
+    refuse,
+    run_in_thread,
+    spin,
+)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_FAILED,
-    STATUS_INVALID,
     STATUS_OK,
     actions_from_msg,
     actions_msg,
+    check_delta,
     f64,
     from_f64,
 )
 from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 
 PARAMETERS = {
@@ -68,8 +81,8 @@ class RemoteSimulator:
         self.task = task
         self.T = task.steps
         self.m = len(ROBOT_JOINTS)
-        facts = scene_facts(task.name)  # from the C engine: no JAX compile here
-        self.ctrl_low, self.ctrl_high, self.control_dt = facts.ctrl_low, facts.ctrl_high, facts.control_dt
+        self.facts = scene_facts(task.name)  # from the C engine: no JAX compile here
+        self.ctrl_low, self.ctrl_high, self.control_dt = self.facts.ctrl_low, self.facts.ctrl_high, self.facts.control_dt
         self._rollout, self._grad = rollout_client, grad_client
         self._timeout_s, self._wait_s = timeout_s, wait_s
         self.calls = 0
@@ -102,8 +115,9 @@ class RemoteSimulator:
         from difftransfer_interfaces.srv import Rollout
 
         a = self.check_actions(actions)
-        msg = ActionSequence(task=self.task.name, delta=f64(delta), control_dt=self.control_dt,
-                             joint_names=list(ROBOT_JOINTS), steps=self.T, actuator_targets=f64(a))
+        msg = ActionSequence(task=self.task.name, scene_file=self.task.scene, scene_sha256=self.facts.sha256,
+                             delta=f64(delta), control_dt=self.control_dt, joint_names=list(ROBOT_JOINTS),
+                             steps=self.T, actuator_targets=f64(a))
         response = self._call(self._rollout, Rollout.Request(actions=msg, publish_joint_states=False))
         delta = np.asarray(delta, float)
         return Trajectory(from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
@@ -153,7 +167,7 @@ class TransferNode(Node):
 
     def _job(self, request) -> StepJob:
         task, actions, _ = actions_from_msg(request.initial, what="initial")
-        delta_next = validate_delta(task, from_f64(request.delta_next))
+        delta_next = check_delta(task, request.delta_next, "delta_next")
         n_epoch = int(request.n_epoch) or int(param(self, "n_epoch"))
         lr = float(request.learning_rate) or float(param(self, "learning_rate"))
         eps = float(request.eps_t) or float(param(self, "eps_t"))
@@ -169,6 +183,7 @@ class TransferNode(Node):
         return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
                        min(knots, task.steps))
 
+    @guarded("transfer_step")
     async def _on_transfer_step(self, request, response):
         if not self._busy.acquire(blocking=False):
             response.success, response.status = False, STATUS_BUSY
@@ -176,11 +191,7 @@ class TransferNode(Node):
                                 "retry when it is done (one step at a time)")
             return response
         try:
-            try:
-                job = self._job(request)
-            except ValueError as exc:
-                response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
-                return response
+            job = self._job(request)
             self._stop.clear()
             if self._closing.is_set():
                 self._stop.set()
@@ -197,19 +208,12 @@ class TransferNode(Node):
             result = transfer_step(sim, job.actions, job.delta_next, n_epoch=job.n_epoch,
                                    learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
                                    should_stop=self._stop.is_set)
-        except PeerError as exc:
-            status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
-            response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"
-            self.get_logger().error(response.message)
-            return response
-        except ValueError as exc:
-            response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
-            return response
-        except Exception as exc:  # noqa: BLE001 - the node keeps serving
-            response.success, response.status = False, STATUS_FAILED
-            response.message = f"transfer_step failed: {type(exc).__name__}: {exc}"
-            self.get_logger().error(response.message)
-            return response
+        except Exception as exc:  # noqa: BLE001 - answered, with the time the step ran
+            status, message = failure(exc, "transfer_step")
+            message += f" ({sim.calls} sim calls, {time.perf_counter() - t0:.2f} s)"
+            if status == STATUS_FAILED:
+                self.get_logger().error(message)
+            return refuse(response, status, message)
         response.success, response.status = bool(result.success), STATUS_OK
         response.loss = float(result.loss)
         response.distance = float(result.distance)
@@ -221,6 +225,7 @@ class TransferNode(Node):
                             f"{time.perf_counter() - t0:.2f} s)")
         return response
 
+    @guarded("cancel")
     def _on_cancel(self, request, response):
         if self._busy.locked():
             self._stop.set()
