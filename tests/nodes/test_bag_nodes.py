@@ -6,7 +6,9 @@
 - the recorder process records this process's publishers (a standard type, the project's
   custom ActionSequence latched before the recorder started, a best-effort topic) into a bag
   that ``rosbags`` reads back (its own reader and type definitions from the bag) with the same
-  counts and values; SIGINT/SIGTERM close the bag; an existing bag is refused;
+  counts and values; SIGINT/SIGTERM close the bag; an existing bag is refused; a recorder
+  killed with SIGKILL mid-stream loses at most about its flush period, and after
+  ``bag reindex`` rosbags reads back what it had received;
 - ``--execute`` sends the demo bag's actions to a sim node and reports the d of ``verify.replay``.
 
 Everything runs in a DDS domain of this module's own (ros_support.DOMAIN_ID + 2), with
@@ -282,6 +284,62 @@ def test_recorder_closes_on_sigterm_and_refuses_an_existing_bag(ros: RosClient, 
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     finally:
         ros.node.destroy_publisher(pub)
+
+
+#: Messages a killed recorder must keep: of those published up to this long before the kill ...
+KILL_HORIZON_S = 1.0
+#: ... at least this share is read back after `bag reindex` (the issue's bar).
+KILL_KEPT = 0.95
+
+
+def test_a_recorder_killed_mid_stream_keeps_what_it_had_a_second_before(ros: RosClient, tmp_path: Path) -> None:
+    """SIGKILL while JointStates stream at 100 Hz: metadata.yaml is there from the start, and after
+    `difftransfer bag reindex` rosbags reads back >= 95% of what was published up to 1 s before the kill."""
+    from sensor_msgs.msg import JointState
+
+    from ros_difftransfer.bags import reindex
+
+    pub = ros.node.create_publisher(JointState, "/crash/joint_states", 100)
+    out = tmp_path / "killed"
+    proc = run_module("ros_difftransfer.nodes.recorder_node", "/crash/joint_states", "-o", str(out),
+                      "--ros-args", "-p", "poll_period_s:=0.2")
+    sent: list[float] = []  # time.monotonic() of message i
+    try:
+        ros.wait_for(lambda: proc.poll() is not None or pub.get_subscription_count() >= 1, 60.0,
+                     "the recorder subscribed")
+        assert proc.poll() is None, finish(proc, 5)
+        assert (out / "metadata.yaml").is_file()  # written when the recorder started
+        t_end = time.monotonic() + 3.0
+        while time.monotonic() < t_end:
+            pub.publish(JointState(name=["j"], position=[float(len(sent))]))
+            sent.append(time.monotonic())
+            time.sleep(0.01)
+        killed = time.monotonic()
+        proc.send_signal(signal.SIGKILL)
+        for _ in range(20):  # the stream goes on past the kill
+            pub.publish(JointState(name=["j"], position=[float(len(sent))]))
+            sent.append(time.monotonic())
+            time.sleep(0.01)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        ros.node.destroy_publisher(pub)
+    with pytest.raises(Exception):  # rosbags cannot read an MCAP without its footer
+        with Reader(out) as reader:
+            list(reader.messages())
+    result = reindex(out)
+    assert result.changed and result.backup is not None and result.backup.is_file()
+    with AnyReader([out]) as reader:
+        got = {int(reader.deserialize(raw, conn.msgtype).position[0]) for conn, _, raw in reader.messages()}
+    before = [i for i, t in enumerate(sent) if t <= killed - KILL_HORIZON_S]
+    kept = sum(1 for i in before if i in got) / len(before)
+    newest = max(got)
+    print(f"recorder SIGKILLed after {sum(1 for t in sent if t <= killed)} messages: {len(got)} read back after "
+          f"reindex; {100 * kept:.1f}% of the {len(before)} published up to {KILL_HORIZON_S:g} s before the kill; "
+          f"the newest one read back was published {killed - sent[newest]:.2f} s before the kill")
+    assert kept >= KILL_KEPT
+    assert all(sent[i] <= killed + 0.05 for i in got)  # nothing after the kill (0.05 s: in flight)
 
 
 # --------------------------------------------------------------------------- execute
