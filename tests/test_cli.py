@@ -64,3 +64,26 @@ def test_verify_refuses_a_missing_bag(tmp_path: Path) -> None:
     out = run_cli("verify", str(tmp_path / "nope"), timeout=120)
     assert out.returncode != 0
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bag_reindex_rebuilds_a_truncated_bag_and_reports_what_it_did(tmp_path: Path) -> None:
+    import numpy as np
+
+    from ros_difftransfer.bags import JointStateFrame, write_demo_bag
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.tasks import get_task
+
+    frames = [JointStateFrame(t=i * 1e-3, names=["a"] * 7, position=np.full(7, float(i)), velocity=np.zeros(7))
+              for i in range(12000)]
+    bag = write_demo_bag(tmp_path / "cut", load_source(get_task("close_grill")), frames)
+    mcap = bag / "cut_0.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    out = run_cli("bag", "reindex", str(bag), "--json", timeout=120)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["changed"] and 0 < result["counts"]["/joint_states"] < 12000 and result["dropped_bytes"] > 0
+    assert bag_info(bag)["complete"]
+    again = run_cli("bag", "reindex", str(bag), timeout=120)
+    assert again.returncode == 0 and "already whole" in again.stdout
+    missing = run_cli("bag", "reindex", str(tmp_path / "nope"), timeout=120)
+    assert missing.returncode == 2 and "no such bag" in missing.stderr

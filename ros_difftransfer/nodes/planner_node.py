@@ -76,6 +76,8 @@ from ros_difftransfer.run import METHODS, resolve_config, run_transfer
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 
 DEFAULT_METHOD = "diff-transfer"
+#: How the message of a goal starts when its cancel was accepted but the run reached its end anyway.
+CANCELED_LATE = "canceled (the cancel was accepted before the run ended): "
 
 #: What each PathSearchConfig field means, for its parameter (a new field gets a generic text).
 CONFIG_NOTES = {
@@ -302,8 +304,7 @@ class PlannerNode(Node):
         try:
             job, outcome = await self._run(goal_handle.request, goal_handle)
             if job is not None and job.canceled and outcome.status != STATUS_CANCELED:
-                outcome = Outcome(STATUS_CANCELED, f"canceled (the cancel was accepted before the run ended): "
-                                                   f"{outcome.message}", outcome.result)
+                outcome = Outcome(STATUS_CANCELED, f"{CANCELED_LATE}{outcome.message}", outcome.result)
             self._fill(result, job, outcome)
         except Exception as exc:  # noqa: BLE001 - the goal still gets a result
             status, message = failure(exc, "transfer")
@@ -366,6 +367,8 @@ class PlannerNode(Node):
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
         if job.canceled:
             status = STATUS_CANCELED
+            if result.success:
+                summary = f"{CANCELED_LATE}{summary}"
         elif result.success:
             status = STATUS_OK
         else:

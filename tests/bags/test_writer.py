@@ -5,6 +5,7 @@ Each bag written is read back by independent readers (mcap, rosbags) as well as 
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -293,3 +294,39 @@ def test_raw_bag_writer_keeps_data_when_body_raises(tmp_path: Path) -> None:
             raise RuntimeError("boom")
     info = bags.bag_info(tmp_path / "crash")
     assert info["complete"] is True and info["message_count"] == 1
+
+
+def test_metadata_is_written_at_open_and_each_flush(tmp_path: Path) -> None:
+    from ros_difftransfer.bags.reader import scan_mcap
+
+    path = tmp_path / "live"
+    writer = bags.RawBagWriter(path, {bags.TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE})
+    writer.open()
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == 0 and meta["ros_distro"] == "jazzy"
+    assert [t["topic_metadata"]["name"] for t in meta["topics_with_message_count"]] == [bags.TOPIC_ACTIONS]
+    for i in range(3):
+        writer.write(bags.TOPIC_ACTIONS, START + i, bags.encode_record(make_actions(i), START + i)[1])
+    assert scan_mcap(path / "live_0.mcap").messages == []  # still in the chunk in memory
+    writer.flush()
+    assert len(scan_mcap(path / "live_0.mcap").messages) == 3  # on disk, before any close
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == 3 and meta["topics_with_message_count"][0]["message_count"] == 3
+    writer.close()
+    assert bags.BagReader(path).complete and bags.bag_info(path)["problems"] == []
+
+
+def test_flush_period_bounds_how_long_a_message_stays_in_memory(tmp_path: Path) -> None:
+    from ros_difftransfer.bags.reader import scan_mcap
+
+    with pytest.raises(ValueError, match="flush_period_s must be > 0"):
+        bags.RawBagWriter(tmp_path / "bad", flush_period_s=0.0)
+    path = tmp_path / "periodic"
+    writer = bags.RawBagWriter(path, {bags.TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE}, flush_period_s=0.01)
+    writer.open()
+    writer.write(bags.TOPIC_ACTIONS, START, bags.encode_record(make_actions(0), START)[1])
+    assert writer.unflushed_s is not None and scan_mcap(path / "periodic_0.mcap").messages == []
+    time.sleep(0.02)  # the first message has now waited longer than the period: the next write flushes
+    writer.write(bags.TOPIC_ACTIONS, START + 1, bags.encode_record(make_actions(1), START + 1)[1])
+    assert writer.unflushed_s is None and len(scan_mcap(path / "periodic_0.mcap").messages) == 2
+    writer.close()

@@ -83,6 +83,10 @@ def test_action_sequence_round_trip():
     ({"joint_names": ["a"] * 7}, "joint_names"),
     ({"initial_qpos": [0.0] * 7}, "home posture"),
     ({"initial_qvel": [1.0] * 7}, "at rest"),
+    ({"scene_file": "/etc/passwd"}, "actions.scene_file: task close_grill is simulated in 'close_grill.xml'"),
+    ({"scene_sha256": "f" * 64}, "actions.scene_sha256: 'f{64}' is not the hash"),
+    ({"control_dt": math.nan}, "actions.control_dt: task close_grill steps at 0.01 s"),
+    ({"control_dt": 0.02}, "actions.control_dt"),
 ])
 def test_malformed_action_sequences_are_refused_with_a_message(change, fragment):
     from ros_difftransfer.demos import load_source
@@ -93,6 +97,41 @@ def test_malformed_action_sequences_are_refused_with_a_message(change, fragment)
                 else value)
     with pytest.raises(ValueError, match=fragment):
         convert.actions_from_msg(msg)
+
+
+def test_empty_scene_fields_mean_the_tasks_own():
+    from ros_difftransfer.demos import load_source
+
+    msg = convert.record_to_msg(load_source(get_task(TASK)))
+    msg.scene_file, msg.scene_sha256, msg.control_dt = "", "", 0.0
+    assert convert.actions_from_msg(msg)[0].name == TASK
+
+
+def test_echoed_values_are_cut_short():
+    assert convert.short("abc") == "'abc'"
+    text = convert.short("x" * 100_000)
+    assert len(text) < convert.ECHO_LIMIT + 40 and text.endswith("... (100002 characters)")
+    with pytest.raises(ValueError, match=r"^task: unknown task 'yyy.*\(50002 characters\): choose one of"):
+        convert.check_task("y" * 50_000)
+
+
+@pytest.mark.parametrize("path, fragment", [
+    ("/tmp/" + "a" * 300, "source_bag: cannot use the path '/tmp/aaa"),
+    ("/no/such/bag", "source_bag: '/no/such/bag' does not exist"),
+    ("/etc/passwd", "is not a source demonstration of task close_grill: not an .mcap file"),
+    ("/dev/null", "is not a source demonstration of task close_grill"),
+    (str(REPO / "bags" / "open_door_source"), "the bag holds actions for task 'open_door'"),
+])
+def test_a_source_bag_that_is_not_a_demonstration_of_the_task_is_invalid(path, fragment):
+    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(".", r"\.")) as refused:
+        convert.check_source_bag(get_task(TASK), path)
+    assert len(str(refused.value)) < 400
+
+
+def test_a_source_bag_of_the_task_is_its_demonstration():
+    record = convert.check_source_bag(get_task(TASK), str(REPO / "bags" / f"{TASK}_source"))
+    assert record is not None and record.task == TASK
+    assert convert.check_source_bag(get_task(TASK), "") is None
 
 
 def test_path_hop_and_path_messages():
