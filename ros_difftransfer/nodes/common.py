@@ -17,6 +17,7 @@ serving.
 
 from __future__ import annotations
 
+import faulthandler
 import functools
 import inspect
 import os
@@ -304,6 +305,16 @@ def die_with_parent() -> bool:
     return os.getppid() == int(parent)
 
 
+def join_callbacks(executor: Any) -> None:
+    """Wait for the callbacks still running in a MultiThreadedExecutor's threads.
+
+    Its shutdown() does not wait for them (rclpy 7.1: the wait is skipped once the flag is
+    set), and a node destroyed under a running callback can take the process down with it."""
+    pool = getattr(executor, "_executor", None)
+    if pool is not None:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_threads: int = 4) -> int:
     """``rclpy.init``, build the node, spin a MultiThreadedExecutor until Ctrl-C or SIGTERM, clean up.
 
@@ -311,6 +322,7 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
     """
     if not die_with_parent():
         return 1
+    faulthandler.enable()  # a crash inside a native library leaves every thread's Python stack in the log
     announce_short_lease()
     rclpy.init(args=args)
     node = None
@@ -323,6 +335,7 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
             executor.spin()
         finally:
             executor.shutdown(timeout_sec=1.0)
+            join_callbacks(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit

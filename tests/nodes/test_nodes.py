@@ -296,7 +296,9 @@ def test_cancel_stops_the_job_within_bound_and_busy_is_refused(ros):
     print(f"cancel -> result in {elapsed:.2f} s after {len(feedback)} hops")
     assert wrapped.status == GoalStatus.STATUS_CANCELED, f"the job ended before the cancel: {wrapped.result.message}"
     assert wrapped.result.status == STATUS_CANCELED and not wrapped.result.success
-    assert wrapped.result.message.startswith("stopped"), wrapped.result.message
+    # "stopped ..." when the cancel cut the search short; the late-cancel prefix when the cut-short
+    # run reached the target anyway (still CANCELED: the cancel was accepted).
+    assert wrapped.result.message.startswith(("stopped", "canceled (the cancel was accepted")), wrapped.result.message
     assert elapsed < CANCEL_BOUND_S
     # The hop running when the goal was canceled was stopped too: the next request runs at once.
     response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"),
