@@ -274,12 +274,11 @@ class PlannerNode(Node):
             self._job = job
             return job, None
 
-    def _end(self, job: Job) -> bool:
-        """The job is over (no cancel is accepted from now on); whether a cancel of it was accepted."""
+    def _end(self, job: Job) -> None:
+        """The job is over: from now on no cancel of it is accepted, so ``job.canceled`` is final."""
         with self._lock:
             if self._job is job:
                 self._job = None
-            return job.canceled
 
     async def _run(self, request, goal_handle=None) -> tuple[Job | None, Outcome]:
         """Begin a job (or refuse it), run it in a worker thread, end it: service and action alike."""
