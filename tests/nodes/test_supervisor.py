@@ -39,6 +39,70 @@ def test_respawn_backs_off_for_quick_deaths_in_a_row() -> None:
     assert [policy.delay(n) for n in (1, 2, 3, 4, 5, 6, 7)] == [1.0, 2.0, 4.0, 8.0, 16.0, 30.0, 30.0]
 
 
+class _Proc:
+    def __init__(self, pid: int) -> None:
+        self.pid, self.returncode = pid, None
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+
+class _Group:
+    """What _Supervision uses of NodeProcesses, without processes."""
+
+    def __init__(self) -> None:
+        self.procs = {"sim": _Proc(100)}
+        self.started = {"sim": time.monotonic()}
+        self.restarts = {"sim": 0}
+
+    def exited(self) -> dict[str, int]:
+        return {k: p.returncode for k, p in self.procs.items() if p.returncode is not None}
+
+    def spawn(self, key: str) -> _Proc:
+        self.restarts[key] += 1
+        self.procs[key] = _Proc(self.procs[key].pid + 1)
+        self.started[key] = time.monotonic()
+        return self.procs[key]
+
+    def log_tail(self, key: str, lines: int = 30) -> str:
+        return ""
+
+
+class _Graph:
+    def __init__(self) -> None:
+        self.served = True
+
+    def gone(self, key: str) -> bool:
+        return not self.served
+
+    def ready(self, key: str) -> bool:
+        return self.served
+
+
+def test_a_dead_node_is_started_again_only_once_it_left_the_graph_and_each_step_is_logged() -> None:
+    from ros_difftransfer.nodes.supervisor import _Supervision
+
+    group, graph, said = _Group(), _Graph(), []
+    supervision = _Supervision(group, Respawn(delay_s=0.0, stable_s=3600.0), said.append)
+    supervision.tick(graph)
+    assert said == []  # alive: nothing to do
+    group.procs["sim"].returncode = -9
+    supervision.tick(graph)
+    assert "difftransfer_sim (pid 100) exited with code -9" in said[-1] and "the other nodes keep running" in said[-1]
+    supervision.tick(graph)
+    assert group.procs["sim"].pid == 100 and len(said) == 1  # its endpoints are still in the graph: wait
+    graph.served = False
+    supervision.tick(graph)
+    assert group.procs["sim"].pid == 101 and said[-1] == "started difftransfer_sim again (pid 101, restart 1)"
+    graph.served = True
+    supervision.tick(graph)
+    assert said[-1].startswith("difftransfer_sim serves again")
+    # A second quick death doubles the delay (delay_s 0 stays 0; the policy's own test checks the doubling).
+    group.procs["sim"].returncode = 1
+    supervision.tick(graph)
+    assert supervision.quick_deaths["sim"] == 2 and "exited with code 1" in said[-1]
+
+
 class _Up:
     """`up()` in a subprocess; its stderr lines collected by a thread (the pipe never fills)."""
 
