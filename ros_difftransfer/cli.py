@@ -175,11 +175,12 @@ def _pictures(bag: Path) -> None:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from ros_difftransfer.nodes.supervisor import up
+    from ros_difftransfer.nodes.supervisor import Respawn, up
 
     files = [str(p.resolve()) for p in args.task_files]
     ros_args = ["-p", "task_files:=[" + ", ".join(repr(f) for f in files) + "]"] if files else []
-    return up(args.nodes or None, args.params_file, ros_args=ros_args)
+    return up(args.nodes or None, args.params_file, ros_args=ros_args, respawn=None if args.no_respawn else Respawn(),
+              log_dir=args.log_dir)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -200,6 +201,19 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
 
     info = bag_info(args.bag)
     _print_json(info) if args.json else print(format_bag_info(info))
+    return 0
+
+
+def cmd_bag_reindex(args: argparse.Namespace) -> int:
+    from ros_difftransfer.bags import reindex
+
+    result = reindex(args.bag)
+    if args.json:
+        _print_json({"bag": str(result.path), "changed": result.changed, "message_count": result.message_count,
+                     "counts": result.counts, "dropped_bytes": result.dropped_bytes,
+                     "backup": str(result.backup) if result.backup else None})
+    else:
+        print(result.describe())
     return 0
 
 
@@ -293,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
     _task_files_option(s, "a task YAML file for the nodes to load (their task_files parameter)")
+    s.add_argument("--no-respawn", action="store_true",
+                   help="stop every node when one dies (default: start the dead one again, with a back-off)")
+    s.add_argument("--log-dir", type=Path, default=None, help="write each node's output to LOG_DIR/<node>.log")
     s.set_defaults(fn=cmd_up)
 
     s = sub.add_parser("graph", help="list the ROS graph: nodes, topics, services, actions")
@@ -304,12 +321,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ...")
     s.set_defaults(fn=cmd_run)
 
-    s = sub.add_parser("bag", help="rosbag2 MCAP bags: info, play")
+    s = sub.add_parser("bag", help="rosbag2 MCAP bags: info, play, reindex")
     bag = s.add_subparsers(dest="bag_command", required=True, parser_class=_Parser)
     b = bag.add_parser("info", help="topics, types, counts and duration, like `ros2 bag info`")
     b.add_argument("bag", type=Path)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=cmd_bag_info)
+    b = bag.add_parser("reindex", help="rebuild a bag whose writer died (its .mcap and metadata.yaml), "
+                                       "like `ros2 bag reindex`")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(fn=cmd_bag_reindex)
     b = bag.add_parser("play", help="republish a bag with its recorded timing, or --execute its actions")
     b.add_argument("bag", type=Path)
     b.add_argument("--rate", type=float, default=1.0)

@@ -9,8 +9,10 @@ step while one runs is refused with STATUS_BUSY). ``~/cancel`` (std_srvs/Trigger
 running step stop before its next gradient and answer with what it has.
 
 A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task was reached
-(L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID, a missing or
-failing sim node STATUS_FAILED with a message that names it.
+(L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID naming the field,
+a missing, failing or lost sim node STATUS_FAILED with a message that names it (a sim node that
+dies during the step is noticed within seconds: :func:`common.call_peer`). Both callbacks are
+guarded (:func:`common.guarded`): nothing a request does stops the node.
 
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
 ``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis, likewise),
@@ -30,22 +32,34 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ros_difftransfer.nodes.common import (TASK_FILES_PARAMETER, PeerError, add_heartbeat, call_peer, declare,
-                                           load_task_files, param, run_in_thread, spin)
+from ros_difftransfer.nodes.common import (
+    TASK_FILES_PARAMETER,
+    PeerError,
+    add_heartbeat,
+    call_peer,
+    declare,
+    failure,
+    guarded,
+    load_task_files,
+    param,
+    refuse,
+    run_in_thread,
+    spin,
+)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_FAILED,
-    STATUS_INVALID,
     STATUS_OK,
     actions_from_msg,
     actions_msg,
+    check_delta,
     f64,
     from_f64,
 )
 from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
+from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step, transfer_step
 
 PARAMETERS = {
@@ -72,8 +86,8 @@ class RemoteSimulator:
         self.task = task
         self.T = task.steps
         self.m = len(ROBOT_JOINTS)
-        facts = scene_facts(task.name)  # from the C engine: no JAX compile here
-        self.ctrl_low, self.ctrl_high, self.control_dt = facts.ctrl_low, facts.ctrl_high, facts.control_dt
+        self.facts = scene_facts(task.name)  # from the C engine: no JAX compile here
+        self.ctrl_low, self.ctrl_high, self.control_dt = self.facts.ctrl_low, self.facts.ctrl_high, self.facts.control_dt
         self._rollout, self._grad, self._batch = rollout_client, grad_client, batch_client
         self._timeout_s, self._wait_s = timeout_s, wait_s
         self.calls = 0
@@ -102,8 +116,8 @@ class RemoteSimulator:
         return loss, grad, None
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """L_task (B,) and the final object joint (B,) of B sequences: the Simulator's, whose second
-        item is the whole object trajectory (B, T); the sampling step reads only L_task."""
+        """L_task (B,) and the final object joint (B, 1) of B sequences (the Simulator's second item
+        is the object trajectory (B, T); the sampling step reads only L_task)."""
         from difftransfer_interfaces.srv import RolloutBatch
 
         actions = np.asarray(actions, float)
@@ -117,8 +131,9 @@ class RemoteSimulator:
         from difftransfer_interfaces.srv import Rollout
 
         a = self.check_actions(actions)
-        msg = ActionSequence(task=self.task.name, delta=f64(delta), control_dt=self.control_dt,
-                             joint_names=list(ROBOT_JOINTS), steps=self.T, actuator_targets=f64(a))
+        msg = ActionSequence(task=self.task.name, scene_file=self.task.scene, scene_sha256=self.facts.sha256,
+                             delta=f64(delta), control_dt=self.control_dt, joint_names=list(ROBOT_JOINTS),
+                             steps=self.T, actuator_targets=f64(a))
         response = self._call(self._rollout, Rollout.Request(actions=msg, publish_joint_states=False))
         delta = np.asarray(delta, float)
         return Trajectory(from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
@@ -171,7 +186,7 @@ class TransferNode(Node):
 
     def _job(self, request) -> StepJob:
         task, actions, _ = actions_from_msg(request.initial, what="initial")
-        delta_next = validate_delta(task, from_f64(request.delta_next))
+        delta_next = check_delta(task, request.delta_next, "delta_next")
         n_epoch = int(request.n_epoch) or int(param(self, "n_epoch"))
         lr = float(request.learning_rate) or float(param(self, "learning_rate"))
         eps = float(request.eps_t) or float(param(self, "eps_t"))
@@ -194,6 +209,7 @@ class TransferNode(Node):
         return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
                        min(knots, task.steps), sampling)
 
+    @guarded("transfer_step")
     async def _on_transfer_step(self, request, response):
         if not self._busy.acquire(blocking=False):
             response.success, response.status = False, STATUS_BUSY
@@ -201,11 +217,7 @@ class TransferNode(Node):
                                 "retry when it is done (one step at a time)")
             return response
         try:
-            try:
-                job = self._job(request)
-            except ValueError as exc:
-                response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
-                return response
+            job = self._job(request)
             self._stop.clear()
             if self._closing.is_set():
                 self._stop.set()
@@ -225,19 +237,12 @@ class TransferNode(Node):
                 result = transfer_step(sim, job.actions, job.delta_next, **kwargs)
             else:
                 result = sampling_transfer_step(sim, job.actions, job.delta_next, sampling=job.sampling, **kwargs)
-        except PeerError as exc:
-            status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
-            response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"
-            self.get_logger().error(response.message)
-            return response
-        except ValueError as exc:
-            response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
-            return response
-        except Exception as exc:  # noqa: BLE001 - the node keeps serving
-            response.success, response.status = False, STATUS_FAILED
-            response.message = f"transfer_step failed: {type(exc).__name__}: {exc}"
-            self.get_logger().error(response.message)
-            return response
+        except Exception as exc:  # noqa: BLE001 - answered, with the time the step ran
+            status, message = failure(exc, "transfer_step")
+            message += f" ({sim.calls} sim calls, {time.perf_counter() - t0:.2f} s)"
+            if status == STATUS_FAILED:
+                self.get_logger().error(message)
+            return refuse(response, status, message)
         response.success, response.status = bool(result.success), STATUS_OK
         response.loss = float(result.loss)
         response.distance = float(result.distance)
@@ -252,6 +257,7 @@ class TransferNode(Node):
                             f"{time.perf_counter() - t0:.2f} s)")
         return response
 
+    @guarded("cancel")
     def _on_cancel(self, request, response):
         if self._busy.locked():
             self._stop.set()
