@@ -4,7 +4,7 @@
 <mujoco model="open_door">
   <compiler angle="radian"/>
   <include file="panda_arm.xml"/>
-  <option timestep="0.01" gravity="0 0 0" iterations="1" ls_iterations="4" solver="Newton"
+  <option timestep="0.01" gravity="0 0 0" iterations="1" ls_iterations="16" solver="Newton"
           integrator="Euler" cone="pyramidal"/>
   <worldbody>
     <light pos="0 0 2" dir="0 0 -1"/>

@@ -9,6 +9,7 @@ recompiles. Everything is float64: float32 gives NaN gradients through the solve
 from __future__ import annotations
 
 import contextlib
+import copy
 import functools
 import io
 import os
@@ -105,6 +106,15 @@ def check_actions(task: Task, actions: np.ndarray, steps: int, dof: int) -> np.n
     return arr
 
 
+#: MJX's line-search iterations. The scenes ask for 16, which the C engine needs: with 4, its
+#: line search does not converge where the fingertip presses a part into its joint limit, and
+#: the part jumps (measured: 3 of 65 Close Grill transfers ended 13-92° from MJX's result; with 16
+#: the C replay of the source actions at the 21 held-out targets is within 0.005° of MJX, was
+#: 0.63°). MJX's own line search gives identical rollouts and gradients at 4 and 16 in these
+#: scenes (measured), and 16 costs it 2.8x the time, so MJX runs 4.
+MJX_LS_ITERATIONS = 4
+
+
 class Simulator:
     """The compiled MJX functions of one task: rollout, value_and_grad, and their vmapped forms.
 
@@ -115,7 +125,9 @@ class Simulator:
         self.task = task
         self.mj_model = load_model(task)
         self.info = scene_info(task, self.mj_model)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        traced = copy.copy(self.mj_model)
+        traced.opt.ls_iterations = min(int(traced.opt.ls_iterations), MJX_LS_ITERATIONS)
+        self.mjx_model = mjx.put_model(traced)
         self.m = len(ROBOT_JOINTS)
         self.T = task.steps
         self.control_dt = float(self.mj_model.opt.timestep)

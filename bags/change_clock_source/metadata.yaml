@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 151
     path: change_clock_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797279317326379483
+      nanoseconds_since_epoch: 1797366188921043496
   message_count: 151
   relative_file_paths:
   - change_clock_source_0.mcap
-  ros_distro: rosbags
+  ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797279317326379483
+    nanoseconds_since_epoch: 1797366188921043496
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1
