@@ -62,4 +62,5 @@ difftransfer_planner:
     peer_wait_s: 10.0                    # how long the transfer node's service may take to appear, s
     out_dir: ""                          # where result bags go (empty: the library's default)
     write_bag: true                      # write a result bag of every run
+    checkpoint_dir: ""                   # where a transfer's last accepted sub-task is kept while it runs, so that the same request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)

@@ -71,6 +71,10 @@ class Cost:
         self.batched_calls += int(step.batched_calls)
         self.sim_s += seconds
 
+    def plus(self, other: Cost) -> Cost:
+        """The sum of two accounts (a resumed run's and the checkpoint's it went on from)."""
+        return Cost(**{f.name: getattr(self, f.name) + getattr(other, f.name) for f in dataclasses.fields(self)})
+
     def since(self, start: Cost) -> Cost:
         """The cost accumulated after the snapshot `start` (a copy taken earlier)."""
         return Cost(**{f.name: getattr(self, f.name) - getattr(start, f.name) for f in dataclasses.fields(self)})
@@ -129,6 +133,7 @@ class RunResult:
     replay: Replay | None = field(default=None, repr=False)
     cost: Cost = field(default_factory=Cost)
     iterations_offline: int = 0  # N spent before the run and shared by many (MAML's meta-training)
+    resumed: int = 0  # attempts carried over from a checkpoint (a run that went on after its peer died)
 
     @classmethod
     def of_hops(cls, *, method: str, seed: int, delta_target: np.ndarray, success: bool, reason: str,
@@ -157,7 +162,7 @@ class RunResult:
             wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True),
             forward_steps=self.cost.forward_steps, backward_steps=self.cost.backward_steps,
             gradient_evals=self.cost.gradient_evals, batched_calls=self.cost.batched_calls, sim_s=self.cost.sim_s,
-            iterations_offline=self.iterations_offline)
+            iterations_offline=self.iterations_offline, resumed=self.resumed)
 
     def to_json(self) -> dict[str, Any]:
         """The CLI's JSON object (see :func:`run_json`)."""
@@ -185,6 +190,7 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
         "wall_s": round(summary.wall_s, 3),
         "reason": summary.reason,
         "iterations_offline": summary.iterations_offline,
+        "resumed": summary.resumed,
         "cost": {"forward_steps": summary.forward_steps, "backward_steps": summary.backward_steps,
                  "rollouts": summary.rollouts, "gradient_evals": summary.gradient_evals,
                  "batched_calls": summary.batched_calls, "sim_s": round(summary.sim_s, 3)},

@@ -11,10 +11,12 @@ Success and d come from replaying the final actions in the C engine.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -24,7 +26,7 @@ from ros_difftransfer.demos import action_record, joint_state_frames, load_sourc
 from ros_difftransfer.methods import DEFAULT_METHOD, Problem, get_method
 from ros_difftransfer.methods.diff_transfer import sampling_of
 from ros_difftransfer.path_search import PathSearchConfig, check_outcome
-from ros_difftransfer.result import HopLog, RunResult
+from ros_difftransfer.result import Cost, HopLog, RunResult
 from ros_difftransfer.scene_markers import replay_scene
 from ros_difftransfer.solver import LocalSolver, SolverPort
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
@@ -57,7 +59,7 @@ def local_port(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool
 
 def refine_target(res: RunResult, target: np.ndarray, port: SolverPort, cfg: PathSearchConfig,
                   on_hop: Callable[[HopLog], None] | None = None, sampling: Sampling | None = None) -> RunResult:
-    """A reached target, refined by one more transfer step there toward ε_final.
+    """A reached target, refined by one more transfer step there toward ε_final (`on_hop` sees it).
 
     Every hop stops at ε_t, the target's too, so a run would end anywhere within ε_t of the
     goal. The step starts from the reached actions and keeps the best it evaluates, so it never
@@ -78,6 +80,75 @@ def refine_target(res: RunResult, target: np.ndarray, port: SolverPort, cfg: Pat
                                iterations=res.iterations + iterations, rollouts=res.rollouts + out.rollouts)
 
 
+@dataclass
+class Checkpoint:
+    """What a run has reached: its last accepted sub-task (Δs and the actions that solve it), the path
+    of accepted sub-tasks from the source to it, every attempt so far and what they cost.
+
+    A run given one (`run_transfer(resume=...)`) goes on from that sub-task, so a transfer cut
+    short (a peer died) loses no accepted hop. Saved as one .npz (`save`, `load`)."""
+
+    delta: np.ndarray
+    actions: np.ndarray
+    path: list[np.ndarray]
+    hops: list[HopLog]
+    cost: Cost = field(default_factory=Cost)
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        hops = [{f.name: (getattr(h, f.name).tolist() if f.name == "delta" else getattr(h, f.name))
+                 for f in dataclasses.fields(h)} for h in self.hops]
+        meta = json.dumps({"hops": hops, "cost": dataclasses.asdict(self.cost)})
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, delta=self.delta, actions=self.actions, path=np.asarray(self.path, float), meta=np.array(meta))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Checkpoint:
+        with np.load(Path(path)) as data:
+            meta = json.loads(str(data["meta"]))
+            return cls(delta=np.array(data["delta"]), actions=np.array(data["actions"]),
+                       path=[np.array(p) for p in data["path"]], hops=[HopLog(**h) for h in meta["hops"]],
+                       cost=Cost(**meta["cost"]))
+
+
+class _Tracker:
+    """Follows a run through its port and `on_hop`: the path to each sub-task a transfer step reached,
+    and after each accepted attempt a Checkpoint of the deepest point reached so far."""
+
+    def __init__(self, port: SolverPort, start: Checkpoint, on_hop: Callable[[HopLog], None] | None,
+                 checkpoint: Callable[[Checkpoint], None] | None) -> None:
+        self.port, self.on_hop, self.checkpoint = port, on_hop, checkpoint
+        self.paths = {tuple(start.delta): list(start.path)}
+        self.last = start
+        self.hops = list(start.hops)
+        self.cost0 = start.cost
+        self.cost_start = port.cost.copy()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.port, name)
+
+    def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
+                      max_iterations: int, eps_t: float | None = None, sampling: Sampling | None = None) -> Any:
+        out = self.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t, sampling=sampling)
+        if out.success:
+            path = [*self.paths.get(tuple(delta_start), [np.asarray(delta_start, float)]), np.asarray(delta_next, float)]
+            self.paths.setdefault(tuple(delta_next), path)
+            self.last = Checkpoint(np.asarray(delta_next, float), np.asarray(out.actions, float), path, [])
+        return out
+
+    def hop(self, hop: HopLog) -> None:
+        hop = dataclasses.replace(hop, hop_index=len(self.hops))
+        self.hops.append(hop)
+        if self.on_hop is not None:
+            self.on_hop(hop)
+        if hop.accepted and self.checkpoint is not None:
+            self.checkpoint(dataclasses.replace(self.last, hops=list(self.hops),
+                                                cost=self.cost0.plus(self.port.cost.since(self.cost_start))))
+
+
 def run_transfer(
     task: str,
     delta_target: Any,
@@ -91,27 +162,39 @@ def run_transfer(
     should_stop: Callable[[], bool] | None = None,
     out_dir: str | Path | None = None,
     write_bag: bool = True,
+    resume: Checkpoint | None = None,
+    checkpoint: Callable[[Checkpoint], None] | None = None,
 ) -> RunResult:
     """Transfer the task's source actions to Δs_target with the registered `method`.
 
     `port` is the solver port (default: this process's MJX functions; the planner node's port is
     the nodes, so it compiles nothing). The result's `cost` is what the method and its
-    refinement simulated; `distance_mjx` is the port's own rollout of the final actions."""
+    refinement simulated; `distance_mjx` is the port's own rollout of the final actions.
+    `checkpoint(Checkpoint)` is called after every accepted attempt; a run given `resume` goes on
+    from that checkpoint's sub-task, its attempts, N and cost counted in (`resumed` says how many
+    attempts it carried over)."""
     t0 = time.perf_counter()
     spec = get_task(task)
     chosen = get_method(method)
     target = validate_delta(spec, delta_target)
     cfg = resolve_config(spec, config)
     source = load_source(spec, source_bag)
-    port = port or local_port(spec, cfg, should_stop)
-    start = port.cost.copy()
-    problem = Problem(task=spec, source=source, target=target, port=port, config=cfg, seed=seed, on_hop=on_hop,
+    start = resume or Checkpoint(source.delta, source.actuator_targets, [source.delta], [])
+    tracker = _Tracker(port or local_port(spec, cfg, should_stop), start, on_hop, checkpoint)
+    begin = dataclasses.replace(source, delta=start.delta, actuator_targets=start.actions)
+    problem = Problem(task=spec, source=begin, target=target, port=tracker, config=cfg, seed=seed, on_hop=tracker.hop,
                       should_stop=should_stop)
     res = chosen.run(problem)
     if chosen.refine:
-        sampling = sampling_of(problem, len(res.hops)) if chosen.sampling_hops else None
-        res = refine_target(res, target, port, cfg, on_hop, sampling)
-    cost = port.cost.since(start)
+        sampling = sampling_of(problem, len(tracker.hops)) if chosen.sampling_hops else None
+        res = refine_target(res, target, tracker, cfg, tracker.hop, sampling)
+    cost = start.cost.plus(tracker.port.cost.since(tracker.cost_start))
+    hops = tracker.hops
+    res = dataclasses.replace(res, hops=hops, path=[*start.path[:-1], *res.path],
+                              iterations=sum(h.iterations for h in hops), rejected=sum(not h.accepted for h in hops),
+                              subtasks=sum(h.accepted for h in hops), resumed=len(start.hops),
+                              final_hop=None if res.final_hop is None else res.final_hop + len(start.hops))
+    port = tracker.port
     rep = replay(spec, res.actions, target)
     _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
     result = dataclasses.replace(res, task=spec.name, method=method, success=bool(res.success and rep.success),

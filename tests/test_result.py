@@ -46,7 +46,7 @@ def test_the_summary_holds_every_field_of_the_json() -> None:
     assert [h["hop"] for h in out["path"]] == [0, 1] and out["path"][1]["delta"] == list(TARGET / 2)
     assert set(out) == {"task", "method", "seed", "delta_target", "success", "iterations", "subtasks", "rejected",
                         "rollouts", "distance", "distance_mjx", "distance_unit", "wall_s", "reason", "bag", "path",
-                        "params", "cost", "iterations_offline"}
+                        "params", "cost", "iterations_offline", "resumed"}
 
 
 def test_the_json_of_a_result_bag_is_the_runs(tmp_path: Path) -> None:

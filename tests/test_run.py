@@ -151,3 +151,42 @@ def test_a_run_reports_what_its_port_simulated() -> None:
     assert c.rollouts == c.batched_calls == c.gradient_evals + len(r.hops)  # each step: its gradients + one replay
     assert c.forward_steps == c.rollouts * T and c.backward_steps == c.gradient_evals * T
     assert r.rollouts == c.rollouts and r.to_json()["cost"]["forward_steps"] == c.forward_steps
+
+
+class _Port(_Hop):
+    """A stand-in port for whole runs: every step succeeds; rollouts cost nothing."""
+
+    def __init__(self) -> None:
+        from ros_difftransfer.result import Cost
+
+        super().__init__()
+        self.cost = Cost()
+
+    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
+        self.cost.add_rollouts(1, 150)
+        return super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
+
+    def rollout_batch(self, actions, deltas):
+        return np.zeros(len(actions)), np.zeros(len(actions))
+
+
+def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) -> None:
+    from ros_difftransfer.run import Checkpoint
+
+    far = (0.12, 0.0, 0.0, 0.0, 0.0, 0.0)  # linear: three hops of 4 cm
+    seen: list[Checkpoint] = []
+    whole = run_transfer("change_clock", far, method="linear", port=_Port(), write_bag=False, checkpoint=seen.append)
+    assert [len(c.hops) for c in seen] == [1, 2, 3, 4]  # after every accepted attempt (the refinement's too)
+    first = Checkpoint.load(seen[0].save(tmp_path / "c.npz"))
+    np.testing.assert_array_equal(first.delta, seen[0].delta)
+    np.testing.assert_array_equal(first.actions, seen[0].actions)
+    fields = [(h.hop_index, h.delta.tolist(), h.iterations, h.loss, h.distance, h.accepted, h.depth) for h in first.hops]
+    assert fields == [(h.hop_index, h.delta.tolist(), h.iterations, h.loss, h.distance, h.accepted, h.depth)
+                      for h in seen[0].hops] and first.cost == seen[0].cost
+    port = _Port()
+    resumed = run_transfer("change_clock", far, method="linear", port=port, write_bag=False, resume=first)
+    assert resumed.resumed == 1 and port.starts[0] == list(first.delta)  # it starts where the checkpoint is
+    assert [h.delta.tolist() for h in resumed.hops] == [h.delta.tolist() for h in whole.hops]
+    assert [h.hop_index for h in resumed.hops] == list(range(len(whole.hops)))
+    assert resumed.iterations == whole.iterations and [p.tolist() for p in resumed.path] == [p.tolist() for p in whole.path]
+    assert resumed.cost.rollouts == whole.cost.rollouts  # the checkpoint's cost is counted in

@@ -132,7 +132,8 @@ class SummaryRecord(_ArrayEq):
     ``distance`` is d of the C-engine replay of the final actions, ``distance_mjx`` the
     optimiser's own (MJX) d of them; ``reason`` says why the run ended. The cost account
     (``forward_steps`` ... ``sim_s``, see ``result.Cost``) says what the run simulated;
-    ``iterations_offline`` is N spent before the run and shared by many (MAML's meta-training).
+    ``iterations_offline`` is N spent before the run and shared by many (MAML's meta-training);
+    ``resumed`` the attempts carried over from a checkpoint (a run that went on after a peer died).
     """
 
     task: str
@@ -156,8 +157,10 @@ class SummaryRecord(_ArrayEq):
     batched_calls: int = 0
     sim_s: float = 0.0
     iterations_offline: int = 0
+    resumed: int = 0
 
     def __post_init__(self) -> None:
+        self.resumed = int(self.resumed)
         self.forward_steps, self.backward_steps = int(self.forward_steps), int(self.backward_steps)
         self.gradient_evals, self.batched_calls = int(self.gradient_evals), int(self.batched_calls)
         self.sim_s, self.iterations_offline = float(self.sim_s), int(self.iterations_offline)

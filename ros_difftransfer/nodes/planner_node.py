@@ -18,20 +18,26 @@
 - Canceling a goal stops the search: the running hop is asked to stop before its next gradient
   (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far. A goal
   whose cancel was accepted always ends CANCELED, even when the cut-short run reached the target.
+- Every accepted attempt is checkpointed (``checkpoint_dir``): a run that a lost peer cuts short
+  keeps its checkpoint, and the same request sent again goes on from its last accepted sub-task
+  (its answer says "resumed after k attempts"; N and the cost count what came before).
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
-  ``write_bag``.
+  ``write_bag``, ``checkpoint_dir``.
 
 ``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ros_difftransfer.nodes.common import (
     TASK_FILES_PARAMETER,
+    PeerError,
     add_heartbeat,
     clip,
     declare,
@@ -73,7 +80,7 @@ from ros_difftransfer.nodes.ros_port import Clients, RosSolver
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.result import RunResult
-from ros_difftransfer.run import resolve_config, run_transfer
+from ros_difftransfer.run import RESULTS_DIR, Checkpoint, resolve_config, run_transfer
 from ros_difftransfer.tasks import Task
 
 #: How the message of a goal starts when its cancel was accepted but the run reached its end anyway.
@@ -123,6 +130,8 @@ NODE_PARAMETERS = {
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
     "write_bag": (True, "write a result bag of every run"),
+    "checkpoint_dir": ("", "where a transfer's last accepted sub-task is kept while it runs, so that the same "
+                           "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)"),
     **TASK_FILES_PARAMETER,
 }
 
@@ -153,6 +162,13 @@ class Job:
     hops: list[Any] = field(default_factory=list)
     iterations: int = 0
     canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
+
+    def key(self) -> str:
+        """The request's identity (task, Δs_target, method, seed, source and config): the name of
+        its checkpoint, so only the same request goes on from it."""
+        what = {"task": self.task.name, "delta": np.round(self.delta, 9).tolist(), "method": self.method,
+                "seed": self.seed, "source_bag": self.source_bag or "", "config": self.config.to_dict()}
+        return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
 
     def describe(self) -> str:
         return (f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
@@ -342,21 +358,43 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ the run
 
+    def _checkpoint_path(self, job: Job) -> Path:
+        where = str(param(self, "checkpoint_dir") or "")
+        base = Path(where) if where else Path(str(param(self, "out_dir") or "") or RESULTS_DIR) / "checkpoints"
+        return base / f"{job.key()}.npz"
+
     def _execute(self, job: Job) -> Outcome:
+        """Run the job. Every accepted attempt is checkpointed; a run cut short by a lost peer keeps
+        its checkpoint, so the same request sent again goes on from its last accepted sub-task."""
         out_dir = str(param(self, "out_dir") or "") or None
+        saved = self._checkpoint_path(job)
+        resume = None
+        if saved.exists():
+            try:
+                resume = Checkpoint.load(saved)
+                self.get_logger().info(f"going on from checkpoint {saved} ({len(resume.hops)} attempts)")
+            except Exception as exc:  # noqa: BLE001 - a torn checkpoint: start over
+                self.get_logger().warning(f"checkpoint {saved} is unreadable ({exc}); starting over")
         try:
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
                                   source_bag=job.source_bag, port=self._port(job),
                                   on_hop=lambda hop: self._on_hop(job, hop),
-                                  should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")))
+                                  should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
+                                  resume=resume, checkpoint=lambda point: point.save(saved))
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             status, message = failure(exc, "transfer")
+            if not isinstance(exc, PeerError):
+                saved.unlink(missing_ok=True)
+            elif saved.exists():
+                message += "; its accepted sub-tasks are checkpointed: send the same request again to go on"
             if status == STATUS_FAILED:
                 self.get_logger().error(clip(message))
             return Outcome(status, message)
+        saved.unlink(missing_ok=True)
         summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit} (MJX {result.distance_mjx:.3g}), "
                    f"{result.iterations} iterations, "
                    f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
+                   + (f", resumed after {result.resumed} attempts" if result.resumed else "")
                    + (f", bag {result.bag}" if result.bag else ""))
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
         if job.canceled:

@@ -21,7 +21,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from ros_support import FAR, NEAR, OTHER_DOMAIN_ID, SKIP_REASON, TASK, TEST_PLANNER, RosClient, write_params
+from ros_support import FAR, OTHER_DOMAIN_ID, SKIP_REASON, TASK, TEST_PLANNER, RosClient, write_params
 
 pytestmark = pytest.mark.ros
 if SKIP_REASON:
@@ -155,7 +155,7 @@ def _pids(line: str) -> dict[str, int]:
 def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restarted(tmp_path: Path) -> None:
     from action_msgs.msg import GoalStatus
     from difftransfer_interfaces.action import Transfer
-    from difftransfer_interfaces.srv import Rollout, TransferToDelta
+    from difftransfer_interfaces.srv import Rollout
     from rclpy.action import ActionClient
 
     from ros_difftransfer.demos import load_source
@@ -174,7 +174,7 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
         action = ActionClient(ros.node, Transfer, "/difftransfer_planner/transfer")
         assert action.wait_for_server(timeout_sec=60.0)
         feedback: list = []
-        goal = Transfer.Goal(task=TASK, delta_target=f64(FAR), method="diff-transfer", seed=1, budget=1000)
+        goal = Transfer.Goal(task=TASK, delta_target=f64(FAR), method="diff-transfer-paper", seed=1, budget=1000)
         handle = ros.wait(action.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback)), 60.0)
         assert handle.accepted
         result = handle.get_result_async()
@@ -191,6 +191,8 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
         assert wrapped.result.status == STATUS_FAILED and not wrapped.result.success
         assert "the sim node went away" in wrapped.result.message and "/difftransfer_sim/" in wrapped.result.message
         assert answered_s < PEER_LOST_BOUND_S
+        accepted_before = [f for f in feedback if f.accepted]
+        assert accepted_before and "checkpointed" in wrapped.result.message, wrapped.result.message
 
         # The supervisor logs the death and starts the sim node again; the others keep running.
         up.wait_line(rf"difftransfer_sim \(pid {pids['difftransfer_sim']}\) exited with code -9", 30.0)
@@ -202,13 +204,20 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
             os.kill(pids[name], 0)  # still the same process
         assert "transfer exited" not in up.text() and "planner exited" not in up.text()
 
-        # And the restarted sim node serves the planner: a transfer through the three succeeds.
+        # And the restarted sim node serves the planner: the same request sent again goes on from its
+        # last accepted sub-task, loses none of them, succeeds, and its N counts every attempt.
         src = load_source(get_task(TASK))
         rollout = ros.call(Rollout, "/difftransfer_sim/rollout", Rollout.Request(actions=record_to_msg(src)), 300.0)
         assert rollout.status == STATUS_OK, rollout.message
-        response = ros.call(TransferToDelta, "/difftransfer_planner/transfer_to_delta",
-                            TransferToDelta.Request(task=TASK, delta_target=f64(NEAR), method="direct"), 300.0)
-        assert response.success and response.status == STATUS_OK, response.message
+        again = ros.wait(action.send_goal_async(goal), 60.0)
+        done = ros.wait(again.get_result_async(), 600.0).result
+        summary = done.summary
+        print(f"resumed: {done.message}")
+        assert done.success and done.status == STATUS_OK, done.message
+        assert summary.resumed >= len(accepted_before) and "resumed after" in done.message
+        kept = [h for h in done.path.hops[:summary.resumed] if h.accepted]
+        assert [list(h.delta) for h in kept][:len(accepted_before)] == [list(f.hop_delta) for f in accepted_before]
+        assert summary.iterations == sum(h.iterations for h in done.path.hops)
     finally:
         if ros is not None:
             ros.close()

@@ -21,3 +21,4 @@ uint32 gradient_evals       # value_and_grad evaluations
 uint32 batched_calls        # calls into the simulator (a batch of B counts once)
 float64 sim_s               # seconds spent inside those calls
 uint32 iterations_offline   # N spent before the run and shared by many runs (MAML's meta-training)
+uint32 resumed              # attempts carried over from a checkpoint (the run went on after a peer died)
