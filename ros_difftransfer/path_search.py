@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -252,6 +252,33 @@ def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, 
             int(init.generate_state(1)[0]))
 
 
+def _pretrained_planner(bounds: tuple[np.ndarray, np.ndarray], target: np.ndarray, config: PathSearchConfig,
+                        torch_seed: int, pretrain_rng: np.random.Generator) -> QPlanner:
+    """Q as the search has it before its first hop: made with the run's settings, pre-trained on D_pre."""
+    planner = QPlanner(bounds, target, lambda_t=config.lambda_t, lambda_d=config.lambda_d, c_t=config.c_t,
+                       scale=np.asarray(config.scale), hidden=config.hidden, lr_finetune=config.lr_finetune,
+                       finetune_steps=config.finetune_steps, seed=torch_seed)
+    planner.pretrain(config.pretrain_samples, config.pretrain_epochs, config.lr_pretrain, pretrain_rng,
+                     config.pretrain_batch)
+    return planner
+
+
+def rebuild_q(delta_target: np.ndarray, bounds: tuple[np.ndarray, np.ndarray], config: PathSearchConfig, seed: int,
+              observed: Sequence[tuple[np.ndarray, float]]) -> QPlanner:
+    """Q exactly as :func:`path_search` had it after the attempts `observed`, in order.
+
+    `observed` holds each attempt's (Δs, L_task) as its HopLog records them (`delta`, `loss`);
+    the search's bounds, config and seed rebuild the pre-trained Q (the same seed streams), and
+    each attempt is one fine-tune on D, as the search does after every hop. So a result bag's
+    hops give back the Q its run ended with (``ros_difftransfer.landscape``)."""
+    target = as_delta(delta_target, "Δs_target")
+    _, pretrain_rng, torch_seed = _seed_streams(seed)
+    planner = _pretrained_planner(check_bounds(bounds), target, config, torch_seed, pretrain_rng)
+    for x, loss in observed:
+        planner.observe(as_delta(x, "an observed Δs"), float(loss) / (config.loss_scale or 1.0))
+    return planner
+
+
 def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray, hop_fn: HopFn,
                 bounds: tuple[np.ndarray, np.ndarray], config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
                 on_hop: Callable[[HopLog], None] | None = None, should_stop: Callable[[], bool] | None = None,
@@ -288,11 +315,7 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
     if should_stop is not None and should_stop():
         return result(False, REASON_STOPPED)
 
-    planner = QPlanner((low, high), target, lambda_t=config.lambda_t, lambda_d=config.lambda_d, c_t=config.c_t,
-                       scale=scale, hidden=config.hidden, lr_finetune=config.lr_finetune,
-                       finetune_steps=config.finetune_steps, seed=torch_seed)
-    planner.pretrain(config.pretrain_samples, config.pretrain_epochs, config.lr_pretrain, pretrain_rng,
-                     config.pretrain_batch)
+    planner = _pretrained_planner((low, high), target, config, torch_seed, pretrain_rng)
 
     def new_frame(delta: np.ndarray, actions: np.ndarray, depth: int, path: list[np.ndarray]) -> _Frame:
         candidates = list(sample_candidates(delta, config.n_candidates, config.eps_sample, scale, (low, high),
