@@ -226,6 +226,54 @@ def cmd_plot_bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot_landscape(args: argparse.Namespace) -> int:
+    from ros_difftransfer.landscape import plot_landscape
+
+    print(plot_landscape(args.bag, args.out, resolution=args.resolution))
+    return 0
+
+
+def cmd_maml_train(args: argparse.Namespace) -> int:
+    """Meta-train the MAML baseline's policy of one task and save its checkpoint."""
+    import time
+
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.methods.maml import MAMLConfig, checkpoint_path, meta_train
+    from ros_difftransfer.solver import LocalSolver
+    from ros_difftransfer.tasks import get_task
+
+    task = get_task(_task_of(args))
+    if args.epochs < 1 or args.max_minutes < 0 or args.every < 1:
+        raise UserError(f"difftransfer maml-train: --epochs and --every must be >= 1 and --max-minutes >= 0, got "
+                        f"{args.epochs}, {args.every} and {args.max_minutes}")
+    config = MAMLConfig(epochs=args.epochs)
+    out = args.out or checkpoint_path(task.name)
+    clock: dict[str, float] = {}
+
+    def on_epoch(epoch: int, meta: float, inner: float) -> None:
+        now = time.perf_counter()
+        clock.setdefault("first", now)
+        per_epoch = (now - clock["first"]) / (epoch - 1) if epoch > 1 else now - clock["start"]
+        if epoch == 1 or epoch % args.every == 0 or epoch == config.epochs:
+            print(f"{task.name} epoch {epoch}/{config.epochs}  meta-loss {meta:.4g}  before adaptation {inner:.4g}  "
+                  f"{per_epoch:.2f} s/epoch{' (with compiling)' if epoch == 1 else ''}", flush=True)
+
+    def out_of_time() -> bool:
+        return args.max_minutes > 0 and "first" in clock and time.perf_counter() - clock["first"] > 60 * args.max_minutes
+
+    print(f"{task.name}: meta-training for {config.epochs} epochs"
+          + (f" or {args.max_minutes:g} minutes after the first (compiling) epoch" if args.max_minutes else "")
+          + f", checkpoint {out}", flush=True)
+    clock["start"] = time.perf_counter()
+    ckpt = meta_train(task, load_source(task), LocalSolver(task.name, knots=config.knots), config, save_to=out,
+                      on_epoch=on_epoch, should_stop=out_of_time,
+                      stop_reason=f"time limit: {args.max_minutes:g} minutes after the first epoch")
+    print(f"{task.name}: {ckpt.epochs} epochs in {ckpt.wall_s:.0f} s{f' ({ckpt.stopped})' if ckpt.stopped else ''}, "
+          f"meta-loss {ckpt.meta_loss[0] if ckpt.meta_loss else float('nan'):.4g} -> "
+          f"{ckpt.meta_loss[-1] if ckpt.meta_loss else float('nan'):.4g}; {out}", flush=True)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from ros_difftransfer import benchmark
 
@@ -319,6 +367,20 @@ def build_parser() -> argparse.ArgumentParser:
     _task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
 
+    s = sub.add_parser("maml-train", help="meta-train the MAML baseline's policy of a task (results/maml/<task>.pt)")
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", choices=TASK_NAMES)
+    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
+                       help="a task YAML file (README: Your own task): meta-train that task")
+    s.add_argument("--epochs", type=int, default=1000, help="meta-training epochs (the paper's 1000)")
+    s.add_argument("--max-minutes", type=float, default=0.0,
+                   help="stop after this many minutes of training, not counting the first (compiling) epoch, "
+                        "and save the epochs run (0: no limit)")
+    s.add_argument("--every", type=int, default=10, help="print a line every this many epochs")
+    s.add_argument("--out", type=Path, default=None,
+                   help="checkpoint file (default: results/maml/<task>.pt, or $DIFFTRANSFER_MAML_DIR/<task>.pt)")
+    s.set_defaults(fn=cmd_maml_train)
+
     s = sub.add_parser("render", help="video (.mp4, .gif) or frame (.png) of a result bag's source and final replays")
     s.add_argument("bag", type=Path)
     s.add_argument("--out", type=Path, default=None, help="FILE.mp4, FILE.gif or FILE.png (default: <bag>.gif)")
@@ -337,6 +399,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, default=None, help="FILE.png (default: <bag>_plot.png)")
     _task_files_option(b)
     b.set_defaults(fn=cmd_plot_bag)
+    b = kinds.add_parser("landscape", help="the run's fine-tuned Q over translation x orientation between source "
+                                           "and target, with its path (runs of diff-transfer, diff-transfer-paper, "
+                                           "lambda0)")
+    b.add_argument("bag", type=Path)
+    b.add_argument("--out", type=Path, default=None, help="FILE.png (default: <bag>_landscape.png)")
+    b.add_argument("--resolution", type=int, default=61, help="grid points per axis")
+    _task_files_option(b)
+    b.set_defaults(fn=cmd_plot_landscape)
     p.plot_kinds = kinds  # type: ignore[attr-defined]  # parse_args puts PLOT_DEFAULT before a bag
     return p
 
