@@ -155,8 +155,9 @@ def plot_landscape(bag: str | Path, out: str | Path | None = None, *, resolution
     ax.plot(land.path[:, 0], land.path[:, 1], "-o", color="white", mec="black", ms=5, lw=1.5, zorder=4,
             label="accepted sub-tasks (projected)")
     if len(land.rejected):
-        ax.scatter(land.rejected[:, 0], land.rejected[:, 1], marker="x", color="#e63946", s=40, zorder=4,
-                   label="rejected sub-tasks (projected)")
+        at_target = int(np.sum(np.all(np.abs(land.rejected) < 1e-9, axis=1)))
+        ax.scatter(land.rejected[:, 0], land.rejected[:, 1], marker="x", color="#e63946", s=60, lw=2, zorder=7,
+                   label=f"rejected sub-tasks ({len(land.rejected)}, {at_target} at Δs_target)")
     ax.scatter(1.0, 1.0, marker="o", s=110, facecolor="white", edgecolor="black", zorder=6, label="Δs_source")
     ax.scatter(0.0, 0.0, marker="*", s=260, color="#f4a261", edgecolor="black", zorder=6, label="Δs_target")
     t_span, r_span = land.spans

@@ -141,10 +141,12 @@ def test_plot_bag_is_the_default_plot_and_other_kinds_are_siblings(tmp_path: Pat
     parser = cli.build_parser()
     assert cli.parse_args(["plot", "some_bag"], parser).plot_kind == "bag"
     assert cli.parse_args(["plot", "bag", "some_bag"], parser).bag == Path("some_bag")
-    other = parser.plot_kinds.add_parser("landscape")
+    args = cli.parse_args(["plot", "landscape", "some_bag"], parser)
+    assert args.plot_kind == "landscape" and args.bag == Path("some_bag")
+    other = parser.plot_kinds.add_parser("histogram")
     other.add_argument("checkpoint")
-    args = cli.parse_args(["plot", "landscape", "q.pt"], parser)
-    assert args.plot_kind == "landscape" and args.checkpoint == "q.pt"
+    args = cli.parse_args(["plot", "histogram", "q.pt"], parser)
+    assert args.plot_kind == "histogram" and args.checkpoint == "q.pt"
 
 
 def test_render_and_plot_commands(tmp_path: Path, capsys, monkeypatch) -> None:

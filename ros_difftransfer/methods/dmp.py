@@ -36,7 +36,7 @@ from ros_difftransfer.tasks import Task
 from ros_difftransfer.verify import replay
 
 #: Gaussian basis functions per dimension of the DMP's forcing term: enough to follow the
-#: source's 150-step path within a few millimetres (measured on the four tasks at Δs = 0).
+#: source's 150-step path within about a centimetre (measured at Δs = 0: 5 to 11 mm at worst).
 N_WEIGHTS_PER_DIM = 50
 
 

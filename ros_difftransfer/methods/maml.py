@@ -451,8 +451,8 @@ def load_or_train(task: Task, source: ActionRecord, port: SolverPort, *, directo
     if path.exists():
         ckpt = Checkpoint.load(path)
         ckpt.check_fits(task, source, path)
-        print(f"maml: loaded the meta-trained policy of {task.name} from {path} ({ckpt.epochs} epochs)",
-              file=sys.stderr, flush=True)
+        print(f"maml: loaded the meta-trained policy of {task.name} from {path} ({ckpt.epochs} epochs"
+              f"{', ' + ckpt.stopped if ckpt.stopped else ''})", file=sys.stderr, flush=True)
         return ckpt, path, False
     config = config or MAMLConfig()
     print(f"maml: no checkpoint at {path}: meta-training {task.name} for {config.epochs} epochs first "
