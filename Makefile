@@ -5,8 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-# JAX's default CPU fusion emitters make MJX scenes 50-100x slower on these CPUs.
-export XLA_FLAGS ?= --xla_cpu_use_fusion_emitters=false
+# XLA_FLAGS: the package sets its CPU flag itself, where the installed jaxlib knows it.
 export JAX_ENABLE_X64 := 1
 export PYTHONUNBUFFERED := 1
 
