@@ -9,18 +9,25 @@ judge success by replaying the actions they return:
   several step sizes in one batched rollout (with random perturbations beside them); where it
   is zero, cross-entropy sampling around the best actions until a sample moves the object,
   then gradients again.
+
+Each is written once, as a generator of its simulator requests (`plain_step`, `sampling_step`;
+see ``lockstep``): `transfer_step` and `sampling_transfer_step` drive one with the simulator's
+unbatched calls, `transfer_step_batch` drives K of them in lockstep, one batched gradient and one
+batched rollout per iteration for all.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import optax
 
 from ros_difftransfer.knots import KnotSpace, knot_basis
+from ros_difftransfer.lockstep import BatchShapes, Gradient, Judge, Lockstep, LockstepStats, Rollouts, SimRequest, drive
 from ros_difftransfer.sim import Simulator, Trajectory, get_simulator
 from ros_difftransfer.tasks import Task
 
@@ -41,7 +48,8 @@ def default_eps_final(task: Task) -> float:
 
 @dataclass
 class TransferResult:
-    """What transferStep returns: L_task, X (success), the actions and their trajectory."""
+    """What transferStep returns: L_task, X (success), the actions and their trajectory (the judging
+    rollout; where transfer_step_batch batched it, the object joint alone and no robot rows)."""
 
     loss: float
     success: bool
@@ -83,6 +91,15 @@ def transfer_step(
     update), and `success` comes from replaying them.
     """
     sim = get_simulator(sim) if isinstance(sim, str) else sim
+    return drive(plain_step(sim, actions_init, delta_next, n_epoch=n_epoch, learning_rate=learning_rate, eps_t=eps_t,
+                            knots=knots, should_stop=should_stop), sim)
+
+
+def plain_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, n_epoch: int = DEFAULT_N_EPOCH,
+               learning_rate: float | None = None, eps_t: float | None = None, knots: int = DEFAULT_KNOTS,
+               should_stop: Callable[[], bool] | None = None) -> Generator[SimRequest, Any, TransferResult]:
+    """`transfer_step` as a generator of its simulator requests (``lockstep``); `sim` gives the
+    task, the actuator ranges and the action check, and is never called."""
     eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
     learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
     if n_epoch < 0 or not math.isfinite(learning_rate) or learning_rate <= 0:
@@ -102,7 +119,7 @@ def transfer_step(
         if should_stop is not None and should_stop():
             reason = "stopped"
             break
-        loss, grad, _ = sim.value_and_grad(actions, delta)
+        loss, grad = yield Gradient(actions, delta)
         iterations += 1
         finite = math.isfinite(loss) and bool(np.all(np.isfinite(grad)))
         nonfinite += not finite
@@ -129,7 +146,7 @@ def transfer_step(
         theta = np.asarray(optax.apply_updates(theta, updates))
         actions = np.clip(base + w @ theta, sim.ctrl_low, sim.ctrl_high)
     final = best[1]
-    traj = sim.rollout(final, delta)
+    traj = yield Judge(final, delta)
     q_final = float(traj.object_joint[-1])
     return TransferResult(
         loss=traj.loss,
@@ -194,6 +211,16 @@ def sampling_transfer_step(
     the result never ends worse than `actions_init`; `success` comes from replaying it.
     """
     sim = get_simulator(sim) if isinstance(sim, str) else sim
+    return drive(sampling_step(sim, actions_init, delta_next, n_epoch=n_epoch, learning_rate=learning_rate,
+                               eps_t=eps_t, knots=knots, sampling=sampling, should_stop=should_stop), sim)
+
+
+def sampling_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, n_epoch: int = DEFAULT_N_EPOCH,
+                  learning_rate: float | None = None, eps_t: float | None = None, knots: int = DEFAULT_KNOTS,
+                  sampling: Sampling = Sampling(), should_stop: Callable[[], bool] | None = None
+                  ) -> Generator[SimRequest, Any, TransferResult]:
+    """`sampling_transfer_step` as a generator of its simulator requests (``lockstep``); `sim`
+    gives the task, the actuator ranges and the action check, and is never called."""
     eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
     learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
     if n_epoch < 1 or not math.isfinite(learning_rate) or learning_rate <= 0:
@@ -205,8 +232,8 @@ def sampling_transfer_step(
     shape = space.shape
     counts = {"calls": 0, "grads": 0, "rollouts": 0, "nonfinite": 0}
 
-    def evaluate(thetas: np.ndarray) -> np.ndarray:
-        losses, _ = sim.rollout_batch(space.actions(thetas), deltas)
+    def evaluate(thetas: np.ndarray) -> Generator[SimRequest, Any, np.ndarray]:
+        losses, _ = yield Rollouts(space.actions(thetas), deltas)
         counts["calls"] += 1
         counts["rollouts"] += len(thetas)
         return np.where(np.isfinite(losses), losses, np.inf)
@@ -214,7 +241,7 @@ def sampling_transfer_step(
     theta = np.zeros(shape)
     first = theta + sampling.sigma * rng.standard_normal((sampling.population, *shape))
     first[0] = theta
-    losses = evaluate(first)
+    losses = yield from evaluate(first)
     order = np.argsort(losses, kind="stable")
     theta, loss = first[order[0]].copy(), float(losses[order[0]])
     mean, std = theta.copy(), np.full(shape, sampling.sigma)
@@ -231,7 +258,7 @@ def sampling_transfer_step(
         line = np.zeros((0, *shape))
         multipliers = np.zeros(0)
         if gradient_mode:
-            value, grad, _ = sim.value_and_grad(space.actions(theta), delta)
+            value, grad = yield Gradient(space.actions(theta), delta)
             counts["calls"] += 1
             counts["grads"] += 1
             counts["rollouts"] += 1
@@ -252,7 +279,7 @@ def sampling_transfer_step(
             center, spread = mean, std
         noise = center + spread * rng.standard_normal((sampling.population - len(line), *shape))
         batch = np.concatenate([line, noise])
-        losses = evaluate(batch)
+        losses = yield from evaluate(batch)
         order = np.argsort(losses, kind="stable")
         k = int(order[0])
         if not gradient_mode:
@@ -270,12 +297,90 @@ def sampling_transfer_step(
     if loss <= eps:
         reason = "converged"
     actions = space.actions(theta)
-    traj = sim.rollout(actions, delta)
+    traj = yield Judge(actions, delta)
     return TransferResult(
         loss=traj.loss, success=bool(traj.loss <= eps), actions=actions, trajectory=traj,
         iterations=counts["calls"], distance=sim.task.distance(float(traj.object_joint[-1])),
         nonfinite_gradients=counts["nonfinite"], rollouts=counts["rollouts"] + 1, reason=reason,
         gradient_evals=counts["grads"], batched_calls=counts["calls"] + 1)
+
+
+def step_generator(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, n_epoch: int = DEFAULT_N_EPOCH,
+                   learning_rate: float | None = None, eps_t: float | None = None, knots: int = DEFAULT_KNOTS,
+                   sampling: Sampling | None = None, should_stop: Callable[[], bool] | None = None
+                   ) -> Generator[SimRequest, Any, TransferResult]:
+    """The generator of one transfer step: the paper's (`sampling` None) or the sampling one."""
+    kwargs = dict(n_epoch=n_epoch, learning_rate=learning_rate, eps_t=eps_t, knots=knots, should_stop=should_stop)
+    if sampling is None:
+        return plain_step(sim, actions_init, delta_next, **kwargs)
+    return sampling_step(sim, actions_init, delta_next, sampling=sampling, **kwargs)
+
+
+def _per_element(value: Any, k: int, name: str, scalar: tuple[type, ...]) -> list[Any]:
+    """`value` as k per-element values: a scalar (or None) broadcast, else a sequence of k."""
+    if value is None or isinstance(value, scalar):
+        return [value] * k
+    values = list(value)
+    if len(values) != k:
+        raise ValueError(f"transfer_step_batch: {name} has {len(values)} values for {k} elements")
+    return values
+
+
+def transfer_step_batch(
+    sim: Simulator | str,
+    actions_init: Sequence[np.ndarray] | np.ndarray,
+    delta_next: Sequence[Any] | np.ndarray,
+    *,
+    n_epoch: int | Sequence[int] = DEFAULT_N_EPOCH,
+    learning_rate: float | None = None,
+    eps_t: float | None | Sequence[float | None] = None,
+    knots: int = DEFAULT_KNOTS,
+    sampling: Sampling | None | Sequence[Sampling | None] = None,
+    should_stop: Callable[[], bool] | None = None,
+    shapes: BatchShapes | None = None,
+    stats: LockstepStats | None = None,
+) -> list[TransferResult]:
+    """K transfer steps together: element i adapts `actions_init[i]` to `delta_next[i]`.
+
+    Each element is the step that `transfer_step` (its `sampling` None) or
+    `sampling_transfer_step` runs, with its own n_epoch, ε_t, sampling settings, Adam state,
+    backoff and stopping; every iteration gathers the pending gradients of all elements into
+    one vmapped value_and_grad and their rollouts (and judging replays) into one batched
+    rollout (``lockstep.Lockstep``), so an element's result is the one its separate step gives
+    (up to the last bits where vmapped XLA rounds differently). `n_epoch`, `eps_t` and
+    `sampling` are one value for all or one per element. `shapes`: the padded batch sizes
+    (default: width K, the largest population as the rollout unit, the backend's ratio);
+    `stats`, if given, gets what was called added to it.
+    """
+    sim = get_simulator(sim) if isinstance(sim, str) else sim
+    actions = [np.asarray(a, float) for a in actions_init]
+    deltas = [np.asarray(d, float) for d in delta_next]
+    k = len(actions)
+    if len(deltas) != k:
+        raise ValueError(f"transfer_step_batch: {k} action sequences but {len(deltas)} deltas")
+    if k == 0:
+        return []
+    epochs = _per_element(n_epoch, k, "n_epoch", (int, np.integer))
+    epss = _per_element(eps_t, k, "eps_t", (float, int, np.floating))
+    samplings = _per_element(sampling, k, "sampling", (Sampling,))
+    if shapes is None:
+        from ros_difftransfer.lockstep import default_ratio
+
+        unit = max((s.population for s in samplings if s is not None), default=1)
+        shapes = BatchShapes(k, unit, default_ratio(k))
+    gens = [step_generator(sim, a, d, n_epoch=int(n), learning_rate=learning_rate, eps_t=e, knots=knots,
+                           sampling=smp, should_stop=should_stop)
+            for a, d, n, e, smp in zip(actions, deltas, epochs, epss, samplings)]
+    engine = Lockstep(sim, shapes)
+    jobs = [engine.add(g) for g in gens]
+    engine.run()
+    if stats is not None:
+        for name, value in engine.stats.__dict__.items():
+            setattr(stats, name, getattr(stats, name) + value)
+    for job in jobs:
+        if job.error is not None:
+            raise job.error
+    return [job.result for job in jobs]
 
 
 def direct_transfer(sim: Simulator | str, actions_source: np.ndarray, delta_target: np.ndarray,
