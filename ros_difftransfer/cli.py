@@ -108,6 +108,83 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _many_targets(args: argparse.Namespace, task: Any) -> tuple[list[Any], list[str], list[str]]:
+    """transfer-many's targets (--targets FILE or --random N), a label per target, and the bad rows."""
+    from ros_difftransfer.many import read_targets
+    from ros_difftransfer.tasks import random_targets
+
+    if args.targets is not None:
+        rows = read_targets(args.targets, task)
+        return rows.targets, [f"line {n}" for n in rows.lines], rows.problems
+    targets = list(random_targets(task, args.random, args.seed))
+    return targets, [f"random {i}" for i in range(len(targets))], []
+
+
+def cmd_transfer_many(args: argparse.Namespace) -> int:
+    """Many targets at once: one JSON line per target (``transfer --json``'s object) with --json,
+    else a line per finished target under a bar; bad rows of --targets reported by line, skipped."""
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.progress import RunsProgress
+    from ros_difftransfer.tasks import get_task
+
+    task = get_task(_task_of(args))
+    targets, labels, problems = _many_targets(args, task)
+    for problem in problems:
+        print(f"difftransfer: {problem} (skipped)", file=sys.stderr, flush=True)
+    if not targets:
+        raise UserError(f"difftransfer transfer-many: no target to run ({len(problems)} bad rows)")
+    overrides: dict[str, Any] = {}
+    if args.budget:
+        overrides["budget"] = args.budget
+    if args.parallel_candidates:
+        overrides["parallel_candidates"] = args.parallel_candidates
+    failed = 0
+
+    with RunsProgress(len(targets), f"{task.name} x {len(targets)}", enabled=not args.json) as progress:
+        def done(index: int, out: dict[str, Any] | None, error: str | None) -> None:
+            nonlocal failed
+            failed += not (out is not None and out["success"])
+            if args.json:
+                _print_json(out if out is not None else {"task": task.name, "delta_target": list(targets[index]),
+                                                         "success": False, "error": error})
+                sys.stdout.flush()
+            else:
+                progress.write(_many_line(index, len(targets), labels[index], out, error))
+                progress.advance()
+
+        if args.via_ros:
+            from ros_difftransfer.nodes.client import transfer_many_via_ros
+
+            summary = transfer_many_via_ros(task.name, [list(t) for t in targets], args.method, args.seed,
+                                            args.budget or 0, args.parallel_candidates or 0, timeout=args.timeout,
+                                            on_done=done)
+        else:
+            from ros_difftransfer.many import run_transfer_many
+
+            def local_done(o: Any) -> None:
+                done(o.index, o.result.to_json() if o.result is not None else None, o.error)
+
+            many = run_transfer_many(task.name, targets, method=args.method, seed=args.seed,
+                                     config=PathSearchConfig(**overrides), source_bag=args.source,
+                                     schedule=args.schedule, on_done=local_done, out_dir=args.out)
+            summary = {"targets": len(many.outcomes), "successes": many.successes, "wall_s": many.wall_s,
+                       "calls": many.calls, "targets_per_minute": many.targets_per_minute}
+    if not args.json:
+        print(f"{task.name}: {summary['successes']}/{summary['targets']} targets reached in {summary['wall_s']:.1f} s "
+              f"({summary['targets_per_minute']:.2f} targets/min, {summary['calls']} batched simulator calls)"
+              + (f"; {len(problems)} bad rows skipped" if problems else ""), file=sys.stderr, flush=True)
+    return 1 if failed or problems else 0
+
+
+def _many_line(index: int, total: int, label: str, out: dict[str, Any] | None, error: str | None) -> str:
+    """One finished target of transfer-many, as a progress line."""
+    if out is None:
+        return f"target {index + 1}/{total} ({label})  error: {error}"
+    unit = "°" if out["distance_unit"] == "deg" else " m"
+    return (f"target {index + 1}/{total} ({label})  {'reached' if out['success'] else 'failed '}  "
+            f"N {out['iterations']}  d {out['distance']:.3g}{unit}  {out['wall_s']:.1f} s  ({out['reason']})")
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.bags import read_actions
     from ros_difftransfer.scene import scene_facts
@@ -275,6 +352,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--via-ros", action="store_true", help="send the request to running nodes (difftransfer up)")
     s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
     s.set_defaults(fn=cmd_transfer)
+
+    s = sub.add_parser("transfer-many", help="transfer to many targets at once, their hops batched")
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", choices=TASK_NAMES)
+    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
+                       help="a task YAML file (README: Your own task): transfer that task")
+    whence = s.add_mutually_exclusive_group(required=True)
+    whence.add_argument("--targets", type=Path, default=None,
+                        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
+                             "commas or spaces, # comments; bad rows are reported by line and skipped")
+    whence.add_argument("--random", type=int, default=None, metavar="N",
+                        help="N targets uniform over the task's (x, y, yaw) bounds, drawn from --seed")
+    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
+    s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
+    s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops per target (0: default)")
+    s.add_argument("--parallel-candidates", type=int, default=0,
+                   help="hops to the k best-ranked candidates as one batch (0: the default, 1)")
+    s.add_argument("--schedule", choices=("lockstep", "hops"), default="lockstep",
+                   help="lockstep: every hop of every target one iteration a step (default); hops: a round "
+                        "of one hop per target at a time")
+    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
+    s.add_argument("--out", type=Path, default=None, help="directory for the result bags (one per target)")
+    s.add_argument("--json", action="store_true", help="one JSON object a line per target (and no progress)")
+    s.add_argument("--via-ros", action="store_true", help="send the targets to running nodes (difftransfer up)")
+    s.add_argument("--timeout", type=float, default=7200.0, help="seconds to wait for the nodes (--via-ros)")
+    s.set_defaults(fn=cmd_transfer_many)
 
     s = sub.add_parser("verify", help="replay a result bag in C MuJoCo and report d")
     s.add_argument("bag", type=Path)

@@ -99,9 +99,15 @@ def answer_one(sim: BatchSim, request: SimRequest) -> Any:
     if isinstance(request, Judge):
         return sim.rollout(request.actions, request.delta)
     if isinstance(request, Rollouts):
+        if len(request.actions) == 1:  # the unbatched compiled rollout: no compile of a batch of one
+            traj = sim.rollout(request.actions[0], request.deltas[0])
+            return np.array([traj.loss]), np.asarray(traj.object_joint)[-1:]
         losses, q = sim.rollout_batch(request.actions, request.deltas)
         return np.asarray(losses), _final_joint(q)
     if isinstance(request, Gradients):
+        if len(request.actions) == 1:
+            loss, grad, _ = sim.value_and_grad(request.actions[0], request.deltas[0])
+            return np.array([loss]), np.asarray(grad)[None]
         losses, grads = sim.value_and_grad_batch(request.actions, request.deltas)
         return np.asarray(losses), np.asarray(grads)
     raise TypeError(f"not a simulator request: {type(request).__name__}")

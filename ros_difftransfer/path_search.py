@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -66,6 +66,21 @@ class HopOutcome(Protocol):
         """Simulated rollouts used."""
 
 
+@dataclass(frozen=True)
+class Hop:
+    """One transfer step's arguments (what a HopFn takes), for a batch of them."""
+
+    actions: np.ndarray
+    delta_start: np.ndarray
+    delta_next: np.ndarray
+    max_iterations: int
+    eps_t: float | None = None
+
+
+#: Several transfer steps run as one batch: their outcomes, in order.
+HopsFn = Callable[[Sequence[Hop]], list[HopOutcome]]
+
+
 class HopFn(Protocol):
     """One transfer step: adapt `actions`, which solve the sub-task `delta_start`, to `delta_next`.
 
@@ -94,7 +109,10 @@ class PathSearchConfig:
     `population`, `elites`, `sigma` (joint-target radians per knot), `generations` and
     `temperature` belong to the sampling peers (``ros_difftransfer.sampling``); `hop_population`,
     `line_steps` (with `elites` and `sigma`) to the default method's sampling transfer steps,
-    `probe_iterations` to its first attempt straight at the target.
+    `probe_iterations` to its first attempt straight at the target. `parallel_candidates` = k > 1:
+    each step of the search tries the k best-ranked candidates of the current sub-task as one
+    batch (``HopsFn``) and continues from the best-ranked success; each of those hops gets at
+    most min(n_epoch, budget left / k) iterations, and every one of their iterations counts in N.
     """
 
     n_candidates: int = 8
@@ -128,13 +146,14 @@ class PathSearchConfig:
     hop_population: int = 32
     line_steps: int = 8
     probe_iterations: int = 30
+    parallel_candidates: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "scale", tuple(float(s) for s in self.scale))
         check_scale(self.scale)
         positive_ints = ("n_candidates", "pretrain_samples", "pretrain_batch", "budget", "n_epoch", "max_depth", "knots",
-                         "elites", "generations", "line_steps")
+                         "elites", "generations", "line_steps", "parallel_candidates")
         for name in positive_ints:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -252,11 +271,27 @@ def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, 
             int(init.generate_state(1)[0]))
 
 
+def _ranked(candidates: list[np.ndarray], estimates: np.ndarray, target: np.ndarray, scale: np.ndarray,
+            config: PathSearchConfig) -> list[int]:
+    """The candidates' indices in the order the search tries them: the target first (with
+    `target_first`), else the lowest Q estimate; then the rest by estimate (stable)."""
+    first = int(np.argmin(estimates))
+    if config.target_first:
+        at_target = [i for i, c in enumerate(candidates) if scaled_norm(c - target, scale) <= config.eps_pose]
+        first = at_target[0] if at_target else first
+    return [first, *(int(i) for i in np.argsort(estimates, kind="stable") if i != first)]
+
+
 def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray, hop_fn: HopFn,
                 bounds: tuple[np.ndarray, np.ndarray], config: PathSearchConfig = PathSearchConfig(), seed: int = 0,
                 on_hop: Callable[[HopLog], None] | None = None, should_stop: Callable[[], bool] | None = None,
-                method: str = METHOD_DIFF_TRANSFER) -> RunResult:
+                method: str = METHOD_DIFF_TRANSFER, hops_fn: HopsFn | None = None) -> RunResult:
     """Q-guided path search from Δs_source to Δs_target (Algorithm 2), with an explicit stack.
+
+    With `config.parallel_candidates` = k > 1 each step tries the k best-ranked candidates of the
+    current sub-task in one `hops_fn` call (None: one `hop_fn` call each) and continues from
+    the best-ranked success; a success ranked below it is logged as not accepted and goes back
+    on its sub-task's candidates, so backtracking can try it again.
 
     Ends when a hop at Δs_target (within eps_pose) succeeds, or with success False when the
     budget of gradient iterations is spent, the source's candidates are exhausted, a path reaches
@@ -316,25 +351,38 @@ def path_search(delta_source: np.ndarray, delta_target: np.ndarray, actions_sour
                 return result(False, REASON_EXHAUSTED)
             continue
         estimates = planner.estimate(np.array(frame.candidates))
-        k = int(np.argmin(estimates))
-        if config.target_first:
-            at_target = [i for i, c in enumerate(frame.candidates) if scaled_norm(c - target, scale) <= config.eps_pose]
-            k = at_target[0] if at_target else k
-        x = frame.candidates.pop(k)
-        max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(frame.actions.copy(), frame.delta.copy(), x.copy(), max_iterations)
-        iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)
-        n_iter += iterations
-        rollouts += int(outcome.rollouts)
-        planner.observe(x, loss / (config.loss_scale or 1.0))
-        log = HopLog(hop_index=len(hops), delta=x, iterations=iterations, loss=loss,
-                     distance=float(outcome.distance), accepted=success, q_value=float(estimates[k]),
-                     depth=frame.depth + 1)
-        hops.append(log)
-        if on_hop is not None:
-            on_hop(log)
-        if not success:
+        width = min(config.parallel_candidates, len(frame.candidates), budget_left)
+        order = _ranked(frame.candidates, estimates, target, scale, config)[:width]
+        picked = [frame.candidates[i] for i in order]
+        q_values = [float(estimates[i]) for i in order]
+        for i in sorted(order, reverse=True):
+            frame.candidates.pop(i)
+        max_iterations = min(config.n_epoch, budget_left // width)
+        if width == 1:
+            outcomes = [hop_fn(frame.actions.copy(), frame.delta.copy(), picked[0].copy(), max_iterations)]
+        else:
+            batch = [Hop(frame.actions.copy(), frame.delta.copy(), x.copy(), max_iterations) for x in picked]
+            outcomes = (list(hops_fn(batch)) if hops_fn is not None else
+                        [hop_fn(h.actions, h.delta_start, h.delta_next, h.max_iterations) for h in batch])
+        kept: tuple[np.ndarray, np.ndarray, HopLog] | None = None
+        for x, q_value, outcome in zip(picked, q_values, outcomes, strict=True):
+            iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)
+            n_iter += iterations
+            rollouts += int(outcome.rollouts)
+            planner.observe(x, loss / (config.loss_scale or 1.0))
+            keep = success and kept is None
+            log = HopLog(hop_index=len(hops), delta=x, iterations=iterations, loss=loss,
+                         distance=float(outcome.distance), accepted=keep, q_value=q_value, depth=frame.depth + 1)
+            hops.append(log)
+            if on_hop is not None:
+                on_hop(log)
+            if keep:
+                kept = (x, actions, log)
+            elif success:
+                frame.candidates.append(x)  # reached, but a better-ranked one was kept: back on the sub-task
+        if kept is None:
             continue
+        x, actions, log = kept
         child_path = [*frame.path, x]
         at_target = scaled_norm(x - target, scale) <= config.eps_pose
         if at_target or frame.depth + 1 > best.depth:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.tasks import Task, get_task
+from ros_difftransfer.tasks import Task, get_task, random_targets
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
@@ -56,14 +56,8 @@ class Target:
 
 def held_out_targets(task: Task, n: int = N_TARGETS, seed: int = TARGET_SEED) -> list[Target]:
     """`n` targets uniform over the task's (x, y, yaw) bounds from `seed`, then the hard target."""
-    low, high = task.bounds
-    rng = np.random.default_rng([seed, sum(map(ord, task.name))])
-    out = []
-    for i in range(n):
-        delta = np.zeros(6)
-        for k in (0, 1, 5):
-            delta[k] = rng.uniform(low[k], high[k])
-        out.append(Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta)))
+    out = [Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta))
+           for i, delta in enumerate(random_targets(task, n, seed))]
     out.append(Target(task.name, "hard", tuple(float(v) for v in task.hard_target)))
     return out
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 from collections.abc import Iterator, Sequence
 
 import numpy as np
@@ -31,17 +32,32 @@ DEFAULT_SCALE: tuple[float, ...] = (0.1, 0.1, 0.1, 0.5236, 0.5236, 0.5236)
 """10 cm ≙ 30° ≙ 1 unit of the scaled task-space norm."""
 
 
+_THREADS = threading.Lock()
+_users = 0
+_previous_threads = 1
+#: nn.Linear draws its initial weights from torch's global generator: one network at a time.
+_INIT = threading.Lock()
+
+
 @contextlib.contextmanager
-def _one_thread() -> Iterator[None]:
-    """Run torch on one thread (the machine is shared) and restore the caller's setting."""
-    previous = torch.get_num_threads()
-    if previous != 1:
-        torch.set_num_threads(1)
+def torch_one_thread() -> Iterator[None]:
+    """Run torch on one thread (the machine is shared) and restore the caller's setting when the
+    last user leaves: the setting is process-wide, and run_transfer_many trains one Q-network
+    per target thread."""
+    global _users, _previous_threads
+    with _THREADS:
+        if _users == 0:
+            _previous_threads = torch.get_num_threads()
+            if _previous_threads != 1:
+                torch.set_num_threads(1)
+        _users += 1
     try:
         yield
     finally:
-        if previous != 1:
-            torch.set_num_threads(previous)
+        with _THREADS:
+            _users -= 1
+            if _users == 0 and _previous_threads != 1:
+                torch.set_num_threads(_previous_threads)
 
 
 def as_delta(x: Sequence[float] | np.ndarray, name: str = "Δs") -> np.ndarray:
@@ -109,7 +125,7 @@ class QNetwork(nn.Module):
         self.register_buffer("out_scale", torch.ones((), dtype=torch.float32))
         sizes = (DIM, *hidden)
         layers: list[nn.Module] = []
-        with torch.random.fork_rng(devices=[]):
+        with _INIT, torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             for n_in, n_out in zip(sizes[:-1], sizes[1:]):
                 layers += [nn.Linear(n_in, n_out), nn.Tanh()]
@@ -134,7 +150,7 @@ class QNetwork(nn.Module):
 
     def estimate(self, x: np.ndarray) -> np.ndarray:
         """Estimated loss for task-space points (n, 6) or (6,), as float64, without gradients."""
-        with _one_thread(), torch.no_grad():
+        with torch_one_thread(), torch.no_grad():
             return self(torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float32)).double().numpy()
 
 
@@ -161,7 +177,7 @@ def pretrain(net: QNetwork, bounds: tuple[np.ndarray, np.ndarray], target: np.nd
     y_t = torch.as_tensor(labels, dtype=torch.float32)
     generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
     optimizer = torch.optim.Adam(net.parameters(), lr=lr)
-    with _one_thread():
+    with torch_one_thread():
         for _ in range(epochs):
             order = torch.randperm(n_samples, generator=generator)
             for start in range(0, n_samples, batch_size):
@@ -191,7 +207,7 @@ def finetune(net: QNetwork, dataset: Dataset, steps: int, lr: float,
         optimizer = torch.optim.Adam(net.parameters(), lr=lr)
     x_t = torch.as_tensor(np.stack([np.asarray(x, dtype=float) for x, _ in dataset]), dtype=torch.float32)
     y_t = torch.as_tensor([-float(r) for _, r in dataset], dtype=torch.float32)
-    with _one_thread():
+    with torch_one_thread():
         for _ in range(steps):
             optimizer.zero_grad()
             loss = _standardised_mse(net, x_t, y_t)

@@ -71,6 +71,15 @@ class Cost:
         self.batched_calls += int(step.batched_calls)
         self.sim_s += seconds
 
+    def add_steps(self, steps: Sequence[Any], control_steps: int, calls: int, seconds: float = 0.0) -> None:
+        """Account for transfer steps run as one batch: each one's rollouts and gradients, and the
+        `calls` into the simulator that they shared (each counted once)."""
+        for step in steps:
+            self.add_step(step, control_steps)
+            self.batched_calls -= int(step.batched_calls)
+        self.batched_calls += int(calls)
+        self.sim_s += seconds
+
     def since(self, start: Cost) -> Cost:
         """The cost accumulated after the snapshot `start` (a copy taken earlier)."""
         return Cost(**{f.name: getattr(self, f.name) - getattr(start, f.name) for f in dataclasses.fields(self)})

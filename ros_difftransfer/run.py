@@ -91,12 +91,14 @@ def run_transfer(
     should_stop: Callable[[], bool] | None = None,
     out_dir: str | Path | None = None,
     write_bag: bool = True,
+    bag_tag: str = "",
 ) -> RunResult:
     """Transfer the task's source actions to Δs_target with the registered `method`.
 
     `port` is the solver port (default: this process's MJX functions; the planner node's port is
     the nodes, so it compiles nothing). The result's `cost` is what the method and its
-    refinement simulated; `distance_mjx` is the port's own rollout of the final actions."""
+    refinement simulated; `distance_mjx` is the port's own rollout of the final actions. `bag_tag`
+    goes into the bag's name (run_transfer_many: the target's index)."""
     t0 = time.perf_counter()
     spec = get_task(task)
     chosen = get_method(method)
@@ -119,16 +121,18 @@ def run_transfer(
                                  distance_unit=spec.unit, wall_s=time.perf_counter() - t0, replay=rep, cost=cost,
                                  rollouts=cost.rollouts)
     if write_bag:
-        result.bag = save_result_bag(result, source, out_dir)
+        result.bag = save_result_bag(result, source, out_dir, bag_tag)
     return result
 
 
-def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None) -> Path:
+def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None,
+                    tag: str = "") -> Path:
     """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states, and
     the final replay as markers and TF (scene_markers) for ROS viewers."""
     spec = get_task(result.task)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
-    path = Path(out_dir or RESULTS_DIR) / f"{result.task}_{result.method}_s{result.seed}_{stamp}"
+    name = "_".join(filter(None, (result.task, result.method, f"s{result.seed}", tag, stamp)))
+    path = Path(out_dir or RESULTS_DIR) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     actions = action_record(spec, result.actions, result.delta_target)
     frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []

@@ -12,7 +12,8 @@ No ROS here; JAX only inside :class:`LocalSolver`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -26,6 +27,20 @@ if TYPE_CHECKING:
     from ros_difftransfer.tasks import Task
 
 
+@dataclass(frozen=True)
+class StepRequest:
+    """One transfer step of a batch (``SolverPort.transfer_steps``): adapt `actions`, which solve
+    `delta_start`, to `delta_next` within `max_iterations`, stopping at `eps_t` (None: the run's);
+    `sampling` None: the paper's gradient step."""
+
+    actions: np.ndarray
+    delta_start: np.ndarray
+    delta_next: np.ndarray
+    max_iterations: int
+    eps_t: float | None = None
+    sampling: Sampling | None = None
+
+
 class SolverPort(Protocol):
     """The simulator as a method sees it: Algorithm 1 hops, batched rollouts and gradients.
 
@@ -34,7 +49,9 @@ class SolverPort(Protocol):
     iterations, stopping at `eps_t` (None: the run's); the paper's gradient step, or with
     `sampling` the step that samples where the gradient is zero. `rollout_batch` returns L_task
     and the final object joint (rad or m) of B sequences (B, T, m) at B deltas (B, 6);
-    `value_and_grad_batch` L_task and dL/dA (B, T, m)."""
+    `value_and_grad_batch` L_task and dL/dA (B, T, m). `transfer_steps` runs several transfer
+    steps as one batch (in this process: one vmapped gradient per iteration for all) and returns
+    their outcomes in order."""
 
     task: Task
     T: int
@@ -46,6 +63,8 @@ class SolverPort(Protocol):
     def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
                       max_iterations: int, eps_t: float | None = None,
                       sampling: Sampling | None = None) -> HopOutcome: ...
+
+    def transfer_steps(self, requests: Sequence[StepRequest]) -> list[HopOutcome]: ...
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -70,6 +89,7 @@ class LocalSolver:
         self.learning_rate, self.eps_t, self.knots = learning_rate, eps_t, int(knots)
         self.should_stop = should_stop
         self.cost = Cost()
+        self.batch_width: int | None = None  # transfer_steps' padded width (None: the number of steps)
 
     def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
                       max_iterations: int, eps_t: float | None = None,
@@ -84,6 +104,29 @@ class LocalSolver:
         else:
             out = sampling_transfer_step(self.sim, actions, delta_next, sampling=sampling, **kwargs)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
+        return out
+
+    def transfer_steps(self, requests: Sequence[StepRequest]) -> list[TransferResult]:
+        """The steps as one `transfer_step_batch` (one alone: `transfer_step`, exactly), padded to
+        `batch_width` rows (so that a batch's shapes do not follow its size); the cost account
+        counts the batch's shared simulator calls once."""
+        from ros_difftransfer.lockstep import BatchShapes, LockstepStats, default_ratio
+        from ros_difftransfer.transfer_step import transfer_step_batch
+
+        if len(requests) == 1:
+            r = requests[0]
+            return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)]
+        t0 = time.perf_counter()
+        stats = LockstepStats()
+        width = max(self.batch_width or 0, len(requests))
+        unit = max((r.sampling.population for r in requests if r.sampling is not None), default=1)
+        out = transfer_step_batch(self.sim, [r.actions for r in requests], [r.delta_next for r in requests],
+                                  n_epoch=[int(r.max_iterations) for r in requests],
+                                  eps_t=[self.eps_t if r.eps_t is None else r.eps_t for r in requests],
+                                  sampling=[r.sampling for r in requests], learning_rate=self.learning_rate,
+                                  knots=self.knots, should_stop=self.should_stop, stats=stats,
+                                  shapes=BatchShapes(width, unit, default_ratio(width)))
+        self.cost.add_steps(out, self.T, stats.calls, time.perf_counter() - t0)
         return out
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -410,6 +410,20 @@ def validate_delta(task: Task, delta: object) -> np.ndarray:
     return arr
 
 
+def random_targets(task: Task, n: int, seed: int = 0) -> np.ndarray:
+    """`n` targets (n, 6) uniform over the task's (x, y, yaw) bounds from `seed` (RLBench's
+    variations: z, roll and pitch held at 0); the same draws for the same task and seed."""
+    if n < 0:
+        raise ValueError(f"the number of random targets must be >= 0, got {n}")
+    low, high = task.bounds
+    rng = np.random.default_rng([seed, sum(map(ord, task.name))])
+    out = np.zeros((n, 6))
+    for i in range(n):
+        for k in (0, 1, 5):
+            out[i, k] = rng.uniform(low[k], high[k])
+    return out
+
+
 def _load_builtin() -> tuple[str, ...]:
     """Register the built-in tasks from assets/ (their scenes are in ASSETS_DIR); their names.
 

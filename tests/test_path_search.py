@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -379,3 +380,59 @@ def test_target_within_reach_is_tried_before_the_q_ranked_candidates(monkeypatch
     assert result.success == target_first
     tried_target = [h for h in result.hops if dist(h.delta, TARGET) <= FAST.eps_pose]
     assert bool(tried_target) == target_first
+
+
+def _hop_sequence(result: RunResult) -> dict:
+    return {"success": result.success, "iterations": result.iterations, "reason": result.reason,
+            "hops": [[h.delta.tolist(), h.iterations, h.accepted, h.q_value] for h in result.hops]}
+
+
+def test_one_parallel_candidate_is_the_sequential_search() -> None:
+    """The fixture is the search before parallel_candidates existed, same stand-ins and seed."""
+    expected = json.loads((Path(__file__).parent / "fixtures" / "path_search_sequential.json").read_text())
+    for name, hop, config in (("obstacle", StandIn(obstacles=[(units(1.5, 0.0), 0.7)]), FAST),
+                              ("trap", StandIn(traps=[(units(1.5, 0.0), 0.6)]), FAST.with_(budget=20000))):
+        def never(_hops):
+            raise AssertionError("k = 1 must not batch")
+
+        assert config.parallel_candidates == 1
+        assert _hop_sequence(run(hop, config, seed=3, hops_fn=never)) == expected[name], name
+
+
+def test_parallel_candidates_try_the_best_ranked_as_one_batch(estimates) -> None:
+    hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
+    batches: list[list[ps.Hop]] = []
+
+    def hops_fn(hops):
+        batches.append(list(hops))
+        return [hop(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t) for h in hops]
+
+    config = FAST.with_(parallel_candidates=3, target_first=False)
+    result = run(hop, config, hops_fn=hops_fn)
+    assert result.success and result.reason == ps.REASON_REACHED
+    calls = len(batches) + (len(hop.calls) - sum(len(b) for b in batches))  # batches + single hops
+    assert len(result.hops) == len(hop.calls) > calls  # fewer batched calls than hops
+    assert max(len(b) for b in batches) == 3
+    # N counts every hop of every batch
+    assert result.iterations == sum(c.outcome.iterations for c in hop.calls) <= config.budget
+    # each step tried the top-3 of its Q ranking, and kept the best-ranked success
+    i = 0
+    for candidates, values in estimates:
+        width = min(3, len(candidates))
+        tried = result.hops[i:i + width]
+        top = np.argsort(values, kind="stable")[:width]
+        assert [h.delta.tolist() for h in tried] == [candidates[k].tolist() for k in top]
+        successes = [j for j, h in enumerate(tried) if hop.calls[i + j].outcome.success]
+        assert [h.accepted for h in tried] == [bool(successes) and j == successes[0] for j in range(width)]
+        i += width
+    assert i == len(result.hops)
+    assert np.array_equal(result.final_delta, TARGET)
+
+
+def test_parallel_hops_share_the_budget_left() -> None:
+    hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
+    config = FAST.with_(parallel_candidates=4, budget=70)
+    result = run(hop, config)  # no hops_fn: the same semantics, one hop_fn call each
+    assert not result.success and result.reason == ps.REASON_BUDGET
+    assert result.iterations <= config.budget
+    assert any(c.max_iterations < config.n_epoch for c in hop.calls)

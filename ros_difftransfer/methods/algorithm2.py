@@ -11,6 +11,7 @@ import dataclasses
 from ros_difftransfer.methods.registry import Method, Problem, register
 from ros_difftransfer.path_search import path_search, subtask_bounds
 from ros_difftransfer.result import RunResult
+from ros_difftransfer.solver import StepRequest
 
 
 def run(problem: Problem) -> RunResult:
@@ -18,7 +19,10 @@ def run(problem: Problem) -> RunResult:
     source = problem.source.delta
     return path_search(source, problem.target, problem.source.actuator_targets, problem.port.transfer_step,
                        bounds=subtask_bounds(problem.task, source, problem.target), config=problem.config,
-                       seed=problem.seed, on_hop=problem.on_hop, should_stop=problem.should_stop)
+                       seed=problem.seed, on_hop=problem.on_hop, should_stop=problem.should_stop,
+                       hops_fn=lambda hops: problem.port.transfer_steps(
+                           [StepRequest(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t)
+                            for h in hops]))
 
 
 def run_lambda0(problem: Problem) -> RunResult:

@@ -16,12 +16,14 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from ros_difftransfer.methods.registry import Method, Problem, register
-from ros_difftransfer.path_search import HopFn, path_search, subtask_bounds
+from ros_difftransfer.path_search import Hop, HopOutcome, path_search, subtask_bounds
 from ros_difftransfer.result import HopLog, RunResult
+from ros_difftransfer.solver import StepRequest
 from ros_difftransfer.transfer_step import Sampling
 
 
@@ -33,16 +35,28 @@ def sampling_of(problem: Problem, hop_index: int) -> Sampling:
                     seed=seed)
 
 
-def sampling_hops(problem: Problem, first_index: int = 0) -> HopFn:
+class SamplingHops:
+    """The port's transfer step with sampling, each hop seeded by its place in the run: one at a
+    time (a HopFn) or several as one batch (`batch`, a HopsFn), from one count."""
+
+    def __init__(self, problem: Problem, first_index: int = 0) -> None:
+        self.problem = problem
+        self.counter = itertools.count(first_index)
+
+    def __call__(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
+                 eps_t: float | None = None) -> HopOutcome:
+        return self.problem.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t,
+                                               sampling=sampling_of(self.problem, next(self.counter)))
+
+    def batch(self, hops: Sequence[Hop]) -> list[HopOutcome]:
+        return self.problem.port.transfer_steps(
+            [StepRequest(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t,
+                         sampling_of(self.problem, next(self.counter))) for h in hops])
+
+
+def sampling_hops(problem: Problem, first_index: int = 0) -> SamplingHops:
     """The port's transfer step with sampling, each call seeded by its place in the run."""
-    counter = itertools.count(first_index)
-
-    def hop(actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
-            eps_t: float | None = None):
-        return problem.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t,
-                                          sampling=sampling_of(problem, next(counter)))
-
-    return hop
+    return SamplingHops(problem, first_index)
 
 
 def run(problem: Problem) -> RunResult:
@@ -74,9 +88,9 @@ def run(problem: Problem) -> RunResult:
     def on_hop(hop: HopLog) -> None:
         problem.report(dataclasses.replace(hop, hop_index=hop.hop_index + len(probe)))
 
-    res = path_search(source, target, a0, sampling_hops(problem, first_index=len(probe)),
-                      bounds=subtask_bounds(problem.task, source, target), config=left, seed=problem.seed,
-                      on_hop=on_hop, should_stop=problem.should_stop)
+    hops = sampling_hops(problem, first_index=len(probe))
+    res = path_search(source, target, a0, hops, bounds=subtask_bounds(problem.task, source, target), config=left,
+                      seed=problem.seed, on_hop=on_hop, should_stop=problem.should_stop, hops_fn=hops.batch)
     hops = probe + [dataclasses.replace(h, hop_index=h.hop_index + len(probe)) for h in res.hops]
     return dataclasses.replace(res, hops=hops, iterations=sum(h.iterations for h in hops),
                                rollouts=res.rollouts + probe_rollouts,

@@ -95,6 +95,7 @@ CONFIG_NOTES = {
     "hop_population": "sampling transfer step (the default method): rollouts per batched call",
     "line_steps": "sampling transfer step: step sizes tried on the gradient's line",
     "probe_iterations": "the default method: iterations of its first attempt straight at the target",
+    "parallel_candidates": "path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)",
 }
 
 

@@ -11,7 +11,7 @@ account adds what each answer says it simulated. Call it only from a worker thre
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,6 +21,7 @@ from ros_difftransfer.nodes.common import PeerError, call_peer
 from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, f64, from_f64
 from ros_difftransfer.result import Cost
 from ros_difftransfer.scene import scene_facts
+from ros_difftransfer.solver import StepRequest
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task
 from ros_difftransfer.transfer_step import Sampling
 
@@ -117,6 +118,11 @@ class RosSolver:
                         reason=response.message)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
         return out
+
+    def transfer_steps(self, requests: Sequence[StepRequest]) -> list[HopResult]:
+        """The steps one after another on the transfer node."""
+        return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)
+                for r in requests]
 
     def _batch_request(self, srv_type: Any, actions: np.ndarray, deltas: np.ndarray) -> Any:
         actions = np.asarray(actions, float)
