@@ -20,7 +20,9 @@ difftransfer_transfer:
     eps_t: 0.0                           # ε_t (L_task at which a sub-task counts as reached) when the request's is 0; 0: the task's default (0.3 x success threshold)^2
     sim_timeout_s: 300.0                 # longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
-    sim_node: /difftransfer_sim          # the sim node whose rollout and rollout_grad services are called
+    sim_node: /difftransfer_sim          # the sim node whose services are called, when sim_nodes is empty
+    sim_nodes: []                        # a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split over the ones that answer; empty: sim_node alone
+    batch_ratio: 4                       # transfer_steps pads its batches to powers of this (4 on CPUs; the batch width suits GPUs)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_planner:

@@ -256,7 +256,9 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     files = [str(p.resolve()) for p in args.task_files]
     ros_args = ["-p", "task_files:=[" + ", ".join(repr(f) for f in files) + "]"] if files else []
-    return up(args.nodes or None, args.params_file, ros_args=ros_args)
+    if args.sims < 1:
+        raise UserError(f"difftransfer up: --sims must be >= 1, got {args.sims}")
+    return up(args.nodes or None, args.params_file, ros_args=ros_args, sims=args.sims)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -318,8 +320,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                     seeds=args.seeds, limit=args.limit, render_only=args.render_only)
         print(f"wrote {page}")
         return 0
+    if args.what == "scale":
+        from ros_difftransfer.scale_bench import bench_scale
+
+        counts = list(args.many) + ([256] if args.with_256 and 256 not in args.many else [])
+        batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
+        bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,
+                    budget=args.budget or None, out_dir=Path(args.out) if args.out else None)
+        return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
-                          methods=tuple(args.methods))
+                          methods=tuple(args.methods or ()))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -395,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("up", help=f"start the {node_keys} nodes; Ctrl-C stops them")
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
+    s.add_argument("--sims", type=int, default=1, help="sim nodes to start (difftransfer_sim, difftransfer_sim_1, ...); "
+                                                       "the transfer node spreads its batched calls over them")
     _task_files_option(s, "a task YAML file for the nodes to load (their task_files parameter)")
     s.set_defaults(fn=cmd_up)
 
@@ -424,8 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "paper"),
-                   help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol")
+    s.add_argument("what", choices=("core", "nodes", "paper", "scale"),
+                   help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol; "
+                        "scale: batching (gradient batches, whole transfers, targets per minute)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
     s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all)")
@@ -433,7 +446,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
-    s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl)")
+    s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl); the "
+                                               "directory of scale_<backend>.json/.md (scale; default: results/)")
+    s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
+    s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
+    s.add_argument("--max-batch", type=int, default=0,
+                   help="largest gradient batch B (scale; default: 256 on a CPU, 4096 on a GPU)")
+    s.add_argument("--sequential-sample", type=int, default=0,
+                   help="sequential runs measured per target count (scale; default: 16 on a CPU, 4 on a GPU)")
+    s.add_argument("--budget", type=int, default=0, help="iterations per target (scale; default: the method's)")
     _task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
 

@@ -128,32 +128,35 @@ class BatchShapes:
     """The padded sizes of a Lockstep's batched calls.
 
     Gradient batches take the smallest of 1, ratio, ratio², ... below `width`, then `width`
-    (beyond it: multiples of `width`). Rollout batches count in units of `unit` rows (a sampling
-    step's population): a batch of r > 1 rows is padded to `unit` x the gradient size of
-    ceil(r / unit). ratio 4 keeps the idle rows of a thinning batch below 3/4 on a CPU, where
-    each row costs; on a GPU, where a row costs almost nothing until the device is full, ratio
-    = width gives one shape."""
+    (beyond it: multiples of `width`; `width` None: powers of ratio alone). Rollout batches
+    count in units of `unit` rows (a sampling step's population): a batch of r > 1 rows is
+    padded to `unit` x the gradient size of ceil(r / unit). ratio 4 keeps the idle rows of a
+    thinning batch below 3/4 on a CPU, where each row costs; on a GPU, where a row costs
+    almost nothing until the device is full, ratio = width gives one shape."""
 
-    width: int
+    width: int | None
     unit: int = 1
     ratio: int = 4
 
     def __post_init__(self) -> None:
-        if self.width < 1 or self.unit < 1 or self.ratio < 2:
-            raise ValueError(f"BatchShapes needs width >= 1, unit >= 1 and ratio >= 2, got {self}")
+        if (self.width is not None and self.width < 1) or self.unit < 1 or self.ratio < 2:
+            raise ValueError(f"BatchShapes needs width >= 1 (or None), unit >= 1 and ratio >= 2, got {self}")
 
     def sizes(self) -> list[int]:
-        """The gradient sizes up to `width`."""
+        """The gradient sizes up to `width` (up to ratio⁸ without one)."""
+        top = self.width if self.width is not None else self.ratio ** 8
         out, s = [1], self.ratio
-        while s < self.width:
+        while s < top:
             out.append(s)
             s *= self.ratio
-        return sorted({*out, self.width})
+        return sorted({*out, top})
 
     def rows(self, n: int) -> int:
         """The padded size of a gradient batch of n rows."""
         if n <= 1:
             return n
+        if self.width is None:
+            return self.ratio ** math.ceil(math.log(n, self.ratio) - 1e-9)
         for s in self.sizes():
             if s >= n:
                 return s

@@ -34,9 +34,9 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
 
 SRC = Path(__file__).resolve().parents[1] / "msgs_schemas" / "difftransfer_interfaces"
 
-MESSAGES = ["ActionSequence", "PathHop", "TransferPath", "TransferSummary"]
-SERVICES = ["Rollout", "RolloutGrad", "TransferStep", "TransferToDelta"]
-ACTIONS = ["Transfer"]
+MESSAGES = ["ActionSequence", "HopRequest", "HopResult", "PathHop", "TransferPath", "TransferSummary"]
+SERVICES = ["Rollout", "RolloutBatch", "RolloutGrad", "TransferStep", "TransferSteps", "TransferToDelta"]
+ACTIONS = ["Transfer", "TransferMany"]
 
 _CONSTANT = re.compile(r"^\s*\S+\s+([A-Z][A-Z0-9_]*)\s*=\s*(\S+)\s*$")
 _FIELD = re.compile(r"^\s*\S+\s+([a-z][a-z0-9_]*)(\s+\S.*)?$")

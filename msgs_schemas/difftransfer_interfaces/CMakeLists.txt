@@ -13,6 +13,8 @@ find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActionSequence.msg"
+  "msg/HopRequest.msg"
+  "msg/HopResult.msg"
   "msg/PathHop.msg"
   "msg/TransferPath.msg"
   "msg/TransferSummary.msg"
@@ -20,8 +22,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/RolloutBatch.srv"
   "srv/RolloutGrad.srv"
   "srv/TransferStep.srv"
+  "srv/TransferSteps.srv"
   "srv/TransferToDelta.srv"
   "action/Transfer.action"
+  "action/TransferMany.action"
   DEPENDENCIES std_msgs builtin_interfaces action_msgs
 )
 

@@ -150,3 +150,66 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
                         int(response.status))
     return run_json(summary_from_msg(response.summary), [hop_from_msg(h) for h in response.path.hops],
                     response.bag_path)
+
+
+def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method: str = "", seed: int = 0,
+                          budget: int = 0, parallel_candidates: int = 0, timeout: float | None = 7200.0, *,
+                          on_done: Callable[[int, dict[str, Any] | None, str | None], None] | None = None,
+                          on_feedback: Callable[[Any], None] | None = None, peer_wait: float = 10.0,
+                          planner: str = "/" + PLANNER.name) -> dict[str, Any]:
+    """Ask the running planner for transfers to many targets (the TransferMany action).
+
+    `on_feedback` gets every feedback message (a hop of a target, or a target's end); once the
+    goal ends, `on_done(index, json, error)` gets each target's JSON (``RunResult.to_json()``'s
+    object) or its error, in order. Returns {targets, successes, wall_s, calls,
+    targets_per_minute}. Raises as :func:`transfer_via_ros` does."""
+    from difftransfer_interfaces.action import TransferMany
+    from rclpy.action import ActionClient
+
+    from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_NAMES, STATUS_OK, f64, hop_from_msg, summary_from_msg
+    from ros_difftransfer.result import run_json
+
+    flat = [float(v) for t in targets for v in t]
+    goal = TransferMany.Goal(task=task, targets=f64(flat), method=method or "", seed=int(seed),
+                             budget=int(budget or 0), parallel_candidates=int(parallel_candidates or 0))
+    deadline = time.monotonic() + timeout if timeout else None
+    with ros_node("difftransfer_client") as (node, executor):
+        client = ActionClient(node, TransferMany, f"{planner}/transfer_many")
+        if not client.wait_for_server(timeout_sec=peer_wait):
+            raise PeerTimeout(f"no planner: action {planner}/transfer_many is not available after {peer_wait:g} s "
+                              f"({ros_env_hint()}); start the nodes with `difftransfer up`")
+        sent = client.send_goal_async(goal, feedback_callback=(lambda fb: on_feedback(fb.feedback))
+                                      if on_feedback else None)
+        if not spin_until(executor, sent.done, deadline):
+            raise PeerTimeout(f"the planner did not accept the goal within {timeout:g} s")
+        handle = sent.result()
+        if not handle.accepted:
+            raise PeerError("the planner rejected the goal")
+        done = handle.get_result_async()
+        try:
+            finished = spin_until(executor, done.done, deadline)
+        except KeyboardInterrupt:
+            cancel = handle.cancel_goal_async()
+            spin_until(executor, cancel.done, time.monotonic() + 5.0)
+            raise
+        if not finished:
+            cancel = handle.cancel_goal_async()
+            spin_until(executor, cancel.done, time.monotonic() + 5.0)
+            raise PeerTimeout(f"the planner did not finish within {timeout:g} s; the goal was canceled")
+        result = done.result().result
+    if result.status == STATUS_INVALID:
+        raise ValueError(result.message)
+    if result.status != STATUS_OK and not result.summaries:
+        raise PeerError(f"{STATUS_NAMES.get(result.status, result.status)}: {result.message}", int(result.status))
+    for i, (summary, path, bag, error) in enumerate(zip(result.summaries, result.paths, result.bag_paths,
+                                                        result.errors)):
+        if on_done is None:
+            continue
+        if summary.task:
+            on_done(i, run_json(summary_from_msg(summary), [hop_from_msg(h) for h in path.hops], bag), None)
+        else:
+            on_done(i, None, error or "no result")
+    wall = float(result.wall_s)
+    n = len(result.summaries)
+    return {"targets": n, "successes": int(result.reached), "wall_s": wall, "calls": int(result.batched_calls),
+            "targets_per_minute": 60.0 * n / wall if wall > 0 else float("nan")}

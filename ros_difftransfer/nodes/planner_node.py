@@ -6,6 +6,11 @@
   (``ros_difftransfer.methods``; empty: the default) and a solver port through the nodes
   (:mod:`.ros_port`): every transfer step is computed by the transfer node, every batched
   rollout and gradient by the sim node.
+- The action ``~/transfer_many`` (TransferMany) runs :func:`ros_difftransfer.many.run_transfer_many`
+  over the same port, in rounds: one hop of every target per round as one TransferSteps call on
+  the transfer node (which spreads its batched gradients over its sim nodes); feedback per hop
+  and per finished target (with its summary), cancel stops every target's run, the result holds
+  every target's summary, path, bag and error.
 - Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
   finished run, transient-local so that a late subscriber gets the last one).
 - One transfer at a time: a request (service or goal) while one runs is answered at once with
@@ -143,6 +148,26 @@ class Job:
 
 
 @dataclass
+class ManyJob:
+    """One TransferMany goal being served."""
+
+    task: Task
+    targets: list[np.ndarray]
+    method: str
+    seed: int
+    config: PathSearchConfig
+    source_bag: str | None
+    goal_handle: Any = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    started: float = field(default_factory=time.monotonic)
+    done: int = 0
+
+    def describe(self) -> str:
+        return (f"{self.method} of {self.task.name} to {len(self.targets)} targets, seed {self.seed}, {self.done} done, "
+                f"running {time.monotonic() - self.started:.1f} s")
+
+
+@dataclass
 class Outcome:
     status: int
     message: str
@@ -154,13 +179,14 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(PLANNER.name, **kwargs)
-        from difftransfer_interfaces.action import Transfer
+        from difftransfer_interfaces.action import Transfer, TransferMany
         from difftransfer_interfaces.msg import PathHop, TransferPath
-        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferToDelta
+        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferSteps, TransferToDelta
         from rclpy.action import ActionServer, CancelResponse, GoalResponse
         from std_srvs.srv import Trigger
 
         self._Transfer = Transfer
+        self._TransferMany = TransferMany
         self._CancelResponse = CancelResponse
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
@@ -170,6 +196,7 @@ class PlannerNode(Node):
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._peers = Clients(transfer_step=self.create_client(TransferStep, f"{peer}/transfer_step"),
+                              transfer_steps=self.create_client(TransferSteps, f"{peer}/transfer_steps"),
                                 cancel=self.create_client(Trigger, f"{peer}/cancel"),
                                 rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
                                 rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"))
@@ -184,6 +211,9 @@ class PlannerNode(Node):
         self._action = ActionServer(self, Transfer, "~/transfer", execute_callback=self._execute_goal,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
                                     cancel_callback=self._on_cancel_goal, callback_group=group)
+        self._many_action = ActionServer(self, TransferMany, "~/transfer_many", execute_callback=self._execute_many_goal,
+                                         goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                         cancel_callback=self._on_cancel_goal, callback_group=group)
         add_heartbeat(self)
         self.get_logger().info(f"ready: hops by {peer}/transfer_step")
 
@@ -194,6 +224,7 @@ class PlannerNode(Node):
             if self._job is not None:
                 self._job.stop.set()
         self._action.destroy()
+        self._many_action.destroy()
 
     # ------------------------------------------------------------------ parameters
 
@@ -235,7 +266,8 @@ class PlannerNode(Node):
             raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
         return Job(task, delta, method, int(request.seed), config, source_bag, goal_handle)
 
-    def _begin(self, request, goal_handle=None) -> tuple[Job | None, Outcome | None]:
+    def _begin(self, request, goal_handle=None, parse=None) -> tuple[Any, Outcome | None]:
+        parse = parse or self._parse
         with self._lock:
             if self._closing.is_set():
                 return None, Outcome(STATUS_FAILED, "the planner is shutting down")
@@ -243,23 +275,24 @@ class PlannerNode(Node):
                 return None, Outcome(STATUS_BUSY, f"busy: one transfer at a time and one is running "
                                                   f"({self._job.describe()}); retry when it is done or cancel it")
             try:
-                job = self._parse(request, goal_handle)
+                job = parse(request, goal_handle)
             except ValueError as exc:
                 return None, Outcome(STATUS_INVALID, f"transfer refused: {exc}")
             self._job = job
             return job, None
 
-    def _end(self, job: Job) -> None:
+    def _end(self, job: Any) -> None:
         with self._lock:
             if self._job is job:
                 self._job = None
 
-    async def _run(self, request, goal_handle=None) -> tuple[Job | None, Outcome]:
-        """Begin a job (or refuse it), run it in a worker thread, end it: service and action alike."""
-        job, outcome = self._begin(request, goal_handle)
+    async def _run(self, request, goal_handle=None, parse=None, execute=None) -> tuple[Any, Outcome]:
+        """Begin a job (or refuse it), run it in a worker thread, end it: service and actions alike."""
+        job, outcome = self._begin(request, goal_handle, parse)
         if job is not None:
+            run = execute or self._execute
             try:
-                outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
+                outcome = await run_in_thread(self, lambda: run(job), "transfer")
             finally:
                 self._end(job)
         return job, outcome
@@ -296,9 +329,7 @@ class PlannerNode(Node):
     def _execute(self, job: Job) -> Outcome:
         out_dir = str(param(self, "out_dir") or "") or None
         try:
-            port = RosSolver(job.task, self._peers, learning_rate=job.config.learning_rate, eps_t=job.config.eps_t,
-                             knots=job.config.knots, timeout_s=float(param(self, "transfer_timeout_s")),
-                             wait_s=float(param(self, "peer_wait_s")), should_stop=job.stop.is_set)
+            port = self._port(job.task, job.config, job.stop)
             result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
                                   source_bag=job.source_bag, port=port, on_hop=lambda hop: self._on_hop(job, hop),
                                   should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")))
@@ -326,6 +357,12 @@ class PlannerNode(Node):
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
 
+    def _port(self, task: Task, config: PathSearchConfig, stop: threading.Event) -> RosSolver:
+        """The solver port through the nodes for one job."""
+        return RosSolver(task, self._peers, learning_rate=config.learning_rate, eps_t=config.eps_t,
+                         knots=config.knots, timeout_s=float(param(self, "transfer_timeout_s")),
+                         wait_s=float(param(self, "peer_wait_s")), should_stop=stop.is_set)
+
     def _on_hop(self, job: Job, hop: Any) -> None:
         job.hops.append(hop)
         job.iterations += int(hop.iterations)
@@ -335,6 +372,102 @@ class PlannerNode(Node):
                                                loss=float(hop.loss), distance=float(hop.distance),
                                                iterations_so_far=int(job.iterations), accepted=bool(hop.accepted))
             job.goal_handle.publish_feedback(feedback)
+
+    # ------------------------------------------------------------------ many targets
+
+    def _parse_many(self, request, goal_handle) -> ManyJob:
+        task = check_task(request.task)
+        flat = from_f64(request.targets)
+        if flat.size == 0 or flat.size % 6:
+            raise ValueError(f"targets must hold 6 values per target (at least one), got {flat.size} values")
+        targets = []
+        for i, delta in enumerate(flat.reshape(-1, 6)):
+            try:
+                targets.append(validate_delta(task, delta))
+            except ValueError as exc:
+                raise ValueError(f"target {i}: {exc}") from None
+        method = request.method or DEFAULT_METHOD
+        get_method(method)
+        overrides: dict[str, Any] = {}
+        if request.budget:
+            overrides["budget"] = int(request.budget)
+        if request.parallel_candidates:
+            overrides["parallel_candidates"] = int(request.parallel_candidates)
+        config = resolve_config(task, self.config(overrides))
+        source_bag = request.source_bag or None
+        if source_bag is not None and not Path(source_bag).exists():
+            raise ValueError(f"source bag {source_bag} does not exist (on the planner's machine)")
+        return ManyJob(task, targets, method, int(request.seed), config, source_bag, goal_handle)
+
+    def _execute_many(self, job: ManyJob) -> Outcome:
+        """run_transfer_many over the nodes (a round of hops a TransferSteps call), feedback per target."""
+        from ros_difftransfer.many import run_transfer_many
+
+        out_dir = str(param(self, "out_dir") or "") or None
+        port = self._port(job.task, job.config, job.stop)
+
+        def on_hop(index: int, hop: Any) -> None:
+            self.progress_pub.publish(hop_to_msg(hop))
+            job.goal_handle.publish_feedback(self._TransferMany.Feedback(
+                target_index=index, target_done=False, hop=hop_to_msg(hop), targets_done=job.done))
+
+        def on_done(outcome: Any) -> None:
+            job.done += 1
+            feedback = self._TransferMany.Feedback(target_index=outcome.index, target_done=True,
+                                                   targets_done=job.done)
+            if outcome.result is not None:
+                feedback.summary = summary_to_msg(outcome.result.summary(), stamp_msg())
+            job.goal_handle.publish_feedback(feedback)
+
+        try:
+            many = run_transfer_many(job.task.name, job.targets, method=job.method, seed=job.seed, config=job.config,
+                                     source_bag=job.source_bag, port=port, schedule="hops", on_hop=on_hop,
+                                     on_done=on_done, should_stop=job.stop.is_set, out_dir=out_dir,
+                                     write_bag=bool(param(self, "write_bag")))
+        except (ValueError, FileNotFoundError) as exc:
+            return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 - the node keeps serving
+            message = f"transfer_many failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(message)
+            return Outcome(STATUS_FAILED, message)
+        summary = (f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
+                   f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)")
+        self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
+        if many.successes == len(many.outcomes):
+            status = STATUS_OK
+        elif job.stop.is_set() and job.goal_handle.is_cancel_requested:
+            status = STATUS_CANCELED
+        else:
+            status = STATUS_FAILED
+        return Outcome(status, summary, many)
+
+    async def _execute_many_goal(self, goal_handle):
+        from difftransfer_interfaces.msg import TransferSummary
+
+        result = self._TransferMany.Result()
+        job, outcome = await self._run(goal_handle.request, goal_handle, self._parse_many, self._execute_many)
+        result.status, result.message = int(outcome.status), outcome.message
+        many = outcome.result
+        if many is not None:
+            stamp = stamp_msg()
+            result.reached = many.successes
+            result.success = many.successes == len(many.outcomes)
+            result.wall_s = float(many.wall_s)
+            result.batched_calls = int(many.calls)
+            for o in many.outcomes:
+                r = o.result
+                result.summaries.append(summary_to_msg(r.summary(), stamp) if r is not None else
+                                        TransferSummary())
+                result.paths.append(path_msg(job.task.name, job.method, o.target, r.hops if r else [], stamp))
+                result.bag_paths.append(str(r.bag) if r is not None and r.bag else "")
+                result.errors.append(o.error or "")
+        if outcome.status == STATUS_CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif outcome.status == STATUS_OK:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
 
     # ------------------------------------------------------------------ responses
 

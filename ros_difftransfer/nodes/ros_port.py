@@ -2,7 +2,8 @@
 
 :class:`RosSolver` satisfies :class:`ros_difftransfer.solver.SolverPort`, so the planner runs
 every registered method unchanged: a transfer step is one TransferStep call on the transfer
-node (which takes each gradient and batched rollout from the sim node), a batched rollout one
+node (which takes each gradient and batched rollout from the sim nodes), several as one
+TransferSteps call (one batched gradient per iteration for all), a batched rollout one
 RolloutBatch call and a batched gradient one RolloutGrad call on the sim node. Its cost
 account adds what each answer says it simulated. Call it only from a worker thread
 (:func:`common.call_peer`).
@@ -51,6 +52,7 @@ class Clients:
     """The planner's clients of its peers' services."""
 
     transfer_step: Any
+    transfer_steps: Any
     cancel: Any
     rollout_batch: Any
     rollout_grad: Any
@@ -73,12 +75,48 @@ class RosSolver:
         self.timeout_s, self.wait_s = float(timeout_s), float(wait_s)
         self.should_stop = should_stop
         self.cost = Cost()
+        self.batch_width: int | None = None  # transfer_steps' padded width (None: the transfer node's sizes)
 
     def _cancel(self) -> None:
         from std_srvs.srv import Trigger
 
         if self.clients.cancel.service_is_ready():
             self.clients.cancel.call_async(Trigger.Request())
+
+    def _hop_fields(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
+                    eps_t: float | None, sampling: Sampling | None) -> dict[str, Any]:
+        """The fields that TransferStep's request and a TransferSteps HopRequest share."""
+        eps_t = float(self.eps_t if eps_t is None else eps_t)
+        fields: dict[str, Any] = dict(
+            initial=actions_msg(self.task, np.asarray(actions, dtype=float), delta_start), delta_next=f64(delta_next),
+            n_epoch=int(max_iterations), learning_rate=self.learning_rate,
+            eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
+            knots=self.knots)
+        if sampling is not None:
+            fields.update(sampling=True, population=int(sampling.population), elites=int(sampling.elites),
+                          sigma=float(sampling.sigma), line_steps=int(sampling.line_steps), seed=int(sampling.seed))
+        return fields
+
+    def _call_transfer(self, client: Any, request: Any, what: str) -> Any:
+        """Call the transfer node (waiting while it is busy with another client's step); its OK response."""
+        deadline = time.monotonic() + self.timeout_s
+        stop = self.should_stop
+        while True:
+            response = call_peer(client, request, timeout_s=max(0.1, deadline - time.monotonic()),
+                                 wait_s=self.wait_s, peer="transfer node", should_stop=stop, on_stop=self._cancel)
+            if response.status != STATUS_BUSY or (stop is not None and stop()) or time.monotonic() > deadline:
+                break
+            time.sleep(BUSY_RETRY_S)
+        if response.status != STATUS_OK:
+            raise PeerError(f"the transfer node could not run {what}: {response.message}", response.status)
+        return response
+
+    def _outcome(self, r: Any, reason: str) -> HopResult:
+        return HopResult(loss=float(r.loss), success=bool(r.success),
+                         actions=from_f64(r.actions.actuator_targets).reshape(-1, self.m).copy(),
+                         iterations=int(r.iterations), distance=float(r.distance),
+                         nonfinite_gradients=int(r.nonfinite_gradients), rollouts=int(r.rollouts),
+                         gradient_evals=int(r.gradient_evals), batched_calls=int(r.batched_calls), reason=reason)
 
     def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
                       max_iterations: int, eps_t: float | None = None,
@@ -88,41 +126,34 @@ class RosSolver:
         from difftransfer_interfaces.srv import TransferStep
 
         t0 = time.perf_counter()
-        actions = np.asarray(actions, dtype=float)
-        eps_t = float(self.eps_t if eps_t is None else eps_t)
-        request = TransferStep.Request(initial=actions_msg(self.task, actions, delta_start), delta_next=f64(delta_next),
-                                       n_epoch=int(max_iterations), learning_rate=self.learning_rate,
-                                       eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
-                                       knots=self.knots)
-        if sampling is not None:
-            request.sampling = True
-            request.population, request.elites = int(sampling.population), int(sampling.elites)
-            request.sigma, request.line_steps, request.seed = float(sampling.sigma), int(sampling.line_steps), \
-                int(sampling.seed)
-        deadline = time.monotonic() + self.timeout_s
-        stop = self.should_stop
-        while True:
-            response = call_peer(self.clients.transfer_step, request, timeout_s=max(0.1, deadline - time.monotonic()),
-                                 wait_s=self.wait_s, peer="transfer node", should_stop=stop, on_stop=self._cancel)
-            if response.status != STATUS_BUSY or (stop is not None and stop()) or time.monotonic() > deadline:
-                break
-            time.sleep(BUSY_RETRY_S)
-        if response.status != STATUS_OK:
-            raise PeerError(f"the transfer node could not run the hop to Δs={np.round(delta_next, 5).tolist()}: "
-                            f"{response.message}", response.status)
-        out = HopResult(loss=float(response.loss), success=bool(response.success),
-                        actions=from_f64(response.actions.actuator_targets).reshape(-1, self.m).copy(),
-                        iterations=int(response.iterations), distance=float(response.distance),
-                        nonfinite_gradients=int(response.nonfinite_gradients), rollouts=int(response.rollouts),
-                        gradient_evals=int(response.gradient_evals), batched_calls=int(response.batched_calls),
-                        reason=response.message)
+        request = TransferStep.Request(**self._hop_fields(actions, delta_start, delta_next, max_iterations, eps_t,
+                                                          sampling))
+        response = self._call_transfer(self.clients.transfer_step, request,
+                                       f"the hop to Δs={np.round(delta_next, 5).tolist()}")
+        out = self._outcome(response, response.message)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
         return out
 
     def transfer_steps(self, requests: Sequence[StepRequest]) -> list[HopResult]:
-        """The steps one after another on the transfer node."""
-        return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)
-                for r in requests]
+        """The steps as one TransferSteps call on the transfer node (one alone: a TransferStep),
+        padded to `batch_width` rows when it is set."""
+        from difftransfer_interfaces.msg import HopRequest
+        from difftransfer_interfaces.srv import TransferSteps
+
+        if len(requests) == 1:
+            r = requests[0]
+            return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)]
+        if not requests:
+            return []
+        t0 = time.perf_counter()
+        request = TransferSteps.Request(
+            hops=[HopRequest(**self._hop_fields(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t,
+                                                r.sampling)) for r in requests],
+            batch_width=int(self.batch_width or 0))
+        response = self._call_transfer(self.clients.transfer_steps, request, f"{len(requests)} hops")
+        out = [self._outcome(r, r.reason) for r in response.results]
+        self.cost.add_steps(out, self.T, int(response.batched_calls), time.perf_counter() - t0)
+        return out
 
     def _batch_request(self, srv_type: Any, actions: np.ndarray, deltas: np.ndarray) -> Any:
         actions = np.asarray(actions, float)

@@ -9,7 +9,9 @@ text; a test holds it to this table. Standard library only: setup.py loads this 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,11 +70,13 @@ SIM = NodeSpec(
      Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad")))
 TRANSFER = NodeSpec(
     "transfer", "difftransfer_transfer", f"{PACKAGE}.nodes.transfer_node", "difftransfer-transfer-node",
-    (Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),))
+    (Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),
+     Endpoint("service", "transfer_steps", "difftransfer_interfaces/srv/TransferSteps")))
 PLANNER = NodeSpec(
     "planner", "difftransfer_planner", f"{PACKAGE}.nodes.planner_node", "difftransfer-planner-node",
     (Endpoint("service", "transfer_to_delta", "difftransfer_interfaces/srv/TransferToDelta"),
-     Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer")))
+     Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer"),
+     Endpoint("action", "transfer_many", "difftransfer_interfaces/action/TransferMany")))
 RECORDER = NodeSpec("recorder", "difftransfer_recorder", f"{PACKAGE}.nodes.recorder_node", "difftransfer-recorder",
                     launched=False)
 PLAYER = NodeSpec("player", "difftransfer_player", f"{PACKAGE}.nodes.player_node", "difftransfer-player",
@@ -83,10 +87,34 @@ NODES: tuple[NodeSpec, ...] = (SIM, TRANSFER, PLANNER, RECORDER, PLAYER)
 LAUNCHED: tuple[NodeSpec, ...] = tuple(n for n in NODES if n.launched)
 
 
+def sim_replica(index: int) -> NodeSpec:
+    """Sim node `index` of a pool (``difftransfer up --sims N``): index 0 is SIM itself, index i
+    the same node named ``difftransfer_sim_<i>`` (key ``sim_<i>``)."""
+    if index < 0:
+        raise ValueError(f"a sim node's index must be >= 0, got {index}")
+    return SIM if index == 0 else dataclasses.replace(SIM, key=f"{SIM.key}_{index}", name=f"{SIM.name}_{index}")
+
+
+def sim_pool(count: int) -> tuple[NodeSpec, ...]:
+    """The `count` sim nodes of a pool, SIM first."""
+    if count < 1:
+        raise ValueError(f"a pool needs at least one sim node, got {count}")
+    return tuple(sim_replica(i) for i in range(count))
+
+
+def launched(sims: int = 1) -> tuple[NodeSpec, ...]:
+    """The nodes ``difftransfer up --sims N`` starts, in start order: the N sim nodes in SIM's place."""
+    return tuple(n for spec in LAUNCHED for n in (sim_pool(sims) if spec is SIM else (spec,)))
+
+
 def node_spec(name: str) -> NodeSpec:
     """The launched node called ``name``: its key, executable, node name or console script
-    (``sim``, ``sim_node``, ``difftransfer_sim``, ``difftransfer-sim-node``); ValueError otherwise."""
+    (``sim``, ``sim_node``, ``difftransfer_sim``, ``difftransfer-sim-node``), or a pool's sim node
+    (``sim_1``, ``difftransfer_sim_1``); ValueError otherwise."""
     key = name.strip().strip("/").replace("-", "_").removeprefix("difftransfer_").removesuffix("_node")
+    replica = re.fullmatch(rf"{SIM.key}_(\d+)", key)
+    if replica:
+        return sim_replica(int(replica.group(1)))
     for spec in LAUNCHED:
         if key == spec.key:
             return spec

@@ -21,6 +21,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -30,7 +31,7 @@ from typing import IO
 from ros_difftransfer.nodes.client import ros_node
 from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import interface_class
-from ros_difftransfer.nodes.spec import LAUNCHED, PACKAGE, NodeSpec, node_spec
+from ros_difftransfer.nodes.spec import PACKAGE, SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool
 
 
 def default_params_file() -> Path | None:
@@ -47,9 +48,10 @@ class NodeProcesses:
     """Node processes started by :func:`start`; a context manager that stops them on exit."""
 
     def __init__(self, procs: dict[str, subprocess.Popen], logs: dict[str, Path | None],
-                 domain_id: int | None = None) -> None:
+                 domain_id: int | None = None, specs: dict[str, NodeSpec] | None = None) -> None:
         self.procs = procs
         self.logs = logs
+        self.specs = specs or {k: node_spec(k) for k in procs}
         self.domain_id = domain_id  # the nodes' DDS domain when it is not this process's
         self.ready_s: float | None = None
 
@@ -74,7 +76,7 @@ class NodeProcesses:
         if dead:
             key, code = next(iter(dead.items()))
             tail = self.log_tail(key)
-            raise PeerError(f"node {node_spec(key).name} exited with code {code} before it was ready"
+            raise PeerError(f"node {self.specs[key].name} exited with code {code} before it was ready"
                                    + (f"; its log ends:\n{tail}" if tail else ""))
 
     def wait_ready(self, timeout: float = 600.0, should_stop: Callable[[], bool] | None = None) -> float:
@@ -87,7 +89,7 @@ class NodeProcesses:
         deadline = t0 + timeout
         with ros_node("difftransfer_up", self.domain_id) as (node, _executor):
             for key in self.procs:
-                for kind, name, type_name in node_spec(key).endpoints():
+                for kind, name, type_name in self.specs[key].endpoints():
                     typ = interface_class(type_name)
                     client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
                     try:
@@ -97,7 +99,7 @@ class NodeProcesses:
                                 raise KeyboardInterrupt
                             left = deadline - time.monotonic()
                             if left <= 0:
-                                raise PeerTimeout(f"{node_spec(key).name}: {kind} {name} not ready after "
+                                raise PeerTimeout(f"{self.specs[key].name}: {kind} {name} not ready after "
                                                   f"{timeout:g} s ({ros_env_hint()})")
                             ok = (client.wait_for_server(timeout_sec=min(1.0, left)) if kind == "action"
                                   else client.wait_for_service(timeout_sec=min(1.0, left)))
@@ -124,25 +126,56 @@ class NodeProcesses:
         return {k: p.returncode for k, p in self.procs.items()}
 
 
+def pool_params(params: Path | None, sims: int, out: Path) -> Path:
+    """A parameter file for a pool of `sims` sim nodes: `params` (None: the nodes' defaults) with the
+    sim node's section copied to each of the pool's names, and the transfer node's ``sim_nodes``
+    naming them all; written to `out`."""
+    import yaml
+
+    from ros_difftransfer.nodes.params import params_yaml
+
+    data = yaml.safe_load(params.read_text() if params is not None else params_yaml()) or {}
+    pool = sim_pool(sims)
+    sim_section = data.get(SIM.name, {"ros__parameters": {}})
+    for spec in pool[1:]:
+        data[spec.name] = yaml.safe_load(yaml.safe_dump(sim_section))
+    transfer = data.setdefault(TRANSFER.name, {}).setdefault("ros__parameters", {})
+    transfer["sim_nodes"] = ["/" + spec.name for spec in pool]
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
 def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
           ros_args: Sequence[str] = (), env: dict[str, str] | None = None, log_dir: str | Path | None = None,
-          ready_timeout: float | None = 600.0) -> NodeProcesses:
+          ready_timeout: float | None = 600.0, sims: int = 1) -> NodeProcesses:
     """Start nodes (default: every launched node of the table) as subprocesses; wait until ready unless ``ready_timeout`` is None.
 
     ``params_file`` defaults to the package's config/params.yaml. With ``log_dir`` each node's
     output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr. ``env`` adds
     to the children's environment; a ROS_DOMAIN_ID there is also where readiness is checked.
+    ``sims`` > 1 starts a pool of sim nodes in the sim node's place (``difftransfer_sim``,
+    ``difftransfer_sim_1``, ...; :func:`pool_params` gives them their parameters and the
+    transfer node their names); ``nodes`` may name them (``sim_1``) one by one.
     """
-    wanted = {node_spec(n).key for n in nodes} if nodes else {s.key for s in LAUNCHED}
-    specs: list[NodeSpec] = [s for s in LAUNCHED if s.key in wanted]
+    table = launched(sims)
+    wanted = {node_spec(n).key for n in nodes} if nodes else {s.key for s in table}
+    if SIM.key in wanted:
+        wanted |= {s.key for s in sim_pool(sims)}
+    specs: list[NodeSpec] = [s for s in table if s.key in wanted]
     params = Path(params_file) if params_file else default_params_file()
     if params is not None and not params.is_file():
         raise FileNotFoundError(f"parameter file {params} does not exist")
+    if sims > 1:
+        folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="difftransfer_up_"))
+        folder.mkdir(parents=True, exist_ok=True)
+        params = pool_params(params, sims, folder / f"params_{sims}_sims.yaml")
     procs: dict[str, subprocess.Popen] = {}
     logs: dict[str, Path | None] = {}
     for spec in specs:
         key = spec.key
         cmd = [sys.executable, "-m", spec.module, "--ros-args"]
+        if spec is not SIM and spec.module == SIM.module:
+            cmd += ["-r", f"__node:={spec.name}"]  # a pool's sim node: the same executable, its own name
         if params is not None:
             cmd += ["--params-file", str(params)]
         cmd += list(ros_args)
@@ -161,7 +194,8 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
         if out is not None:
             out.close()
     domain = (env or {}).get("ROS_DOMAIN_ID")
-    group = NodeProcesses(procs, logs, int(domain) if domain not in (None, "") else None)
+    group = NodeProcesses(procs, logs, int(domain) if domain not in (None, "") else None,
+                          {spec.key: spec for spec in specs})
     if ready_timeout is not None:
         try:
             group.wait_ready(ready_timeout)
@@ -172,15 +206,15 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
 
 
 def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
-       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None) -> int:
+       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None, sims: int = 1) -> int:
     """``difftransfer up``: start the nodes, wait until ready, run until Ctrl-C/SIGTERM, stop them all.
 
     Returns the exit status: 0 after a signal, 1 when a node died or was not ready in time."""
     out = out or sys.stderr
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    group = start(nodes, params_file, ros_args=ros_args, ready_timeout=None)
-    names = ", ".join(node_spec(k).name for k in group.procs)
+    group = start(nodes, params_file, ros_args=ros_args, ready_timeout=None, sims=sims)
+    names = ", ".join(group.specs[k].name for k in group.procs)
     code = 0
     try:
         try:
@@ -196,14 +230,14 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
         while not stop.wait(0.5):
             dead = group.exited()
             if dead:
-                print(f"difftransfer up: {', '.join(f'{node_spec(k).name} exited with code {c}' for k, c in dead.items())};"
+                print(f"difftransfer up: {', '.join(f'{group.specs[k].name} exited with code {c}' for k, c in dead.items())};"
                       " stopping the others", file=out, flush=True)
                 code = 1
                 break
         return code
     finally:
         codes = group.stop()
-        print("difftransfer up: stopped " + ", ".join(f"{node_spec(k).name} ({c})" for k, c in codes.items()),
+        print("difftransfer up: stopped " + ", ".join(f"{group.specs[k].name} ({c})" for k, c in codes.items()),
               file=out, flush=True)
         for sig, handler in previous.items():
             signal.signal(sig, handler)

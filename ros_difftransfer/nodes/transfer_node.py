@@ -3,10 +3,15 @@
 ``~/transfer_step`` (difftransfer_interfaces/TransferStep) runs the library's
 :func:`~ros_difftransfer.transfer_step.transfer_step` in a worker thread on a
 :class:`RemoteSimulator`, whose ``value_and_grad`` and ``rollout`` call the sim node's
-``rollout_grad`` and ``rollout`` services: every gradient comes from the sim node. The
-service callback is a coroutine awaiting the worker, so the node keeps answering (a second
-step while one runs is refused with STATUS_BUSY). ``~/cancel`` (std_srvs/Trigger) makes the
-running step stop before its next gradient and answer with what it has.
+``rollout_grad`` and ``rollout`` services: every gradient comes from the sim nodes.
+``~/transfer_steps`` (TransferSteps) runs several hops as one
+:func:`~ros_difftransfer.transfer_step.transfer_step_batch`: one batched RolloutGrad (and one
+RolloutBatch) per iteration for all of them. The sim nodes are a pool (:mod:`.sim_pool`,
+parameter ``sim_nodes``): each batched call is split over the ones that answer, and a share
+lost with a node is sent again to the others. The service callbacks are coroutines awaiting
+the worker, so the node keeps answering (a second request while one runs is refused with
+STATUS_BUSY). ``~/cancel`` (std_srvs/Trigger) makes the running step stop before its next
+gradient and answer with what it has.
 
 A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task was reached
 (L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID, a missing or
@@ -15,7 +20,7 @@ failing sim node STATUS_FAILED with a message that names it.
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
 ``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis, likewise),
 ``sim_timeout_s`` (longest wait for one sim answer), ``peer_wait_s`` (how
-long the sim node's services may take to appear), ``sim_node``.
+long the sim node's services may take to appear), ``sim_node`` or ``sim_nodes``, ``batch_ratio``.
 """
 
 from __future__ import annotations
@@ -30,8 +35,9 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from ros_difftransfer.nodes.common import (TASK_FILES_PARAMETER, PeerError, add_heartbeat, call_peer, declare,
-                                           load_task_files, param, run_in_thread, spin)
+from ros_difftransfer.lockstep import BatchShapes, LockstepStats
+from ros_difftransfer.nodes.common import (TASK_FILES_PARAMETER, PeerError, add_heartbeat, declare, load_task_files,
+                                           param, run_in_thread, spin)
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_FAILED,
@@ -46,7 +52,9 @@ from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
 from ros_difftransfer.tasks import ROBOT_JOINTS, Task, validate_delta
-from ros_difftransfer.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step, transfer_step
+from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
+from ros_difftransfer.transfer_step import (DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step,
+                                            transfer_step, transfer_step_batch)
 
 PARAMETERS = {
     "n_epoch": (DEFAULT_N_EPOCH, "Adam steps per transferStep when the request's n_epoch is 0"),
@@ -56,61 +64,54 @@ PARAMETERS = {
                    "0: the task's default (0.3 x success threshold)^2"),
     "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
-    "sim_node": ("/" + SIM.name, "the sim node whose rollout and rollout_grad services are called"),
+    "sim_node": ("/" + SIM.name, "the sim node whose services are called, when sim_nodes is empty"),
+    "sim_nodes": ([], "a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split "
+                      "over the ones that answer; empty: sim_node alone"),
+    "batch_ratio": (4, "transfer_steps pads its batches to powers of this (4 on CPUs; the batch width suits GPUs)"),
     **TASK_FILES_PARAMETER,
 }
 
 
 class RemoteSimulator:
     """The part of :class:`ros_difftransfer.sim.Simulator` that the transfer steps use, served by
-    the sim node: each ``value_and_grad`` is one RolloutGrad call (B = 1), each ``rollout``
-    one Rollout call, each ``rollout_batch`` one RolloutBatch call. Call only from a worker
-    thread (see :func:`common.call_peer`)."""
+    the pool of sim nodes (:class:`.sim_pool.SimPool`): ``value_and_grad`` is a RolloutGrad of
+    one row, ``value_and_grad_batch`` and ``rollout_batch`` RolloutGrad and RolloutBatch calls
+    split over the pool, ``rollout`` one Rollout call. Call only from a worker thread (see
+    :func:`common.call_peer`)."""
 
-    def __init__(self, task: Task, rollout_client, grad_client, batch_client, *, timeout_s: float,
-                 wait_s: float) -> None:
+    def __init__(self, task: Task, pool: SimPool) -> None:
         self.task = task
         self.T = task.steps
         self.m = len(ROBOT_JOINTS)
         facts = scene_facts(task.name)  # from the C engine: no JAX compile here
         self.ctrl_low, self.ctrl_high, self.control_dt = facts.ctrl_low, facts.ctrl_high, facts.control_dt
-        self._rollout, self._grad, self._batch = rollout_client, grad_client, batch_client
-        self._timeout_s, self._wait_s = timeout_s, wait_s
+        self.pool = pool
         self.calls = 0
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         return check_actions(self.task, actions, self.T, self.m)
 
-    def _call(self, client, request):
-        self.calls += 1
-        response = call_peer(client, request, timeout_s=self._timeout_s, wait_s=self._wait_s, peer="sim node")
-        if not response.success:
-            raise PeerError(f"the sim node refused {client.srv_name}: {response.message}", response.status)
-        return response
-
     def value_and_grad(self, actions: np.ndarray, delta: np.ndarray):
+        losses, grads = self.value_and_grad_batch(self.check_actions(actions)[None], np.asarray(delta, float)[None])
+        return float(losses[0]), grads[0], None
+
+    def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """L_task (B,) and dL/dA (B, T, m), NaN rows where a gradient was not finite."""
         from difftransfer_interfaces.srv import RolloutGrad
 
-        a = self.check_actions(actions)
-        request = RolloutGrad.Request(task=self.task.name, batch=1, steps=self.T, actuator_targets=f64(a),
-                                      deltas=f64(delta))
-        response = self._call(self._grad, request)
-        loss = float(from_f64(response.losses)[0])
-        grad = from_f64(response.gradients).reshape(self.T, self.m).copy()
-        if 0 in list(response.nonfinite):
-            grad[:] = np.nan  # the sim node sends zeros; transfer_step must see the non-finite gradient
-        return loss, grad, None
+        self.calls += 1
+        parts = self.pool.batched("rollout_grad", RolloutGrad, self.task.name, self.T, actions, deltas)
+        return merge_grad(parts, self.m, self.T)
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """L_task (B,) and the final object joint (B,) of B sequences: the Simulator's, whose second
-        item is the whole object trajectory (B, T); the sampling step reads only L_task."""
+        """L_task (B,) and the final object joint (B, 1) of B sequences (the Simulator's second item
+        is the whole object trajectory (B, T); the transfer steps read L_task and its last column)."""
         from difftransfer_interfaces.srv import RolloutBatch
 
-        actions = np.asarray(actions, float)
-        request = RolloutBatch.Request(task=self.task.name, batch=len(actions), steps=self.T,
-                                       actuator_targets=f64(actions), deltas=f64(deltas))
-        response = self._call(self._batch, request)
-        return from_f64(response.losses).copy(), from_f64(response.final_object_joint)[:, None].copy()
+        self.calls += 1
+        losses, q = merge_rollouts(self.pool.batched("rollout_batch", RolloutBatch, self.task.name, self.T, actions,
+                                                     deltas))
+        return losses, q[:, None]
 
     def rollout(self, actions: np.ndarray, delta: np.ndarray):
         from difftransfer_interfaces.msg import ActionSequence
@@ -119,7 +120,8 @@ class RemoteSimulator:
         a = self.check_actions(actions)
         msg = ActionSequence(task=self.task.name, delta=f64(delta), control_dt=self.control_dt,
                              joint_names=list(ROBOT_JOINTS), steps=self.T, actuator_targets=f64(a))
-        response = self._call(self._rollout, Rollout.Request(actions=msg, publish_joint_states=False))
+        self.calls += 1
+        response = self.pool.call("rollout", [Rollout.Request(actions=msg, publish_joint_states=False)], 1)[0]
         delta = np.asarray(delta, float)
         return Trajectory(from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
                           from_f64(response.object_joint).copy(), np.tile(delta, (self.T, 1)), float(response.loss))
@@ -142,25 +144,27 @@ class TransferNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(TRANSFER.name, **kwargs)
-        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep
+        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep, TransferSteps
         from std_srvs.srv import Trigger
 
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
         load_task_files(self)
-        sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
-        self._rollout_client = self.create_client(Rollout, f"{sim}/rollout")
-        self._grad_client = self.create_client(RolloutGrad, f"{sim}/rollout_grad")
-        self._batch_client = self.create_client(RolloutBatch, f"{sim}/rollout_batch")
+        names = sim_node_names(param(self, "sim_nodes", []), param(self, "sim_node"))
+        types = {"rollout": Rollout, "rollout_batch": RolloutBatch, "rollout_grad": RolloutGrad}
+        group = ReentrantCallbackGroup()
+        self.pool = SimPool(names, lambda kind, name: self.create_client(types[kind], f"{name}/{kind}",
+                                                                         callback_group=group),
+                            timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
         self._busy = threading.Lock()
         self._stop = threading.Event()
         self._closing = threading.Event()
         self._started = 0.0
-        group = ReentrantCallbackGroup()
         self.create_service(TransferStep, "~/transfer_step", self._on_transfer_step, callback_group=group)
+        self.create_service(TransferSteps, "~/transfer_steps", self._on_transfer_steps, callback_group=group)
         self.create_service(Trigger, "~/cancel", self._on_cancel, callback_group=group)
         add_heartbeat(self)
-        self.get_logger().info(f"ready: gradients from {sim}")
+        self.get_logger().info(f"ready: gradients from {', '.join(names)}")
 
     def close(self) -> None:
         """Stop a running step (called on shutdown)."""
@@ -170,6 +174,7 @@ class TransferNode(Node):
     # ------------------------------------------------------------------ services
 
     def _job(self, request) -> StepJob:
+        """A TransferStep request (or a TransferSteps hop, the same fields) checked; ValueError naming the field."""
         task, actions, _ = actions_from_msg(request.initial, what="initial")
         delta_next = validate_delta(task, from_f64(request.delta_next))
         n_epoch = int(request.n_epoch) or int(param(self, "n_epoch"))
@@ -194,50 +199,69 @@ class TransferNode(Node):
         return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
                        min(knots, task.steps), sampling)
 
-    async def _on_transfer_step(self, request, response):
+    async def _serve(self, what: str, parse, run, response):
+        """One request at a time: refuse while busy, parse (STATUS_INVALID on a ValueError), run in a thread."""
         if not self._busy.acquire(blocking=False):
             response.success, response.status = False, STATUS_BUSY
-            response.message = (f"busy: a transferStep has been running for {time.monotonic() - self._started:.1f} s; "
-                                "retry when it is done (one step at a time)")
+            response.message = (f"busy: a transfer step has been running for {time.monotonic() - self._started:.1f} s; "
+                                "retry when it is done (one request at a time)")
             return response
         try:
             try:
-                job = self._job(request)
+                job = parse()
             except ValueError as exc:
-                response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
+                response.success, response.status, response.message = False, STATUS_INVALID, f"{what} refused: {exc}"
                 return response
             self._stop.clear()
             if self._closing.is_set():
                 self._stop.set()
             self._started = time.monotonic()
-            return await run_in_thread(self, lambda: self._run(job, response), "transfer_step")
+            return await run_in_thread(self, lambda: self._guarded(what, lambda: run(job, response), response), what)
         finally:
             self._busy.release()
 
-    def _run(self, job: StepJob, response):
-        sim = RemoteSimulator(job.task, self._rollout_client, self._grad_client, self._batch_client,
-                              timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
-        t0 = time.perf_counter()
-        kwargs = dict(n_epoch=job.n_epoch, learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
-                      should_stop=self._stop.is_set)
+    def _guarded(self, what: str, run, response):
+        """Run a job; its failures as the response's status and message (the node keeps serving)."""
+        retries, chunks = self.pool.retries, self.pool.chunks_by_node.copy()
         try:
-            if job.sampling is None:
-                result = transfer_step(sim, job.actions, job.delta_next, **kwargs)
-            else:
-                result = sampling_transfer_step(sim, job.actions, job.delta_next, sampling=job.sampling, **kwargs)
+            run()
         except PeerError as exc:
             status = STATUS_INVALID if exc.status == STATUS_INVALID else STATUS_FAILED
-            response.success, response.status, response.message = False, status, f"transfer_step failed: {exc}"
+            response.success, response.status, response.message = False, status, f"{what} failed: {exc}"
             self.get_logger().error(response.message)
-            return response
         except ValueError as exc:
-            response.success, response.status, response.message = False, STATUS_INVALID, f"transfer_step refused: {exc}"
-            return response
+            response.success, response.status, response.message = False, STATUS_INVALID, f"{what} refused: {exc}"
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             response.success, response.status = False, STATUS_FAILED
-            response.message = f"transfer_step failed: {type(exc).__name__}: {exc}"
+            response.message = f"{what} failed: {type(exc).__name__}: {exc}"
             self.get_logger().error(response.message)
-            return response
+        used = self.pool.chunks_by_node - chunks
+        response.sim_retries = self.pool.retries - retries
+        response.sim_nodes = sorted(used)
+        response.sim_calls = [int(used[n]) for n in response.sim_nodes]
+        if response.sim_retries:
+            self.get_logger().warning(f"{what}: {response.sim_retries} chunks sent again to another sim node")
+        return response
+
+    async def _on_transfer_step(self, request, response):
+        return await self._serve("transfer_step", lambda: self._job(request), self._run, response)
+
+    async def _on_transfer_steps(self, request, response):
+        return await self._serve("transfer_steps", lambda: [self._job(h) for h in request.hops],
+                                 lambda jobs, resp: self._run_many(jobs, int(request.batch_width), resp), response)
+
+    def _kwargs(self, job: StepJob) -> dict:
+        return dict(n_epoch=job.n_epoch, learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
+                    should_stop=self._stop.is_set)
+
+    def _run(self, job: StepJob, response) -> None:
+        sim = RemoteSimulator(job.task, self.pool)
+        t0 = time.perf_counter()
+        if job.sampling is None:
+            result = transfer_step(sim, job.actions, job.delta_next, **self._kwargs(job))
+        else:
+            result = sampling_transfer_step(sim, job.actions, job.delta_next, sampling=job.sampling,
+                                            **self._kwargs(job))
         response.success, response.status = bool(result.success), STATUS_OK
         response.loss = float(result.loss)
         response.distance = float(result.distance)
@@ -250,7 +274,38 @@ class TransferNode(Node):
         response.message = (f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
                             f"after {result.iterations} iterations ({sim.calls} sim calls, "
                             f"{time.perf_counter() - t0:.2f} s)")
-        return response
+
+    def _run_many(self, jobs: list[StepJob], width: int, response) -> None:
+        """The hops as one transfer_step_batch over the pool (one task, one step size and knot basis)."""
+        from difftransfer_interfaces.msg import HopResult
+
+        if not jobs:
+            response.success, response.status, response.message = True, STATUS_OK, "no hops"
+            return
+        first = jobs[0]
+        for job in jobs[1:]:
+            if (job.task.name, job.learning_rate, job.knots) != (first.task.name, first.learning_rate, first.knots):
+                raise ValueError("the hops of one TransferSteps call must share task, learning_rate and knots")
+        sim = RemoteSimulator(first.task, self.pool)
+        t0 = time.perf_counter()
+        unit = max((j.sampling.population for j in jobs if j.sampling is not None), default=1)
+        ratio = int(param(self, "batch_ratio"))
+        shapes = BatchShapes(max(width, len(jobs)), unit, ratio) if width else BatchShapes(None, unit, ratio)
+        stats = LockstepStats()
+        results = transfer_step_batch(sim, [j.actions for j in jobs], [j.delta_next for j in jobs],
+                                      n_epoch=[j.n_epoch for j in jobs], eps_t=[j.eps_t for j in jobs],
+                                      sampling=[j.sampling for j in jobs], learning_rate=first.learning_rate,
+                                      knots=first.knots, should_stop=self._stop.is_set, shapes=shapes, stats=stats)
+        response.results = [HopResult(success=bool(r.success), loss=float(r.loss), distance=float(r.distance),
+                                      iterations=int(r.iterations), nonfinite_gradients=int(r.nonfinite_gradients),
+                                      gradient_evals=int(r.gradient_evals), rollouts=int(r.rollouts),
+                                      batched_calls=int(r.batched_calls), reason=r.reason,
+                                      actions=actions_msg(j.task, r.actions, j.delta_next))
+                            for r, j in zip(results, jobs)]
+        response.batched_calls = int(stats.calls)
+        response.success, response.status = True, STATUS_OK
+        response.message = (f"{len(jobs)} hops, {sum(r.success for r in results)} reached, {stats.calls} sim calls "
+                            f"({stats.padded_rows} padded rows), {time.perf_counter() - t0:.2f} s")
 
     def _on_cancel(self, request, response):
         if self._busy.locked():
@@ -259,6 +314,12 @@ class TransferNode(Node):
         else:
             response.success, response.message = False, "no transferStep is running"
         return response
+
+
+def sim_node_names(pool: list[str], single: str) -> list[str]:
+    """The sim nodes to use: the `sim_nodes` list, else the one `sim_node`; each as /name."""
+    names = [str(n).strip().rstrip("/") for n in pool if str(n).strip()] or [str(single).rstrip("/") or "/" + SIM.name]
+    return ["/" + n.lstrip("/") for n in dict.fromkeys(names)]
 
 
 def main(args: list[str] | None = None) -> int:

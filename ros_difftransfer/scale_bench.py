@@ -1,0 +1,260 @@
+"""``difftransfer bench scale``: what batching buys, on this machine's JAX device, in one run.
+
+Rows: one value_and_grad's latency (cold: its compile; warm: the best of five); the throughput
+of vmapped value_and_grad batches of B = 1, 4, 16, ... (a compile per B, reported); one whole
+Diff-Transfer run to the task's hard target in a fresh process with the compilation cache off
+(cold) and again in that process (warm); and targets per minute for 1, 16 (and 256) targets,
+sequential (``run_transfer`` one after another) against batched (``run_transfer_many``), each
+run judged by the C-engine replay and recorded as a bag, as the CLI does.
+
+The targets are the hard target and jittered copies of it (±2 cm in x and y, ±6° in yaw, from a
+seed): random targets over the whole task space are mostly reached in one or two iterations,
+which measures Python overhead rather than simulation. Sequential runs of many targets take
+long (a GPU run is latency-bound: about 24 s each), so the sequential rate of n targets is
+measured on its first `sequential_sample` targets and says so. The batched run's shapes are
+compiled before it is timed (the compile is reported beside it).
+
+Everything is written to ``results/scale_<backend>.json`` and ``.md``. Figures only: nothing
+here passes or fails on a clock.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.tasks import DEG, Task, get_task
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+JITTER = np.array([0.02, 0.02, 0.0, 0.0, 0.0, 6 * DEG])
+
+
+def log(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def bench_targets(task: Task, n: int, seed: int = 0) -> np.ndarray:
+    """The hard target, then n - 1 copies of it jittered uniformly by ±JITTER, inside the bounds.
+
+    Every prefix is the same draw: the first k targets of n are the targets of k."""
+    low, high = task.bounds
+    hard = np.asarray(task.hard_target, float)
+    rng = np.random.default_rng([seed, 7])
+    out = [hard]
+    for _ in range(n - 1):
+        out.append(np.clip(hard + rng.uniform(-1, 1, 6) * JITTER, low, high))
+    return np.array(out[:n])
+
+
+def _timed(fn: Any, *args: Any) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return time.perf_counter() - t0, out
+
+
+def gradient_rows(task: Task, batches: Sequence[int], max_call_s: float) -> dict[str, Any]:
+    """One value_and_grad's latency, and the throughput of vmapped batches of each B."""
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.sim import get_simulator
+
+    sim = get_simulator(task.name)
+    a = load_source(task).actuator_targets
+    hard = np.asarray(task.hard_target, float)
+    cold, _ = _timed(sim.value_and_grad, a, np.zeros(6))
+    warm = min(_timed(sim.value_and_grad, a, np.zeros(6))[0] for _ in range(5))
+    log(f"bench scale: value_and_grad {1000 * warm:.0f} ms warm, {cold:.1f} s cold (compile, or the cache's load)")
+    rows = []
+    for b in batches:
+        deltas = np.zeros((b, 6))
+        deltas[:, 0] = np.linspace(0.0, hard[0], b)
+        actions = np.repeat(a[None], b, axis=0)
+        if b == 1:
+            first, t = cold, warm
+        else:
+            first, _ = _timed(sim.value_and_grad_batch, actions, deltas)
+            t = min(_timed(sim.value_and_grad_batch, actions, deltas)[0] for _ in range(2))
+        rows.append({"B": b, "compile_s": round(first - t, 1) if b > 1 else round(cold - warm, 1),
+                     "call_s": round(t, 4), "gradients_per_s": round(b / t, 1),
+                     "speedup_vs_one_at_a_time": round(b * warm / t, 2)})
+        log(f"bench scale: B = {b}: {t:.3f} s a call, {b / t:.1f} gradients/s ({b * warm / t:.1f}x one at a time)")
+        if t > max_call_s:
+            log(f"bench scale: stopping the batch sweep: B = {b} took {t:.0f} s a call (> {max_call_s:g} s)")
+            break
+    return {"value_and_grad_ms": round(1000 * warm, 1), "value_and_grad_cold_s": round(cold, 1), "batches": rows}
+
+
+def whole_transfer(task: Task) -> dict[str, Any]:
+    """One run to the hard target in a fresh process with the compilation cache off: cold, then warm."""
+    code = ("import json, time, sys\n"
+            "t0 = time.perf_counter()\n"
+            "from ros_difftransfer.run import run_transfer\n"
+            "from ros_difftransfer.tasks import get_task\n"
+            f"task = get_task({task.name!r})\n"
+            "imported = time.perf_counter() - t0\n"
+            "out = []\n"
+            "for _ in range(2):\n"
+            "    t = time.perf_counter()\n"
+            "    r = run_transfer(task.name, task.hard_target, seed=0, write_bag=False)\n"
+            "    out.append({'wall_s': time.perf_counter() - t, 'iterations': r.iterations, 'success': r.success})\n"
+            "print(json.dumps({'import_s': imported, 'runs': out}))\n")
+    env = {**os.environ, "DIFFTRANSFER_JAX_CACHE": "0"}
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the cold transfer's process failed: {proc.stderr.strip().splitlines()[-1:]}")
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    cold, warm = data["runs"]
+    row = {"process_s": round(time.perf_counter() - t0, 1), "import_s": round(data["import_s"], 1),
+           "cold_s": round(cold["wall_s"], 1), "warm_s": round(warm["wall_s"], 1),
+           "iterations": warm["iterations"], "success": warm["success"]}
+    log(f"bench scale: one transfer to the hard target: {row['cold_s']} s cold (compile, cache off), "
+        f"{row['warm_s']} s warm, N = {row['iterations']}")
+    return row
+
+
+def precompile(task: Task, width: int, unit: int) -> float:
+    """Compile the shapes a batched run of `width` targets uses (lockstep.BatchShapes); seconds."""
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.lockstep import BatchShapes, default_ratio
+    from ros_difftransfer.sim import get_simulator
+
+    sim = get_simulator(task.name)
+    a = load_source(task).actuator_targets
+    shapes = BatchShapes(width, unit, default_ratio(width))
+    t0 = time.perf_counter()
+    sim.rollout(a, np.zeros(6))
+    sim.value_and_grad(a, np.zeros(6))
+    for b in shapes.sizes():
+        if b > 1:
+            sim.value_and_grad_batch(np.repeat(a[None], b, 0), np.zeros((b, 6)))
+    for b in sorted({shapes.rollout_rows(n) for n in range(2, unit * width + 1)}):
+        sim.rollout_batch(np.repeat(a[None], b, 0), np.zeros((b, 6)))
+    return time.perf_counter() - t0
+
+
+def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budget: int | None,
+                 schedules: Sequence[str], seed: int = 0) -> list[dict[str, Any]]:
+    """Targets per minute, sequential against batched, for each count of targets."""
+    from ros_difftransfer.many import run_transfer_many
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.run import run_transfer
+
+    config = PathSearchConfig(**({"budget": budget} if budget else {}))
+    sequential: list[Any] = []  # runs of the first targets, shared by every count
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="difftransfer_scale_") as tmp:
+        for n in counts:
+            targets = bench_targets(task, n, seed)
+            sample = min(n, sequential_sample)
+            while len(sequential) < sample:
+                i = len(sequential)
+                t, r = _timed(lambda: run_transfer(task.name, targets[i], seed=seed, config=config,
+                                                   out_dir=Path(tmp) / "seq"))
+                sequential.append((t, r))
+                log(f"bench scale: sequential run {i + 1}: {t:.1f} s, N = {r.iterations}, success {r.success}")
+            seq = sequential[:sample]
+            seq_s = sum(t for t, _ in seq)
+            row: dict[str, Any] = {
+                "targets": n, "sequential_measured_on": sample, "sequential_s": round(seq_s, 1),
+                "sequential_per_min": round(60 * sample / seq_s, 2),
+                "sequential_success": f"{sum(r.success for _, r in seq)}/{sample}",
+                "sequential_mean_N": round(float(np.mean([r.iterations for _, r in seq])), 1)}
+            for schedule in schedules if n > 1 else ("lockstep",):
+                if schedule != "lockstep" and n > 16:
+                    continue
+                compile_s = precompile(task, n * config.parallel_candidates, config.hop_population)
+                wall, many = _timed(lambda: run_transfer_many(task.name, targets, seed=seed, config=config,
+                                                              schedule=schedule, out_dir=Path(tmp) / schedule))
+                rate = 60 * n / wall
+                row[schedule] = {"wall_s": round(wall, 1), "per_min": round(rate, 2),
+                                 "success": f"{many.successes}/{n}", "calls": many.calls,
+                                 "mean_N": round(float(np.mean([o.result.iterations for o in many.outcomes
+                                                                if o.result is not None] or [np.nan])), 1),
+                                 "compile_s": round(compile_s, 1),
+                                 "ratio_to_sequential": round(rate / row["sequential_per_min"], 2)}
+                log(f"bench scale: {n} targets batched ({schedule}): {wall:.1f} s, {rate:.2f} targets/min, "
+                    f"{many.successes}/{n} reached, {rate / row['sequential_per_min']:.2f}x sequential")
+            rows.append(row)
+    return rows
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report as markdown tables."""
+    m = report["machine"]
+    lines = [f"# bench scale: {report['task']}, {m['backend']} ({m['device']}), {m['cpus']} cores",
+             "", f"{report['note']}", "",
+             f"Commit {report['commit']}, {report['date']}, jax {m['jax']}, load average at start "
+             f"{report['load_start']}, at end {report['load_end']}; {report['wall_s']:.0f} s in all.", "",
+             "| one value_and_grad | warm | cold |", "| --- | --- | --- |",
+             f"| T = {report['T']} | {report['gradients']['value_and_grad_ms']} ms | "
+             f"{report['gradients']['value_and_grad_cold_s']} s |", "",
+             "| B (vmapped value_and_grad) | s a call | gradients/s | x one at a time | compile s |",
+             "| --- | --- | --- | --- | --- |"]
+    for r in report["gradients"]["batches"]:
+        lines.append(f"| {r['B']} | {r['call_s']} | {r['gradients_per_s']} | {r['speedup_vs_one_at_a_time']} | "
+                     f"{r['compile_s']} |")
+    if report["gradients"].get("capped"):
+        lines += ["", report["gradients"]["capped"]]
+    w = report["transfer"]
+    lines += ["", "| one whole transfer (hard target, default method) | cold (cache off) | warm | N |",
+              "| --- | --- | --- | --- |", f"| {report['task']} | {w['cold_s']} s | {w['warm_s']} s | {w['iterations']} |",
+              "", "| targets | sequential /min (measured on) | success | batched lockstep /min | success | x | "
+                  "batched hop rounds /min | x |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in report["targets"]:
+        lock, hops = r.get("lockstep", {}), r.get("hops", {})
+        lines.append(f"| {r['targets']} | {r['sequential_per_min']} ({r['sequential_measured_on']}) | "
+                     f"{r['sequential_success']} | {lock.get('per_min', '')} | {lock.get('success', '')} | "
+                     f"{lock.get('ratio_to_sequential', '')} | {hops.get('per_min', '')} | "
+                     f"{hops.get('ratio_to_sequential', '')} |")
+    return "\n".join(lines) + "\n"
+
+
+def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16), *, batches: Sequence[int] | None = None,
+                sequential_sample: int | None = None, budget: int | None = None,
+                schedules: Sequence[str] = ("lockstep", "hops"), out_dir: Path | None = None,
+                max_call_s: float = 120.0) -> dict[str, Any]:
+    """Run every row on this process's JAX device; write results/scale_<backend>.json and .md."""
+    import jax
+
+    from ros_difftransfer.protocol import commit, machine
+
+    t0 = time.perf_counter()
+    task = get_task(task_name)
+    info = machine()
+    gpu = info["backend"] != "cpu"
+    batches = list(batches or ((1, 16, 256, 4096) if gpu else (1, 4, 16, 64, 256)))
+    sequential_sample = sequential_sample or (4 if gpu else 16)
+    load_start = [round(v, 2) for v in os.getloadavg()]
+    shared = (f"Measured on a {info['cpus']}-core machine shared with other jobs (load average {load_start[0]} at "
+              "start): absolute times are inflated, ratios measured in one run under the same load."
+              if not gpu else f"Measured on {info['device']} ({jax.device_count()} device).")
+    log(f"bench scale: {task.name} on {info['backend']} ({info['device']}); {shared}")
+    report: dict[str, Any] = {"task": task.name, "T": task.steps, "machine": info, "commit": commit(),
+                              "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "note": shared,
+                              "load_start": load_start}
+    report["gradients"] = gradient_rows(task, batches, max_call_s)
+    if not gpu and max(batches) < 4096:
+        report["gradients"]["capped"] = (f"B stops at {max(batches)} on this CPU: each B is a compile of minutes "
+                                         "and a batch of 1024 gradients takes about a minute a call here.")
+    report["transfer"] = whole_transfer(task)
+    report["targets"] = targets_rows(task, counts, sequential_sample, budget, schedules)
+    report["load_end"] = [round(v, 2) for v in os.getloadavg()]
+    report["wall_s"] = time.perf_counter() - t0
+    out = Path(out_dir or RESULTS)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"scale_{info['backend']}"
+    stem.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
+    stem.with_suffix(".md").write_text(markdown(report))
+    print(markdown(report))
+    log(f"bench scale: wrote {stem}.json and {stem}.md")
+    return report
