@@ -22,7 +22,7 @@ difftransfer_transfer:
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
     sim_node: /difftransfer_sim          # the sim node whose services are called, when sim_nodes is empty
     sim_nodes: []                        # a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split over the ones that answer; empty: sim_node alone
-    batch_ratio: 4                       # transfer_steps pads its batches to powers of this (4 on CPUs; the batch width suits GPUs)
+    batch_ratio: 2                       # transfer_steps pads its batches to powers of this (2 suits CPU sim nodes, 16 GPU ones)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_planner:

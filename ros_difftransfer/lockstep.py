@@ -130,9 +130,8 @@ class BatchShapes:
     Gradient batches take the smallest of 1, ratio, ratio², ... below `width`, then `width`
     (beyond it: multiples of `width`; `width` None: powers of ratio alone). Rollout batches
     count in units of `unit` rows (a sampling step's population): a batch of r > 1 rows is
-    padded to `unit` x the gradient size of ceil(r / unit). ratio 4 keeps the idle rows of a
-    thinning batch below 3/4 on a CPU, where each row costs; on a GPU, where a row costs
-    almost nothing until the device is full, ratio = width gives one shape."""
+    padded to `unit` x the gradient size of ceil(r / unit). The ratio trades idle rows (at most
+    1 - 1/ratio of a batch) against compiles (one per size): see `default_ratio`."""
 
     width: int | None
     unit: int = 1
@@ -170,10 +169,16 @@ class BatchShapes:
 
 
 def default_ratio(width: int) -> int:
-    """BatchShapes.ratio for this process's JAX backend: 4 on the CPU, one shape (width) on a GPU."""
+    """BatchShapes.ratio for this process's JAX backend.
+
+    CPU: 2. A row costs about the same at any batch size there (close_grill on 2 cores: 99 ms a
+    gradient in a batch of 4, 54 ms in one of 16; 7 ms a rollout in 32, 5 ms in 512), so idle
+    rows are paid in full and finer sizes beat fewer compiles. GPU: 16 (up to `width`): a batch
+    of 1024 gradients costs little more than one of 64, so coarse sizes lose little and save
+    compiles (about 40 s each)."""
     import jax
 
-    return 4 if jax.default_backend() == "cpu" else max(2, width)
+    return 2 if jax.default_backend() == "cpu" else max(2, min(16, width))
 
 
 @dataclass

@@ -29,12 +29,16 @@ recorded as a bag of its own. No ROS here.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import multiprocessing
+import os
 import re
 import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -386,6 +390,7 @@ def run_transfer_many(
     out_dir: str | Path | None = None,
     write_bag: bool = True,
     patience_s: float | None = None,
+    pretrain_workers: int | None = None,
 ) -> ManyResult:
     """Transfer the task's source actions to every target with `method`, all runs together.
 
@@ -396,9 +401,12 @@ def run_transfer_many(
     raises ends with its error and the others go on. Targets are validated first: a bad one
     raises ValueError naming its index. `patience_s` (None: DEFAULT_PATIENCE_S for lockstep,
     no limit for hops, whose rounds are whole hops) is how long a step waits for a target
-    thread that is still working on its next request."""
+    thread that is still working on its next request. `pretrain_workers` processes pretrain the
+    targets' Q-networks (``q_network.pretrain_in``; the same networks), so that seconds of small
+    torch steps per target do not hold the GIL the coordinator needs; None: half the cores, at
+    most 8, none on a machine of 2 cores or fewer."""
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
-    from ros_difftransfer.q_network import torch_one_thread
+    from ros_difftransfer.q_network import pretrain_in, torch_one_thread
     from ros_difftransfer.run import local_port, resolve_config, run_transfer
     from ros_difftransfer.scene import scene_facts
 
@@ -459,7 +467,14 @@ def run_transfer_many(
     stopped = should_stop or (lambda: False)
     if patience_s is None:
         patience_s = DEFAULT_PATIENCE_S if schedule == "lockstep" else math.inf
-    with torch_one_thread():
+    cores = os.cpu_count() or 1
+    workers = (0 if cores <= 2 else min(8, cores // 2)) if pretrain_workers is None else int(pretrain_workers)
+    workers = min(workers, len(checked))
+    with contextlib.ExitStack() as stack:
+        if workers > 0:
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")))
+            stack.enter_context(pretrain_in(pool))
+        stack.enter_context(torch_one_thread())
         for thread in threads:
             thread.start()
         while True:

@@ -26,7 +26,6 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from ros_difftransfer.tasks import Task, get_task, random_targets
 

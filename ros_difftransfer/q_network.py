@@ -19,6 +19,8 @@ import contextlib
 import math
 import threading
 from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor
+from typing import Any
 
 import numpy as np
 import torch
@@ -58,6 +60,43 @@ def torch_one_thread() -> Iterator[None]:
             _users -= 1
             if _users == 0 and _previous_threads != 1:
                 torch.set_num_threads(_previous_threads)
+
+
+#: Where QPlanner.pretrain runs while `pretrain_in(executor)` is active (None: in the caller's thread).
+_EXECUTOR: Executor | None = None
+
+
+@contextlib.contextmanager
+def pretrain_in(executor: Executor | None) -> Iterator[None]:
+    """Run every QPlanner.pretrain in `executor` (a process pool) while inside: run_transfer_many
+    trains one Q-network per target thread, and the pretraining (seconds of small torch steps) would
+    otherwise hold the GIL that the coordinator needs. The same computation on one torch thread, so
+    the same network, and the caller's generator advanced as if it had run here."""
+    global _EXECUTOR
+    previous, _EXECUTOR = _EXECUTOR, executor
+    try:
+        yield
+    finally:
+        _EXECUTOR = previous
+
+
+def _pretrain_elsewhere(state: dict[str, Any], bounds: Bounds, hidden: tuple[int, ...], target: np.ndarray,
+                        c_t: float, lambda_t: float, lambda_d: float, scale: np.ndarray, n_samples: int, epochs: int,
+                        lr: float, rng: np.random.Generator, batch_size: int) -> tuple[dict[str, Any], float, dict]:
+    """`pretrain` of a network with `state`, in a worker process: its new state, the MSE, the rng's state."""
+    net = QNetwork(bounds, hidden)
+    net.load_state_dict(_from_arrays(state))
+    mse = pretrain(net, bounds, target, c_t, lambda_t, lambda_d, scale, n_samples, epochs, lr, rng, batch_size)
+    return _as_arrays(net.state_dict()), mse, rng.bit_generator.state
+
+
+def _as_arrays(state: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+    """A state dict as plain arrays (pickled by value between processes, not through torch's shared memory)."""
+    return {k: v.detach().numpy().copy() for k, v in state.items()}
+
+
+def _from_arrays(state: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(v) for k, v in state.items()}
 
 
 def as_delta(x: Sequence[float] | np.ndarray, name: str = "Δs") -> np.ndarray:
@@ -248,9 +287,16 @@ class QPlanner:
 
     def pretrain(self, n_samples: int, epochs: int, lr: float, rng: np.random.Generator,
                  batch_size: int = 256) -> float:
-        """Fit Q on D_pre (L_task = c_t everywhere); returns the final MSE."""
-        return pretrain(self.net, self.bounds, self.target, self.c_t, self.lambda_t, self.lambda_d,
-                        self.scale, n_samples, epochs, lr, rng, batch_size)
+        """Fit Q on D_pre (L_task = c_t everywhere); returns the final MSE. In the executor of
+        `pretrain_in` when one is set."""
+        args = (self.target, self.c_t, self.lambda_t, self.lambda_d, self.scale, n_samples, epochs, lr)
+        if _EXECUTOR is None:
+            return pretrain(self.net, self.bounds, *args, rng, batch_size)
+        state, mse, rng_state = _EXECUTOR.submit(_pretrain_elsewhere, _as_arrays(self.net.state_dict()), self.bounds,
+                                                 self.net.hidden, *args, rng, batch_size).result()
+        self.net.load_state_dict(_from_arrays(state))
+        rng.bit_generator.state = rng_state
+        return mse
 
     def estimate(self, xs: np.ndarray) -> np.ndarray:
         """Estimated loss -r(x) per candidate (n, 6) -> (n,)."""

@@ -98,3 +98,29 @@ def test_bad_arguments_are_rejected() -> None:
         QNetwork((HIGH, LOW))
     with pytest.raises(ValueError, match="hidden"):
         QNetwork(BOUNDS, hidden=())
+
+
+def test_pretraining_in_a_process_pool_gives_the_same_network() -> None:
+    """run_transfer_many pretrains in worker processes: the same bits as in this thread."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    bounds = (np.array([-0.1, -0.1, 0, 0, 0, -0.5]), np.array([0.1, 0.1, 0, 0, 0, 0.5]))
+    target = np.array([0.05, -0.05, 0, 0, 0, 0.3])
+
+    def planner() -> qn.QPlanner:
+        return qn.QPlanner(bounds, target, hidden=(16, 16), seed=3)
+
+    here, rng_here = planner(), np.random.default_rng(5)
+    mse_here = here.pretrain(128, 5, 1e-2, rng_here, 32)
+    there, rng_there = planner(), np.random.default_rng(5)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool, qn.pretrain_in(pool):
+        mse_there = there.pretrain(128, 5, 1e-2, rng_there, 32)
+    assert mse_there == mse_here
+    for a, b in zip(here.net.state_dict().values(), there.net.state_dict().values()):
+        assert torch.equal(a, b)
+    assert rng_there.random() == rng_here.random()  # advanced alike
+    there.observe(target, 0.1)  # the fine-tuning optimizer still holds the network's parameters
+    here.observe(target, 0.1)
+    for a, b in zip(here.net.state_dict().values(), there.net.state_dict().values()):
+        assert torch.equal(a, b)

@@ -31,7 +31,7 @@ import numpy as np
 from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_OK, f64, from_f64
 
-RETRY_MIN_S = 2.0
+RETRY_MIN_S = 5.0
 RETRY_FACTOR = 3.0
 HISTORY = 8
 KINDS = ("rollout", "rollout_batch", "rollout_grad")

@@ -95,7 +95,7 @@ def test_a_batched_call_is_split_over_the_members(pool) -> None:
 
 
 def test_a_member_that_goes_silent_costs_one_retry_of_its_chunk(pool) -> None:
-    a, b = pool.fake[("rollout_grad", "/a")], pool.fake[("rollout_grad", "/b")]
+    b = pool.fake[("rollout_grad", "/b")]
     _call(pool, [[1], [2]])
     b.silent = True  # killed mid-run: its service still looks up, it never answers
     assert _call(pool, [[3], [4]]) == [[6], [8]]

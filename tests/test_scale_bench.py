@@ -1,0 +1,54 @@
+"""bench scale's pieces that need no simulation: its targets, its tables, its command line."""
+
+import numpy as np
+
+from ros_difftransfer import cli
+from ros_difftransfer.scale_bench import JITTER, bench_targets, markdown
+from ros_difftransfer.tasks import get_task
+
+
+def test_bench_targets_are_the_hard_target_and_jittered_copies_with_stable_prefixes() -> None:
+    task = get_task("close_grill")
+    targets = bench_targets(task, 16, seed=0)
+    assert targets.shape == (16, 6)
+    np.testing.assert_array_equal(targets[0], task.hard_target)
+    low, high = task.bounds
+    assert np.all(targets >= low) and np.all(targets <= high)
+    assert np.all(np.abs(targets - np.asarray(task.hard_target)) <= JITTER + 1e-12)
+    assert len({tuple(t) for t in targets}) == 16
+    np.testing.assert_array_equal(bench_targets(task, 4, seed=0), targets[:4])  # every prefix is the same draw
+
+
+def test_the_report_renders_every_row() -> None:
+    report = {
+        "task": "close_grill", "T": 150, "commit": "abc", "date": "today", "note": "shared", "wall_s": 10.0,
+        "load_start": [1.0], "load_end": [2.0],
+        "machine": {"backend": "cpu", "device": "cpu", "cpus": 2, "jax": "0.10.2"},
+        "gradients": {"value_and_grad_ms": 278.0, "value_and_grad_cold_s": 40.0,
+                      "batches": [{"B": 1, "call_s": 0.278, "gradients_per_s": 3.6, "speedup_vs_one_at_a_time": 1.0,
+                                   "compile_s": 39.7}],
+                      "capped": "B stops at 256."},
+        "transfer": {"cold_s": 90.0, "warm_s": 20.0, "iterations": 44},
+        "targets": [{"targets": 16, "sequential_per_min": 3.0, "sequential_measured_on": 16,
+                     "sequential_success": "16/16", "lockstep": {"per_min": 7.5, "success": "16/16",
+                                                                 "ratio_to_sequential": 2.5},
+                     "hops": {"per_min": 4.0, "ratio_to_sequential": 1.33}}],
+    }
+    text = markdown(report)
+    assert "| 16 | 3.0 (16) | 16/16 | 7.5 | 16/16 | 2.5 | 4.0 | 1.33 |" in text
+    assert "| 1 | 0.278 | 3.6 | 1.0 | 39.7 |" in text and "B stops at 256." in text and "shared" in text
+
+
+def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
+    import ros_difftransfer.nodes.supervisor as supervisor
+    import ros_difftransfer.scale_bench as scale_bench
+
+    seen = {}
+    monkeypatch.setattr(scale_bench, "bench_scale", lambda *a, **k: seen.setdefault("bench", (a, k)))
+    monkeypatch.setattr(supervisor, "up", lambda *a, **k: seen.setdefault("up", (a, k)) and 0)
+    assert cli.main(["bench", "scale", "--with-256", "--max-batch", "16", "--budget", "300"]) == 0
+    args, kwargs = seen["bench"]
+    assert args == ("close_grill", [1, 16, 256]) and kwargs["batches"] == [1, 4, 16] and kwargs["budget"] == 300
+    assert cli.main(["up", "--sims", "3"]) == 0
+    assert seen["up"][1]["sims"] == 3
+    assert cli.main(["up", "--sims", "0"]) == 2
