@@ -20,7 +20,9 @@ difftransfer_transfer:
     eps_t: 0.0                           # ε_t (L_task at which a sub-task counts as reached) when the request's is 0; 0: the task's default (0.3 x success threshold)^2
     sim_timeout_s: 300.0                 # longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
-    sim_node: /difftransfer_sim          # the sim node whose rollout and rollout_grad services are called
+    sim_node: /difftransfer_sim          # the sim node whose services are called, when sim_nodes is empty
+    sim_nodes: []                        # a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split over the ones that answer; empty: sim_node alone
+    batch_ratio: 2                       # transfer_steps pads its batches to powers of this (2 suits CPU sim nodes, 16 GPU ones)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_planner:
@@ -56,6 +58,7 @@ difftransfer_planner:
     hop_population: 32                   # sampling transfer step (the default method): rollouts per batched call
     line_steps: 8                        # sampling transfer step: step sizes tried on the gradient's line
     probe_iterations: 30                 # the default method: iterations of its first attempt straight at the target
+    parallel_candidates: 1               # path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop
     sim_node: /difftransfer_sim          # the sim node whose rollout service gives the final actions' MJX d
     transfer_timeout_s: 900.0            # longest wait for one hop (one transferStep call), s

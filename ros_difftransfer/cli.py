@@ -108,6 +108,83 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _many_targets(args: argparse.Namespace, task: Any) -> tuple[list[Any], list[str], list[str]]:
+    """transfer-many's targets (--targets FILE or --random N), a label per target, and the bad rows."""
+    from ros_difftransfer.many import read_targets
+    from ros_difftransfer.tasks import random_targets
+
+    if args.targets is not None:
+        rows = read_targets(args.targets, task)
+        return rows.targets, [f"line {n}" for n in rows.lines], rows.problems
+    targets = list(random_targets(task, args.random, args.seed))
+    return targets, [f"random {i}" for i in range(len(targets))], []
+
+
+def cmd_transfer_many(args: argparse.Namespace) -> int:
+    """Many targets at once: one JSON line per target (``transfer --json``'s object) with --json,
+    else a line per finished target under a bar; bad rows of --targets reported by line, skipped."""
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.progress import RunsProgress
+    from ros_difftransfer.tasks import get_task
+
+    task = get_task(_task_of(args))
+    targets, labels, problems = _many_targets(args, task)
+    for problem in problems:
+        print(f"difftransfer: {problem} (skipped)", file=sys.stderr, flush=True)
+    if not targets:
+        raise UserError(f"difftransfer transfer-many: no target to run ({len(problems)} bad rows)")
+    overrides: dict[str, Any] = {}
+    if args.budget:
+        overrides["budget"] = args.budget
+    if args.parallel_candidates:
+        overrides["parallel_candidates"] = args.parallel_candidates
+    failed = 0
+
+    with RunsProgress(len(targets), f"{task.name} x {len(targets)}", enabled=not args.json) as progress:
+        def done(index: int, out: dict[str, Any] | None, error: str | None) -> None:
+            nonlocal failed
+            failed += not (out is not None and out["success"])
+            if args.json:
+                _print_json(out if out is not None else {"task": task.name, "delta_target": list(targets[index]),
+                                                         "success": False, "error": error})
+                sys.stdout.flush()
+            else:
+                progress.write(_many_line(index, len(targets), labels[index], out, error))
+                progress.advance()
+
+        if args.via_ros:
+            from ros_difftransfer.nodes.client import transfer_many_via_ros
+
+            summary = transfer_many_via_ros(task.name, [list(t) for t in targets], args.method, args.seed,
+                                            args.budget or 0, args.parallel_candidates or 0, timeout=args.timeout,
+                                            on_done=done)
+        else:
+            from ros_difftransfer.many import run_transfer_many
+
+            def local_done(o: Any) -> None:
+                done(o.index, o.result.to_json() if o.result is not None else None, o.error)
+
+            many = run_transfer_many(task.name, targets, method=args.method, seed=args.seed,
+                                     config=PathSearchConfig(**overrides), source_bag=args.source,
+                                     schedule=args.schedule, on_done=local_done, out_dir=args.out)
+            summary = {"targets": len(many.outcomes), "successes": many.successes, "wall_s": many.wall_s,
+                       "calls": many.calls, "targets_per_minute": many.targets_per_minute}
+    if not args.json:
+        print(f"{task.name}: {summary['successes']}/{summary['targets']} targets reached in {summary['wall_s']:.1f} s "
+              f"({summary['targets_per_minute']:.2f} targets/min, {summary['calls']} batched simulator calls)"
+              + (f"; {len(problems)} bad rows skipped" if problems else ""), file=sys.stderr, flush=True)
+    return 1 if failed or problems else 0
+
+
+def _many_line(index: int, total: int, label: str, out: dict[str, Any] | None, error: str | None) -> str:
+    """One finished target of transfer-many, as a progress line."""
+    if out is None:
+        return f"target {index + 1}/{total} ({label})  error: {error}"
+    unit = "°" if out["distance_unit"] == "deg" else " m"
+    return (f"target {index + 1}/{total} ({label})  {'reached' if out['success'] else 'failed '}  "
+            f"N {out['iterations']}  d {out['distance']:.3g}{unit}  {out['wall_s']:.1f} s  ({out['reason']})")
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.bags import read_actions
     from ros_difftransfer.scene import scene_facts
@@ -179,8 +256,10 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     files = [str(p.resolve()) for p in args.task_files]
     ros_args = ["-p", "task_files:=[" + ", ".join(repr(f) for f in files) + "]"] if files else []
+    if args.sims < 1:
+        raise UserError(f"difftransfer up: --sims must be >= 1, got {args.sims}")
     return up(args.nodes or None, args.params_file, ros_args=ros_args, respawn=None if args.no_respawn else Respawn(),
-              log_dir=args.log_dir)
+              log_dir=args.log_dir, sims=args.sims)
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -303,8 +382,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                     seeds=args.seeds, limit=args.limit, render_only=args.render_only)
         print(f"wrote {page}")
         return 0
+    if args.what == "scale":
+        from ros_difftransfer.scale_bench import bench_scale
+
+        counts = list(args.many) + ([256] if args.with_256 and 256 not in args.many else [])
+        batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
+        bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,
+                    budget=args.budget or None, out_dir=Path(args.out) if args.out else None)
+        return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
-                          methods=tuple(args.methods))
+                          methods=tuple(args.methods or ()))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -338,6 +425,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
     s.set_defaults(fn=cmd_transfer)
 
+    s = sub.add_parser("transfer-many", help="transfer to many targets at once, their hops batched")
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", choices=TASK_NAMES)
+    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
+                       help="a task YAML file (README: Your own task): transfer that task")
+    whence = s.add_mutually_exclusive_group(required=True)
+    whence.add_argument("--targets", type=Path, default=None,
+                        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
+                             "commas or spaces, # comments; bad rows are reported by line and skipped")
+    whence.add_argument("--random", type=int, default=None, metavar="N",
+                        help="N targets uniform over the task's (x, y, yaw) bounds, drawn from --seed")
+    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
+    s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
+    s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops per target (0: default)")
+    s.add_argument("--parallel-candidates", type=int, default=0,
+                   help="hops to the k best-ranked candidates as one batch (0: the default, 1)")
+    s.add_argument("--schedule", choices=("lockstep", "hops"), default="lockstep",
+                   help="lockstep: every hop of every target one iteration a step (default); hops: a round "
+                        "of one hop per target at a time")
+    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
+    s.add_argument("--out", type=Path, default=None, help="directory for the result bags (one per target)")
+    s.add_argument("--json", action="store_true", help="one JSON object a line per target (and no progress)")
+    s.add_argument("--via-ros", action="store_true", help="send the targets to running nodes (difftransfer up)")
+    s.add_argument("--timeout", type=float, default=7200.0, help="seconds to wait for the nodes (--via-ros)")
+    s.set_defaults(fn=cmd_transfer_many)
+
     s = sub.add_parser("verify", help="replay a result bag in C MuJoCo and report d")
     s.add_argument("bag", type=Path)
     s.add_argument("--json", action="store_true")
@@ -354,6 +467,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("up", help=f"start the {node_keys} nodes; Ctrl-C stops them")
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
+    s.add_argument("--sims", type=int, default=1, help="sim nodes to start (difftransfer_sim, difftransfer_sim_1, ...); "
+                                                       "the transfer node spreads its batched calls over them")
     _task_files_option(s, "a task YAML file for the nodes to load (their task_files parameter)")
     s.add_argument("--no-respawn", action="store_true",
                    help="stop every node when one dies (default: start the dead one again, with a back-off)")
@@ -391,8 +506,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "paper"),
-                   help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol")
+    s.add_argument("what", choices=("core", "nodes", "paper", "scale"),
+                   help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol; "
+                        "scale: batching (gradient batches, whole transfers, targets per minute)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
     s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all)")
@@ -400,7 +516,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
-    s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl)")
+    s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl); the "
+                                               "directory of scale_<backend>.json/.md (scale; default: results/)")
+    s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
+    s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
+    s.add_argument("--max-batch", type=int, default=0,
+                   help="largest gradient batch B (scale; default: 256 on a CPU, 4096 on a GPU)")
+    s.add_argument("--sequential-sample", type=int, default=0,
+                   help="sequential runs measured per target count (scale; default: 16 on a CPU, 4 on a GPU)")
+    s.add_argument("--budget", type=int, default=0, help="iterations per target (scale; default: the method's)")
     _task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.tasks import Task, get_task
+from ros_difftransfer.tasks import Task, get_task, random_targets
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
@@ -40,7 +40,7 @@ SEEDS = 5
 #: times are measured under the same load: the default beside its sampling peers.
 GROUPS: tuple[tuple[str, ...], ...] = (
     ("diff-transfer", "cem", "mppi"),
-    ("direct",),
+    ("direct", "dmp", "maml"),
     ("diff-transfer-paper", "lambda0", "linear"),
 )
 
@@ -56,14 +56,8 @@ class Target:
 
 def held_out_targets(task: Task, n: int = N_TARGETS, seed: int = TARGET_SEED) -> list[Target]:
     """`n` targets uniform over the task's (x, y, yaw) bounds from `seed`, then the hard target."""
-    low, high = task.bounds
-    rng = np.random.default_rng([seed, sum(map(ord, task.name))])
-    out = []
-    for i in range(n):
-        delta = np.zeros(6)
-        for k in (0, 1, 5):
-            delta[k] = rng.uniform(low[k], high[k])
-        out.append(Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta)))
+    out = [Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta))
+           for i, delta in enumerate(random_targets(task, n, seed))]
     out.append(Target(task.name, "hard", tuple(float(v) for v in task.hard_target)))
     return out
 
@@ -122,13 +116,15 @@ def commit() -> str:
     return head + ("+dirty" if dirty else "")
 
 
-_WARM: set[str] = set()
+_WARM: set[tuple[str, bool]] = set()
 
 
-def warm(task: str) -> None:
+def warm(task: str, methods: Sequence[str] = ()) -> None:
     """Compile (or load from the JAX cache) every simulator function the methods call on `task`,
-    once per worker process, so no run's wall time holds a compile."""
-    if task in _WARM:
+    once per worker process, so no run's wall time holds a compile (MAML's batched gradients
+    only when `methods` holds it)."""
+    maml = "maml" in methods
+    if (task, maml) in _WARM:
         return
     from ros_difftransfer.demos import load_source
     from ros_difftransfer.path_search import PathSearchConfig
@@ -142,14 +138,19 @@ def warm(task: str) -> None:
     cfg = PathSearchConfig()
     for batch in sorted({cfg.population, cfg.hop_population}):
         sim.rollout_batch(np.repeat(a[None], batch, axis=0), np.zeros((batch, 6)))
-    _WARM.add(task)
+    if maml:
+        from ros_difftransfer.methods.maml import MAMLConfig
+
+        batch = MAMLConfig().finetune_trajectories
+        sim.value_and_grad_batch(np.repeat(a[None], batch, axis=0), np.zeros((batch, 6)))
+    _WARM.add((task, maml))
 
 
 def run_job(job: Job, revision: str) -> list[dict[str, Any]]:
     """Run a job's methods on its target and seed; one record each (the JSON line of the file)."""
     from ros_difftransfer.run import run_transfer
 
-    warm(job.target.task)
+    warm(job.target.task, job.methods)
     info = machine()
     out = []
     for method in job.methods:

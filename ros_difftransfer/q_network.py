@@ -17,7 +17,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor
+from typing import Any
 
 import numpy as np
 import torch
@@ -31,17 +34,69 @@ DEFAULT_SCALE: tuple[float, ...] = (0.1, 0.1, 0.1, 0.5236, 0.5236, 0.5236)
 """10 cm ≙ 30° ≙ 1 unit of the scaled task-space norm."""
 
 
+_THREADS = threading.Lock()
+_users = 0
+_previous_threads = 1
+#: nn.Linear draws its initial weights from torch's global generator: one network at a time.
+_INIT = threading.Lock()
+
+
 @contextlib.contextmanager
-def _one_thread() -> Iterator[None]:
-    """Run torch on one thread (the machine is shared) and restore the caller's setting."""
-    previous = torch.get_num_threads()
-    if previous != 1:
-        torch.set_num_threads(1)
+def torch_one_thread() -> Iterator[None]:
+    """Run torch on one thread (the machine is shared) and restore the caller's setting when the
+    last user leaves: the setting is process-wide, and run_transfer_many trains one Q-network
+    per target thread."""
+    global _users, _previous_threads
+    with _THREADS:
+        if _users == 0:
+            _previous_threads = torch.get_num_threads()
+            if _previous_threads != 1:
+                torch.set_num_threads(1)
+        _users += 1
     try:
         yield
     finally:
-        if previous != 1:
-            torch.set_num_threads(previous)
+        with _THREADS:
+            _users -= 1
+            if _users == 0 and _previous_threads != 1:
+                torch.set_num_threads(_previous_threads)
+
+
+#: Where QPlanner.pretrain runs while `pretrain_in(executor)` is active (None: in the caller's thread).
+_EXECUTOR: Executor | None = None
+
+
+@contextlib.contextmanager
+def pretrain_in(executor: Executor | None) -> Iterator[None]:
+    """Run every QPlanner.pretrain in `executor` (a process pool) while inside: run_transfer_many
+    trains one Q-network per target thread, and the pretraining (seconds of small torch steps) would
+    otherwise hold the GIL that the coordinator needs. The same computation on one torch thread, so
+    the same network, and the caller's generator advanced as if it had run here."""
+    global _EXECUTOR
+    previous, _EXECUTOR = _EXECUTOR, executor
+    try:
+        yield
+    finally:
+        _EXECUTOR = previous
+
+
+def _pretrain_elsewhere(state: dict[str, Any], bounds: Bounds, hidden: tuple[int, ...], target: np.ndarray,
+                        c_t: float, lambda_t: float, lambda_d: float, scale: np.ndarray, n_samples: int, epochs: int,
+                        lr: float, rng: np.random.Generator, batch_size: int) -> tuple[dict[str, Any], float, dict]:
+    """`pretrain` of a network with `state`, in a worker process: its new state, the MSE, the rng's state."""
+    net = QNetwork(bounds, hidden)
+    net.load_state_dict(_from_arrays(state))
+    mse = pretrain(net, bounds, target, c_t, lambda_t, lambda_d, scale, n_samples, epochs, lr, rng, batch_size)
+    return _as_arrays(net.state_dict()), mse, rng.bit_generator.state
+
+
+def _as_arrays(state: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+    """A state dict as plain arrays (pickled by value between processes, not through torch's shared memory)."""
+    return {k: v.detach().numpy().copy() for k, v in state.items()}
+
+
+def _from_arrays(state: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(v) for k, v in state.items()}
 
 
 def as_delta(x: Sequence[float] | np.ndarray, name: str = "Δs") -> np.ndarray:
@@ -109,7 +164,7 @@ class QNetwork(nn.Module):
         self.register_buffer("out_scale", torch.ones((), dtype=torch.float32))
         sizes = (DIM, *hidden)
         layers: list[nn.Module] = []
-        with torch.random.fork_rng(devices=[]):
+        with _INIT, torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             for n_in, n_out in zip(sizes[:-1], sizes[1:]):
                 layers += [nn.Linear(n_in, n_out), nn.Tanh()]
@@ -134,7 +189,7 @@ class QNetwork(nn.Module):
 
     def estimate(self, x: np.ndarray) -> np.ndarray:
         """Estimated loss for task-space points (n, 6) or (6,), as float64, without gradients."""
-        with _one_thread(), torch.no_grad():
+        with torch_one_thread(), torch.no_grad():
             return self(torch.as_tensor(np.asarray(x, dtype=float), dtype=torch.float32)).double().numpy()
 
 
@@ -161,7 +216,7 @@ def pretrain(net: QNetwork, bounds: tuple[np.ndarray, np.ndarray], target: np.nd
     y_t = torch.as_tensor(labels, dtype=torch.float32)
     generator = torch.Generator().manual_seed(int(rng.integers(2**62)))
     optimizer = torch.optim.Adam(net.parameters(), lr=lr)
-    with _one_thread():
+    with torch_one_thread():
         for _ in range(epochs):
             order = torch.randperm(n_samples, generator=generator)
             for start in range(0, n_samples, batch_size):
@@ -191,7 +246,7 @@ def finetune(net: QNetwork, dataset: Dataset, steps: int, lr: float,
         optimizer = torch.optim.Adam(net.parameters(), lr=lr)
     x_t = torch.as_tensor(np.stack([np.asarray(x, dtype=float) for x, _ in dataset]), dtype=torch.float32)
     y_t = torch.as_tensor([-float(r) for _, r in dataset], dtype=torch.float32)
-    with _one_thread():
+    with torch_one_thread():
         for _ in range(steps):
             optimizer.zero_grad()
             loss = _standardised_mse(net, x_t, y_t)
@@ -232,9 +287,16 @@ class QPlanner:
 
     def pretrain(self, n_samples: int, epochs: int, lr: float, rng: np.random.Generator,
                  batch_size: int = 256) -> float:
-        """Fit Q on D_pre (L_task = c_t everywhere); returns the final MSE."""
-        return pretrain(self.net, self.bounds, self.target, self.c_t, self.lambda_t, self.lambda_d,
-                        self.scale, n_samples, epochs, lr, rng, batch_size)
+        """Fit Q on D_pre (L_task = c_t everywhere); returns the final MSE. In the executor of
+        `pretrain_in` when one is set."""
+        args = (self.target, self.c_t, self.lambda_t, self.lambda_d, self.scale, n_samples, epochs, lr)
+        if _EXECUTOR is None:
+            return pretrain(self.net, self.bounds, *args, rng, batch_size)
+        state, mse, rng_state = _EXECUTOR.submit(_pretrain_elsewhere, _as_arrays(self.net.state_dict()), self.bounds,
+                                                 self.net.hidden, *args, rng, batch_size).result()
+        self.net.load_state_dict(_from_arrays(state))
+        rng.bit_generator.state = rng_state
+        return mse
 
     def estimate(self, xs: np.ndarray) -> np.ndarray:
         """Estimated loss -r(x) per candidate (n, 6) -> (n,)."""

@@ -164,6 +164,7 @@ def run_transfer(
     write_bag: bool = True,
     resume: Checkpoint | None = None,
     checkpoint: Callable[[Checkpoint], None] | None = None,
+    bag_tag: str = "",
 ) -> RunResult:
     """Transfer the task's source actions to Δs_target with the registered `method`.
 
@@ -172,7 +173,8 @@ def run_transfer(
     refinement simulated; `distance_mjx` is the port's own rollout of the final actions.
     `checkpoint(Checkpoint)` is called after every accepted attempt; a run given `resume` goes on
     from that checkpoint's sub-task, its attempts, N and cost counted in (`resumed` says how many
-    attempts it carried over)."""
+    attempts it carried over). `bag_tag` goes into the bag's name (run_transfer_many: the
+    target's index)."""
     t0 = time.perf_counter()
     spec = get_task(task)
     chosen = get_method(method)
@@ -202,16 +204,18 @@ def run_transfer(
                                  distance_unit=spec.unit, wall_s=time.perf_counter() - t0, replay=rep, cost=cost,
                                  rollouts=cost.rollouts)
     if write_bag:
-        result.bag = save_result_bag(result, source, out_dir)
+        result.bag = save_result_bag(result, source, out_dir, bag_tag)
     return result
 
 
-def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None) -> Path:
+def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None,
+                    tag: str = "") -> Path:
     """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states, and
     the final replay as markers and TF (scene_markers) for ROS viewers."""
     spec = get_task(result.task)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
-    path = Path(out_dir or RESULTS_DIR) / f"{result.task}_{result.method}_s{result.seed}_{stamp}"
+    name = "_".join(filter(None, (result.task, result.method, f"s{result.seed}", tag, stamp)))
+    path = Path(out_dir or RESULTS_DIR) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     actions = action_record(spec, result.actions, result.delta_target)
     frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []

@@ -56,4 +56,6 @@ def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
 def test_every_method_of_the_protocol_is_registered() -> None:
     from ros_difftransfer.methods import method_names
 
-    assert [m for group in protocol.GROUPS for m in group if m not in method_names()] == []
+    in_groups = [m for group in protocol.GROUPS for m in group]
+    assert [m for m in in_groups if m not in method_names()] == []
+    assert sorted(in_groups) == sorted(method_names())  # and every registered method is in the protocol

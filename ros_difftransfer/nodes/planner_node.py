@@ -6,6 +6,11 @@
   (``ros_difftransfer.methods``; empty: the default) and a solver port through the nodes
   (:mod:`.ros_port`): every transfer step is computed by the transfer node, every batched
   rollout and gradient by the sim node.
+- The action ``~/transfer_many`` (TransferMany) runs :func:`ros_difftransfer.many.run_transfer_many`
+  over the same port, in rounds: one hop of every target per round as one TransferSteps call on
+  the transfer node (which spreads its batched gradients over its sim nodes); feedback per hop
+  and per finished target (with its summary), cancel stops every target's run, the result holds
+  every target's summary, path, bag and error.
 - Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
   finished run, transient-local so that a late subscriber gets the last one).
 - One transfer at a time: a request (service or goal) while one runs is answered at once with
@@ -63,12 +68,14 @@ from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
+    STATUS_INVALID,
     STATUS_OK,
     actions_msg,
     check_delta,
     check_source_bag,
     check_task,
     f64,
+    from_f64,
     hop_to_msg,
     path_msg,
     short,
@@ -81,7 +88,7 @@ from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.result import RunResult
 from ros_difftransfer.run import RESULTS_DIR, Checkpoint, resolve_config, run_transfer
-from ros_difftransfer.tasks import Task
+from ros_difftransfer.tasks import Task, validate_delta
 
 #: How the message of a goal starts when its cancel was accepted but the run reached its end anyway.
 CANCELED_LATE = "canceled (the cancel was accepted before the run ended): "
@@ -119,6 +126,7 @@ CONFIG_NOTES = {
     "hop_population": "sampling transfer step (the default method): rollouts per batched call",
     "line_steps": "sampling transfer step: step sizes tried on the gradient's line",
     "probe_iterations": "the default method: iterations of its first attempt straight at the target",
+    "parallel_candidates": "path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)",
 }
 
 
@@ -176,6 +184,27 @@ class Job:
 
 
 @dataclass
+class ManyJob:
+    """One TransferMany goal being served."""
+
+    task: Task
+    targets: list[np.ndarray]
+    method: str
+    seed: int
+    config: PathSearchConfig
+    source_bag: str | None
+    goal_handle: Any = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    started: float = field(default_factory=time.monotonic)
+    done: int = 0
+    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
+
+    def describe(self) -> str:
+        return (f"{self.method} of {self.task.name} to {len(self.targets)} targets, seed {self.seed}, {self.done} done, "
+                f"running {time.monotonic() - self.started:.1f} s")
+
+
+@dataclass
 class Outcome:
     status: int
     message: str
@@ -187,13 +216,14 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(PLANNER.name, **kwargs)
-        from difftransfer_interfaces.action import Transfer
+        from difftransfer_interfaces.action import Transfer, TransferMany
         from difftransfer_interfaces.msg import PathHop, TransferPath
-        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferToDelta
+        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferSteps, TransferToDelta
         from rclpy.action import ActionServer, CancelResponse, GoalResponse
         from std_srvs.srv import Trigger
 
         self._Transfer = Transfer
+        self._TransferMany = TransferMany
         self._CancelResponse = CancelResponse
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
@@ -203,6 +233,7 @@ class PlannerNode(Node):
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
         self._peers = Clients(transfer_step=self.create_client(TransferStep, f"{peer}/transfer_step"),
+                              transfer_steps=self.create_client(TransferSteps, f"{peer}/transfer_steps"),
                               cancel=self.create_client(Trigger, f"{peer}/cancel"),
                               rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
                               rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"))
@@ -217,6 +248,9 @@ class PlannerNode(Node):
         self._action = ActionServer(self, Transfer, "~/transfer", execute_callback=self._execute_goal,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
                                     cancel_callback=self._on_cancel_goal, callback_group=group)
+        self._many_action = ActionServer(self, TransferMany, "~/transfer_many", execute_callback=self._execute_many_goal,
+                                         goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                         cancel_callback=self._on_cancel_goal, callback_group=group)
         add_heartbeat(self)
         self.get_logger().info(f"ready: hops by {peer}/transfer_step")
 
@@ -227,6 +261,7 @@ class PlannerNode(Node):
             if self._job is not None:
                 self._job.stop.set()
         self._action.destroy()
+        self._many_action.destroy()
 
     # ------------------------------------------------------------------ parameters
 
@@ -272,7 +307,8 @@ class PlannerNode(Node):
         check_source_bag(task, source_bag)
         return Job(task, delta, method, seed, config, source_bag, goal_handle)
 
-    def _begin(self, request, goal_handle=None) -> tuple[Job | None, Outcome | None]:
+    def _begin(self, request, goal_handle=None, parse=None) -> tuple[Any, Outcome | None]:
+        parse = parse or self._parse
         with self._lock:
             if self._closing.is_set():
                 return None, Outcome(STATUS_FAILED, "the planner is shutting down")
@@ -280,24 +316,25 @@ class PlannerNode(Node):
                 return None, Outcome(STATUS_BUSY, f"busy: one transfer at a time and one is running "
                                                   f"({self._job.describe()}); retry when it is done or cancel it")
             try:
-                job = self._parse(request, goal_handle)
+                job = parse(request, goal_handle)
             except Exception as exc:  # noqa: BLE001 - ValueError: INVALID; anything else: FAILED
                 return None, Outcome(*failure(exc, "transfer"))
             self._job = job
             return job, None
 
-    def _end(self, job: Job) -> None:
+    def _end(self, job: Job | ManyJob) -> None:
         """The job is over: from now on no cancel of it is accepted, so ``job.canceled`` is final."""
         with self._lock:
             if self._job is job:
                 self._job = None
 
-    async def _run(self, request, goal_handle=None) -> tuple[Job | None, Outcome]:
-        """Begin a job (or refuse it), run it in a worker thread, end it: service and action alike."""
-        job, outcome = self._begin(request, goal_handle)
+    async def _run(self, request, goal_handle=None, parse=None, execute=None) -> tuple[Any, Outcome]:
+        """Begin a job (or refuse it), run it in a worker thread, end it: service and actions alike."""
+        job, outcome = self._begin(request, goal_handle, parse)
         if job is not None:
+            run = execute or self._execute
             try:
-                outcome = await run_in_thread(self, lambda: self._execute(job), "transfer")
+                outcome = await run_in_thread(self, lambda: run(job), "transfer")
             finally:
                 self._end(job)
         return job, outcome
@@ -408,7 +445,7 @@ class PlannerNode(Node):
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
 
-    def _port(self, job: Job) -> RosSolver:
+    def _port(self, job: Job | ManyJob) -> RosSolver:
         """The run's solver port: its transfer steps on the transfer node, rollouts on the sim node."""
         return RosSolver(job.task, self._peers, learning_rate=job.config.learning_rate, eps_t=job.config.eps_t,
                          knots=job.config.knots, timeout_s=float(param(self, "transfer_timeout_s")),
@@ -423,6 +460,111 @@ class PlannerNode(Node):
                                                loss=float(hop.loss), distance=float(hop.distance),
                                                iterations_so_far=int(job.iterations), accepted=bool(hop.accepted))
             job.goal_handle.publish_feedback(feedback)
+
+    # ------------------------------------------------------------------ many targets
+
+    def _parse_many(self, request, goal_handle) -> ManyJob:
+        task = check_task(request.task)
+        flat = from_f64(request.targets)
+        if flat.size == 0 or flat.size % 6:
+            raise ValueError(f"targets must hold 6 values per target (at least one), got {flat.size} values")
+        targets = []
+        for i, delta in enumerate(flat.reshape(-1, 6)):
+            try:
+                targets.append(validate_delta(task, delta))
+            except ValueError as exc:
+                raise ValueError(f"target {i}: {exc}") from None
+        method = request.method or DEFAULT_METHOD
+        if method not in method_names():
+            raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(method_names())}")
+        overrides: dict[str, Any] = {}
+        if request.budget:
+            overrides["budget"] = int(request.budget)
+        if request.parallel_candidates:
+            overrides["parallel_candidates"] = int(request.parallel_candidates)
+        config = resolve_config(task, self.config(overrides))
+        seed = int(request.seed)
+        if seed < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
+        source_bag = request.source_bag or None
+        check_source_bag(task, source_bag)
+        return ManyJob(task, targets, method, seed, config, source_bag, goal_handle)
+
+    def _execute_many(self, job: ManyJob) -> Outcome:
+        """run_transfer_many over the nodes (a round of hops a TransferSteps call), feedback per target."""
+        from ros_difftransfer.many import run_transfer_many
+
+        out_dir = str(param(self, "out_dir") or "") or None
+        port = self._port(job)
+
+        def on_hop(index: int, hop: Any) -> None:
+            self.progress_pub.publish(hop_to_msg(hop))
+            job.goal_handle.publish_feedback(self._TransferMany.Feedback(
+                target_index=index, target_done=False, hop=hop_to_msg(hop), targets_done=job.done))
+
+        def on_done(outcome: Any) -> None:
+            job.done += 1
+            feedback = self._TransferMany.Feedback(target_index=outcome.index, target_done=True,
+                                                   targets_done=job.done)
+            if outcome.result is not None:
+                feedback.summary = summary_to_msg(outcome.result.summary(), stamp_msg())
+            job.goal_handle.publish_feedback(feedback)
+
+        try:
+            many = run_transfer_many(job.task.name, job.targets, method=job.method, seed=job.seed, config=job.config,
+                                     source_bag=job.source_bag, port=port, schedule="hops", on_hop=on_hop,
+                                     on_done=on_done, should_stop=job.stop.is_set, out_dir=out_dir,
+                                     write_bag=bool(param(self, "write_bag")))
+        except FileNotFoundError as exc:
+            return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 - the node keeps serving
+            status, message = failure(exc, "transfer_many")
+            if status == STATUS_FAILED:
+                self.get_logger().error(message)
+            return Outcome(status, message)
+        summary = (f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
+                   f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)")
+        self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
+        if many.successes == len(many.outcomes):
+            status = STATUS_OK
+        elif job.canceled:
+            status = STATUS_CANCELED
+        else:
+            status = STATUS_FAILED
+        return Outcome(status, summary, many)
+
+    async def _execute_many_goal(self, goal_handle):
+        result = self._TransferMany.Result()
+        try:
+            job, outcome = await self._run(goal_handle.request, goal_handle, self._parse_many, self._execute_many)
+            self._fill_many(result, job, outcome)
+        except Exception as exc:  # noqa: BLE001 - the goal still gets a result
+            status, message = failure(exc, "transfer_many")
+            self.get_logger().error(message)
+            result.status, result.message = int(status), message
+        self._finish_goal(goal_handle, result.status == STATUS_CANCELED, result.status == STATUS_OK)
+        return result
+
+    @staticmethod
+    def _fill_many(result, job: ManyJob | None, outcome: Outcome) -> None:
+        """A TransferMany result: every target's summary, path, bag and error."""
+        from difftransfer_interfaces.msg import TransferSummary
+
+        result.status, result.message = int(outcome.status), outcome.message
+        many = outcome.result
+        if many is not None and job is not None:
+            stamp = stamp_msg()
+            result.reached = many.successes
+            result.success = many.successes == len(many.outcomes)
+            result.wall_s = float(many.wall_s)
+            result.batched_calls = int(many.calls)
+            for o in many.outcomes:
+                r = o.result
+                result.summaries.append(summary_to_msg(r.summary(), stamp) if r is not None else
+                                        TransferSummary())
+                result.paths.append(path_msg(job.task.name, job.method, o.target, r.hops if r else [], stamp))
+                result.bag_paths.append(str(r.bag) if r is not None and r.bag else "")
+                result.errors.append(o.error or "")
 
     # ------------------------------------------------------------------ responses
 

@@ -23,6 +23,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -33,7 +34,7 @@ from typing import IO, Any
 from ros_difftransfer.nodes.client import ros_node
 from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import interface_class
-from ros_difftransfer.nodes.spec import LAUNCHED, PACKAGE, NodeSpec, node_spec
+from ros_difftransfer.nodes.spec import PACKAGE, SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool
 
 
 def default_params_file() -> Path | None:
@@ -67,9 +68,11 @@ class NodeProcesses:
     """Node processes started by :func:`start`; a context manager that stops them on exit."""
 
     def __init__(self, commands: dict[str, list[str]], logs: dict[str, Path | None],
-                 domain_id: int | None = None, env: dict[str, str] | None = None) -> None:
+                 domain_id: int | None = None, env: dict[str, str] | None = None,
+                 specs: dict[str, NodeSpec] | None = None) -> None:
         self.commands = commands
         self.logs = logs
+        self.specs = specs or {k: node_spec(k) for k in commands}
         self.domain_id = domain_id  # the nodes' DDS domain when it is not this process's
         self.env = dict(env or {})
         self.procs: dict[str, subprocess.Popen] = {}
@@ -102,7 +105,7 @@ class NodeProcesses:
 
     def pids(self) -> str:
         """``name (pid N), ...`` of the running nodes, for the log."""
-        return ", ".join(f"{node_spec(k).name} (pid {p.pid})" for k, p in self.procs.items())
+        return ", ".join(f"{self.specs[k].name} (pid {p.pid})" for k, p in self.procs.items())
 
     def __enter__(self) -> NodeProcesses:
         return self
@@ -125,7 +128,7 @@ class NodeProcesses:
         if dead:
             key, code = next(iter(dead.items()))
             tail = self.log_tail(key)
-            raise PeerError(f"node {node_spec(key).name} exited with code {code} before it was ready"
+            raise PeerError(f"node {self.specs[key].name} exited with code {code} before it was ready"
                                    + (f"; its log ends:\n{tail}" if tail else ""))
 
     def wait_ready(self, timeout: float = 600.0, should_stop: Callable[[], bool] | None = None) -> float:
@@ -138,7 +141,7 @@ class NodeProcesses:
         deadline = t0 + timeout
         with ros_node("difftransfer_up", self.domain_id) as (node, _executor):
             for key in self.procs:
-                for kind, name, type_name in node_spec(key).endpoints():
+                for kind, name, type_name in self.specs[key].endpoints():
                     typ = interface_class(type_name)
                     client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
                     try:
@@ -148,7 +151,7 @@ class NodeProcesses:
                                 raise KeyboardInterrupt
                             left = deadline - time.monotonic()
                             if left <= 0:
-                                raise PeerTimeout(f"{node_spec(key).name}: {kind} {name} not ready after "
+                                raise PeerTimeout(f"{self.specs[key].name}: {kind} {name} not ready after "
                                                   f"{timeout:g} s ({ros_env_hint()})")
                             ok = (client.wait_for_server(timeout_sec=min(1.0, left)) if kind == "action"
                                   else client.wait_for_service(timeout_sec=min(1.0, left)))
@@ -175,30 +178,62 @@ class NodeProcesses:
         return {k: p.returncode for k, p in self.procs.items()}
 
 
+def pool_params(params: Path | None, sims: int, out: Path) -> Path:
+    """A parameter file for a pool of `sims` sim nodes: `params` (None: the nodes' defaults) with the
+    sim node's section copied to each of the pool's names, and the transfer node's ``sim_nodes``
+    naming them all; written to `out`."""
+    import yaml
+
+    from ros_difftransfer.nodes.params import params_yaml
+
+    data = yaml.safe_load(params.read_text() if params is not None else params_yaml()) or {}
+    pool = sim_pool(sims)
+    sim_section = data.get(SIM.name, {"ros__parameters": {}})
+    for spec in pool[1:]:
+        data[spec.name] = yaml.safe_load(yaml.safe_dump(sim_section))
+    transfer = data.setdefault(TRANSFER.name, {}).setdefault("ros__parameters", {})
+    transfer["sim_nodes"] = ["/" + spec.name for spec in pool]
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
 def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
           ros_args: Sequence[str] = (), env: dict[str, str] | None = None, log_dir: str | Path | None = None,
-          ready_timeout: float | None = 600.0) -> NodeProcesses:
+          ready_timeout: float | None = 600.0, sims: int = 1) -> NodeProcesses:
     """Start nodes (default: every launched node of the table) as subprocesses; wait until ready unless ``ready_timeout`` is None.
 
     ``params_file`` defaults to the package's config/params.yaml. With ``log_dir`` each node's
     output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr. ``env`` adds
     to the children's environment; a ROS_DOMAIN_ID there is also where readiness is checked.
+    ``sims`` > 1 starts a pool of sim nodes in the sim node's place (``difftransfer_sim``,
+    ``difftransfer_sim_1``, ...; :func:`pool_params` gives them their parameters and the
+    transfer node their names); ``nodes`` may name them (``sim_1``) one by one.
     """
-    wanted = {node_spec(n).key for n in nodes} if nodes else {s.key for s in LAUNCHED}
-    specs: list[NodeSpec] = [s for s in LAUNCHED if s.key in wanted]
+    table = launched(sims)
+    wanted = {node_spec(n).key for n in nodes} if nodes else {s.key for s in table}
+    if SIM.key in wanted:
+        wanted |= {s.key for s in sim_pool(sims)}
+    specs: list[NodeSpec] = [s for s in table if s.key in wanted]
     params = Path(params_file) if params_file else default_params_file()
     if params is not None and not params.is_file():
         raise FileNotFoundError(f"parameter file {params} does not exist")
+    if sims > 1:
+        folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="difftransfer_up_"))
+        folder.mkdir(parents=True, exist_ok=True)
+        params = pool_params(params, sims, folder / f"params_{sims}_sims.yaml")
     commands: dict[str, list[str]] = {}
     logs: dict[str, Path | None] = {}
     for spec in specs:
         cmd = [sys.executable, "-m", spec.module, "--ros-args"]
+        if spec is not SIM and spec.module == SIM.module:
+            cmd += ["-r", f"__node:={spec.name}"]  # a pool's sim node: the same executable, its own name
         if params is not None:
             cmd += ["--params-file", str(params)]
         commands[spec.key] = cmd + list(ros_args)
         logs[spec.key] = Path(log_dir) / f"{spec.name}.log" if log_dir is not None else None
     domain = (env or {}).get("ROS_DOMAIN_ID")
-    group = NodeProcesses(commands, logs, int(domain) if domain not in (None, "") else None, env)
+    group = NodeProcesses(commands, logs, int(domain) if domain not in (None, "") else None, env,
+                          {spec.key: spec for spec in specs})
     for key in commands:
         group.spawn(key)
     if ready_timeout is not None:
@@ -213,12 +248,12 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
 class _Endpoints:
     """Clients of every node's ready endpoints, to read from the graph whether a node serves."""
 
-    def __init__(self, node: Any, keys: Sequence[str]) -> None:
+    def __init__(self, node: Any, specs: dict[str, NodeSpec]) -> None:
         from rclpy.action import ActionClient
 
         self.clients: dict[str, list[Any]] = {}
-        for key in keys:
-            for kind, name, type_name in node_spec(key).endpoints():
+        for key, spec in specs.items():
+            for kind, name, type_name in spec.endpoints():
                 typ = interface_class(type_name)
                 client = ActionClient(node, typ, name) if kind == "action" else node.create_client(typ, name)
                 self.clients.setdefault(key, []).append(client)
@@ -256,7 +291,7 @@ class _Supervision:
             self.dead[key] = (now, now + delay)
             self.waiting.pop(key, None)
             tail = self.group.log_tail(key, 5)
-            self.say(f"{node_spec(key).name} (pid {self.group.procs[key].pid}) exited with code {code} after "
+            self.say(f"{self.group.specs[key].name} (pid {self.group.procs[key].pid}) exited with code {code} after "
                      f"{ran:.1f} s; starting it again in {delay:g} s (restart {self.group.restarts[key] + 1}); "
                      f"the other nodes keep running" + (f"; its log ends:\n{tail}" if tail else ""))
         for key, (died, due) in list(self.dead.items()):
@@ -265,16 +300,16 @@ class _Supervision:
             del self.dead[key]
             proc = self.group.spawn(key)
             self.waiting[key] = now
-            self.say(f"started {node_spec(key).name} again (pid {proc.pid}, restart {self.group.restarts[key]})")
+            self.say(f"started {self.group.specs[key].name} again (pid {proc.pid}, restart {self.group.restarts[key]})")
         for key, since in list(self.waiting.items()):
             if endpoints.ready(key):
                 del self.waiting[key]
-                self.say(f"{node_spec(key).name} serves again, {now - since:.1f} s after its restart")
+                self.say(f"{self.group.specs[key].name} serves again, {now - since:.1f} s after its restart")
 
 
 def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
        ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None,
-       respawn: Respawn | None = Respawn(), log_dir: str | Path | None = None) -> int:
+       respawn: Respawn | None = Respawn(), log_dir: str | Path | None = None, sims: int = 1) -> int:
     """``difftransfer up``: start the nodes, wait until ready, keep them running (a node that dies is
     started again as ``respawn`` says; None: stop them all instead) until Ctrl-C/SIGTERM, stop them all.
     The nodes' output goes to ``<log_dir>/<node>.log`` (None: to this process's), this
@@ -289,7 +324,7 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
 
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    group = start(nodes, params_file, ros_args=ros_args, log_dir=log_dir, ready_timeout=None)
+    group = start(nodes, params_file, ros_args=ros_args, log_dir=log_dir, ready_timeout=None, sims=sims)
     code = 0
     try:
         try:
@@ -302,7 +337,7 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
             return code
         say(f"{group.pids()} ready in {seconds:.1f} s ({ros_env_hint()}); Ctrl-C stops them")
         with ros_node("difftransfer_up", group.domain_id) as (node, _executor):
-            endpoints = _Endpoints(node, list(group.procs))
+            endpoints = _Endpoints(node, group.specs)
             supervision = _Supervision(group, respawn, say) if respawn is not None else None
             while not stop.wait(0.25):
                 if supervision is not None:
@@ -310,14 +345,14 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
                     continue
                 dead = group.exited()
                 if dead:
-                    say(f"{', '.join(f'{node_spec(k).name} exited with code {c}' for k, c in dead.items())};"
+                    say(f"{', '.join(f'{group.specs[k].name} exited with code {c}' for k, c in dead.items())};"
                         " stopping the others")
                     code = 1
                     break
         return code
     finally:
         codes = group.stop()
-        say("stopped " + ", ".join(f"{node_spec(k).name} ({c})" for k, c in codes.items()))
+        say("stopped " + ", ".join(f"{group.specs[k].name} ({c})" for k, c in codes.items()))
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
