@@ -383,12 +383,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"wrote {page}")
         return 0
     if args.what == "scale":
-        from ros_difftransfer.scale_bench import bench_scale
+        from ros_difftransfer.scale_bench import PARTS, bench_scale
 
         counts = list(args.many) + ([256] if args.with_256 and 256 not in args.many else [])
         batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
         bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,
-                    budget=args.budget or None, out_dir=Path(args.out) if args.out else None)
+                    budget=args.budget or None, out_dir=Path(args.out) if args.out else None,
+                    parts=args.parts or PARTS)
         return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods or ()))
@@ -520,6 +521,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                "directory of scale_<backend>.json/.md (scale; default: results/)")
     s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
     s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
+    s.add_argument("--parts", nargs="+", choices=("gradients", "transfer", "targets"), default=None,
+                   help="what to measure (scale; default: all; a subset keeps the file's other parts)")
     s.add_argument("--max-batch", type=int, default=0,
                    help="largest gradient batch B (scale; default: 256 on a CPU, 4096 on a GPU)")
     s.add_argument("--sequential-sample", type=int, default=0,

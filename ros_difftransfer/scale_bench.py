@@ -143,8 +143,10 @@ def precompile(task: Task, width: int, unit: int) -> float:
 
 
 def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budget: int | None,
-                 schedules: Sequence[str], seed: int = 0) -> list[dict[str, Any]]:
-    """Targets per minute, sequential against batched, for each count of targets."""
+                 schedules: Sequence[str], seed: int = 0,
+                 on_row: Any = None) -> list[dict[str, Any]]:
+    """Targets per minute, sequential against batched, for each count of targets; `on_row(rows)`
+    after each count (the rows so far)."""
     from ros_difftransfer.many import run_transfer_many
     from ros_difftransfer.path_search import PathSearchConfig
     from ros_difftransfer.run import run_transfer
@@ -185,49 +187,70 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
                 log(f"bench scale: {n} targets batched ({schedule}): {wall:.1f} s, {rate:.2f} targets/min, "
                     f"{many.successes}/{n} reached, {rate / row['sequential_per_min']:.2f}x sequential")
             rows.append(row)
+            if on_row is not None:
+                on_row(rows)
     return rows
 
 
 def markdown(report: dict[str, Any]) -> str:
-    """The report as markdown tables."""
+    """The report as markdown tables (the parts it holds)."""
     m = report["machine"]
     lines = [f"# bench scale: {report['task']}, {m['backend']} ({m['device']}), {m['cpus']} cores",
              "", f"{report['note']}", "",
              f"Commit {report['commit']}, {report['date']}, jax {m['jax']}, load average at start "
-             f"{report['load_start']}, at end {report['load_end']}; {report['wall_s']:.0f} s in all.", "",
-             "| one value_and_grad | warm | cold |", "| --- | --- | --- |",
-             f"| T = {report['T']} | {report['gradients']['value_and_grad_ms']} ms | "
-             f"{report['gradients']['value_and_grad_cold_s']} s |", "",
-             "| B (vmapped value_and_grad) | s a call | gradients/s | x one at a time | compile s |",
-             "| --- | --- | --- | --- | --- |"]
-    for r in report["gradients"]["batches"]:
-        lines.append(f"| {r['B']} | {r['call_s']} | {r['gradients_per_s']} | {r['speedup_vs_one_at_a_time']} | "
-                     f"{r['compile_s']} |")
-    if report["gradients"].get("capped"):
-        lines += ["", report["gradients"]["capped"]]
-    w = report["transfer"]
-    lines += ["", "| one whole transfer (hard target, default method) | cold (cache off) | warm | N |",
-              "| --- | --- | --- | --- |", f"| {report['task']} | {w['cold_s']} s | {w['warm_s']} s | {w['iterations']} |",
-              "", "| targets | sequential /min (measured on) | success | batched lockstep /min | success | x | "
-                  "batched hop rounds /min | x |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for r in report["targets"]:
-        lock, hops = r.get("lockstep", {}), r.get("hops", {})
-        lines.append(f"| {r['targets']} | {r['sequential_per_min']} ({r['sequential_measured_on']}) | "
-                     f"{r['sequential_success']} | {lock.get('per_min', '')} | {lock.get('success', '')} | "
-                     f"{lock.get('ratio_to_sequential', '')} | {hops.get('per_min', '')} | "
-                     f"{hops.get('ratio_to_sequential', '')} |")
+             f"{report['load_start']}, at end {report['load_end']}; {report['wall_s']:.0f} s in all"
+             + (f" (this run: {', '.join(report['parts'])})" if report.get("parts") else "") + "."]
+    if "gradients" in report:
+        g = report["gradients"]
+        lines += ["", "| one value_and_grad | warm | cold |", "| --- | --- | --- |",
+                  f"| T = {report['T']} | {g['value_and_grad_ms']} ms | {g['value_and_grad_cold_s']} s |", "",
+                  "| B (vmapped value_and_grad) | s a call | gradients/s | x one at a time | compile s |",
+                  "| --- | --- | --- | --- | --- |"]
+        for r in g["batches"]:
+            lines.append(f"| {r['B']} | {r['call_s']} | {r['gradients_per_s']} | {r['speedup_vs_one_at_a_time']} | "
+                         f"{r['compile_s']} |")
+        if g.get("capped"):
+            lines += ["", g["capped"]]
+    if "transfer" in report:
+        w = report["transfer"]
+        lines += ["", "| one whole transfer (hard target, default method) | cold (cache off) | warm | N |",
+                  "| --- | --- | --- | --- |",
+                  f"| {report['task']} | {w['cold_s']} s | {w['warm_s']} s | {w['iterations']} |"]
+    if report.get("targets"):
+        lines += ["", "| targets | sequential /min (measured on) | success | batched lockstep /min | success | x | "
+                      "batched hop rounds /min | x |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in report["targets"]:
+            lock, hops = r.get("lockstep", {}), r.get("hops", {})
+            lines.append(f"| {r['targets']} | {r['sequential_per_min']} ({r['sequential_measured_on']}) | "
+                         f"{r['sequential_success']} | {lock.get('per_min', '')} | {lock.get('success', '')} | "
+                         f"{lock.get('ratio_to_sequential', '')} | {hops.get('per_min', '')} | "
+                         f"{hops.get('ratio_to_sequential', '')} |")
     return "\n".join(lines) + "\n"
+
+
+PARTS = ("gradients", "transfer", "targets")
+
+
+def _write(report: dict[str, Any], stem: Path) -> None:
+    stem.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
+    stem.with_suffix(".md").write_text(markdown(report))
 
 
 def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16), *, batches: Sequence[int] | None = None,
                 sequential_sample: int | None = None, budget: int | None = None,
                 schedules: Sequence[str] = ("lockstep", "hops"), out_dir: Path | None = None,
-                max_call_s: float = 120.0) -> dict[str, Any]:
-    """Run every row on this process's JAX device; write results/scale_<backend>.json and .md."""
+                max_call_s: float = 120.0, parts: Sequence[str] = PARTS) -> dict[str, Any]:
+    """Run the `parts` (every one by default) on this process's JAX device; write
+    results/scale_<backend>.json and .md after each part and each target count, so a run cut
+    short keeps what it measured. A run of some parts keeps the other parts of the file there
+    (measured earlier on the same machine and task), so the parts can run as separate commands."""
     import jax
 
     from ros_difftransfer.protocol import commit, machine
 
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown or not parts:
+        raise ValueError(f"bench scale: parts must be some of {', '.join(PARTS)}, got {', '.join(parts) or 'none'}")
     t0 = time.perf_counter()
     task = get_task(task_name)
     info = machine()
@@ -239,22 +262,38 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
               "start): absolute times are inflated, ratios measured in one run under the same load."
               if not gpu else f"Measured on {info['device']} ({jax.device_count()} device).")
     log(f"bench scale: {task.name} on {info['backend']} ({info['device']}); {shared}")
-    report: dict[str, Any] = {"task": task.name, "T": task.steps, "machine": info, "commit": commit(),
-                              "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "note": shared,
-                              "load_start": load_start}
-    report["gradients"] = gradient_rows(task, batches, max_call_s)
-    if not gpu and max(batches) < 4096:
-        report["gradients"]["capped"] = (f"B stops at {max(batches)} on this CPU: each B is a compile of minutes "
-                                         "and a batch of 1024 gradients takes about a minute a call here.")
-    report["transfer"] = whole_transfer(task)
-    report["targets"] = targets_rows(task, counts, sequential_sample, budget, schedules)
-    report["load_end"] = [round(v, 2) for v in os.getloadavg()]
-    report["wall_s"] = time.perf_counter() - t0
     out = Path(out_dir or RESULTS)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"scale_{info['backend']}"
-    stem.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
-    stem.with_suffix(".md").write_text(markdown(report))
+    report: dict[str, Any] = {}
+    if set(parts) != set(PARTS) and stem.with_suffix(".json").is_file():
+        earlier = json.loads(stem.with_suffix(".json").read_text())
+        if earlier.get("task") == task.name and earlier.get("machine", {}).get("device") == info["device"]:
+            report = {k: earlier[k] for k in ("gradients", "transfer", "targets") if k in earlier}
+    report.update({"task": task.name, "T": task.steps, "machine": info, "commit": commit(),
+                   "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "note": shared,
+                   "load_start": load_start, "parts": list(parts)})
+
+    def save() -> None:
+        report["load_end"] = [round(v, 2) for v in os.getloadavg()]
+        report["wall_s"] = time.perf_counter() - t0
+        _write(report, stem)
+
+    if "gradients" in parts:
+        report["gradients"] = gradient_rows(task, batches, max_call_s)
+        if not gpu and max(batches) < 4096:
+            report["gradients"]["capped"] = (f"B stops at {max(batches)} on this CPU: each B is a compile of minutes "
+                                             "and a batch of 1024 gradients takes about a minute a call here.")
+        save()
+    if "transfer" in parts:
+        report["transfer"] = whole_transfer(task)
+        save()
+    if "targets" in parts:
+        def keep(rows: list[dict[str, Any]]) -> None:
+            report["targets"] = list(rows)
+            save()
+
+        targets_rows(task, counts, sequential_sample, budget, schedules, on_row=keep)
     print(markdown(report))
     log(f"bench scale: wrote {stem}.json and {stem}.md")
     return report

@@ -52,3 +52,27 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
     assert cli.main(["up", "--sims", "3"]) == 0
     assert seen["up"][1]["sims"] == 3
     assert cli.main(["up", "--sims", "0"]) == 2
+
+
+def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) -> None:
+    import json
+
+    import pytest
+
+    import ros_difftransfer.protocol as protocol
+    import ros_difftransfer.scale_bench as scale_bench
+
+    info = {"backend": "cpu", "device": "cpu", "cpus": 2, "jax": "0.10.2"}
+    monkeypatch.setattr(protocol, "machine", lambda: info)
+    monkeypatch.setattr(protocol, "commit", lambda: "abc")
+    grads = {"value_and_grad_ms": 1.0, "value_and_grad_cold_s": 2.0, "batches": []}
+    monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: grads)
+    monkeypatch.setattr(scale_bench, "whole_transfer", lambda task: {"cold_s": 9.0, "warm_s": 3.0, "iterations": 7})
+    scale_bench.bench_scale("close_grill", parts=["gradients"], out_dir=tmp_path)
+    monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: pytest.fail("gradients measured again"))
+    report = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path)
+    saved = json.loads((tmp_path / "scale_cpu.json").read_text())
+    assert saved["gradients"] == grads and saved["transfer"]["warm_s"] == 3.0 and saved == json.loads(json.dumps(report))
+    assert "| close_grill | 9.0 s | 3.0 s | 7 |" in (tmp_path / "scale_cpu.md").read_text()
+    with pytest.raises(ValueError, match="parts must be some of"):
+        scale_bench.bench_scale("close_grill", parts=["speed"], out_dir=tmp_path)

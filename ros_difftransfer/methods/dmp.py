@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from movement_primitives.dmp import DMP
 
 from ros_difftransfer.bags.records import ActionRecord
 from ros_difftransfer.demos import solve_ik
@@ -74,6 +73,8 @@ def to_world_frame(info: SceneInfo, delta: np.ndarray, points: np.ndarray) -> np
 
 def reproduce(path: np.ndarray, start: np.ndarray, dt: float, n_weights: int = N_WEIGHTS_PER_DIM) -> np.ndarray:
     """Fit a DMP to `path` (n, 3), one point per `dt`, and reproduce it from `start` to the same goal."""
+    from movement_primitives.dmp import DMP  # imported when a DMP runs: no other method needs it
+
     t = np.arange(len(path)) * dt
     dmp = DMP(n_dims=path.shape[1], execution_time=float(t[-1]), dt=dt, n_weights_per_dim=n_weights)
     dmp.imitate(t, path)

@@ -324,8 +324,12 @@ def checkpoint_path(task: str, directory: str | Path | None = None) -> Path:
 
 
 def machine() -> str:
-    """The machine a checkpoint was trained on, in words."""
-    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+    """The machine a checkpoint was trained on, in words: host and the JAX device of its gradients."""
+    import jax
+
+    device = jax.devices()[0]
+    return (f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, JAX on "
+            f"{jax.default_backend()} ({getattr(device, 'device_kind', str(device))})")
 
 
 def _noise(rng: np.random.Generator, shape: tuple[int, ...], sigma: float) -> torch.Tensor:
