@@ -9,7 +9,9 @@ slowest of them, at least RETRY_MIN_S; for a call of one chunk, times the recent
 like it), is sent again to a member that answered; its first member becomes a suspect and gets
 no new chunks until it answers again (a late answer, or its services going away and coming
 back: a restarted node). A sim node killed in the middle of a call so costs that call one
-retry of its chunk, not the transfer. A request the sim node refuses as invalid is not retried.
+retry of its chunk, not the transfer; a chunk whose node leaves the graph (its DDS participant
+is gone within seconds of its death) is sent again at once, and when no other node is left the
+call fails with PeerLost naming the node. A request the sim node refuses as invalid is not retried.
 
 Members may run on other hosts: DDS finds them (same ROS_DOMAIN_ID, discovery range SUBNET).
 Call only from a worker thread (the executor spins elsewhere, see :func:`common.call_peer`).
@@ -28,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
+from ros_difftransfer.nodes.common import PeerError, PeerLost, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_OK, f64, from_f64
 
 RETRY_MIN_S = 5.0
@@ -188,6 +190,18 @@ class SimPool:
                         t.member.suspect = True
                         if not resend(i) and all(a.handled for a in attempts):
                             raise PeerError(f"every sim node of the pool failed {kind}: {why}")
+                # Lost members: a chunk out to a node whose service left the graph (it died or was stopped).
+                for i, attempts in tries.items():
+                    for t in attempts:
+                        if i in results or t.handled or t.future.done() or t.member.ready(kind):
+                            continue
+                        t.handled = True
+                        _forget(t.member, kind, t.future)
+                        t.member.suspect = True
+                        if not resend(i) and all(a.handled for a in attempts):
+                            raise PeerLost(f"the sim node went away while answering {t.member.name}/{kind} "
+                                           f"({now - t.sent:.1f} s into the call): no node serves it any more, so it "
+                                           f"died or was stopped; the request is lost")
                 # Stragglers: a chunk's latest attempt out much longer than its peers (or past calls) took.
                 limit = self._limit(kind, rows, finished)
                 for i, attempts in tries.items():

@@ -55,7 +55,7 @@ def test_rihs01_matches_rosidl(result_bag: dict, tmp_path: Path) -> None:
     for out in typedesc.generate_type_hash(str(args)):
         top = json.loads(Path(out).read_text())["type_hashes"][0]
         rosidl[top["type_name"]] = top["hash_string"]
-    assert len(rosidl) == 4
+    assert len(rosidl) == len(list(bags.MSG_DIR.glob("*.msg")))
     meta = yaml.safe_load((result_bag["path"] / "metadata.yaml").read_text())
     in_bag = {t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"]
               for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}

@@ -402,7 +402,7 @@ def test_missing_peer_gives_a_clear_timeout_message(ros, tmp_path):
         print(f"missing sim node: answered in {time.monotonic() - t0:.1f} s: {response.message}")
         assert time.monotonic() - t0 < 10.0
         assert not response.success and response.status == STATUS_FAILED
-        assert "service /no_sim/rollout_grad is not available after 1 s: is the sim node running" in response.message
+        assert "no sim node of the pool (/no_sim) offers rollout_grad after 1 s: are they running" in response.message
         t0 = time.monotonic()
         response = ros.call(TransferToDelta, "/lonely_planner/transfer_to_delta", transfer_request(NEAR), timeout=120.0)
         print(f"missing transfer node: answered in {time.monotonic() - t0:.1f} s: {response.message}")

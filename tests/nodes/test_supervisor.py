@@ -27,6 +27,7 @@ pytestmark = pytest.mark.ros
 if SKIP_REASON:
     pytest.skip(SKIP_REASON, allow_module_level=True)
 
+from ros_difftransfer.nodes.spec import node_spec  # noqa: E402
 from ros_difftransfer.nodes.supervisor import Respawn  # noqa: E402
 
 #: The issue's bound on the planner's answer after its peer died. Measured about 2 s on the
@@ -53,6 +54,7 @@ class _Group:
 
     def __init__(self) -> None:
         self.procs = {"sim": _Proc(100)}
+        self.specs = {"sim": node_spec("sim")}
         self.started = {"sim": time.monotonic()}
         self.restarts = {"sim": 0}
 
