@@ -389,7 +389,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
         bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,
                     budget=args.budget or None, out_dir=Path(args.out) if args.out else None,
-                    parts=args.parts or PARTS)
+                    parts=args.parts or PARTS, schedules=args.schedules or ("lockstep", "hops"))
         return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods or ()))
@@ -521,6 +521,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                "directory of scale_<backend>.json/.md (scale; default: results/)")
     s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
     s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
+    s.add_argument("--schedules", nargs="+", choices=("lockstep", "hops"), default=None,
+                   help="batched schedules of the targets part (scale; default: both)")
     s.add_argument("--parts", nargs="+", choices=("gradients", "transfer", "targets"), default=None,
                    help="what to measure (scale; default: all; a subset keeps the file's other parts)")
     s.add_argument("--max-batch", type=int, default=0,
