@@ -23,6 +23,8 @@ TASK_LABEL = {"close_grill": "Close Grill", "change_clock": "Change Clock", "ope
 LABEL = {"diff-transfer": "Diff-Transfer (default)", "diff-transfer-paper": "Diff-Transfer (paper's Alg. 2)",
          "lambda0": "λ_t = 0", "linear": "Linear Interpolation", "direct": "Direct Transfer", "maml": "MAML",
          "dmp": "DMP", "cem": "CEM", "mppi": "MPPI"}
+#: The methods whose result does not depend on the seed (the protocol runs them once; a test checks the registry).
+DETERMINISTIC = frozenset({"direct", "linear", "dmp"})
 #: The paper's Table 1: Diff-Transfer (N̄, σ_N, d̄, σ_d); MAML and DMG (d, success); Direct (N, d, success).
 PAPER_T1 = {
     "change_clock": {"diff": ("55.6", "61.1", "3.72", "1.38"), "maml": ("10.27", False), "dmp": ("27.46", False),
@@ -250,6 +252,23 @@ def machines(runs: Runs) -> list[str]:
     return lines
 
 
+def summary_table(runs: Runs, methods: Sequence[str], n_targets: int, seeds: int) -> list[str]:
+    """Successes / runs per method and task, and how many of the protocol's planned runs ran
+    (a method's planned runs: (n_targets + 1) targets x seeds, one seed if deterministic)."""
+    head = ["method", *(TASK_LABEL[t] for t in runs.tasks), "all tasks", "runs done / planned"]
+    rows = []
+    for m in methods:
+        per = [runs.get(t, m) for t in runs.tasks]
+        done = sum(len(rs) for rs in per)
+        if not done:
+            continue
+        planned = len(runs.tasks) * (n_targets + 1) * (1 if m in DETERMINISTIC else seeds)
+        ok = sum(r["success"] for rs in per for r in rs)
+        rows.append([LABEL.get(m, m), *(f"{sum(r['success'] for r in rs)}/{len(rs)}" if rs else "–" for rs in per),
+                     f"{ok}/{done}", f"{done} / {planned}" + ("" if done >= planned else " (partial)")])
+    return _table(head, rows)
+
+
 def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
     """The whole results/README.md."""
     r = Runs(runs)
@@ -266,6 +285,11 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         "steps, and for the sampling steps and peers each batched call (one generation).",
         f"{len(r.all)} runs.",
         "",
+        "## Summary: successes / runs",
+        "",
+        "A partial row ran on the protocol's first seeds only (it runs seed by seed over every target).",
+        "",
+        *summary_table(r, every, n_targets, seeds),
         "## Table 1: Diff-Transfer and the paper's baselines",
         "",
         *method_table(r, t1, _paper_t1),

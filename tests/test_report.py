@@ -25,3 +25,9 @@ def test_the_numbers_are_the_runs_own() -> None:
     assert "Every run of Diff-Transfer (default) succeeded." in text
     failed = [dict(x, success=False, reason="budget exhausted") if x["method"] == "diff-transfer" else x for x in runs]
     assert "Failed runs of Diff-Transfer (default) (5):" in report.render(failed)
+
+
+def test_the_deterministic_methods_are_the_registrys() -> None:
+    from ros_difftransfer.methods import get_method, method_names
+
+    assert report.DETERMINISTIC == {m for m in method_names() if not get_method(m).stochastic}
