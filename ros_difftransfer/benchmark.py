@@ -1,8 +1,10 @@
 """Benchmarks that print figures (never pass/fail on a clock).
 
 - `core`: per task, compile seconds (forward, gradient), forward control steps per second,
-  milliseconds per value_and_grad, the vmap speed-up over a loop, and transfer_step wall time
-  on the small Δs of the tests.
+  milliseconds per value_and_grad and per rollout (alone and in a batch of 64: the cost of one
+  gradient in rollouts, issue 14's exchange rate between the gradient and sampling methods), the
+  vmap speed-up over a loop, and transfer_step wall time on the small Δs of the tests; written
+  to results/bench_core.json with the machine.
 - `nodes`: per-iteration cost of transfer_step through the nodes against in-process, and the
   nodes' start-up time (`difftransfer up`'s).
 
@@ -12,7 +14,9 @@ The methods' comparison on held-out targets is ``difftransfer bench paper`` (ros
 from __future__ import annotations
 
 import json
+import os
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +24,7 @@ import numpy as np
 from ros_difftransfer.progress import iterate
 from ros_difftransfer.tasks import DEG, get_task
 
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 SMALL_DELTA = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)
 
 
@@ -53,17 +58,36 @@ def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
         stack = np.repeat(a[None], batch, axis=0)
         t_batch_compile, _ = _timed(sim.value_and_grad_batch, stack, deltas)
         t_batch = min(_timed(sim.value_and_grad_batch, stack, deltas)[0] for _ in range(2))
+        pop = 64  # the sampling step's and the peers' population (PathSearchConfig.population)
+        rows_a, rows_d = np.repeat(a[None], pop, axis=0), np.zeros((pop, 6))
+        t_rb_compile, _ = _timed(sim.rollout_batch, rows_a, rows_d)
+        t_rb = min(_timed(sim.rollout_batch, rows_a, rows_d)[0] for _ in range(2))
         t_step, res = _timed(transfer_step, sim, a, np.clip(SMALL_DELTA, *task.bounds))
         rows.append({
             "task": name, "backend": jax.default_backend(), "T": sim.T,
             "compile_forward_s": round(t_fwd_compile, 1), "compile_grad_s": round(t_grad_compile, 1),
             "forward_steps_per_s": round(sim.T / fwd), "ms_per_value_and_grad": round(1000 * grad, 1),
+            "ms_per_rollout": round(1000 * fwd, 1), "ms_per_rollout_in_batch_64": round(1000 * t_rb / pop, 2),
+            "value_and_grad_over_rollout": round(grad / fwd, 2),
+            "value_and_grad_over_batched_rollout": round(grad / (t_rb / pop), 1),
+            "compile_rollout_batch_64_s": round(t_rb_compile, 1),
             "vmap8_speedup": round(batch * grad / t_batch, 2), "compile_vmap_grad_s": round(t_batch_compile, 1),
             "transfer_step_s": round(t_step, 2), "transfer_step_iterations": res.iterations,
             "transfer_step_success": res.success,
         })
         print(json.dumps(rows[-1]), flush=True)
     return rows
+
+
+def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
+    """bench core's rows as ``out``/bench_core.json, with the machine and commit they were measured on."""
+    from ros_difftransfer.protocol import commit, machine
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "bench_core.json"
+    path.write_text(json.dumps({"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()),
+                                "rows": rows}, indent=1) + "\n")
+    return path
 
 
 def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]:
@@ -117,7 +141,7 @@ def main(what: str, names: list[str], seeds: int = 5, jobs: int | None = None, o
          methods: tuple[str, ...] = ()) -> int:
     """``difftransfer bench core|nodes`` (``bench paper`` is ros_difftransfer.protocol)."""
     if what == "core":
-        bench_core(names)
+        print(f"wrote {write_core(bench_core(names), Path(out) if out else RESULTS)}")
         return 0
     if what == "nodes":
         bench_nodes(names[0] if len(names) == 1 else "open_door")

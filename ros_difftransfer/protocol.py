@@ -216,11 +216,16 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
                 n_targets: int = N_TARGETS, seeds: int = SEEDS, limit: int | None = None,
                 render_only: bool = False) -> Path:
     """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
-    (next to the runs file) from every run in the file; returns the page's path."""
+    (next to the runs file) from every run in the file, and for the committed runs file the
+    project README's protocol tables (between its ``protocol:`` markers); returns the page's path."""
     from ros_difftransfer import report
 
     if not render_only:
         run_protocol(tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit)
     page = out.parent / "README.md"
-    page.write_text(report.render(read_runs(out), n_targets=n_targets, seeds=seeds))
+    runs = read_runs(out)
+    page.write_text(report.render(runs, n_targets=n_targets, seeds=seeds))
+    if out == RUNS_FILE and (REPO / "README.md").is_file():
+        readme = REPO / "README.md"
+        readme.write_text(report.fill_readme(readme.read_text(), runs, n_targets=n_targets, seeds=seeds))
     return page

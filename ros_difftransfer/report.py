@@ -315,3 +315,24 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         *machines(r),
     ]
     return "\n".join(lines).rstrip() + "\n"
+
+
+#: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.
+README_BLOCKS = ("summary", "peers")
+
+
+def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
+    """`text` (the project README) with the block between ``<!-- protocol:NAME -->`` and
+    ``<!-- /protocol:NAME -->`` replaced by that table of `runs`, for each name of README_BLOCKS;
+    a README without a block's markers is left as it is there."""
+    r = Runs(runs)
+    every = ("diff-transfer", "diff-transfer-paper", "lambda0", "linear", "direct", "cem", "mppi", "dmp", "maml")
+    tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r)}
+    for name in README_BLOCKS:
+        start, end = f"<!-- protocol:{name} -->", f"<!-- /protocol:{name} -->"
+        if start in text and end in text:
+            head, rest = text.split(start, 1)
+            _, tail = rest.split(end, 1)
+            text = head + start + "\n" + "\n".join(tables[name]) + end + tail
+    return text
+

@@ -31,3 +31,13 @@ def test_the_deterministic_methods_are_the_registrys() -> None:
     from ros_difftransfer.methods import get_method, method_names
 
     assert report.DETERMINISTIC == {m for m in method_names() if not get_method(m).stochastic}
+
+
+def test_the_readme_blocks_are_filled_between_their_markers_only() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    text = "intro\n<!-- protocol:summary -->\nold table\n<!-- /protocol:summary -->\nafter\n<!-- protocol:peers -->x<!-- /protocol:peers -->"
+    filled = report.fill_readme(text, runs, n_targets=1, seeds=2)
+    assert filled.startswith("intro\n<!-- protocol:summary -->\n| method |") and "old table" not in filled
+    assert "\nafter\n" in filled and "| task | peer |" in filled
+    assert report.fill_readme(filled, runs, n_targets=1, seeds=2) == filled  # filling again changes nothing
+    assert report.fill_readme("no markers", runs) == "no markers"
