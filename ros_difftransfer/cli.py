@@ -376,6 +376,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from ros_difftransfer import protocol
         from ros_difftransfer.methods import method_names
 
+        if args.landscapes:
+            for png in protocol.landscapes(names or list(TASK_NAMES), Path(args.out) if args.out else protocol.RESULTS):
+                print(f"wrote {png}")
+            return 0
+
         page = protocol.bench_paper(names or list(TASK_NAMES), args.methods or list(method_names()),
                                     jobs=args.jobs or max(1, (os.cpu_count() or 2) // 2),
                                     out=Path(args.out) if args.out else protocol.RUNS_FILE, n_targets=args.targets,
@@ -517,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
+    s.add_argument("--landscapes", action="store_true",
+                   help="instead, the Q landscape per task: a diff-transfer-paper run to its hard target, "
+                        "results/landscape_<task>.png (paper)")
     s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl); the "
                                                "directory of scale_<backend>.json/.md (scale; default: results/)")
     s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")

@@ -229,3 +229,22 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
         readme = REPO / "README.md"
         readme.write_text(report.fill_readme(readme.read_text(), runs, n_targets=n_targets, seeds=seeds))
     return page
+
+
+def landscapes(tasks: Sequence[str], out_dir: Path = RESULTS, method: str = "diff-transfer-paper",
+               seed: int = 0) -> list[Path]:
+    """The paper's figure per task: a run of `method` (Q-guided) to the task's hard target, its
+    result bag kept under ``out_dir/landscapes/``, and its Q landscape as
+    ``out_dir/landscape_<task>.png``; the PNGs' paths."""
+    from ros_difftransfer.landscape import plot_landscape
+    from ros_difftransfer.run import run_transfer
+
+    pngs = []
+    for name in tasks:
+        task = get_task(name)
+        r = run_transfer(name, task.hard_target, method=method, seed=seed, out_dir=out_dir / "landscapes")
+        print(f"{name}: {method} to the hard target: {'reached' if r.success else 'FAILED'}, N {r.iterations}, "
+              f"bag {r.bag}", flush=True)
+        pngs.append(plot_landscape(r.bag, out_dir / f"landscape_{name}.png"))
+    return pngs
+

@@ -59,3 +59,24 @@ def test_every_method_of_the_protocol_is_registered() -> None:
     in_groups = [m for group in protocol.GROUPS for m in group]
     assert [m for m in in_groups if m not in method_names()] == []
     assert sorted(in_groups) == sorted(method_names())  # and every registered method is in the protocol
+
+
+def test_landscapes_run_the_paper_method_to_each_hard_target_and_plot_its_bag(monkeypatch, tmp_path) -> None:
+    import ros_difftransfer.landscape as landscape
+    import ros_difftransfer.run as run
+
+    calls = []
+
+    class Result:
+        success, iterations, bag = True, 3, tmp_path / "bag"
+
+    def fake_run(task, delta, *, method, seed, out_dir):
+        calls.append((task, tuple(delta), method, seed, out_dir))
+        return Result()
+
+    monkeypatch.setattr(run, "run_transfer", fake_run)
+    monkeypatch.setattr(landscape, "plot_landscape", lambda bag, out: out)
+    pngs = protocol.landscapes(["open_door"], tmp_path)
+    task = protocol.get_task("open_door")
+    assert calls == [("open_door", tuple(task.hard_target), "diff-transfer-paper", 0, tmp_path / "landscapes")]
+    assert pngs == [tmp_path / "landscape_open_door.png"]
