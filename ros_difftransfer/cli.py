@@ -332,7 +332,7 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     import time
 
     from ros_difftransfer.demos import load_source
-    from ros_difftransfer.methods.maml import MAMLConfig, checkpoint_path, meta_train
+    from ros_difftransfer.methods.maml import MAMLConfig, checkpoint_path, meta_train, write_readme
     from ros_difftransfer.solver import LocalSolver
     from ros_difftransfer.tasks import get_task
 
@@ -365,6 +365,7 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     print(f"{task.name}: {ckpt.epochs} epochs in {ckpt.wall_s:.0f} s{f' ({ckpt.stopped})' if ckpt.stopped else ''}, "
           f"meta-loss {ckpt.meta_loss[0] if ckpt.meta_loss else float('nan'):.4g} -> "
           f"{ckpt.meta_loss[-1] if ckpt.meta_loss else float('nan'):.4g}; {out}", flush=True)
+    print(f"wrote {write_readme(Path(out).parent)}")
     return 0
 
 

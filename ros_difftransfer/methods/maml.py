@@ -323,6 +323,28 @@ def checkpoint_path(task: str, directory: str | Path | None = None) -> Path:
     return Path(root) / f"{task}.pt"
 
 
+def write_readme(directory: str | Path) -> Path:
+    """``directory``/README.md: how each checkpoint there was made, from its .json (epochs run of
+    those asked, why it stopped, wall time, machine, meta-loss at the first and last epochs)."""
+    directory = Path(directory)
+    lines = ["# MAML checkpoints", "",
+             "Written by `difftransfer maml-train` after each training, from the .json beside each .pt; do not edit.",
+             "Each .pt is a first-order MAML meta-training of the two-layer MLP knot policy (MAMLConfig in",
+             "`ros_difftransfer/methods/maml.py`) on 4 source tasks near Δs_source; `difftransfer maml-train --task T",
+             "--max-minutes M` made it. The paper meta-trains 1000 epochs; these ran what the time limit allowed.",
+             "", "| task | epochs (of asked) | stopped | wall s | meta-loss first → last (mean of last 10) | machine |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for path in sorted(directory.glob("*.json")):
+        info = json.loads(path.read_text())
+        meta = info.get("meta_loss") or [float("nan")]
+        tail = float(np.mean(meta[-10:]))
+        lines.append(f"| {info['task']} | {info['epochs']} ({info['config']['epochs']}) | {info.get('stopped') or 'done'} "
+                     f"| {info['wall_s']:.0f} | {meta[0]:.3g} → {meta[-1]:.3g} ({tail:.3g}) | {info.get('machine', '?')} |")
+    out = directory / "README.md"
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
 def machine() -> str:
     """The machine a checkpoint was trained on, in words: host and the JAX device of its gradients."""
     import jax

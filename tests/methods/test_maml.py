@@ -111,3 +111,10 @@ def test_without_a_checkpoint_it_trains_saves_and_then_loads(tmp_path, capsys) -
     again, _, trained_again = maml.load_or_train(task, load_source(task), port, directory=tmp_path)
     assert not trained_again and again.meta_loss == ckpt.meta_loss
     assert "loaded the meta-trained policy" in capsys.readouterr().err
+
+
+def test_the_checkpoints_readme_has_a_row_per_checkpoint(trained) -> None:
+    ckpt, _, path = trained
+    text = maml.write_readme(path.parent).read_text()
+    row = next(line for line in text.splitlines() if line.startswith(f"| {TASK} |"))
+    assert f"| {ckpt.epochs} ({TINY.epochs}) | done |" in row and "JAX on" in row
