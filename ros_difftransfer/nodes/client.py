@@ -114,25 +114,7 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
             if not client.wait_for_server(timeout_sec=peer_wait):
                 raise PeerTimeout(f"no planner: action {planner}/transfer is not available after {peer_wait:g} s "
                                   f"({ros_env_hint()}); start the nodes with `difftransfer up`")
-            sent = client.send_goal_async(Transfer.Goal(**fields),
-                                          feedback_callback=(lambda fb: on_hop(fb.feedback)) if on_hop else None)
-            if not spin_until(executor, sent.done, deadline):
-                raise PeerTimeout(f"the planner did not accept the goal within {timeout:g} s")
-            goal = sent.result()
-            if not goal.accepted:
-                raise PeerError("the planner rejected the goal")
-            done = goal.get_result_async()
-            try:
-                finished = spin_until(executor, done.done, deadline)
-            except KeyboardInterrupt:
-                cancel = goal.cancel_goal_async()
-                spin_until(executor, cancel.done, time.monotonic() + 5.0)
-                raise
-            if not finished:
-                cancel = goal.cancel_goal_async()
-                spin_until(executor, cancel.done, time.monotonic() + 5.0)
-                raise PeerTimeout(f"the planner did not finish within {timeout:g} s; the goal was canceled")
-            response = done.result().result
+            response = _goal_result(executor, client, Transfer.Goal(**fields), on_hop, deadline, timeout)
         else:
             client = node.create_client(TransferToDelta, f"{planner}/transfer_to_delta")
             if not client.wait_for_service(timeout_sec=peer_wait):
@@ -150,6 +132,28 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
                         int(response.status))
     return run_json(summary_from_msg(response.summary), [hop_from_msg(h) for h in response.path.hops],
                     response.bag_path)
+
+
+def _goal_result(executor: Any, client: Any, goal: Any, on_feedback: Callable[[Any], None] | None,
+                 deadline: float | None, timeout: float | None) -> Any:
+    """Send `goal` to the planner's action `client`, feed its feedback to `on_feedback`, and
+    return its result; the goal is canceled on Ctrl-C or when `deadline` passes (PeerTimeout)."""
+    sent = client.send_goal_async(goal, feedback_callback=(lambda fb: on_feedback(fb.feedback)) if on_feedback else None)
+    if not spin_until(executor, sent.done, deadline):
+        raise PeerTimeout(f"the planner did not accept the goal within {timeout:g} s")
+    handle = sent.result()
+    if not handle.accepted:
+        raise PeerError("the planner rejected the goal")
+    done = handle.get_result_async()
+    try:
+        finished = spin_until(executor, done.done, deadline)
+    except KeyboardInterrupt:
+        spin_until(executor, handle.cancel_goal_async().done, time.monotonic() + 5.0)
+        raise
+    if not finished:
+        spin_until(executor, handle.cancel_goal_async().done, time.monotonic() + 5.0)
+        raise PeerTimeout(f"the planner did not finish within {timeout:g} s; the goal was canceled")
+    return done.result().result
 
 
 def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method: str = "", seed: int = 0,
@@ -178,25 +182,7 @@ def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method:
         if not client.wait_for_server(timeout_sec=peer_wait):
             raise PeerTimeout(f"no planner: action {planner}/transfer_many is not available after {peer_wait:g} s "
                               f"({ros_env_hint()}); start the nodes with `difftransfer up`")
-        sent = client.send_goal_async(goal, feedback_callback=(lambda fb: on_feedback(fb.feedback))
-                                      if on_feedback else None)
-        if not spin_until(executor, sent.done, deadline):
-            raise PeerTimeout(f"the planner did not accept the goal within {timeout:g} s")
-        handle = sent.result()
-        if not handle.accepted:
-            raise PeerError("the planner rejected the goal")
-        done = handle.get_result_async()
-        try:
-            finished = spin_until(executor, done.done, deadline)
-        except KeyboardInterrupt:
-            cancel = handle.cancel_goal_async()
-            spin_until(executor, cancel.done, time.monotonic() + 5.0)
-            raise
-        if not finished:
-            cancel = handle.cancel_goal_async()
-            spin_until(executor, cancel.done, time.monotonic() + 5.0)
-            raise PeerTimeout(f"the planner did not finish within {timeout:g} s; the goal was canceled")
-        result = done.result().result
+        result = _goal_result(executor, client, goal, on_feedback, deadline, timeout)
     if result.status == STATUS_INVALID:
         raise ValueError(result.message)
     if result.status != STATUS_OK and not result.summaries:
