@@ -147,20 +147,27 @@ def warm(task: str, methods: Sequence[str] = ()) -> None:
     _WARM.add((task, maml))
 
 
-def run_job(job: Job, revision: str) -> list[dict[str, Any]]:
-    """Run a job's methods on its target and seed; one record each (the JSON line of the file)."""
+def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
+    """Run a job's methods on its target and seed: one record each (the JSON line of the file),
+    and the errors of the methods that could not run (a stale checkpoint, say), which are not
+    runs and are not recorded, so that a resumed protocol tries them again."""
     from ros_difftransfer.run import run_transfer
 
     warm(job.target.task, job.methods)
     info = machine()
-    out = []
+    out, errors = [], []
     for method in job.methods:
-        r = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed, write_bag=False).to_json()
+        try:
+            r = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed,
+                             write_bag=False).to_json()
+        except Exception as exc:  # noqa: BLE001 - reported by run_protocol, the other methods still run
+            errors.append(f"{job.target.task} {job.target.id} {method} seed {job.seed}: {type(exc).__name__}: {exc}")
+            continue
         r.pop("params", None)
         r.pop("bag", None)
         out.append({"target": job.target.id, **r, "machine": info, "commit": revision,
                     "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
-    return out
+    return out, errors
 
 
 def read_runs(path: Path = RUNS_FILE) -> list[dict[str, Any]]:
@@ -186,24 +193,31 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
     """Run what the results file lacks, `jobs` worker processes at a time; returns the runs made.
 
     Every record is appended (and flushed) as soon as its job ends, so a killed protocol loses at
-    most the jobs in flight. `limit` caps the number of jobs (a time-boxed slice)."""
+    most the jobs in flight. A method that raises is reported and left out of the file, and the
+    protocol goes on. `limit` caps the number of jobs (a time-boxed slice)."""
     done = {run_key(r) for r in read_runs(out)}
     work = plan(tasks, methods, done, n_targets, seeds)[:limit]
     out.parent.mkdir(parents=True, exist_ok=True)
     revision = commit()
     say = echo or (lambda text: print(text, flush=True))
     say(f"{len(done)} runs in {out}; {len(work)} jobs to run with {jobs} workers (commit {revision})")
-    made = 0
+    made, failed = 0, 0
     with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh:
         futures = {pool.submit(run_job, job, revision): job for job in work}
         for fut in as_completed(futures):
-            for r in fut.result():
+            records, errors = fut.result()
+            for e in errors:
+                failed += 1
+                say(f"NOT RUN (not recorded; fix it and run again to resume): {e}")
+            for r in records:
                 fh.write(json.dumps(r) + "\n")
                 fh.flush()
                 made += 1
                 say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
                     f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
                     f"{r['distance_unit']}  {r['wall_s']:.1f} s")
+    if failed:
+        say(f"{failed} runs could not run and are not in {out}; see the NOT RUN lines above")
     return made
 
 

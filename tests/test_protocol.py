@@ -45,7 +45,8 @@ def test_read_runs_skips_a_torn_last_line(tmp_path: Path) -> None:
 
 def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
     target = protocol.Target("open_door", "t99", (0.03, -0.03, 0.0, 0.0, 0.0, 0.1745))
-    (r,) = protocol.run_job(protocol.Job(target, ("cem",), 0), "abc1234")
+    (r,), errors = protocol.run_job(protocol.Job(target, ("cem",), 0), "abc1234")
+    assert errors == []
     assert r["target"] == "t99" and r["method"] == "cem" and r["commit"] == "abc1234"
     assert r["success"] and r["distance"] <= get_task("open_door").success_threshold
     assert r["machine"]["backend"] == "cpu" and r["machine"]["cpus"] >= 1
@@ -80,3 +81,17 @@ def test_landscapes_run_the_paper_method_to_each_hard_target_and_plot_its_bag(mo
     task = protocol.get_task("open_door")
     assert calls == [("open_door", tuple(task.hard_target), "diff-transfer-paper", 0, tmp_path / "landscapes")]
     assert pngs == [tmp_path / "landscape_open_door.png"]
+
+
+def test_a_method_that_cannot_run_is_reported_and_not_recorded(monkeypatch, tmp_path) -> None:
+    import ros_difftransfer.run as run
+
+    def stale(task, delta, *, method, seed, write_bag):
+        raise ValueError("results/maml/open_door.pt was meta-trained on another version of the scene")
+
+    monkeypatch.setattr(protocol, "warm", lambda task, methods=(): None)
+    monkeypatch.setattr(run, "run_transfer", stale)
+    target = protocol.Target("open_door", "t99", (0.03, -0.03, 0.0, 0.0, 0.0, 0.1745))
+    records, errors = protocol.run_job(protocol.Job(target, ("maml",), 0), "abc1234")
+    assert records == [] and len(errors) == 1
+    assert errors[0].startswith("open_door t99 maml seed 0: ValueError:") and "another version" in errors[0]
