@@ -85,9 +85,26 @@ def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
 
     out.mkdir(parents=True, exist_ok=True)
     path = out / "bench_core.json"
-    path.write_text(json.dumps({"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()),
-                                "rows": rows}, indent=1) + "\n")
+    info = {"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()), "rows": rows}
+    path.write_text(json.dumps(info, indent=1) + "\n")
+    path.with_suffix(".md").write_text(core_markdown(info))
     return path
+
+
+def core_markdown(info: dict[str, Any]) -> str:
+    """bench core's rows as a markdown table, with the machine and commit."""
+    m = info["machine"]
+    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
+             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end.", "",
+             "| task | compile forward / gradient / vmap-8 gradient | ms per rollout: alone / in a batch of 64 | "
+             "ms per value_and_grad | value_and_grad in rollouts: alone / batched | vmap-8 speed-up | "
+             "transfer_step, small Δs |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in info["rows"]:
+        lines.append(f"| {r['task']} | {r['compile_forward_s']} / {r['compile_grad_s']} / {r['compile_vmap_grad_s']} s | "
+                     f"{r['ms_per_rollout']} / {r['ms_per_rollout_in_batch_64']} | {r['ms_per_value_and_grad']} | "
+                     f"{r['value_and_grad_over_rollout']} / {r['value_and_grad_over_batched_rollout']} | "
+                     f"{r['vmap8_speedup']}× | {r['transfer_step_s']} s ({r['transfer_step_iterations']} it.) |")
+    return "\n".join(lines) + "\n"
 
 
 def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]:
