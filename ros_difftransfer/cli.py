@@ -46,7 +46,7 @@ def _print_result(r: dict[str, Any]) -> None:
           f"roll {d[3] / DEG:+.1f}°  pitch {d[4] / DEG:+.1f}°  yaw {d[5] / DEG:+.1f}°")
     print(f"  success    {r['success']}   ({r.get('reason', '')})")
     print(f"  d          {r['distance']:.4g} {r['distance_unit']} (C MuJoCo replay)")
-    print(f"  N          {r['iterations']} gradient iterations over {len(r.get('path', []))} attempts, "
+    print(f"  N          {r['iterations']} iterations (gradient steps and sampling generations) over {len(r.get('path', []))} attempts, "
           f"{r.get('subtasks', 0)} sub-tasks")
     print(f"  wall       {r['wall_s']:.1f} s")
     print(f"  bag        {r['bag']}")
@@ -424,7 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="object base pose change: metres and radians (default: the task's hard target)")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops (0: default)")
+    s.add_argument("--budget", type=int, default=0, help="iterations over all hops (0: default)")
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
     s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
     s.add_argument("--json", action="store_true", help="print one JSON object (and no progress)")
@@ -445,7 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="N targets uniform over the task's (x, y, yaw) bounds, drawn from --seed")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
-    s.add_argument("--budget", type=int, default=0, help="gradient iterations over all hops per target (0: default)")
+    s.add_argument("--budget", type=int, default=0, help="iterations over all hops per target (0: default)")
     s.add_argument("--parallel-candidates", type=int, default=0,
                    help="hops to the k best-ranked candidates as one batch (0: the default, 1)")
     s.add_argument("--schedule", choices=("lockstep", "hops"), default="lockstep",
