@@ -333,6 +333,6 @@ def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: i
         if start in text and end in text:
             head, rest = text.split(start, 1)
             _, tail = rest.split(end, 1)
-            text = head + start + "\n" + "\n".join(tables[name]) + end + tail
+            text = head + start + "\n" + "\n".join(tables[name]) + "\n" + end + tail  # a blank line ends the table
     return text
 
