@@ -294,18 +294,23 @@ class PlannerNode(Node):
         """The job a request asks for; ValueError naming the first bad field."""
         task = check_task(request.task)
         delta = check_delta(task, request.delta_target, "delta_target")
+        overrides = {"budget": int(request.budget)} if request.budget else {}
+        return Job(task, delta, *self._run_fields(request, task, overrides), goal_handle)
+
+    def _run_fields(self, request, task: Task, overrides: dict[str, Any]) -> tuple[str, int, PathSearchConfig, str | None]:
+        """The fields a Transfer and a TransferMany request share, checked: method, seed, the run's
+        config (``overrides`` on the node's, resolved for the task) and source bag."""
         method = request.method or DEFAULT_METHOD
         if method not in method_names():
             raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(method_names())}")
         seed = int(request.seed)
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
-        overrides = {"budget": int(request.budget)} if request.budget else {}
         # What the run will use (the task's ε_t, step size, loss scale): the hops need it.
         config = resolve_config(task, self.config(overrides))
         source_bag = request.source_bag or None
         check_source_bag(task, source_bag)
-        return Job(task, delta, method, seed, config, source_bag, goal_handle)
+        return method, seed, config, source_bag
 
     def _begin(self, request, goal_handle=None, parse=None) -> tuple[Any, Outcome | None]:
         parse = parse or self._parse
@@ -474,21 +479,12 @@ class PlannerNode(Node):
                 targets.append(validate_delta(task, delta))
             except ValueError as exc:
                 raise ValueError(f"target {i}: {exc}") from None
-        method = request.method or DEFAULT_METHOD
-        if method not in method_names():
-            raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(method_names())}")
         overrides: dict[str, Any] = {}
         if request.budget:
             overrides["budget"] = int(request.budget)
         if request.parallel_candidates:
             overrides["parallel_candidates"] = int(request.parallel_candidates)
-        config = resolve_config(task, self.config(overrides))
-        seed = int(request.seed)
-        if seed < 0:
-            raise ValueError(f"seed must be >= 0, got {seed}")
-        source_bag = request.source_bag or None
-        check_source_bag(task, source_bag)
-        return ManyJob(task, targets, method, seed, config, source_bag, goal_handle)
+        return ManyJob(task, targets, *self._run_fields(request, task, overrides), goal_handle)
 
     def _execute_many(self, job: ManyJob) -> Outcome:
         """run_transfer_many over the nodes (a round of hops a TransferSteps call), feedback per target."""
