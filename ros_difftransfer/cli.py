@@ -391,11 +391,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "scale":
         from ros_difftransfer.scale_bench import PARTS, bench_scale
 
+        if args.methods and len(args.methods) > 1:
+            raise SystemExit(f"bench scale measures one method at a time, got {len(args.methods)}: {' '.join(args.methods)}")
         counts = list(args.many) + ([256] if args.with_256 and 256 not in args.many else [])
         batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
         bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,
                     budget=args.budget or None, out_dir=Path(args.out) if args.out else None,
-                    parts=args.parts or PARTS, schedules=args.schedules or ("lockstep", "hops"))
+                    parts=args.parts or PARTS, schedules=args.schedules or ("lockstep", "hops"),
+                    method=args.methods[0] if args.methods else None)
         return 0
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods or ()))
@@ -518,7 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "scale: batching (gradient batches, whole transfers, targets per minute)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
-    s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all)")
+    s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale: one; default: the default)")
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (paper; default: cores / 2)")
     s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")

@@ -93,8 +93,9 @@ def gradient_rows(task: Task, batches: Sequence[int], max_call_s: float) -> dict
     return {"value_and_grad_ms": round(1000 * warm, 1), "value_and_grad_cold_s": round(cold, 1), "batches": rows}
 
 
-def whole_transfer(task: Task) -> dict[str, Any]:
-    """One run to the hard target in a fresh process with the compilation cache off: cold, then warm."""
+def whole_transfer(task: Task, method: str | None = None) -> dict[str, Any]:
+    """One run of `method` (None: the default) to the hard target in a fresh process with the
+    compilation cache off: cold, then warm."""
     code = ("import json, time, sys\n"
             "t0 = time.perf_counter()\n"
             "from ros_difftransfer.run import run_transfer\n"
@@ -104,7 +105,7 @@ def whole_transfer(task: Task) -> dict[str, Any]:
             "out = []\n"
             "for _ in range(2):\n"
             "    t = time.perf_counter()\n"
-            "    r = run_transfer(task.name, task.hard_target, seed=0, write_bag=False)\n"
+            f"    r = run_transfer(task.name, task.hard_target, method={method!r}, seed=0, write_bag=False)\n"
             "    out.append({'wall_s': time.perf_counter() - t, 'iterations': r.iterations, 'success': r.success})\n"
             "print(json.dumps({'import_s': imported, 'runs': out}))\n")
     env = {**os.environ, "DIFFTRANSFER_JAX_CACHE": "0"}
@@ -143,10 +144,10 @@ def precompile(task: Task, width: int, unit: int) -> float:
 
 
 def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budget: int | None,
-                 schedules: Sequence[str], seed: int = 0,
+                 schedules: Sequence[str], seed: int = 0, method: str | None = None,
                  on_row: Any = None) -> list[dict[str, Any]]:
-    """Targets per minute, sequential against batched, for each count of targets; `on_row(rows)`
-    after each count (the rows so far)."""
+    """Targets per minute of `method` (None: the default), sequential against batched, for each
+    count of targets; `on_row(rows)` after each count (the rows so far)."""
     from ros_difftransfer.many import run_transfer_many
     from ros_difftransfer.path_search import PathSearchConfig
     from ros_difftransfer.run import run_transfer
@@ -160,7 +161,7 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
             sample = min(n, sequential_sample)
             while len(sequential) < sample:
                 i = len(sequential)
-                t, r = _timed(lambda: run_transfer(task.name, targets[i], seed=seed, config=config,
+                t, r = _timed(lambda: run_transfer(task.name, targets[i], method=method, seed=seed, config=config,
                                                    out_dir=Path(tmp) / "seq"))
                 sequential.append((t, r))
                 log(f"bench scale: sequential run {i + 1}: {t:.1f} s, N = {r.iterations}, success {r.success}")
@@ -175,7 +176,7 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
                 if schedule != "lockstep" and n > 16:
                     continue
                 compile_s = precompile(task, n * config.parallel_candidates, config.hop_population)
-                wall, many = _timed(lambda: run_transfer_many(task.name, targets, seed=seed, config=config,
+                wall, many = _timed(lambda: run_transfer_many(task.name, targets, method=method, seed=seed, config=config,
                                                               schedule=schedule, out_dir=Path(tmp) / schedule))
                 rate = 60 * n / wall
                 row[schedule] = {"wall_s": round(wall, 1), "per_min": round(rate, 2),
@@ -195,7 +196,8 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
 def markdown(report: dict[str, Any]) -> str:
     """The report as markdown tables (the parts it holds)."""
     m = report["machine"]
-    lines = [f"# bench scale: {report['task']}, {m['backend']} ({m['device']}), {m['cpus']} cores",
+    lines = [f"# bench scale: {report['task']}, method {report.get('method', 'diff-transfer')}, {m['backend']} "
+             f"({m['device']}), {m['cpus']} cores",
              "", f"{report['note']}", "",
              f"Commit {report['commit']}, {report['date']}, jax {m['jax']}, load average at start "
              f"{report['load_start']}, at end {report['load_end']}; {report['wall_s']:.0f} s in all"
@@ -213,7 +215,7 @@ def markdown(report: dict[str, Any]) -> str:
             lines += ["", g["capped"]]
     if "transfer" in report:
         w = report["transfer"]
-        lines += ["", "| one whole transfer (hard target, default method) | cold (cache off) | warm | N |",
+        lines += ["", "| one whole transfer (hard target) | cold (cache off) | warm | N |",
                   "| --- | --- | --- | --- |",
                   f"| {report['task']} | {w['cold_s']} s | {w['warm_s']} s | {w['iterations']} |"]
     if report.get("targets"):
@@ -239,14 +241,20 @@ def _write(report: dict[str, Any], stem: Path) -> None:
 def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16), *, batches: Sequence[int] | None = None,
                 sequential_sample: int | None = None, budget: int | None = None,
                 schedules: Sequence[str] = ("lockstep", "hops"), out_dir: Path | None = None,
-                max_call_s: float = 120.0, parts: Sequence[str] = PARTS) -> dict[str, Any]:
-    """Run the `parts` (every one by default) on this process's JAX device; write
-    results/scale_<backend>.json and .md after each part and each target count, so a run cut
-    short keeps what it measured. A run of some parts keeps the other parts of the file there
-    (measured earlier on the same machine and task), so the parts can run as separate commands."""
+                max_call_s: float = 120.0, parts: Sequence[str] = PARTS,
+                method: str | None = None) -> dict[str, Any]:
+    """Run the `parts` (every one by default) on this process's JAX device, the transfers with
+    `method` (None: the default); write results/scale_<backend>.json and .md (with
+    ``_<method>`` before the suffix for another method) after each part and each target count,
+    so a run cut short keeps what it measured. A run of some parts keeps the other parts of the
+    file there (measured earlier on the same device, task and method), and the targets part keeps
+    the rows of target counts it does not measure, so the parts can run as separate commands."""
     import jax
 
+    from ros_difftransfer.methods import DEFAULT_METHOD, get_method
     from ros_difftransfer.protocol import commit, machine
+
+    method = get_method(method or DEFAULT_METHOD).name
 
     unknown = sorted(set(parts) - set(PARTS))
     if unknown or not parts:
@@ -264,13 +272,14 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
     log(f"bench scale: {task.name} on {info['backend']} ({info['device']}); {shared}")
     out = Path(out_dir or RESULTS)
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"scale_{info['backend']}"
+    stem = out / (f"scale_{info['backend']}" + ("" if method == DEFAULT_METHOD else f"_{method}"))
     report: dict[str, Any] = {}
     if set(parts) != set(PARTS) and stem.with_suffix(".json").is_file():
         earlier = json.loads(stem.with_suffix(".json").read_text())
-        if earlier.get("task") == task.name and earlier.get("machine", {}).get("device") == info["device"]:
+        if (earlier.get("task"), earlier.get("method", DEFAULT_METHOD), earlier.get("machine", {}).get("device")) == (
+                task.name, method, info["device"]):
             report = {k: earlier[k] for k in ("gradients", "transfer", "targets") if k in earlier}
-    report.update({"task": task.name, "T": task.steps, "machine": info, "commit": commit(),
+    report.update({"task": task.name, "method": method, "T": task.steps, "machine": info, "commit": commit(),
                    "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "note": shared,
                    "load_start": load_start, "parts": list(parts)})
 
@@ -286,14 +295,16 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
                                              "and a batch of 1024 gradients takes about a minute a call here.")
         save()
     if "transfer" in parts:
-        report["transfer"] = whole_transfer(task)
+        report["transfer"] = whole_transfer(task, method)
         save()
     if "targets" in parts:
+        others = [r for r in report.get("targets", []) if r["targets"] not in counts]
+
         def keep(rows: list[dict[str, Any]]) -> None:
-            report["targets"] = list(rows)
+            report["targets"] = sorted(others + list(rows), key=lambda r: r["targets"])
             save()
 
-        targets_rows(task, counts, sequential_sample, budget, schedules, on_row=keep)
+        targets_rows(task, counts, sequential_sample, budget, schedules, method=method, on_row=keep)
     print(markdown(report))
     log(f"bench scale: wrote {stem}.json and {stem}.md")
     return report

@@ -1,6 +1,7 @@
 """bench scale's pieces that need no simulation: its targets, its tables, its command line."""
 
 import numpy as np
+import pytest
 
 from ros_difftransfer import cli
 from ros_difftransfer.scale_bench import JITTER, bench_targets, markdown
@@ -44,11 +45,16 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
     import ros_difftransfer.scale_bench as scale_bench
 
     seen = {}
-    monkeypatch.setattr(scale_bench, "bench_scale", lambda *a, **k: seen.setdefault("bench", (a, k)))
+    monkeypatch.setattr(scale_bench, "bench_scale", lambda *a, **k: seen.__setitem__("bench", (a, k)))
     monkeypatch.setattr(supervisor, "up", lambda *a, **k: seen.setdefault("up", (a, k)) and 0)
     assert cli.main(["bench", "scale", "--with-256", "--max-batch", "16", "--budget", "300"]) == 0
     args, kwargs = seen["bench"]
     assert args == ("close_grill", [1, 16, 256]) and kwargs["batches"] == [1, 4, 16] and kwargs["budget"] == 300
+    assert kwargs["method"] is None
+    assert cli.main(["bench", "scale", "--methods", "diff-transfer-paper"]) == 0
+    assert seen["bench"][1]["method"] == "diff-transfer-paper"
+    with pytest.raises(SystemExit, match="one method at a time"):
+        cli.main(["bench", "scale", "--methods", "direct", "linear"])
     assert cli.main(["up", "--sims", "3"]) == 0
     assert seen["up"][1]["sims"] == 3
     assert cli.main(["up", "--sims", "0"]) == 2
@@ -57,7 +63,7 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
 def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) -> None:
     import json
 
-    import pytest
+
 
     import ros_difftransfer.protocol as protocol
     import ros_difftransfer.scale_bench as scale_bench
@@ -67,12 +73,23 @@ def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) 
     monkeypatch.setattr(protocol, "commit", lambda: "abc")
     grads = {"value_and_grad_ms": 1.0, "value_and_grad_cold_s": 2.0, "batches": []}
     monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: grads)
-    monkeypatch.setattr(scale_bench, "whole_transfer", lambda task: {"cold_s": 9.0, "warm_s": 3.0, "iterations": 7})
+    monkeypatch.setattr(scale_bench, "whole_transfer", lambda task, method: {"cold_s": 9.0, "warm_s": 3.0, "iterations": 7})
     scale_bench.bench_scale("close_grill", parts=["gradients"], out_dir=tmp_path)
     monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: pytest.fail("gradients measured again"))
     report = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path)
     saved = json.loads((tmp_path / "scale_cpu.json").read_text())
     assert saved["gradients"] == grads and saved["transfer"]["warm_s"] == 3.0 and saved == json.loads(json.dumps(report))
     assert "| close_grill | 9.0 s | 3.0 s | 7 |" in (tmp_path / "scale_cpu.md").read_text()
+    other = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path, method="direct")
+    assert other["method"] == "direct" and "gradients" not in other
+    assert "method direct" in (tmp_path / "scale_cpu_direct.md").read_text()
+    def rows_of(task, counts, *a, on_row, **k):
+        on_row([{"targets": n, "sequential_per_min": float(n), "sequential_measured_on": 1,
+                 "sequential_success": "1/1"} for n in counts])
+
+    monkeypatch.setattr(scale_bench, "targets_rows", rows_of)
+    scale_bench.bench_scale("close_grill", [1, 16], parts=["targets"], out_dir=tmp_path)
+    merged = scale_bench.bench_scale("close_grill", [256, 16], parts=["targets"], out_dir=tmp_path)
+    assert [r["targets"] for r in merged["targets"]] == [1, 16, 256] and merged["transfer"]["warm_s"] == 3.0
     with pytest.raises(ValueError, match="parts must be some of"):
         scale_bench.bench_scale("close_grill", parts=["speed"], out_dir=tmp_path)
