@@ -59,6 +59,7 @@ difftransfer_planner:
     line_steps: 8                        # sampling transfer step: step sizes tried on the gradient's line
     probe_iterations: 30                 # the default method: iterations of its first attempt straight at the target
     parallel_candidates: 1               # path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)
+    replans: 2                           # runs a stochastic method starts again with another seed when its MJX success fails the C replay
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop
     sim_node: /difftransfer_sim          # the sim node whose rollout service gives the final actions' MJX d
     transfer_timeout_s: 900.0            # longest wait for one hop (one transferStep call), s

@@ -113,6 +113,8 @@ class PathSearchConfig:
     each step of the search tries the k best-ranked candidates of the current sub-task as one
     batch (``HopsFn``) and continues from the best-ranked success; each of those hops gets at
     most min(n_epoch, budget left / k) iterations, and every one of their iterations counts in N.
+    `replans` is the runner's: how many times a stochastic method's run starts again with another
+    seed when its MJX success fails the C-engine replay (``run.run_transfer``).
     """
 
     n_candidates: int = 8
@@ -147,6 +149,7 @@ class PathSearchConfig:
     line_steps: int = 8
     probe_iterations: int = 30
     parallel_candidates: int = 1
+    replans: int = 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -157,7 +160,7 @@ class PathSearchConfig:
         for name in positive_ints:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("pretrain_epochs", "finetune_steps"):
+        for name in ("pretrain_epochs", "finetune_steps", "replans"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"PathSearchConfig.{name} must be >= 0, got {getattr(self, name)}")
         for name in ("population", "hop_population"):

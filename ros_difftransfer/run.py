@@ -5,7 +5,11 @@ The methods live in :mod:`ros_difftransfer.methods` (one module each, one signat
 one reaches the simulator through a solver port (:mod:`ros_difftransfer.solver`): this
 process's MJX functions by default, the ROS nodes' services in the planner node. A gradient
 method that has reached the target at ε_t is refined there toward ε_final (`refine_target`).
-Success and d come from replaying the final actions in the C engine.
+Success and d come from replaying the final actions in the C engine. Where a stochastic
+method's MJX success fails that replay (the engines disagree on a contact), the run re-plans
+from the start with another seed, up to `PathSearchConfig.replans` times within the budget
+left, every attempt counted in N and the cost: a user's engine is the C one, so an answer that
+only MJX accepts is not an answer.
 """
 
 from __future__ import annotations
@@ -55,6 +59,11 @@ def local_port(task: Task, cfg: PathSearchConfig, should_stop: Callable[[], bool
     """The solver port in this process, with the run's learning rate, ε_t and knots."""
     return LocalSolver(task.name, learning_rate=cfg.learning_rate, eps_t=cfg.eps_t, knots=cfg.knots,
                        should_stop=should_stop)
+
+
+def replan_seed(seed: int, replan: int) -> int:
+    """The seed of a run's `replan`-th re-plan: its own stream, the same on every machine."""
+    return int(np.random.SeedSequence([seed, 1_000_003, replan]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
 def refine_target(res: RunResult, target: np.ndarray, port: SolverPort, cfg: PathSearchConfig,
@@ -186,18 +195,30 @@ def run_transfer(
     begin = dataclasses.replace(source, delta=start.delta, actuator_targets=start.actions)
     problem = Problem(task=spec, source=begin, target=target, port=tracker, config=cfg, seed=seed, on_hop=tracker.hop,
                       should_stop=should_stop)
-    res = chosen.run(problem)
-    if chosen.refine:
-        sampling = sampling_of(problem, len(tracker.hops)) if chosen.sampling_hops else None
-        res = refine_target(res, target, tracker, cfg, tracker.hop, sampling)
+    replans = 0
+    while True:
+        offset = len(tracker.hops)
+        res = chosen.run(problem)
+        if chosen.refine:
+            sampling = sampling_of(problem, len(tracker.hops)) if chosen.sampling_hops else None
+            res = refine_target(res, target, tracker, cfg, tracker.hop, sampling)
+        rep = replay(spec, res.actions, target)
+        used = sum(h.iterations for h in tracker.hops)
+        if (not res.success or rep.success or not chosen.stochastic or replans >= cfg.replans
+                or used >= cfg.budget or problem.stopped):
+            break
+        replans += 1
+        problem = dataclasses.replace(problem, seed=replan_seed(seed, replans),
+                                      config=dataclasses.replace(cfg, budget=cfg.budget - used))
     cost = start.cost.plus(tracker.port.cost.since(tracker.cost_start))
     hops = tracker.hops
-    res = dataclasses.replace(res, hops=hops, path=[*start.path[:-1], *res.path],
+    reason = res.reason + (f" after {replans} re-plan{'s' * (replans > 1)} (an MJX success failed its C-engine "
+                           "replay)" if replans else "")
+    res = dataclasses.replace(res, hops=hops, path=[*start.path[:-1], *res.path], reason=reason,
                               iterations=sum(h.iterations for h in hops), rejected=sum(not h.accepted for h in hops),
                               subtasks=sum(h.accepted for h in hops), resumed=len(start.hops),
-                              final_hop=None if res.final_hop is None else res.final_hop + len(start.hops))
+                              final_hop=None if res.final_hop is None else res.final_hop + offset)
     port = tracker.port
-    rep = replay(spec, res.actions, target)
     _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
     result = dataclasses.replace(res, task=spec.name, method=method, success=bool(res.success and rep.success),
                                  distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),

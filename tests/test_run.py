@@ -190,3 +190,41 @@ def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) ->
     assert [h.hop_index for h in resumed.hops] == list(range(len(whole.hops)))
     assert resumed.iterations == whole.iterations and [p.tolist() for p in resumed.path] == [p.tolist() for p in whole.path]
     assert resumed.cost.rollouts == whole.cost.rollouts  # the checkpoint's cost is counted in
+
+
+def _first_replays_fail(monkeypatch, failures: int) -> list:
+    """Make the run's first `failures` C-engine replays fail (an MJX success the C engine rejects)."""
+    import dataclasses
+
+    import ros_difftransfer.run as run_module
+
+    calls: list = []
+
+    def judged(task, actions, delta):
+        rep = replay(task, actions, delta)
+        calls.append(rep)
+        return dataclasses.replace(rep, success=False) if len(calls) <= failures else rep
+
+    monkeypatch.setattr(run_module, "replay", judged)
+    return calls
+
+
+def test_an_mjx_success_the_c_engine_rejects_is_replanned_with_another_seed(monkeypatch) -> None:
+    once = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG, write_bag=False)
+    calls = _first_replays_fail(monkeypatch, 1)
+    r = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG, write_bag=False)
+    assert len(calls) == 2 and r.success and r.reason.endswith("after 1 re-plan (an MJX success failed its C-engine replay)")
+    assert len(r.hops) > len(once.hops) and r.iterations == sum(h.iterations for h in r.hops) > once.iterations
+    assert [h.hop_index for h in r.hops] == list(range(len(r.hops)))
+    assert r.final_hop is not None and r.final_hop >= len(once.hops)  # the final actions are the re-plan's
+
+
+def test_replans_stop_at_the_config_and_skip_deterministic_methods(monkeypatch) -> None:
+    calls = _first_replays_fail(monkeypatch, 10)
+    r = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG.with_(replans=0), write_bag=False)
+    assert len(calls) == 1 and not r.success and r.reason == "reached target"
+    calls.clear()
+    d = run_transfer("change_clock", TARGET, method="direct", config=SMALL_CONFIG, write_bag=False)
+    assert len(calls) == 1 and not d.success
+    with pytest.raises(ValueError, match="replans must be >= 0"):
+        PathSearchConfig(replans=-1)

@@ -127,6 +127,7 @@ CONFIG_NOTES = {
     "line_steps": "sampling transfer step: step sizes tried on the gradient's line",
     "probe_iterations": "the default method: iterations of its first attempt straight at the target",
     "parallel_candidates": "path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)",
+    "replans": "runs a stochastic method starts again with another seed when its MJX success fails the C replay",
 }
 
 
