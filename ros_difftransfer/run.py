@@ -220,7 +220,7 @@ def run_transfer(
                               final_hop=None if res.final_hop is None else res.final_hop + offset)
     port = tracker.port
     _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
-    result = dataclasses.replace(res, task=spec.name, method=method, success=bool(res.success and rep.success),
+    result = dataclasses.replace(res, task=spec.name, method=method, seed=seed, success=bool(res.success and rep.success),
                                  distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),
                                  distance_unit=spec.unit, wall_s=time.perf_counter() - t0, replay=rep, cost=cost,
                                  rollouts=cost.rollouts)

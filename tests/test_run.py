@@ -213,7 +213,7 @@ def test_an_mjx_success_the_c_engine_rejects_is_replanned_with_another_seed(monk
     once = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG, write_bag=False)
     calls = _first_replays_fail(monkeypatch, 1)
     r = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG, write_bag=False)
-    assert len(calls) == 2 and r.success and r.reason.endswith("after 1 re-plan (an MJX success failed its C-engine replay)")
+    assert len(calls) == 2 and r.success and r.seed == 0 and r.reason.endswith("after 1 re-plan (an MJX success failed its C-engine replay)")
     assert len(r.hops) > len(once.hops) and r.iterations == sum(h.iterations for h in r.hops) > once.iterations
     assert [h.hop_index for h in r.hops] == list(range(len(r.hops)))
     assert r.final_hop is not None and r.final_hop >= len(once.hops)  # the final actions are the re-plan's
