@@ -396,7 +396,13 @@ def test_one_parallel_candidate_is_the_sequential_search() -> None:
             raise AssertionError("k = 1 must not batch")
 
         assert config.parallel_candidates == 1
-        assert _hop_sequence(run(hop, config, seed=3, hops_fn=never)) == expected[name], name
+        got, want = _hop_sequence(run(hop, config, seed=3, hops_fn=never)), expected[name]
+        # Q values are float32 torch sums whose last digits vary with the CPU's vector kernels
+        # (AVX2 against AVX-512); the path, iterations and verdicts must match exactly.
+        hops = got.pop("hops")
+        assert [h[:3] for h in hops] == [h[:3] for h in want["hops"]], name
+        assert [h[3] for h in hops] == pytest.approx([h[3] for h in want["hops"]], rel=1e-5), name
+        assert got == {k: v for k, v in want.items() if k != "hops"}, name
 
 
 def test_parallel_candidates_try_the_best_ranked_as_one_batch(estimates) -> None:
