@@ -392,7 +392,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from ros_difftransfer.scale_bench import PARTS, bench_scale
 
         if args.methods and len(args.methods) > 1:
-            raise SystemExit(f"bench scale measures one method at a time, got {len(args.methods)}: {' '.join(args.methods)}")
+            raise ValueError(f"bench scale measures one method at a time, got {len(args.methods)}: {' '.join(args.methods)}")
         counts = list(args.many) + ([256] if args.with_256 and 256 not in args.many else [])
         batches = [b for b in (1, 4, 16, 64, 256, 1024, 4096) if b <= args.max_batch] if args.max_batch else None
         bench_scale((names or ["close_grill"])[0], counts, batches=batches, sequential_sample=args.sequential_sample,

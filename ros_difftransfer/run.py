@@ -201,7 +201,7 @@ def run_transfer(
         res = chosen.run(problem)
         if chosen.refine:
             sampling = sampling_of(problem, len(tracker.hops)) if chosen.sampling_hops else None
-            res = refine_target(res, target, tracker, cfg, tracker.hop, sampling)
+            res = refine_target(res, target, tracker, problem.config, tracker.hop, sampling)
         rep = replay(spec, res.actions, target)
         used = sum(h.iterations for h in tracker.hops)
         if (not res.success or rep.success or not chosen.stochastic or replans >= cfg.replans

@@ -195,8 +195,10 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
 
 def markdown(report: dict[str, Any]) -> str:
     """The report as markdown tables (the parts it holds)."""
+    from ros_difftransfer.methods import DEFAULT_METHOD
+
     m = report["machine"]
-    lines = [f"# bench scale: {report['task']}, method {report.get('method', 'diff-transfer')}, {m['backend']} "
+    lines = [f"# bench scale: {report['task']}, method {report.get('method', DEFAULT_METHOD)}, {m['backend']} "
              f"({m['device']}), {m['cpus']} cores",
              "", f"{report['note']}", "",
              f"Commit {report['commit']}, {report['date']}, jax {m['jax']}, load average at start "

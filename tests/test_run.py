@@ -215,6 +215,7 @@ def test_an_mjx_success_the_c_engine_rejects_is_replanned_with_another_seed(monk
     r = run_transfer("change_clock", TARGET, seed=0, config=SMALL_CONFIG, write_bag=False)
     assert len(calls) == 2 and r.success and r.seed == 0 and r.reason.endswith("after 1 re-plan (an MJX success failed its C-engine replay)")
     assert len(r.hops) > len(once.hops) and r.iterations == sum(h.iterations for h in r.hops) > once.iterations
+    assert r.iterations <= SMALL_CONFIG.budget  # the re-plan and its refinement share the budget
     assert [h.hop_index for h in r.hops] == list(range(len(r.hops)))
     assert r.final_hop is not None and r.final_hop >= len(once.hops)  # the final actions are the re-plan's
 
@@ -225,6 +226,6 @@ def test_replans_stop_at_the_config_and_skip_deterministic_methods(monkeypatch) 
     assert len(calls) == 1 and not r.success and r.reason == "reached target"
     calls.clear()
     d = run_transfer("change_clock", TARGET, method="direct", config=SMALL_CONFIG, write_bag=False)
-    assert len(calls) == 1 and not d.success
+    assert len(calls) == 1 and not d.success and d.reason == "reached target"  # an MJX success, not re-planned
     with pytest.raises(ValueError, match="replans must be >= 0"):
         PathSearchConfig(replans=-1)

@@ -40,7 +40,7 @@ def test_the_report_renders_every_row() -> None:
     assert "| 1 | 0.278 | 3.6 | 1.0 | 39.7 |" in text and "B stops at 256." in text and "shared" in text
 
 
-def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
+def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch, capsys) -> None:
     import ros_difftransfer.nodes.supervisor as supervisor
     import ros_difftransfer.scale_bench as scale_bench
 
@@ -53,8 +53,8 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
     assert kwargs["method"] is None
     assert cli.main(["bench", "scale", "--methods", "diff-transfer-paper"]) == 0
     assert seen["bench"][1]["method"] == "diff-transfer-paper"
-    with pytest.raises(SystemExit, match="one method at a time"):
-        cli.main(["bench", "scale", "--methods", "direct", "linear"])
+    assert cli.main(["bench", "scale", "--methods", "direct", "linear"]) == 2
+    assert "bench scale measures one method at a time" in capsys.readouterr().err
     assert cli.main(["up", "--sims", "3"]) == 0
     assert seen["up"][1]["sims"] == 3
     assert cli.main(["up", "--sims", "0"]) == 2
@@ -62,8 +62,6 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch) -> None:
 
 def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) -> None:
     import json
-
-
 
     import ros_difftransfer.protocol as protocol
     import ros_difftransfer.scale_bench as scale_bench
@@ -83,6 +81,7 @@ def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) 
     other = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path, method="direct")
     assert other["method"] == "direct" and "gradients" not in other
     assert "method direct" in (tmp_path / "scale_cpu_direct.md").read_text()
+
     def rows_of(task, counts, *a, on_row, **k):
         on_row([{"targets": n, "sequential_per_min": float(n), "sequential_measured_on": 1,
                  "sequential_success": "1/1"} for n in counts])
