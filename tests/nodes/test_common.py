@@ -123,6 +123,25 @@ sys.exit(spin(Slow))
 """
 
 
+def _answered_once(quick, log: Path) -> None:
+    """Call ``quick`` until one answer arrives (at most 6 tries of 10 s).
+
+    A first call can lose its response on a loaded machine: the server's response writer may not
+    have matched this client's response reader yet when it answers (Fast DDS waits a bounded time
+    for it, then sends to no one; see ros2/rclcpp#625). Retrying is what a client does about it;
+    the test needs one served call so that the peer counts as "served before".
+    """
+    from std_srvs.srv import Trigger
+
+    for _ in range(6):
+        try:
+            common.call_peer(quick, Trigger.Request(), timeout_s=10.0, wait_s=30.0, peer="slow peer")
+            return
+        except PeerTimeout:
+            continue
+    pytest.fail(f"the slow peer never answered /slow_peer/quick in 6 tries of 10 s: {log.read_text()}")
+
+
 def test_a_peer_killed_during_a_call_is_reported_lost_within_bound(tmp_path: Path) -> None:
     from std_srvs.srv import Trigger
 
@@ -133,7 +152,7 @@ def test_a_peer_killed_during_a_call_is_reported_lost_within_bound(tmp_path: Pat
         client = ros.node.create_client(Trigger, "/slow_peer/work")
         quick = ros.node.create_client(Trigger, "/slow_peer/quick")
         assert client.wait_for_service(timeout_sec=60.0), log.read_text()
-        common.call_peer(quick, Trigger.Request(), timeout_s=30.0, wait_s=30.0, peer="slow peer")
+        _answered_once(quick, log)
         killer_started = time.monotonic()
 
         def kill_soon() -> None:
