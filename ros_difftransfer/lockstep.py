@@ -161,6 +161,11 @@ class BatchShapes:
                 return s
         return self.width * math.ceil(n / self.width)
 
+    def rollout_sizes(self) -> list[int]:
+        """Every padded size of a rollout batch of more than one row, up to `unit` x `width` rows."""
+        top = self.unit * (self.width if self.width is not None else self.ratio ** 8)
+        return sorted({self.rollout_rows(n) for n in range(2, top + 1)})
+
     def rollout_rows(self, n: int) -> int:
         """The padded size of a rollout batch of n rows."""
         if n <= 1:

@@ -243,18 +243,31 @@ class _TargetPort:
 # --------------------------------------------------------------------------- servers
 
 
+def lockstep_shapes(config: PathSearchConfig, n_targets: int, method: str | None = None) -> Any:
+    """The padded batch sizes (lockstep.BatchShapes) of a lockstep run of `n_targets` with `method`
+    (None: the default): `n_targets` x parallel_candidates gradient rows at most, and rollouts in
+    units of a sampling hop's population where the method's hops sample (else of one row).
+    What a run compiles, so what a benchmark must compile before it times one."""
+    from ros_difftransfer.lockstep import BatchShapes, default_ratio
+    from ros_difftransfer.methods import DEFAULT_METHOD, get_method
+
+    width = max(1, n_targets * config.parallel_candidates)
+    unit = config.hop_population if get_method(method or DEFAULT_METHOD).sampling_hops else 1
+    return BatchShapes(width, unit, default_ratio(width))
+
+
 class _LockstepServer:
     """Serves the asks in this process, every hop a generator of one Lockstep."""
 
-    def __init__(self, task: Task, config: PathSearchConfig, width: int, unit: int,
+    def __init__(self, task: Task, config: PathSearchConfig, shapes: Any,
                  should_stop: Callable[[], bool] | None) -> None:
-        from ros_difftransfer.lockstep import BatchShapes, Lockstep, default_ratio
+        from ros_difftransfer.lockstep import Lockstep
         from ros_difftransfer.sim import get_simulator
 
         self.sim = get_simulator(task.name)
         self.config = config
         self.should_stop = should_stop
-        self.engine = Lockstep(self.sim, BatchShapes(width, unit, default_ratio(width)))
+        self.engine = Lockstep(self.sim, shapes)
         self.finished: list[_Ask] = []
 
     @property
@@ -413,7 +426,7 @@ def run_transfer_many(
     t0 = time.perf_counter()
     spec = get_task(task)
     method = method or DEFAULT_METHOD
-    chosen = get_method(method)
+    get_method(method)  # an unknown method is refused before any thread starts
     if schedule not in SCHEDULES:
         raise ValueError(f"unknown schedule {schedule!r}: choose one of {', '.join(SCHEDULES)}")
     if port is not None and schedule == "lockstep":
@@ -429,8 +442,7 @@ def run_transfer_many(
     board = _Board(len(checked))
     width = max(1, len(checked) * cfg.parallel_candidates)
     if schedule == "lockstep":
-        server: Any = _LockstepServer(spec, cfg, width, cfg.hop_population if chosen.sampling_hops else 1,
-                                      should_stop)
+        server: Any = _LockstepServer(spec, cfg, lockstep_shapes(cfg, len(checked), method), should_stop)
     else:
         port = port or local_port(spec, cfg, should_stop)
         if hasattr(port, "batch_width"):

@@ -123,22 +123,21 @@ def whole_transfer(task: Task, method: str | None = None) -> dict[str, Any]:
     return row
 
 
-def precompile(task: Task, width: int, unit: int) -> float:
-    """Compile the shapes a batched run of `width` targets uses (lockstep.BatchShapes); seconds."""
+def precompile(task: Task, shapes: Any) -> float:
+    """Compile every batch size of `shapes` (many.lockstep_shapes: what the timed run will call),
+    so no compile falls inside its wall time; seconds."""
     from ros_difftransfer.demos import load_source
-    from ros_difftransfer.lockstep import BatchShapes, default_ratio
     from ros_difftransfer.sim import get_simulator
 
     sim = get_simulator(task.name)
     a = load_source(task).actuator_targets
-    shapes = BatchShapes(width, unit, default_ratio(width))
     t0 = time.perf_counter()
     sim.rollout(a, np.zeros(6))
     sim.value_and_grad(a, np.zeros(6))
     for b in shapes.sizes():
         if b > 1:
             sim.value_and_grad_batch(np.repeat(a[None], b, 0), np.zeros((b, 6)))
-    for b in sorted({shapes.rollout_rows(n) for n in range(2, unit * width + 1)}):
+    for b in shapes.rollout_sizes():
         sim.rollout_batch(np.repeat(a[None], b, 0), np.zeros((b, 6)))
     return time.perf_counter() - t0
 
@@ -148,7 +147,7 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
                  on_row: Any = None) -> list[dict[str, Any]]:
     """Targets per minute of `method` (None: the default), sequential against batched, for each
     count of targets; `on_row(rows)` after each count (the rows so far)."""
-    from ros_difftransfer.many import run_transfer_many
+    from ros_difftransfer.many import lockstep_shapes, run_transfer_many
     from ros_difftransfer.path_search import PathSearchConfig
     from ros_difftransfer.run import run_transfer
 
@@ -175,7 +174,7 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
             for schedule in schedules if n > 1 else ("lockstep",):
                 if schedule != "lockstep" and n > 16:
                     continue
-                compile_s = precompile(task, n * config.parallel_candidates, config.hop_population)
+                compile_s = precompile(task, lockstep_shapes(config, n, method))
                 wall, many = _timed(lambda: run_transfer_many(task.name, targets, method=method, seed=seed, config=config,
                                                               schedule=schedule, out_dir=Path(tmp) / schedule))
                 rate = 60 * n / wall

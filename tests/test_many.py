@@ -6,9 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ros_difftransfer.many import read_targets, run_transfer_many
+from ros_difftransfer.many import lockstep_shapes, read_targets, run_transfer_many
 from ros_difftransfer.path_search import PathSearchConfig
 from ros_difftransfer.run import local_port, resolve_config, run_transfer
+from ros_difftransfer.sim import get_simulator
 from ros_difftransfer.tasks import DEG, get_task
 
 TASK = "open_door"  # its batches of 2 gradients and of 8 and 16 rollouts are compiled by other tests too
@@ -50,6 +51,32 @@ def test_many_targets_at_once_equal_the_sequential_runs(sequential, schedule: st
     assert len(bags) == 2 and "_t000_" in bags[0] and "_t001_" in bags[1]  # a bag per target
     # fewer simulator calls than the runs made alone (which share none)
     assert many.calls < sum(r.cost.batched_calls for r in sequential)
+
+
+@pytest.mark.parametrize("method", [None, "diff-transfer-paper"])
+def test_a_lockstep_run_calls_only_the_batch_sizes_of_its_shapes(method, monkeypatch) -> None:
+    """What lockstep_shapes lists is what a benchmark precompiles: a size outside it would be a
+    compile of a minute inside the timed run (it was, for gradient-hop methods, whose rollouts
+    come one row at a time, not in units of a sampling population)."""
+    sim = get_simulator(TASK)
+    seen: dict[str, set[int]] = {"gradients": set(), "rollouts": set()}
+
+    def recording(kind: str, call):
+        def wrapped(actions, deltas):
+            seen[kind].add(len(actions))
+            return call(actions, deltas)
+        return wrapped
+
+    monkeypatch.setattr(sim, "value_and_grad_batch", recording("gradients", sim.value_and_grad_batch))
+    monkeypatch.setattr(sim, "rollout_batch", recording("rollouts", sim.rollout_batch))
+    config = SMALL.with_(budget=40)
+    many = run_transfer_many(TASK, [HARD, DETOUR], method=method, seed=0, config=config, write_bag=False)
+    assert all(o.error is None for o in many.outcomes)
+    shapes = lockstep_shapes(resolve_config(get_task(TASK), config), 2, method)
+    assert seen["gradients"] | seen["rollouts"], "the run made no batched call"
+    assert seen["gradients"] <= set(shapes.sizes()), (seen, shapes)
+    assert seen["rollouts"] <= set(shapes.rollout_sizes()), (seen, shapes)
+    assert shapes.unit == (1 if method else config.hop_population)
 
 
 class _CountingPort:

@@ -112,6 +112,7 @@ def test_batches_are_padded_to_fixed_shapes_and_a_lone_row_is_unbatched() -> Non
     assert shapes.sizes() == [1, 4, 16]
     assert [shapes.rows(n) for n in (1, 2, 4, 5, 16, 17, 33)] == [1, 4, 4, 16, 16, 32, 48]
     assert [shapes.rollout_rows(n) for n in (1, 2, 8, 9, 40, 129)] == [1, 8, 8, 32, 128, 256]
+    assert shapes.rollout_sizes() == sorted({shapes.rollout_rows(n) for n in range(2, 8 * 16 + 1)}) == [8, 32, 128]
     assert BatchShapes(256, ratio=256).sizes() == [1, 256]
     sim = _Quadratic()
     engine = Lockstep(sim, BatchShapes(4, unit=2, ratio=4))
