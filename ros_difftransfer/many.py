@@ -417,7 +417,9 @@ def run_transfer_many(
     thread that is still working on its next request. `pretrain_workers` processes pretrain the
     targets' Q-networks (``q_network.pretrain_in``; the same networks), so that seconds of small
     torch steps per target do not hold the GIL the coordinator needs; None: half the cores, at
-    most 8, none on a machine of 2 cores or fewer."""
+    least 1 and at most 8 (on 2 cores, 16 targets of Algorithm 2: the coordinator waited 59 s of
+    151 on the target threads with none, 15 s of 110 with one); 0: in the target threads. The
+    workers are spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard."""
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
     from ros_difftransfer.q_network import pretrain_in, torch_one_thread
     from ros_difftransfer.run import local_port, resolve_config, run_transfer
@@ -480,7 +482,7 @@ def run_transfer_many(
     if patience_s is None:
         patience_s = DEFAULT_PATIENCE_S if schedule == "lockstep" else math.inf
     cores = os.cpu_count() or 1
-    workers = (0 if cores <= 2 else min(8, cores // 2)) if pretrain_workers is None else int(pretrain_workers)
+    workers = max(1, min(8, cores // 2)) if pretrain_workers is None else int(pretrain_workers)
     workers = min(workers, len(checked))
     with contextlib.ExitStack() as stack:
         if workers > 0:
