@@ -163,8 +163,8 @@ class BatchShapes:
 
     def rollout_sizes(self) -> list[int]:
         """Every padded size of a rollout batch of more than one row, up to `unit` x `width` rows."""
-        top = self.unit * (self.width if self.width is not None else self.ratio ** 8)
-        return sorted({self.rollout_rows(n) for n in range(2, top + 1)})
+        first = 1 if self.unit > 1 else 2  # one row alone is unbatched
+        return [self.unit * s for s in self.sizes() if s >= first]
 
     def rollout_rows(self, n: int) -> int:
         """The padded size of a rollout batch of n rows."""

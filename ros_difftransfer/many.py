@@ -243,6 +243,11 @@ class _TargetPort:
 # --------------------------------------------------------------------------- servers
 
 
+def batch_width(config: PathSearchConfig, n_targets: int) -> int:
+    """The most hops a run of `n_targets` has in flight at once: one per candidate per target."""
+    return max(1, n_targets * config.parallel_candidates)
+
+
 def lockstep_shapes(config: PathSearchConfig, n_targets: int, method: str | None = None) -> Any:
     """The padded batch sizes (lockstep.BatchShapes) of a lockstep run of `n_targets` with `method`
     (None: the default): `n_targets` x parallel_candidates gradient rows at most, and rollouts in
@@ -251,7 +256,7 @@ def lockstep_shapes(config: PathSearchConfig, n_targets: int, method: str | None
     from ros_difftransfer.lockstep import BatchShapes, default_ratio
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
 
-    width = max(1, n_targets * config.parallel_candidates)
+    width = batch_width(config, n_targets)
     unit = config.hop_population if get_method(method or DEFAULT_METHOD).sampling_hops else 1
     return BatchShapes(width, unit, default_ratio(width))
 
@@ -417,9 +422,9 @@ def run_transfer_many(
     thread that is still working on its next request. `pretrain_workers` processes pretrain the
     targets' Q-networks (``q_network.pretrain_in``; the same networks), so that seconds of small
     torch steps per target do not hold the GIL the coordinator needs; None: half the cores, at
-    least 1 and at most 8 (on 2 cores, 16 targets of Algorithm 2: the coordinator waited 59 s of
-    151 on the target threads with none, 15 s of 110 with one); 0: in the target threads. The
-    workers are spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard."""
+    least 1 and at most 8 (on 2 cores too: with none, the coordinator waited on the target threads
+    for much of a run of 16 Algorithm 2 targets); 0: in the target threads. The workers are
+    spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard."""
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
     from ros_difftransfer.q_network import pretrain_in, torch_one_thread
     from ros_difftransfer.run import local_port, resolve_config, run_transfer
@@ -442,13 +447,12 @@ def run_transfer_many(
     cfg = resolve_config(spec, config)
     facts = scene_facts(spec.name)
     board = _Board(len(checked))
-    width = max(1, len(checked) * cfg.parallel_candidates)
     if schedule == "lockstep":
         server: Any = _LockstepServer(spec, cfg, lockstep_shapes(cfg, len(checked), method), should_stop)
     else:
         port = port or local_port(spec, cfg, should_stop)
         if hasattr(port, "batch_width"):
-            port.batch_width = width
+            port.batch_width = batch_width(cfg, len(checked))
         server = _HopRoundServer(port)
     lock = threading.Lock()
     outcomes = [TargetOutcome(i, t) for i, t in enumerate(checked)]
