@@ -110,4 +110,6 @@ def test_colcon_core_build_installs_runnable_executables_where_ros2_run_looks(tm
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.wait()
+        lines.append(proc.stdout.read())  # after a crash: faulthandler's stacks
     assert proc.returncode == 0, "".join(lines)

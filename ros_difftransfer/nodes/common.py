@@ -35,14 +35,18 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_INVALID
 
 T = TypeVar("T")
 
 #: Period of the wake-up timer of nodes with async callbacks (see :func:`run_in_thread`).
 HEARTBEAT_S = 0.25
+#: How often the main loop of :func:`spin` looks whether a signal asked it to stop.
+SIGNAL_POLL_S = 0.1
 #: Set by supervisor.start for the nodes it starts: the pid whose death should stop the node.
 PARENT_PID_ENV = "DIFFTRANSFER_PARENT_PID"
 #: The liveliness lease the nodes announce (Fast DDS; its default is 20 s): a node that dies
@@ -332,13 +336,20 @@ def join_callbacks(executor: Any) -> None:
 def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_threads: int = 4) -> int:
     """``rclpy.init``, build the node, spin a MultiThreadedExecutor until Ctrl-C or SIGTERM, clean up.
 
-    Returns the process exit code: 0 after a signal, 1 when the node could not start.
+    SIGINT and SIGTERM set a flag (:func:`entry.catch`, from the process's first line when it
+    started through :mod:`.entry`) that the loop looks at every :data:`SIGNAL_POLL_S`; then the
+    executor is shut down, its running callbacks joined, the node's ``close`` called (its running
+    work told to stop), the node destroyed and the context shut down, in that order, from this
+    thread. Returns the process exit code: 0 after a signal, 1 when the node could not start.
     """
     if not die_with_parent():
         return 1
     faulthandler.enable()  # a crash inside a native library leaves every thread's Python stack in the log
     announce_short_lease()
-    rclpy.init(args=args)
+    stop = entry.catch()
+    if stop.is_set():
+        return 0
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
@@ -346,17 +357,17 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
         executor = MultiThreadedExecutor(num_threads=num_threads)
         executor.add_node(node)
         try:
-            executor.spin()
+            while not stop.is_set() and executor.context.ok():
+                executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         finally:
             executor.shutdown(timeout_sec=1.0)
             join_callbacks(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
-        if rclpy.ok():
-            (node.get_logger() if node is not None else rclpy.logging.get_logger("difftransfer")).fatal(
-                f"{type(exc).__name__}: {exc}")
-            code = 1
+        (node.get_logger() if node is not None else rclpy.logging.get_logger("difftransfer")).fatal(
+            f"{type(exc).__name__}: {exc}")
+        code = 1
     finally:
         if node is not None:
             close = getattr(node, "close", None)

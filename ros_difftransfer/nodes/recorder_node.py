@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import functools
 import os
-import signal
 import sys
 import threading
 import time
@@ -279,22 +278,19 @@ def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
         stop: threading.Event | None = None) -> int:
     """Run a RecorderNode until SIGINT/SIGTERM (or ``stop``), then drain and close its bag.
 
-    Unlike common.spin, the signals only set a flag: the executor then takes what the
-    subscriptions already hold (messages the publishers saw acknowledged) before the bag is
-    closed and the context shut down. Returns 0, or 1 when the node could not start."""
+    The signals set a flag (:func:`entry.catch`), as for common.spin; then the executor takes
+    what the subscriptions already hold (messages the publishers saw acknowledged) before the
+    bag is closed and the context shut down. Returns 0, or 1 when the node could not start."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from ros_difftransfer.nodes import entry
     from ros_difftransfer.nodes.common import die_with_parent
 
     if not die_with_parent():
         return 1
-    stop = stop or threading.Event()
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = {}
-    if main_thread:
-        previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop = stop or entry.catch()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
@@ -319,8 +315,6 @@ def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     return code
 
 

@@ -49,8 +49,9 @@ class NodeSpec:
 
     @property
     def entry_point(self) -> str:
-        """``module:main``, the console script's and the ROS executable's target."""
-        return f"{self.module}:main"
+        """The console script's and the ROS executable's target, in :mod:`.entry`: it catches the
+        signals before it imports ``module`` and calls its ``main``."""
+        return f"{PACKAGE}.nodes.entry:{self.executable}"
 
     def endpoints(self) -> list[tuple[str, str, str]]:
         """(kind, absolute name, type) of each ready endpoint."""
@@ -122,5 +123,5 @@ def node_spec(name: str) -> NodeSpec:
 
 
 def ros_executables() -> list[str]:
-    """setup.py's console_scripts for a ROS install: ``<executable> = <module>:main`` per launched node."""
+    """setup.py's console_scripts for a ROS install: ``<executable> = <entry point>`` per launched node."""
     return [f"{s.executable} = {s.entry_point}" for s in LAUNCHED]

@@ -18,7 +18,6 @@ the DDS domain and how far discovery reaches.
 from __future__ import annotations
 
 import contextlib
-import importlib
 import os
 import signal
 import subprocess
@@ -31,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.client import ros_node
 from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import interface_class
@@ -224,7 +224,7 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
     commands: dict[str, list[str]] = {}
     logs: dict[str, Path | None] = {}
     for spec in specs:
-        cmd = [sys.executable, "-m", spec.module, "--ros-args"]
+        cmd = [sys.executable, "-m", "ros_difftransfer.nodes.entry", spec.executable, "--ros-args"]
         if spec is not SIM and spec.module == SIM.module:
             cmd += ["-r", f"__node:={spec.name}"]  # a pool's sim node: the same executable, its own name
         if params is not None:
@@ -360,5 +360,4 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
 def run_node(name: str, args: Sequence[str] | None = None) -> int:
     """``difftransfer run NODE [--ros-args ...]``: one node in this process; its exit status."""
     spec = node_spec(name)
-    module = importlib.import_module(spec.module)
-    return int(module.main([spec.console_script, *(args or [])]))
+    return entry.launch(spec, [spec.console_script, *(args or [])])

@@ -1,0 +1,90 @@
+"""Where a node process starts: SIGINT and SIGTERM become a flag before the heavy imports.
+
+A node module imports JAX, MuJoCo and rclpy at its top, which takes seconds. A Ctrl-C in that
+time raises KeyboardInterrupt at whatever line runs, and where that line is a gc callback (JAX
+registers one) or a library's ``except BaseException``, the interrupt is swallowed or turned
+into another error: the node then started and served on, deaf to the signal it was sent. So
+every console script and ROS executable enters here (standard library only): :func:`catch`
+runs first, the node module is imported after, and its loop (``common.spin``) stops when it
+finds :data:`STOP` set, before it builds the node or between two waits.
+
+``python -m ros_difftransfer.nodes.entry EXECUTABLE [args...]`` does the same for one node by
+its executable name (``sim_node``, ``transfer_node``, ...); ``difftransfer up`` starts its
+nodes that way.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import threading
+from collections.abc import Callable
+
+from ros_difftransfer.nodes.spec import NODES, PLANNER, PLAYER, RECORDER, SIM, TRANSFER, NodeSpec
+
+#: Set by SIGINT or SIGTERM once :func:`catch` has run in this process's main thread.
+STOP = threading.Event()
+
+
+def _request_stop(_signum: int, _frame: object) -> None:
+    STOP.set()
+
+
+def catch() -> threading.Event:
+    """From now on SIGINT and SIGTERM only set :data:`STOP` (returned); a no-op off the main thread.
+
+    For a process that ends when the flag is seen; rclpy's own handlers must stay off
+    (``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``): they shut the context down
+    from their own thread, racing the main thread (a signal between a node's start and its first
+    wait was lost, crashed the process or made its own shutdown raise)."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _request_stop)
+    return STOP
+
+
+def launch(spec: NodeSpec, args: list[str] | None = None) -> int:
+    """Run ``spec``'s node module's ``main(args)`` in this process; its exit status.
+
+    The player plays a bag to its end and stops on KeyboardInterrupt, so its signals are left
+    as Python has them; every other node catches them first (:func:`catch`)."""
+    if spec is not PLAYER:
+        catch()
+        if STOP.is_set():
+            return 0
+    module = importlib.import_module(spec.module)
+    return int(module.main(args))
+
+
+def _entry(spec: NodeSpec) -> Callable[[], int]:
+    def main() -> int:
+        return launch(spec)
+
+    main.__name__ = main.__qualname__ = spec.executable
+    main.__doc__ = f"Console script ``{spec.console_script}`` and ROS executable ``{spec.executable}``."
+    return main
+
+
+sim_node = _entry(SIM)
+transfer_node = _entry(TRANSFER)
+planner_node = _entry(PLANNER)
+recorder_node = _entry(RECORDER)
+player_node = _entry(PLAYER)
+
+
+def by_executable(name: str) -> NodeSpec:
+    """The node whose executable is ``name``; ValueError naming the choices otherwise."""
+    for spec in NODES:
+        if spec.executable == name:
+            return spec
+    raise ValueError(f"unknown node executable {name!r}: choose one of {', '.join(n.executable for n in NODES)}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit(f"usage: python -m {__spec__.name} EXECUTABLE [args...] "
+                 f"(one of {', '.join(n.executable for n in NODES)})")
+    from ros_difftransfer.nodes import entry  # the imported module, whose STOP common.spin reads
+
+    sys.exit(entry.launch(entry.by_executable(sys.argv.pop(1))))

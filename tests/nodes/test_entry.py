@@ -1,0 +1,126 @@
+"""A node process stops on SIGINT or SIGTERM at any moment of its start (nodes/entry.py, common.spin).
+
+- a signal while the node module imports (seconds of JAX and MuJoCo), while the node is being
+  built, or just after it is ready: the process exits 0 within STOP_BOUND_S, with no traceback;
+  before, a signal while importing came out as KeyboardInterrupt (or was swallowed by a gc
+  callback, and the node served on, deaf to it), and rclpy's own handler, which shut the
+  context down from its thread, raced the executor's first wait (lost signal, segfault);
+- the console scripts and ROS executables enter through nodes/entry.py;
+- ``python -m ros_difftransfer.nodes.entry`` names the choices for an unknown executable.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from ros_support import SKIP_REASON
+
+from ros_difftransfer.nodes import entry
+from ros_difftransfer.nodes.spec import NODES
+
+#: A stopped node exits within this many seconds (measured: about 1 s; margin for a loaded machine).
+STOP_BOUND_S = 30.0
+
+INTERRUPTED_WHILE_BUILT = """
+import os, signal, sys, time
+from std_srvs.srv import Trigger
+from rclpy.node import Node
+from ros_difftransfer.nodes import entry
+from ros_difftransfer.nodes.common import spin
+
+entry.catch()
+
+class Interrupted(Node):
+    def __init__(self):
+        super().__init__("interrupted_peer")
+        self.create_service(Trigger, "~/quick", lambda request, response: response)
+        os.kill(os.getpid(), signal.{sig})  # the signal arrives while the node is being built
+        time.sleep(0.5)
+        print("built", flush=True)
+
+    def close(self):
+        print("closed", flush=True)
+
+sys.exit(spin(Interrupted))
+"""
+
+
+def _finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str]:
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        pytest.fail(f"the node did not stop within {timeout} s of the signal:\n{out}")
+    return proc.returncode, out
+
+
+def test_every_console_script_enters_through_entry() -> None:
+    for node in NODES:
+        module, _, name = node.entry_point.partition(":")
+        assert module == entry.__name__ and getattr(entry, name).__name__ == node.executable
+
+
+def test_an_unknown_executable_names_the_choices() -> None:
+    done = subprocess.run([sys.executable, "-m", "ros_difftransfer.nodes.entry", "no_such_node"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and "choose one of sim_node, transfer_node, planner_node" in done.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_node_is_built_stops_it_cleanly(sig: str) -> None:
+    if SKIP_REASON:
+        pytest.skip(SKIP_REASON)
+    proc = subprocess.Popen([sys.executable, "-c", INTERRUPTED_WHILE_BUILT.format(sig=sig)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    code, out = _finish(proc, STOP_BOUND_S + 60.0)
+    assert code == 0, out
+    assert out.split() == ["built", "closed"], out  # built, not served, closed: no error on the way
+
+
+@pytest.mark.ros
+def test_sigint_at_any_moment_of_a_start_exits_0() -> None:
+    """The transfer node as ``difftransfer up`` starts it, SIGINTed at four moments of its start."""
+    if SKIP_REASON:
+        pytest.skip(SKIP_REASON)
+    cmd = [sys.executable, "-m", "ros_difftransfer.nodes.entry", "transfer_node", "--ros-args", "-r",
+           f"__node:=entry_probe_{os.getpid()}"]
+
+    def start() -> tuple[subprocess.Popen, list[str], threading.Event]:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines: list[str] = []
+        ready = threading.Event()
+
+        def read() -> None:
+            for line in proc.stdout:
+                lines.append(line)
+                if "ready" in line:
+                    ready.set()
+
+        threading.Thread(target=read, daemon=True).start()
+        return proc, lines, ready
+
+    def stopped(proc: subprocess.Popen, lines: list[str], when: str) -> None:
+        code = proc.wait(timeout=STOP_BOUND_S)
+        out = "".join(lines)
+        print(f"SIGINT {when}: exit {code}")
+        assert code == 0 and "Traceback" not in out, f"SIGINT {when}: exit {code}\n{out}"
+
+    t0 = time.monotonic()
+    proc, lines, ready = start()
+    assert ready.wait(300.0), "".join(lines)
+    start_s = time.monotonic() - t0
+    proc.send_signal(signal.SIGINT)
+    stopped(proc, lines, "just after ready")
+    for fraction in (0.3, 0.6, 0.9):  # while importing, importing, building the node (about)
+        proc, lines, _ = start()
+        time.sleep(fraction * start_s)
+        proc.send_signal(signal.SIGINT)
+        stopped(proc, lines, f"{fraction * start_s:.1f} s into a {start_s:.1f} s start")
