@@ -1,6 +1,7 @@
 """Many targets at once (run_transfer_many, transfer-many) and speculative candidates, on real MJX."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +41,11 @@ def test_the_targets_need_work(sequential) -> None:
 @pytest.mark.parametrize("schedule", ["lockstep", "hops"])
 def test_many_targets_at_once_equal_the_sequential_runs(sequential, schedule: str, tmp_path: Path) -> None:
     done = []
+    # patience_s=inf: each step waits for both threads, so which calls they share does not depend
+    # on timing (with the default 0.05 s, a thread still pretraining on a loaded machine missed
+    # its partner's steps: 30 calls against 29 alone in one full run).
     many = run_transfer_many(TASK, [HARD, DETOUR], seed=0, config=SMALL, schedule=schedule, out_dir=tmp_path,
-                             on_done=lambda o: done.append(o.index))
+                             on_done=lambda o: done.append(o.index), patience_s=math.inf)
     assert sorted(done) == [0, 1] and many.successes == 2
     for outcome, alone in zip(many.outcomes, sequential):
         assert outcome.error is None
