@@ -8,9 +8,9 @@ every console script and ROS executable enters here (standard library only): :fu
 runs first, the node module is imported after, and its loop (``common.spin``) stops when it
 finds :data:`STOP` set, before it builds the node or between two waits.
 
-``python -m ros_difftransfer.nodes.entry EXECUTABLE [args...]`` does the same for one node by
-its executable name (``sim_node``, ``transfer_node``, ...); ``difftransfer up`` starts its
-nodes that way.
+``python -m ros_difftransfer.nodes.entry NODE [args...]`` does the same for one launched node,
+named as :func:`.spec.node_spec` takes it (``transfer_node``, ``transfer``, ...);
+``difftransfer up`` starts its nodes that way.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-from ros_difftransfer.nodes.spec import NODES, PLANNER, PLAYER, RECORDER, SIM, TRANSFER, NodeSpec
+from ros_difftransfer.nodes.spec import LAUNCHED, PLANNER, PLAYER, RECORDER, SIM, TRANSFER, NodeSpec, node_spec
 
 #: Set by SIGINT or SIGTERM once :func:`catch` has run in this process's main thread.
 STOP = threading.Event()
@@ -73,18 +73,10 @@ recorder_node = _entry(RECORDER)
 player_node = _entry(PLAYER)
 
 
-def by_executable(name: str) -> NodeSpec:
-    """The node whose executable is ``name``; ValueError naming the choices otherwise."""
-    for spec in NODES:
-        if spec.executable == name:
-            return spec
-    raise ValueError(f"unknown node executable {name!r}: choose one of {', '.join(n.executable for n in NODES)}")
-
-
 if __name__ == "__main__":
     if len(sys.argv) < 2:
-        sys.exit(f"usage: python -m {__spec__.name} EXECUTABLE [args...] "
-                 f"(one of {', '.join(n.executable for n in NODES)})")
+        sys.exit(f"usage: python -m {__spec__.name} NODE [args...] "
+                 f"(one of {', '.join(n.executable for n in LAUNCHED)})")
     from ros_difftransfer.nodes import entry  # the imported module, whose STOP common.spin reads
 
-    sys.exit(entry.launch(entry.by_executable(sys.argv.pop(1))))
+    sys.exit(entry.launch(node_spec(sys.argv.pop(1))))

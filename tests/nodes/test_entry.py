@@ -6,7 +6,7 @@
   callback, and the node served on, deaf to it), and rclpy's own handler, which shut the
   context down from its thread, raced the executor's first wait (lost signal, segfault);
 - the console scripts and ROS executables enter through nodes/entry.py;
-- ``python -m ros_difftransfer.nodes.entry`` names the choices for an unknown executable.
+- ``python -m ros_difftransfer.nodes.entry`` names the choices for an unknown node.
 """
 
 from __future__ import annotations
@@ -31,10 +31,7 @@ INTERRUPTED_WHILE_BUILT = """
 import os, signal, sys, time
 from std_srvs.srv import Trigger
 from rclpy.node import Node
-from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.common import spin
-
-entry.catch()
 
 class Interrupted(Node):
     def __init__(self):
@@ -70,7 +67,7 @@ def test_every_console_script_enters_through_entry() -> None:
 def test_an_unknown_executable_names_the_choices() -> None:
     done = subprocess.run([sys.executable, "-m", "ros_difftransfer.nodes.entry", "no_such_node"],
                           capture_output=True, text=True, timeout=60)
-    assert done.returncode == 1 and "choose one of sim_node, transfer_node, planner_node" in done.stderr
+    assert done.returncode == 1 and "unknown node 'no_such_node': choose one of sim, transfer, planner" in done.stderr
 
 
 @pytest.mark.ros
