@@ -269,10 +269,11 @@ def cmd_graph(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def cmd_run(args: argparse.Namespace) -> NoReturn:
+    from ros_difftransfer.nodes import entry
     from ros_difftransfer.nodes.supervisor import run_node
 
-    return run_node(args.node, args.ros_args)
+    entry.end_process(run_node(args.node, args.ros_args))
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:

@@ -47,6 +47,11 @@ T = TypeVar("T")
 HEARTBEAT_S = 0.25
 #: How often the main loop of :func:`spin` looks whether a signal asked it to stop.
 SIGNAL_POLL_S = 0.1
+
+#: Seconds a node's teardown (close, executor shutdown, callbacks joined, node destroyed) may take
+#: before it dumps its threads' stacks and exits 1: measured 7 ms; below the supervisor's 15 s
+#: SIGINT grace, so a hang is located in the node's log rather than ended by SIGKILL.
+TEARDOWN_LIMIT_S = 10.0
 #: Set by supervisor.start for the nodes it starts: the pid whose death should stop the node.
 PARENT_PID_ENV = "DIFFTRANSFER_PARENT_PID"
 #: The liveliness lease the nodes announce (Fast DDS; its default is 20 s): a node that dies
@@ -338,9 +343,12 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
 
     SIGINT and SIGTERM set a flag (:func:`entry.catch`, from the process's first line when it
     started through :mod:`.entry`) that the loop looks at every :data:`SIGNAL_POLL_S`; then the
-    executor is shut down, its running callbacks joined, the node's ``close`` called (its running
-    work told to stop), the node destroyed and the context shut down, in that order, from this
-    thread. Returns the process exit code: 0 after a signal, 1 when the node could not start.
+    node's ``close`` is called (its running work told to stop), the executor shut down and its
+    running callbacks joined, the node destroyed and the context shut down, in that order, from
+    this thread. A teardown still running after :data:`TEARDOWN_LIMIT_S` writes every thread's
+    stack to stderr and exits 1 (faulthandler), so a hang says where it is rather than waiting
+    for a supervisor's SIGKILL. Returns the process exit code: 0 after a signal, 1 when the node
+    could not start.
     """
     if not die_with_parent():
         return 1
@@ -360,6 +368,10 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
             while not stop.is_set() and executor.context.ok():
                 executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         finally:
+            faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
             executor.shutdown(timeout_sec=1.0)
             join_callbacks(executor)
     except ExternalShutdownException:
@@ -370,9 +382,7 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
         code = 1
     finally:
         if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code

@@ -11,15 +11,25 @@ finds :data:`STOP` set, before it builds the node or between two waits.
 ``python -m ros_difftransfer.nodes.entry NODE [args...]`` does the same for one launched node,
 named as :func:`.spec.node_spec` takes it (``transfer_node``, ``transfer``, ...);
 ``difftransfer up`` starts its nodes that way.
+
+A node process ends with :func:`end_process` once its own teardown is done: the node destroyed,
+the context shut down, a bag closed. What the interpreter's finalization would still do is tear
+down JAX's XLA runtime and torch and collect what is left of rclpy's and Fast DDS's objects in
+no set order: about 1 s of a node's 1.0-1.2 s exit after SIGINT, and the only part of it without
+a bound (one CI run's planner outlived SIGINT and SIGTERM until its SIGKILL).
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import logging
+import os
 import signal
 import sys
 import threading
 from collections.abc import Callable
+from typing import NoReturn
 
 from ros_difftransfer.nodes.spec import LAUNCHED, PLANNER, PLAYER, RECORDER, SIM, TRANSFER, NodeSpec, node_spec
 
@@ -57,9 +67,21 @@ def launch(spec: NodeSpec, args: list[str] | None = None) -> int:
     return int(module.main(args))
 
 
-def _entry(spec: NodeSpec) -> Callable[[], int]:
-    def main() -> int:
-        return launch(spec)
+def end_process(code: int) -> NoReturn:
+    """Flush stdout, stderr and logging, then exit with ``code`` at once (``os._exit``).
+
+    Only for a process whose main work returned with its teardown done (see the module
+    docstring); an exception or SystemExit on the way (argparse's usage error) exits as usual."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
+def _entry(spec: NodeSpec) -> Callable[[], NoReturn]:
+    def main() -> NoReturn:
+        end_process(launch(spec))
 
     main.__name__ = main.__qualname__ = spec.executable
     main.__doc__ = f"Console script ``{spec.console_script}`` and ROS executable ``{spec.executable}``."
@@ -79,4 +101,4 @@ if __name__ == "__main__":
                  f"(one of {', '.join(n.executable for n in LAUNCHED)})")
     from ros_difftransfer.nodes import entry  # the imported module, whose STOP common.spin reads
 
-    sys.exit(entry.launch(node_spec(sys.argv.pop(1))))
+    entry.end_process(entry.launch(node_spec(sys.argv.pop(1))))

@@ -256,13 +256,17 @@ class PlannerNode(Node):
         self.get_logger().info(f"ready: hops by {peer}/transfer_step")
 
     def close(self) -> None:
-        """Stop a running transfer (called on shutdown)."""
+        """Stop a running transfer and refuse new ones (called on shutdown, before its callbacks are joined)."""
         self._closing.set()
         with self._lock:
             if self._job is not None:
                 self._job.stop.set()
+
+    def destroy_node(self) -> None:
+        """Destroy the action servers too (rclpy's ``destroy_node`` leaves them), then the node."""
         self._action.destroy()
         self._many_action.destroy()
+        super().destroy_node()
 
     # ------------------------------------------------------------------ parameters
 

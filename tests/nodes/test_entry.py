@@ -5,6 +5,11 @@
   before, a signal while importing came out as KeyboardInterrupt (or was swallowed by a gc
   callback, and the node served on, deaf to it), and rclpy's own handler, which shut the
   context down from its thread, raced the executor's first wait (lost signal, segfault);
+- a signal while a callback runs: the node's ``close`` is called first (its work told to stop),
+  then the callback is waited for; before, the executor waited for the callback to end on its
+  own (a running transfer step: its whole budget) and only then called ``close``;
+- a node process ends with :func:`entry.end_process` once its teardown is done, skipping the
+  interpreter's finalization (JAX, torch, the garbage-collected remains of rclpy objects);
 - the console scripts and ROS executables enter through nodes/entry.py;
 - ``python -m ros_difftransfer.nodes.entry`` names the choices for an unknown node.
 """
@@ -47,6 +52,30 @@ class Interrupted(Node):
 sys.exit(spin(Interrupted))
 """
 
+WORKING = """
+import sys, threading
+from std_srvs.srv import Trigger
+from rclpy.node import Node
+from ros_difftransfer.nodes.common import spin
+
+class Working(Node):
+    def __init__(self):
+        super().__init__("working_peer_{pid}")
+        self.stop = threading.Event()
+        self.create_service(Trigger, "~/work", self.work)
+
+    def work(self, request, response):
+        print("working", flush=True)
+        print("stopped" if self.stop.wait(600.0) else "ran out", flush=True)
+        return response
+
+    def close(self):
+        print("closed", flush=True)
+        self.stop.set()
+
+sys.exit(spin(Working))
+"""
+
 
 def _finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str]:
     try:
@@ -62,6 +91,16 @@ def test_every_console_script_enters_through_entry() -> None:
     for node in NODES:
         module, _, name = node.entry_point.partition(":")
         assert module == entry.__name__ and getattr(entry, name).__name__ == node.executable
+
+
+def test_end_process_flushes_and_skips_the_interpreters_finalization() -> None:
+    code = ("import atexit, logging, sys; from ros_difftransfer.nodes import entry\n"
+            "atexit.register(lambda: print('finalized', flush=True))\n"
+            "logging.basicConfig(stream=sys.stdout, format='%(message)s'); logging.warning('logged')\n"
+            "sys.stdout.write('buffered'); sys.stderr.write('to stderr')\n"
+            "entry.end_process(3)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout, done.stderr) == (3, "logged\nbuffered", "to stderr")
 
 
 def test_an_unknown_executable_names_the_choices() -> None:
@@ -80,6 +119,48 @@ def test_a_signal_while_the_node_is_built_stops_it_cleanly(sig: str) -> None:
     code, out = _finish(proc, STOP_BOUND_S + 60.0)
     assert code == 0, out
     assert out.split() == ["built", "closed"], out  # built, not served, closed: no error on the way
+
+
+@pytest.mark.ros
+def test_a_signal_during_a_callback_tells_its_work_to_stop_before_waiting_for_it() -> None:
+    if SKIP_REASON:
+        pytest.skip(SKIP_REASON)
+    from ros_support import RosClient
+    from std_srvs.srv import Trigger
+
+    proc = subprocess.Popen([sys.executable, "-c", WORKING.format(pid=os.getpid())],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    working = threading.Event()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+            if line.strip() == "working":
+                working.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    ros = RosClient()
+    try:
+        client = ros.node.create_client(Trigger, f"/working_peer_{os.getpid()}/work")
+        assert client.wait_for_service(timeout_sec=120.0), "".join(lines)
+        client.call_async(Trigger.Request())
+        assert working.wait(120.0), "".join(lines)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        try:
+            code = proc.wait(timeout=STOP_BOUND_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            pytest.fail(f"the node still waited for its callback {STOP_BOUND_S} s after SIGINT:\n{''.join(lines)}")
+        reader.join(timeout=10.0)
+        print(f"SIGINT during a callback: exit {code} after {time.monotonic() - t0:.1f} s")
+    finally:
+        ros.close()
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 0 and [line.strip() for line in lines] == ["working", "closed", "stopped"], "".join(lines)
 
 
 @pytest.mark.ros
