@@ -372,10 +372,10 @@ def test_bad_requests_are_refused_and_the_next_good_one_succeeds(ros):
 
 
 def _node_process(key: str, node_name: str, params: list[str], log: Path) -> subprocess.Popen:
-    """One node through run_node (as `difftransfer run NODE`), renamed, with -p parameters."""
-    code = "import sys; from ros_difftransfer.nodes.supervisor import run_node; sys.exit(run_node(sys.argv[1], sys.argv[2:]))"
+    """One node by `difftransfer run NODE` (its exit through entry.end_process), renamed, with -p parameters."""
     args = ["--ros-args", "-r", f"__node:={node_name}"] + [a for p in params for a in ("-p", p)]
-    return subprocess.Popen([sys.executable, "-c", code, key, *args], stdout=log.open("wb"), stderr=subprocess.STDOUT)
+    return subprocess.Popen([sys.executable, "-m", "ros_difftransfer.cli", "run", key, *args], stdout=log.open("wb"),
+                            stderr=subprocess.STDOUT)
 
 
 def test_missing_peer_gives_a_clear_timeout_message(ros, tmp_path):
