@@ -77,6 +77,23 @@ sys.exit(spin(Working))
 """
 
 
+def _started(cmd: list[str], marker: str) -> tuple[subprocess.Popen, list[str], threading.Event, threading.Thread]:
+    """Start ``cmd`` (stderr into stdout); a thread collects its lines, setting the event at the first with ``marker``."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    seen = threading.Event()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+            if marker in line:
+                seen.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    return proc, lines, seen, reader
+
+
 def _finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str]:
     try:
         out, _ = proc.communicate(timeout=timeout)
@@ -128,19 +145,7 @@ def test_a_signal_during_a_callback_tells_its_work_to_stop_before_waiting_for_it
     from ros_support import RosClient
     from std_srvs.srv import Trigger
 
-    proc = subprocess.Popen([sys.executable, "-c", WORKING.format(pid=os.getpid())],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    working = threading.Event()
-
-    def read() -> None:
-        for line in proc.stdout:
-            lines.append(line)
-            if line.strip() == "working":
-                working.set()
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
+    proc, lines, working, reader = _started([sys.executable, "-c", WORKING.format(pid=os.getpid())], "working")
     ros = RosClient()
     try:
         client = ros.node.create_client(Trigger, f"/working_peer_{os.getpid()}/work")
@@ -171,20 +176,6 @@ def test_sigint_at_any_moment_of_a_start_exits_0() -> None:
     cmd = [sys.executable, "-m", "ros_difftransfer.nodes.entry", "transfer_node", "--ros-args", "-r",
            f"__node:=entry_probe_{os.getpid()}"]
 
-    def start() -> tuple[subprocess.Popen, list[str], threading.Event]:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        lines: list[str] = []
-        ready = threading.Event()
-
-        def read() -> None:
-            for line in proc.stdout:
-                lines.append(line)
-                if "ready" in line:
-                    ready.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        return proc, lines, ready
-
     def stopped(proc: subprocess.Popen, lines: list[str], when: str) -> None:
         code = proc.wait(timeout=STOP_BOUND_S)
         out = "".join(lines)
@@ -192,13 +183,13 @@ def test_sigint_at_any_moment_of_a_start_exits_0() -> None:
         assert code == 0 and "Traceback" not in out, f"SIGINT {when}: exit {code}\n{out}"
 
     t0 = time.monotonic()
-    proc, lines, ready = start()
+    proc, lines, ready, _ = _started(cmd, "ready")
     assert ready.wait(300.0), "".join(lines)
     start_s = time.monotonic() - t0
     proc.send_signal(signal.SIGINT)
     stopped(proc, lines, "just after ready")
     for fraction in (0.3, 0.6, 0.9):  # while importing, importing, building the node (about)
-        proc, lines, _ = start()
+        proc, lines, _, _ = _started(cmd, "ready")
         time.sleep(fraction * start_s)
         proc.send_signal(signal.SIGINT)
         stopped(proc, lines, f"{fraction * start_s:.1f} s into a {start_s:.1f} s start")
