@@ -189,14 +189,13 @@ def peers_table(runs: Runs, default: str = "diff-transfer", peers: Sequence[str]
     return _table(head, rows)
 
 
-def contact_table(runs: Runs, methods: Sequence[str] = ("direct", "diff-transfer", "diff-transfer-paper")) -> list[str]:
-    """The methods split by whether Direct Transfer's first gradient is zero at the target."""
-    head = ["task", "Direct's first gradient", "targets", *[f"{LABEL[m]}: success, N̄ (successes)" for m in methods]]
+def split_table(runs: Runs, split_head: str, split: Callable[[str], Sequence[tuple[str, set[str]]]],
+                methods: Sequence[str] = ("direct", "diff-transfer", "diff-transfer-paper")) -> list[str]:
+    """The methods on groups of each task's targets: `split(task)` gives (label, target ids) pairs."""
+    head = ["task", split_head, "targets", *[f"{LABEL[m]}: success, N̄ (successes)" for m in methods]]
     rows = []
     for task in runs.tasks:
-        zero = runs.zero_gradient_targets(task)
-        known = {r["target"] for r in runs.get(task, "direct")}
-        for label, ids in (("zero (no contact)", zero), ("non-zero (contact)", known - zero)):
+        for label, ids in split(task):
             if not ids:
                 continue
             cells = []
@@ -206,6 +205,39 @@ def contact_table(runs: Runs, methods: Sequence[str] = ("direct", "diff-transfer
                 cells.append(f"{len(ok)}/{len(rs)}, {_mean(r['iterations'] for r in ok)}" if rs else "–")
             rows.append([TASK_LABEL[task], label, str(len(ids)), *cells])
     return _table(head, rows)
+
+
+def contact_table(runs: Runs) -> list[str]:
+    """The methods split by whether Direct Transfer's first gradient is zero at the target."""
+    def split(task: str) -> list[tuple[str, set[str]]]:
+        zero = runs.zero_gradient_targets(task)
+        known = {r["target"] for r in runs.get(task, "direct")}
+        return [("zero (no contact)", zero), ("non-zero (contact)", known - zero)]
+
+    return split_table(runs, "Direct's first gradient", split)
+
+
+def direct_outcome_table(runs: Runs) -> list[str]:
+    """The methods split by whether Direct Transfer solved the target."""
+    def split(task: str) -> list[tuple[str, set[str]]]:
+        direct = runs.get(task, "direct")
+        solved = {r["target"] for r in direct if r["success"]}
+        return [("solved", solved), ("failed", {r["target"] for r in direct} - solved)]
+
+    return split_table(runs, "Direct Transfer", split)
+
+
+def above_direct(runs: Runs, method: str = "diff-transfer") -> list[str]:
+    """The targets Direct Transfer solved where `method`'s N̄ over its successes is above Direct's N."""
+    above = []
+    for task in runs.tasks:
+        for d in runs.get(task, "direct", lambda r: r["success"]):
+            ok = runs.get(task, method, lambda r: r["target"] == d["target"] and r["success"])
+            if ok and float(np.mean([r["iterations"] for r in ok])) > d["iterations"]:
+                above.append(f"{TASK_LABEL[task]} {d['target']} ({_mean(r['iterations'] for r in ok)} against "
+                             f"{d['iterations']})")
+    return [f"Targets Direct Transfer solved where {LABEL[method]}'s N̄ over its successes is above Direct's N: "
+            f"{', '.join(above) or 'none'}.", ""]
 
 
 def target_table(runs: Runs, methods: Sequence[str]) -> list[str]:
@@ -306,6 +338,10 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         "## When the path search pays: split by Direct Transfer's first gradient",
         "",
         *contact_table(r),
+        "Split by whether Direct Transfer solved the target:",
+        "",
+        *direct_outcome_table(r),
+        *above_direct(r),
         *failures(r),
         "## Every target: successes / runs (N̄ over successes)",
         "",

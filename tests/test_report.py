@@ -23,6 +23,11 @@ def test_the_numbers_are_the_runs_own() -> None:
     r = report.Runs(runs)
     assert r.zero_gradient_targets("open_door") == {"hard"}
     assert "Every run of Diff-Transfer (default) succeeded." in text
+    # Direct solved t00 in 7 iterations, the default in 10 and 15: its mean is above Direct's there
+    assert "| Open Door | solved | 1 | 1/1, 7.0 | 2/2, 12.5 |" in text
+    assert "Direct's N: Open Door t00 (12.5 against 7)." in text
+    slower = [dict(x, iterations=20) if x["method"] == "direct" else x for x in runs]
+    assert "Direct's N: none." in report.render(slower, n_targets=1, seeds=2)
     failed = [dict(x, success=False, reason="budget exhausted") if x["method"] == "diff-transfer" else x for x in runs]
     assert "Failed runs of Diff-Transfer (default) (5):" in report.render(failed)
 
