@@ -29,17 +29,30 @@ def knot_basis(steps: int, knots: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class KnotSpace:
-    """θ (K, m) -> A = clip(A_init + W θ, low, high): the space every optimiser here searches."""
+    """θ (K, m) -> A = clip(A_init + W (θ ⊙ s), low, high): the space every optimiser here
+    searches; s (m,) is each actuator's step scale (`tasks.Robot.action_scale`, 1 for an arm
+    joint), so one unit of θ is a radian at an arm joint and a few millimetres at a finger."""
 
     base: np.ndarray
     basis: np.ndarray
     low: np.ndarray
     high: np.ndarray
+    scale: np.ndarray | None = None
 
     @classmethod
-    def around(cls, actions: np.ndarray, knots: int, low: np.ndarray, high: np.ndarray) -> KnotSpace:
+    def around(cls, actions: np.ndarray, knots: int, low: np.ndarray, high: np.ndarray,
+               scale: np.ndarray | None = None) -> KnotSpace:
         base = np.asarray(actions, float)
-        return cls(base, knot_basis(base.shape[0], min(knots, base.shape[0])), np.asarray(low), np.asarray(high))
+        return cls(base, knot_basis(base.shape[0], min(knots, base.shape[0])), np.asarray(low), np.asarray(high),
+                   None if scale is None else np.asarray(scale, float))
+
+    @property
+    def step_scale(self) -> np.ndarray:
+        return np.ones(self.base.shape[1]) if self.scale is None else self.scale
+
+    def theta_grad(self, grad: np.ndarray) -> np.ndarray:
+        """dL/dθ (K, m) from dL/dA (T, m)."""
+        return (self.basis.T @ grad) * self.step_scale
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -47,6 +60,6 @@ class KnotSpace:
 
     def actions(self, theta: np.ndarray) -> np.ndarray:
         """Actions (..., T, m) of offsets (..., K, m)."""
-        return np.clip(self.base + np.einsum("tk,...km->...tm", self.basis, theta), self.low, self.high)
+        return np.clip(self.base + np.einsum("tk,...km->...tm", self.basis, theta * self.step_scale), self.low, self.high)
 
 

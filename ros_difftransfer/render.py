@@ -75,7 +75,12 @@ def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndar
 
     The additions are visual only (no joints, no contacts), so the physics replay's qpos fits it.
     Returns the model and the ids of the moving part's geoms."""
-    spec = mujoco.MjSpec.from_file(str(task.scene_path))
+    if task.kitchen is not None:
+        from ros_difftransfer.kitchen import build_spec
+
+        spec = build_spec(task, visual=True)
+    else:
+        spec = mujoco.MjSpec.from_file(str(task.scene_path))
     spec.add_texture(name="dt_sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.93, 0.95, 0.98], rgb2=[0.55, 0.62, 0.72], width=64, height=64)
     spec.add_texture(name="dt_floor", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,

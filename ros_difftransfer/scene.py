@@ -8,13 +8,14 @@ actions of every hop costs neither an MJCF parse nor a hash.
 
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task, scene_sha256
+from ros_difftransfer.tasks import Task, get_task, scene_sha256
 
 
 @dataclass(frozen=True)
@@ -31,17 +32,55 @@ class SceneInfo:
 
 
 def load_model(task: Task) -> mujoco.MjModel:
-    """The task's MJCF compiled by the C engine (the one `verify` replays in)."""
+    """The task's scene compiled by the C engine (the one `verify` replays in): its MJCF, or for
+    a Franka Kitchen task the simulated scene made from the benchmark's model (built once per
+    process; each caller gets its own copy, which it may change)."""
+    if task.kitchen is not None:
+        return copy.copy(_kitchen_model(task))
     return mujoco.MjModel.from_xml_path(str(task.scene_path))
 
 
+@functools.lru_cache(maxsize=None)
+def _kitchen_model(task: Task, visual: bool = False) -> mujoco.MjModel:
+    from ros_difftransfer.kitchen import build_spec
+
+    return build_spec(task, visual=visual).compile()
+
+
+def visual_model(task: Task) -> mujoco.MjModel:
+    """The task's scene for drawing: the same joints as `load_model`'s (a replay's qpos fits it),
+    with every visual geom (a kitchen task's simulated scene keeps only its colliding ones)."""
+    if task.kitchen is not None:
+        return copy.copy(_kitchen_model(task, visual=True))
+    return load_model(task)
+
+
+def base_body_problem(m: mujoco.MjModel, name: str) -> str:
+    """Why body `name` cannot be the base that Δs moves ('' when it can): it must exist, have no
+    joints of its own, and hang from unrotated, fixed bodies, so that moving its `body_pos` by
+    Δs translates it in the world frame (REP 103) and rotating `body_quat` turns it in place."""
+    try:
+        body = m.body(name)
+    except KeyError:
+        return f"the scene has no body {name!r} (the base that Δs moves)"
+    if m.body_jntnum[body.id] != 0:
+        return f"body {name!r} has joints of its own: Δs moves a fixed base"
+    parent = int(m.body_parentid[body.id])
+    while parent > 0:
+        if m.body_jntnum[parent] != 0 or not np.allclose(m.body_quat[parent], [1, 0, 0, 0]):
+            return f"body {name!r} hangs from {m.body(parent).name!r}, which is rotated or moves: Δs needs unrotated, fixed parents"
+        parent = int(m.body_parentid[parent])
+    return ""
+
+
 def scene_info(task: Task, m: mujoco.MjModel) -> SceneInfo:
-    """The SceneInfo of a task's compiled model; ValueError when its object base cannot be moved."""
-    arm = [m.joint(n) for n in ROBOT_JOINTS]
+    """The SceneInfo of a task's compiled model; ValueError when its base body cannot be moved."""
+    arm = [m.joint(n) for n in task.robot.joints]
     obj = m.joint(task.object_joint)
-    body = m.body("object_base")
-    if m.body_parentid[body.id] != 0 or m.body_jntnum[body.id] != 0:
-        raise ValueError(f"{task.scene}: body 'object_base' must be a child of the world without joints")
+    problem = base_body_problem(m, task.base_body)
+    if problem:
+        raise ValueError(f"{task.scene}: {problem}")
+    body = m.body(task.base_body)
     return SceneInfo(
         arm_qpos=np.array([j.qposadr[0] for j in arm]),
         arm_dof=np.array([j.dofadr[0] for j in arm]),
@@ -56,15 +95,16 @@ def scene_info(task: Task, m: mujoco.MjModel) -> SceneInfo:
 def initial_qpos(task: Task, m: mujoco.MjModel, info: SceneInfo, robot_q0: np.ndarray | None = None) -> np.ndarray:
     """Full qpos at t=0: the robot at home (or `robot_q0`), the object joint at its initial value."""
     q = np.array(m.qpos0)
-    q[info.arm_qpos] = ROBOT_HOME if robot_q0 is None else robot_q0
+    q[info.arm_qpos] = task.home if robot_q0 is None else robot_q0
     q[info.object_qpos] = task.from_unit(task.initial)
     return q
 
 
 @dataclass(frozen=True)
 class SceneFacts:
-    """What a task's scene fixes for all its action sequences: the control step and the hash
-    of the scene files (recorded with every sequence), and the actuators' control range."""
+    """What a task's scene fixes for all its action sequences: the control step (its physics
+    step times the task's substeps) and the hash of the scene files (recorded with every
+    sequence), and the actuators' control range."""
 
     control_dt: float
     sha256: str
@@ -77,5 +117,5 @@ def scene_facts(name: str) -> SceneFacts:
     """The SceneFacts of task `name`, computed on first use and kept for the process."""
     task = get_task(name)
     m = load_model(task)
-    return SceneFacts(control_dt=float(m.opt.timestep), sha256=scene_sha256(task),
+    return SceneFacts(control_dt=float(m.opt.timestep) * task.substeps, sha256=scene_sha256(task),
                       ctrl_low=np.array(m.actuator_ctrlrange[:, 0]), ctrl_high=np.array(m.actuator_ctrlrange[:, 1]))

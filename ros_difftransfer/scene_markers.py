@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 from ros_difftransfer.bags import SceneFrame, SceneShape
 from ros_difftransfer.bags.records import MARKER_CUBE, MARKER_CYLINDER, MARKER_SPHERE
 from ros_difftransfer.pose import base_pose
-from ros_difftransfer.scene import load_model, scene_info
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task
+from ros_difftransfer.scene import scene_info, visual_model
+from ros_difftransfer.tasks import Task
 from ros_difftransfer.verify import Replay
 
 WORLD_FRAME = "world"
@@ -48,7 +48,7 @@ def scene_shapes(task: Task, m: mujoco.MjModel) -> list[SceneShape]:
     """The visible geoms of the task's scene as shapes in their bodies' frames."""
     names = frame_names(m)
     root = scene_info(task, m).base_body
-    robot_root = int(m.body_parentid[m.jnt_bodyid[m.joint(ROBOT_JOINTS[0]).id]])  # the arm's base link
+    robot_root = int(m.body_parentid[m.jnt_bodyid[m.joint(task.robot.joints[0]).id]])  # the arm's base link
     shapes: list[SceneShape] = []
     for g in range(m.ngeom):
         rgba = m.mat_rgba[m.geom_matid[g]] if m.geom_matid[g] >= 0 else m.geom_rgba[g]
@@ -108,8 +108,8 @@ def replay_scene(task: Task, rep: Replay, delta: np.ndarray) -> tuple[list[Scene
     """The shapes and per-step TF frames of a C-engine replay at Δs (what a result bag carries)."""
     if rep.qpos is None:
         raise ValueError("the replay has no qpos (made by an older verify.replay): replay the actions again")
-    m = load_model(task)
+    m = visual_model(task)
     info = scene_info(task, m)
     m.body_pos[info.base_body], m.body_quat[info.base_body] = base_pose(info.base_pos0, info.base_quat0,
                                                                         np.asarray(delta, float))
-    return scene_shapes(task, m), scene_frames(task, m, rep.qpos, float(m.opt.timestep))
+    return scene_shapes(task, m), scene_frames(task, m, rep.qpos, float(m.opt.timestep) * task.substeps)

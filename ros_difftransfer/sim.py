@@ -20,13 +20,14 @@ import ros_difftransfer  # noqa: F401  (sets JAX_ENABLE_X64 and XLA_FLAGS before
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
     from mujoco import mjx
 
 from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_info
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task, get_task
+from ros_difftransfer.tasks import Task, get_task
 
 jax.config.update("jax_enable_x64", True)
 
@@ -91,9 +92,25 @@ def place_object(info: SceneInfo, m: mjx.Model, delta: jnp.ndarray) -> mjx.Model
                      body_quat=m.body_quat.at[info.base_body].set(quat))
 
 
-def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray) -> mjx.Data:
-    """One control step: hold the position targets `a` for one physics step."""
-    return mjx.step(m, d.replace(ctrl=a))
+def physics_step(m: mjx.Model, d: mjx.Data, passes: int = 1) -> mjx.Data:
+    """One physics step whose constraint solve is `passes` one-iteration Newton passes, each
+    warm-started from the last: the C engine's `passes` iterations, differentiable (MJX's own
+    loop over more than one iteration is a while_loop, which reverse mode cannot go through)."""
+    if passes == 1:
+        return mjx.step(m, d)
+    d = mjx.forward(m, d)
+    for _ in range(passes - 1):
+        d = mjx.solve(m, d.replace(qacc_warmstart=d.qacc))
+    return mjx.euler(m, d)
+
+
+def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray, substeps: int = 1, passes: int = 1) -> mjx.Data:
+    """One control step: hold the position targets `a` for `substeps` physics steps."""
+    d = d.replace(ctrl=a)
+    if substeps == 1:
+        return physics_step(m, d, passes)
+    d, _ = jax.lax.scan(lambda d, _: (physics_step(m, d, passes), None), d, None, length=substeps)
+    return d
 
 
 def check_actions(task: Task, actions: np.ndarray, steps: int, dof: int) -> np.ndarray:
@@ -127,10 +144,14 @@ class Simulator:
         self.info = scene_info(task, self.mj_model)
         traced = copy.copy(self.mj_model)
         traced.opt.ls_iterations = min(int(traced.opt.ls_iterations), MJX_LS_ITERATIONS)
+        passes, traced.opt.iterations = int(traced.opt.iterations), 1
+        if int(traced.opt.integrator) != int(mujoco.mjtIntegrator.mjINT_EULER) and passes > 1:
+            raise ValueError(f"{task.name}: several solver iterations need the Euler integrator")
         self.mjx_model = mjx.put_model(traced)
-        self.m = len(ROBOT_JOINTS)
+        self.m = len(task.robot.joints)
         self.T = task.steps
-        self.control_dt = float(self.mj_model.opt.timestep)
+        self.control_dt = float(self.mj_model.opt.timestep) * task.substeps
+        substeps = task.substeps
         self.qpos0 = initial_qpos(task, self.mj_model, self.info)
         self.ctrl_low = np.array(self.mj_model.actuator_ctrlrange[:, 0])
         self.ctrl_high = np.array(self.mj_model.actuator_ctrlrange[:, 1])
@@ -144,7 +165,7 @@ class Simulator:
             mp = place_object(info, mx, delta)
 
             def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
-                d = control_step(mp, d, a)
+                d = control_step(mp, d, a, substeps, passes)
                 return d, (d.qpos[info.arm_qpos], d.qpos[info.object_qpos])
 
             _, (qr, qo) = jax.lax.scan(body, mjx.forward(mp, d0), actions)

@@ -22,7 +22,7 @@ import hashlib
 import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +38,87 @@ ROBOT_HOME: tuple[float, ...] = (0.0, -0.5, 0.0, -2.4, 0.0, 1.9, 0.785)
 
 DEG = math.pi / 180.0
 
+#: The paper's four tasks (assets/panda_arm.xml's arm, a sphere fingertip, frictionless contact).
+PAPER_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "open_drawer")
+#: Franka Kitchen's elements, the Franka Panda with its gripper (scenes from gymnasium-robotics).
+KITCHEN_TASKS: tuple[str, ...] = ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch",
+                                  "kitchen_knob")
 #: The built-in tasks, in this order: each is assets/<name>.yaml.
-BUILTIN_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "open_drawer")
+BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS
+
+
+@dataclass(frozen=True)
+class Robot:
+    """The robot of a task: its actuated joints in the order of the actuators (the columns of
+    an action sequence), their positions at t = 0, and the site that demonstrations place."""
+
+    name: str
+    joints: tuple[str, ...]
+    home: tuple[float, ...]
+    tip_site: str
+    #: Per actuator, the size of an optimiser's step relative to an arm joint's radian (the
+    #: knot offsets are multiplied by it): a finger's whole stroke is 4 cm, so a radian-sized
+    #: step would throw the gripper open or shut.
+    action_scale: tuple[float, ...] = ()
+
+    @property
+    def scale(self) -> np.ndarray:
+        return np.asarray(self.action_scale or (1.0,) * len(self.joints), float)
+
+
+#: The mesh-free 7-joint arm of the paper's scenes (assets/panda_arm.xml), a sphere fingertip.
+PANDA_ARM = Robot("panda_arm", ROBOT_JOINTS, ROBOT_HOME, "fingertip")
+#: Franka Kitchen's Franka Panda: seven arm joints and the gripper's two fingers (slides of
+#: 0-4 cm), in the order of the benchmark's nine position actuators. Its start posture is the
+#: task's (`home` in the task file).
+FRANKA_KITCHEN = Robot(
+    "franka_kitchen",
+    tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2"),
+    (0.148, -1.768, 1.844, -2.477, 0.260, 0.713, 1.595, 0.04, 0.04),
+    "end_effector",
+    (1.0,) * 7 + (0.05, 0.05),
+)
+ROBOTS: dict[str, Robot] = {r.name: r for r in (PANDA_ARM, FRANKA_KITCHEN)}
+
+
+@dataclass(frozen=True)
+class KitchenScene:
+    """How a task's scene is made from Franka Kitchen's `kitchen_env_model.xml` (the installed
+    gymnasium-robotics package; :mod:`ros_difftransfer.kitchen` builds it): which element joints
+    stay free (the others are fixed where they are), which bodies' collision geoms the gripper's
+    finger pads touch (every other contact is off), the physics step and the solver passes."""
+
+    joints: tuple[str, ...]
+    contact: tuple[str, ...]
+    timestep: float
+    iterations: int
+    #: Which of each finger's 13 collision geoms touch (0-11 its pad capsules, tip first in pairs,
+    #: 12 the box at its base); all of them when empty.
+    pads: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A gripper demonstration: a grasp frame fixed on the handle's body, swept with the object joint.
+
+    The gripper starts `standoff` m back along its approach axis (its start posture is the task's
+    `home`), moves in by step `reach`, closes its fingers by step `close`, then follows the frame
+    as the object joint goes from its initial value to `sweep` (rad or m) by step `sweep_step`,
+    and holds. `approach` and `fingers` are the gripper's axes in the body's frame; `follow` is how
+    much of the handle's rotation the gripper's orientation follows (1: all of it)."""
+
+    body: str
+    position: tuple[float, float, float]
+    approach: tuple[float, float, float]
+    fingers: tuple[float, float, float]
+    sweep: float
+    reach: int
+    close: int
+    sweep_step: int
+    standoff: float = 0.10
+    follow: float = 1.0
+    open: float = 0.04
+    closed: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -83,13 +162,34 @@ class Task:
     waypoints: tuple[Waypoint, ...] = field(default=())
     description: str = ""
     camera: Camera = field(default_factory=Camera)
+    robot: Robot = PANDA_ARM
+    base_body: str = "object_base"  # the body that Δs moves
+    substeps: int = 1  # physics steps per control step (the control step is substeps x the scene's timestep)
+    kitchen: KitchenScene | None = None  # the scene is made from Franka Kitchen's model (not the `scene` file)
+    benchmark: str | None = None  # the element of the benchmark's own success check (Franka Kitchen's OBS_ELEMENT_GOALS)
+    grasp: Grasp | None = None  # a gripper demonstration (instead of fingertip waypoints)
+    vary: tuple[int, ...] = (0, 1, 5)  # the Δs dimensions that random targets vary (RLBench's: x, y, yaw)
     scene_dir: Path | None = None  # where `scene` is; None: ASSETS_DIR (the built-in tasks)
     source_bag_path: Path | None = None  # the source demonstration; None: BAGS_DIR/<name>_source
     task_file: Path | None = field(default=None, compare=False)  # the YAML file it was loaded from
 
     @property
     def scene_path(self) -> Path:
+        if self.kitchen is not None:
+            from ros_difftransfer.kitchen import model_path
+
+            return model_path()
         return (ASSETS_DIR if self.scene_dir is None else self.scene_dir) / self.scene
+
+    @property
+    def joint_names(self) -> list[str]:
+        """The robot's actuated joints: the columns of the task's action sequences."""
+        return list(self.robot.joints)
+
+    @property
+    def home(self) -> np.ndarray:
+        """The robot's joint positions at t = 0."""
+        return np.asarray(self.robot.home, float)
 
     @property
     def source_bag(self) -> Path:
@@ -115,8 +215,11 @@ class Task:
 
 
 def scene_sha256(task: Task) -> str:
-    """Hash of the scene file and every file it includes, so a replay can check its model."""
+    """Hash of the scene file and every file it includes, so a replay can check its model; a
+    kitchen scene's also covers how it is made from the benchmark's model (`KitchenScene`)."""
     h = hashlib.sha256()
+    if task.kitchen is not None:
+        h.update(repr((task.kitchen, task.base_body, task.robot.joints)).encode())
     pending = [task.scene_path]
     seen: set[Path] = set()
     while pending:
@@ -126,7 +229,7 @@ def scene_sha256(task: Task) -> str:
         seen.add(path)
         text = path.read_bytes()
         h.update(path.name.encode() + b"\0" + text)
-        pending += [path.parent / inc for inc in re.findall(rb'<include\s+file="([^"]+)"', text) for inc in [inc.decode()]]
+        pending += [(path.parent / inc.decode()).resolve() for inc in re.findall(rb'<include\s+file="([^"]+)"', text)]
     return h.hexdigest()
 
 
@@ -148,7 +251,8 @@ class TaskFileError(ValueError):
 
 _REQUIRED = ("name", "scene", "object_joint", "unit", "initial", "goal", "success_threshold", "bounds",
              "hard_target", "steps")
-_OPTIONAL = ("description", "learning_rate", "waypoints", "source_bag", "camera")
+_OPTIONAL = ("description", "learning_rate", "waypoints", "source_bag", "camera", "robot", "home", "base_body",
+             "substeps", "benchmark", "grasp", "vary")
 _DELTA_NAMES = ("dx", "dy", "dz", "droll", "dpitch", "dyaw")
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -214,6 +318,58 @@ class _Fields:
                 raise self.error(f"{name}.{key}", "missing")
         return value
 
+    def kitchen(self, value: Any) -> KitchenScene:
+        """`scene: {franka_kitchen: {joints, contact, timestep, iterations}}`."""
+        k = self.mapping(value, "scene.franka_kitchen", ("joints", "contact", "timestep", "iterations", "pads"),
+                         ("joints", "contact", "timestep", "iterations"))
+        pads = k.get("pads", [])
+        if not isinstance(pads, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i <= 12
+                                             for i in pads):
+            raise self.error("scene.franka_kitchen.pads", f"must be a list of indices 0-12, got {pads!r}")
+        names = {}
+        for key in ("joints", "contact"):
+            v = k[key]
+            if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
+                raise self.error(f"scene.franka_kitchen.{key}", f"must be a non-empty list of names, got {v!r}")
+            names[key] = tuple(v)
+        return KitchenScene(names["joints"], names["contact"], self.positive(k["timestep"], "scene.franka_kitchen.timestep"),
+                            self.integer(k["iterations"], "scene.franka_kitchen.iterations"), tuple(sorted(set(pads))))
+
+    def grasp(self, value: Any, steps: int) -> Grasp:
+        keys = ("body", "position", "approach", "fingers", "sweep", "reach", "close", "sweep_step", "standoff",
+                "follow", "open", "closed")
+        g = self.mapping(value, "grasp", keys, keys[:8])
+        approach = np.asarray(self.vector(g["approach"], "grasp.approach", 3))
+        fingers = np.asarray(self.vector(g["fingers"], "grasp.fingers", 3))
+        if not (np.isclose(np.linalg.norm(approach), 1, atol=1e-3) and np.isclose(np.linalg.norm(fingers), 1, atol=1e-3)
+                and abs(approach @ fingers) < 1e-3):
+            raise self.error("grasp.fingers", "approach and fingers must be orthogonal unit vectors")
+        marks = [self.integer(g[k], f"grasp.{k}") for k in ("reach", "close", "sweep_step")]
+        if not marks[0] < marks[1] < marks[2] <= steps:
+            raise self.error("grasp.sweep_step", f"reach < close < sweep_step <= steps ({steps}) must hold, got {marks}")
+        return Grasp(body=self.text(g["body"], "grasp.body"),
+                     position=self.vector(g["position"], "grasp.position", 3),  # type: ignore[arg-type]
+                     approach=tuple(approach), fingers=tuple(fingers),  # type: ignore[arg-type]
+                     sweep=self.number(g["sweep"], "grasp.sweep"), reach=marks[0], close=marks[1], sweep_step=marks[2],
+                     standoff=self.number(g.get("standoff", 0.10), "grasp.standoff"),
+                     follow=self.number(g.get("follow", 1.0), "grasp.follow"),
+                     open=self.number(g.get("open", 0.04), "grasp.open"),
+                     closed=self.number(g.get("closed", 0.0), "grasp.closed"))
+
+    def robot(self, value: Any, home: Any) -> Robot:
+        """`robot: <name>` (one of ROBOTS), with an optional `home` posture of its joints."""
+        if value not in ROBOTS:
+            raise self.error("robot", f"must be one of {', '.join(ROBOTS)}, got {value!r}")
+        robot = ROBOTS[value]
+        if home is None:
+            return robot
+        return replace(robot, home=self.vector(home, "home", len(robot.joints)))
+
+    def vary(self, value: Any) -> tuple[int, ...]:
+        if not isinstance(value, list) or not value or any(v not in _DELTA_NAMES for v in value):
+            raise self.error("vary", f"must be a list of Δs names ({', '.join(_DELTA_NAMES)}), got {value!r}")
+        return tuple(sorted({_DELTA_NAMES.index(v) for v in value}))
+
     def waypoints(self, value: Any, steps: int) -> tuple[Waypoint, ...]:
         """Waypoints: each `{step, position, frame}` or `{arc: {hinge, axis, radius, angles_deg, steps}}`."""
         if not isinstance(value, list):
@@ -267,9 +423,15 @@ def _parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
     unit = doc["unit"]
     if unit not in ("deg", "m"):
         raise f.error("unit", f"must be deg (a hinge) or m (a slide), got {unit!r}")
-    scene = f.text(doc["scene"], "scene")
-    if not ((ASSETS_DIR if scene_dir is None else scene_dir) / scene).is_file():
-        raise f.error("scene", f"no MJCF file {scene!r} next to the task file")
+    kitchen = None
+    if isinstance(doc["scene"], Mapping):
+        f.mapping(doc["scene"], "scene", ("franka_kitchen",), ("franka_kitchen",))
+        kitchen = f.kitchen(doc["scene"]["franka_kitchen"])
+        scene = "kitchen_env_model.xml"
+    else:
+        scene = f.text(doc["scene"], "scene")
+        if not ((ASSETS_DIR if scene_dir is None else scene_dir) / scene).is_file():
+            raise f.error("scene", f"no MJCF file {scene!r} next to the task file")
     steps = f.integer(doc["steps"], "steps")
     bounds = f.mapping(doc["bounds"], "bounds", ("low", "high"), ("low", "high"))
     low, high = f.delta(bounds["low"], "bounds.low"), f.delta(bounds["high"], "bounds.high")
@@ -277,11 +439,18 @@ def _parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
         if lo > hi:
             raise f.error(f"bounds.{_DELTA_NAMES[i]}", f"low {lo:.4g} is above high {hi:.4g}")
     waypoints = f.waypoints(doc["waypoints"], steps) if "waypoints" in doc else ()
+    grasp = f.grasp(doc["grasp"], steps) if "grasp" in doc else None
     source_bag = None
     if "source_bag" in doc:
         source_bag = (path.parent / f.text(doc["source_bag"], "source_bag")).resolve()
-    if not waypoints and source_bag is None:
-        raise f.error("waypoints", "missing: a task needs demonstration waypoints or a source_bag")
+    if not waypoints and grasp is None and source_bag is None:
+        raise f.error("waypoints", "missing: a task needs demonstration waypoints, a grasp or a source_bag")
+    robot = f.robot(doc.get("robot", PANDA_ARM.name), doc.get("home"))
+    benchmark = None
+    if "benchmark" in doc:
+        benchmark = f.text(doc["benchmark"], "benchmark")
+        if kitchen is None:
+            raise f.error("benchmark", "a benchmark check needs a franka_kitchen scene")
     camera = Camera()
     if "camera" in doc:
         c = f.mapping(doc["camera"], "camera", ("lookat", "distance", "azimuth", "elevation"))
@@ -295,8 +464,11 @@ def _parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
         success_threshold=f.positive(doc["success_threshold"], "success_threshold"),
         bounds_low=low, bounds_high=high, hard_target=f.delta(doc["hard_target"], "hard_target"), steps=steps,
         learning_rate=f.positive(doc.get("learning_rate", 0.02), "learning_rate"), waypoints=waypoints,
-        description=str(doc.get("description", "")).strip(), camera=camera, scene_dir=scene_dir,
-        source_bag_path=source_bag, task_file=path)
+        description=str(doc.get("description", "")).strip(), camera=camera, robot=robot,
+        base_body=f.text(doc.get("base_body", "object_base"), "base_body"),
+        substeps=f.integer(doc.get("substeps", 1), "substeps"), kitchen=kitchen, benchmark=benchmark, grasp=grasp,
+        vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5), scene_dir=scene_dir, source_bag_path=source_bag,
+        task_file=path)
     try:
         validate_delta(task, task.hard_target)
     except ValueError as exc:
@@ -318,31 +490,33 @@ def _read_yaml(path: Path) -> Any:
 
 
 def _check_scene(task: Task, path: Path) -> None:
-    """The scene compiles, has a movable `object_base` and the object joint, of the task's unit."""
+    """The scene compiles, has the robot's joints, a movable base body and the object joint, of the task's unit."""
     import mujoco
 
+    from ros_difftransfer.scene import base_body_problem, load_model
+
     try:
-        m = mujoco.MjModel.from_xml_path(str(task.scene_path))
+        m = load_model(task)
     except Exception as exc:  # MuJoCo's compiler raises ValueError with its own message
         raise TaskFileError(f"{path}: field 'scene': {task.scene} does not compile: {str(exc).splitlines()[0]}") from None
     joints = [m.joint(i).name for i in range(m.njnt)]
     if task.object_joint not in joints:
         raise TaskFileError(f"{path}: field 'object_joint': {task.scene} has no joint {task.object_joint!r} "
-                            f"(its joints: {', '.join(j for j in joints if j not in ROBOT_JOINTS)})")
+                            f"(its joints: {', '.join(j for j in joints if j not in task.robot.joints)})")
     kind = m.jnt_type[m.joint(task.object_joint).id]
     want = mujoco.mjtJoint.mjJNT_HINGE if task.unit == "deg" else mujoco.mjtJoint.mjJNT_SLIDE
     if kind != want:
         raise TaskFileError(f"{path}: field 'unit': {task.object_joint} is a {mujoco.mjtJoint(kind).name[6:].lower()} "
                             f"joint, so its unit is {'m' if task.unit == 'deg' else 'deg'}")
-    missing = [j for j in ROBOT_JOINTS if j not in joints]
+    missing = [j for j in task.robot.joints if j not in joints]
     if missing:
         raise TaskFileError(f"{path}: field 'scene': {task.scene} lacks the robot's joints {', '.join(missing)}")
-    try:
-        body = m.body("object_base")
-    except KeyError:
-        raise TaskFileError(f"{path}: field 'scene': {task.scene} has no body 'object_base' (the base that Δs moves)") from None
-    if m.body_parentid[body.id] != 0 or m.body_jntnum[body.id] != 0:
-        raise TaskFileError(f"{path}: field 'scene': body 'object_base' must be a child of the world without joints")
+    if m.nu != len(task.robot.joints):
+        raise TaskFileError(f"{path}: field 'robot': {task.scene} has {m.nu} actuators, the robot "
+                            f"{task.robot.name} {len(task.robot.joints)} joints")
+    problem = base_body_problem(m, task.base_body)
+    if problem:
+        raise TaskFileError(f"{path}: field 'base_body': {problem}")
 
 
 def load_task_file(path: str | Path) -> Task:
@@ -411,15 +585,16 @@ def validate_delta(task: Task, delta: object) -> np.ndarray:
 
 
 def random_targets(task: Task, n: int, seed: int = 0) -> np.ndarray:
-    """`n` targets (n, 6) uniform over the task's (x, y, yaw) bounds from `seed` (RLBench's
-    variations: z, roll and pitch held at 0); the same draws for the same task and seed."""
+    """`n` targets (n, 6) uniform over the bounds of the task's `vary` dimensions from `seed`
+    (by default RLBench's variations x, y and yaw; z, roll and pitch held at 0), the same draws
+    for the same task and seed."""
     if n < 0:
         raise ValueError(f"the number of random targets must be >= 0, got {n}")
     low, high = task.bounds
     rng = np.random.default_rng([seed, sum(map(ord, task.name))])
     out = np.zeros((n, 6))
     for i in range(n):
-        for k in (0, 1, 5):
+        for k in task.vary:
             out[i, k] = rng.uniform(low[k], high[k])
     return out
 
@@ -438,3 +613,21 @@ def _load_builtin() -> tuple[str, ...]:
 
 
 TASK_NAMES: tuple[str, ...] = _load_builtin()
+
+
+def describe(task: Task) -> dict[str, Any]:
+    """What `difftransfer tasks` lists of a task: description, robot, control step, bounds (Δs
+    names, metres and radians), which dimensions random targets vary, and its benchmark judge."""
+    from ros_difftransfer.scene import scene_facts
+
+    low, high = task.bounds
+    return {
+        "name": task.name, "description": task.description, "robot": task.robot.name,
+        "joints": task.joint_names, "steps": task.steps, "control_dt": scene_facts(task.name).control_dt,
+        "object_joint": task.object_joint, "unit": task.unit, "goal": task.goal,
+        "success_threshold": task.success_threshold,
+        "bounds": {n: (float(lo), float(hi)) for n, lo, hi in zip(_DELTA_NAMES, low, high)},
+        "vary": [_DELTA_NAMES[i] for i in task.vary], "hard_target": list(task.hard_target),
+        "benchmark": {"suite": "franka_kitchen", "element": task.benchmark} if task.benchmark else None,
+        "task_file": str(task.task_file) if task.task_file else None,
+    }

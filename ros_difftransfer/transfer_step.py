@@ -107,6 +107,7 @@ def plain_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, n_
     delta = np.asarray(delta_next, float)
     base = sim.check_actions(actions_init).copy()
     w = knot_basis(base.shape[0], min(knots, base.shape[0]))
+    scale = sim.task.robot.scale
     theta = np.zeros((w.shape[1], base.shape[1]))
     actions = base
     lr = learning_rate
@@ -142,9 +143,9 @@ def plain_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, n_
             opt = optax.adam(lr)
             state = opt.init(theta)
             continue
-        updates, state = opt.update(w.T @ grad, state, theta)
+        updates, state = opt.update((w.T @ grad) * scale, state, theta)
         theta = np.asarray(optax.apply_updates(theta, updates))
-        actions = np.clip(base + w @ theta, sim.ctrl_low, sim.ctrl_high)
+        actions = np.clip(base + w @ (theta * scale), sim.ctrl_low, sim.ctrl_high)
     final = best[1]
     traj = yield Judge(final, delta)
     q_final = float(traj.object_joint[-1])
@@ -226,7 +227,7 @@ def sampling_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *,
     if n_epoch < 1 or not math.isfinite(learning_rate) or learning_rate <= 0:
         raise ValueError(f"n_epoch must be >= 1 and learning_rate > 0, got {n_epoch}, {learning_rate}")
     delta = np.asarray(delta_next, float)
-    space = KnotSpace.around(sim.check_actions(actions_init), knots, sim.ctrl_low, sim.ctrl_high)
+    space = KnotSpace.around(sim.check_actions(actions_init), knots, sim.ctrl_low, sim.ctrl_high, sim.task.robot.scale)
     rng = np.random.default_rng(sampling.seed)
     deltas = np.repeat(delta[None], sampling.population, axis=0)
     shape = space.shape
@@ -262,7 +263,7 @@ def sampling_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *,
             counts["calls"] += 1
             counts["grads"] += 1
             counts["rollouts"] += 1
-            g = space.basis.T @ grad
+            g = space.theta_grad(grad)
             finite = math.isfinite(value) and bool(np.all(np.isfinite(g)))
             counts["nonfinite"] += not finite
             if finite and np.any(g):

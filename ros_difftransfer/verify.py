@@ -13,7 +13,7 @@ import numpy as np
 
 from ros_difftransfer.pose import base_pose
 from ros_difftransfer.scene import initial_qpos, load_model, scene_info
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task
+from ros_difftransfer.tasks import Task
 
 
 @dataclass(frozen=True)
@@ -35,12 +35,13 @@ def move_base(m: mujoco.MjModel, body: int, pos0: np.ndarray, quat0: np.ndarray,
 
 def replay(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None,
            robot_qd0: np.ndarray | None = None, solver_iterations: int | None = None) -> Replay:
-    """Replay `actions` (T, m) at Δs in C MuJoCo; `solver_iterations` overrides the MJCF's."""
+    """Replay `actions` (T, m) at Δs in C MuJoCo, each held for the task's substeps;
+    `solver_iterations` overrides the scene's."""
     actions = np.asarray(actions, float)
     m = load_model(task)
     info = scene_info(task, m)
-    if actions.ndim != 2 or actions.shape[1] != len(ROBOT_JOINTS):
-        raise ValueError(f"actions must be T x {len(ROBOT_JOINTS)}, got shape {actions.shape}")
+    if actions.ndim != 2 or actions.shape[1] != len(task.robot.joints):
+        raise ValueError(f"actions must be T x {len(task.robot.joints)}, got shape {actions.shape}")
     if solver_iterations is not None:
         m.opt.iterations = int(solver_iterations)
     move_base(m, info.base_body, info.base_pos0, info.base_quat0, np.asarray(delta, float))
@@ -56,7 +57,7 @@ def replay(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndar
     qpos = np.empty((len(actions), m.nq))
     for t, a in enumerate(actions):
         d.ctrl[:] = a
-        mujoco.mj_step(m, d)
+        mujoco.mj_step(m, d, nstep=task.substeps)
         qpos[t] = d.qpos
         obj[t] = d.qpos[info.object_qpos]
         qr[t] = d.qpos[info.arm_qpos]

@@ -14,7 +14,7 @@ def test_scene_facts_are_the_models(name: str) -> None:
     task = get_task(name)
     m = scene.load_model(task)
     facts = scene.scene_facts(name)
-    assert facts.control_dt == m.opt.timestep and facts.sha256 == scene_sha256(task)
+    assert facts.control_dt == m.opt.timestep * task.substeps and facts.sha256 == scene_sha256(task)
     np.testing.assert_array_equal(facts.ctrl_low, m.actuator_ctrlrange[:, 0])
     np.testing.assert_array_equal(facts.ctrl_high, m.actuator_ctrlrange[:, 1])
 

@@ -7,14 +7,14 @@ import pytest
 from ros_difftransfer.demos import load_source
 from ros_difftransfer.scene import load_model
 from ros_difftransfer.sim import get_simulator
-from ros_difftransfer.tasks import DEG, TASK_NAMES, get_task
+from ros_difftransfer.tasks import DEG, PAPER_TASKS, get_task
 from ros_difftransfer.verify import replay
 
 # MJX (one solver iteration, traced) against C MuJoCo (same MJCF) on the source demos.
 ENGINE_TOLERANCE = {"deg": 0.5, "m": 0.005}
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_scene_loads_in_both_engines(name: str) -> None:
     sim = get_simulator(name)
     m = load_model(get_task(name))
@@ -24,7 +24,7 @@ def test_scene_loads_in_both_engines(name: str) -> None:
     assert not any(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH for g in range(m.ngeom))
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_source_demo_succeeds_in_both_engines(name: str) -> None:
     task = get_task(name)
     sim = get_simulator(name)
@@ -53,7 +53,7 @@ def test_new_delta_moves_object_without_recompiling() -> None:
     np.testing.assert_allclose(moved.base_pose[:, 0], 0.10)
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_gradient_is_finite_and_matches_finite_differences(name: str) -> None:
     sim = get_simulator(name)
     actions = load_source(sim.task).actuator_targets

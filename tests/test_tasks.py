@@ -3,14 +3,16 @@ import math
 import numpy as np
 import pytest
 
-from ros_difftransfer.tasks import DEG, TASK_NAMES, get_task, scene_sha256, validate_delta
+from ros_difftransfer.tasks import DEG, KITCHEN_TASKS, PAPER_TASKS, TASK_NAMES, get_task, scene_sha256, validate_delta
 
 
-def test_four_tasks_registered() -> None:
-    assert set(TASK_NAMES) == {"close_grill", "change_clock", "open_door", "open_drawer"}
+def test_the_paper_tasks_and_the_kitchen_tasks_are_registered() -> None:
+    assert set(PAPER_TASKS) == {"close_grill", "change_clock", "open_door", "open_drawer"}
+    assert set(KITCHEN_TASKS) == {"kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob"}
+    assert TASK_NAMES == PAPER_TASKS + KITCHEN_TASKS
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_bounds_cover_the_issue_ranges(name: str) -> None:
     task = get_task(name)
     low, high = task.bounds
@@ -20,7 +22,7 @@ def test_bounds_cover_the_issue_ranges(name: str) -> None:
     assert validate_delta(task, task.hard_target).shape == (6,)
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_success_thresholds_no_looser_than_the_issue(name: str) -> None:
     task = get_task(name)
     assert task.success_threshold <= (0.02 if task.unit == "m" else 5.0)
@@ -71,6 +73,7 @@ from pathlib import Path  # noqa: E402
 
 import yaml  # noqa: E402
 
+from ros_difftransfer import kitchen  # noqa: E402
 from ros_difftransfer import tasks as tasks_module  # noqa: E402
 from ros_difftransfer.tasks import ASSETS_DIR, TaskFileError, load_task_file, register_task_file  # noqa: E402
 
@@ -94,7 +97,8 @@ def _copy_task(tmp_path: Path, name: str = "open_door", **changes) -> Path:
 @pytest.mark.parametrize("name", TASK_NAMES)
 def test_builtin_tasks_are_the_yaml_files_in_assets(name: str) -> None:
     task = get_task(name)
-    assert task.task_file == ASSETS_DIR / f"{name}.yaml" and task.scene_path == ASSETS_DIR / task.scene
+    scene = kitchen.model_path() if task.kitchen else ASSETS_DIR / task.scene
+    assert task.task_file == ASSETS_DIR / f"{name}.yaml" and task.scene_path == scene
     assert dataclasses.replace(load_task_file(task.task_file), scene_dir=None) == task
 
 

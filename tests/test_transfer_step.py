@@ -7,7 +7,7 @@ import pytest
 
 from ros_difftransfer.demos import load_source
 from ros_difftransfer.sim import Trajectory, get_simulator
-from ros_difftransfer.tasks import DEG, TASK_NAMES, get_task
+from ros_difftransfer.tasks import DEG, PAPER_TASKS, get_task
 from ros_difftransfer.transfer_step import default_eps_t, direct_transfer, transfer_step
 from ros_difftransfer.verify import replay
 
@@ -20,7 +20,7 @@ SMALL_DELTA = {
 }
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_transfer_step_recovers_a_small_delta(name: str) -> None:
     task = get_task(name)
     sim = get_simulator(name)
@@ -111,7 +111,7 @@ def test_persistent_nan_stops_with_reason() -> None:
     np.testing.assert_array_equal(result.actions, np.zeros((3, 2)))
 
 
-@pytest.mark.parametrize("name", TASK_NAMES)
+@pytest.mark.parametrize("name", PAPER_TASKS)
 def test_direct_transfer_fails_on_the_default_hard_target(name: str) -> None:
     task = get_task(name)
     source = load_source(task).actuator_targets

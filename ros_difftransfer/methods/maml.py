@@ -205,9 +205,10 @@ class _Space:
         self.basis = torch.as_tensor(space.basis, dtype=torch.float64)
         self.low = torch.as_tensor(np.broadcast_to(space.low, space.base.shape).copy(), dtype=torch.float64)
         self.high = torch.as_tensor(np.broadcast_to(space.high, space.base.shape).copy(), dtype=torch.float64)
+        self.scale = torch.as_tensor(space.step_scale, dtype=torch.float64)
 
     def actions(self, theta: torch.Tensor) -> torch.Tensor:
-        a = self.base + torch.einsum("tk,...km->...tm", self.basis, theta.to(torch.float64))
+        a = self.base + torch.einsum("tk,...km->...tm", self.basis, theta.to(torch.float64) * self.scale)
         return torch.clamp(a, self.low, self.high)
 
 
@@ -376,7 +377,7 @@ def meta_train(task: Task, source: ActionRecord, port: SolverPort, config: MAMLC
     t0 = time.perf_counter()
     cost0 = port.cost.copy()
     scale = float((task.goal - task.initial) ** 2) or 1.0
-    space = _Space(KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high))
+    space = _Space(KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high, task.robot.scale))
     k, m = space.basis.shape[1], space.base.shape[1]
     net = KnotPolicy(k, m, config.hidden, config.frequencies, output_scale(task), config.source_seed)
     deltas = source_deltas(task, source.delta, config)
@@ -493,7 +494,7 @@ def run(problem: Problem) -> RunResult:
     task, source, target, port = problem.task, problem.source, problem.target, problem.port
     ckpt, path, trained = load_or_train(task, source, port, should_stop=problem.should_stop)
     config = ckpt.config
-    space = KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high)
+    space = KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high, task.robot.scale)
     net = ckpt.policy(port.m)
     scale = float((task.goal - task.initial) ** 2) or 1.0
     rng = np.random.default_rng(np.random.SeedSequence([problem.seed, 2]))

@@ -34,7 +34,8 @@ def _result(problem: Problem, name: str, out: SampleResult, t0: float) -> RunRes
 
 def _space(problem: Problem) -> KnotSpace:
     port = problem.port
-    return KnotSpace.around(problem.source.actuator_targets, problem.config.knots, port.ctrl_low, port.ctrl_high)
+    return KnotSpace.around(problem.source.actuator_targets, problem.config.knots, port.ctrl_low, port.ctrl_high,
+                            problem.task.robot.scale)
 
 
 def run_cem(problem: Problem) -> RunResult:

@@ -22,7 +22,7 @@ import numpy as np
 from ros_difftransfer.bags import ActionRecord, HopRecord, SummaryRecord
 from ros_difftransfer.bags.records import message_fields, record_from_fields
 from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, TASK_NAMES, Task, get_task, validate_delta
+from ros_difftransfer.tasks import TASK_NAMES, Task, get_task, validate_delta
 
 # Status codes, identical in every response of the interface package (checked in the tests).
 STATUS_OK = 0
@@ -170,10 +170,10 @@ def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions
     task = check_task(msg.task, f"{what}.task")
     check_scene(task, msg, what)
     delta = check_delta(task, msg.delta, f"{what}.delta")
-    m = len(ROBOT_JOINTS)
+    m = len(task.robot.joints)
     names = list(msg.joint_names)
-    if names and names != list(ROBOT_JOINTS):
-        raise ValueError(f"{what}.joint_names must be the robot's joints in order {list(ROBOT_JOINTS)}, "
+    if names and names != task.joint_names:
+        raise ValueError(f"{what}.joint_names must be the robot's joints in order {task.joint_names}, "
                          f"got {short(names)}")
     values = from_f64(msg.actuator_targets)
     t_expected = task.steps if steps is None else int(steps)
@@ -185,8 +185,8 @@ def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions
     if not np.all(np.isfinite(values)):
         raise ValueError(f"{what}.actuator_targets must be finite (found NaN or Inf)")
     q0 = from_f64(msg.initial_qpos)
-    if q0.size and (q0.size != m or not np.allclose(q0, ROBOT_HOME, atol=1e-9)):
-        raise ValueError(f"{what}.initial_qpos must be empty or the home posture {list(ROBOT_HOME)}; "
+    if q0.size and (q0.size != m or not np.allclose(q0, task.home, atol=1e-9)):
+        raise ValueError(f"{what}.initial_qpos must be empty or the home posture {task.home.tolist()}; "
                          f"the simulator starts every rollout there")
     qd0 = from_f64(msg.initial_qvel)
     if qd0.size and (qd0.size != m or np.any(qd0 != 0)):

@@ -203,11 +203,11 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
 
     from ros_difftransfer.bags import read_actions
     from ros_difftransfer.nodes.convert import STATUS_NAMES, record_to_msg
-    from ros_difftransfer.tasks import ROBOT_JOINTS, get_task
+    from ros_difftransfer.tasks import get_task
 
     rec = read_actions(bag, actions_topic)
     task = get_task(rec.task)
-    names = [*ROBOT_JOINTS, task.object_joint]
+    names = [*task.joint_names, task.object_joint]
     request = Rollout.Request(actions=record_to_msg(rec), publish_joint_states=True)
     service = f"{sim.rstrip('/')}/rollout"
     topic = _sim_topic(sim, "joint_states")

@@ -23,7 +23,7 @@ from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, 
 from ros_difftransfer.result import Cost
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.solver import StepRequest
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task
+from ros_difftransfer.tasks import Task
 from ros_difftransfer.transfer_step import Sampling
 
 #: Wait between retries while another client's step runs on the transfer node.
@@ -67,7 +67,7 @@ class RosSolver:
     def __init__(self, task: Task, clients: Clients, *, learning_rate: float, eps_t: float, knots: int,
                  timeout_s: float, wait_s: float, should_stop: Callable[[], bool] | None = None) -> None:
         self.task = task
-        self.T, self.m = task.steps, len(ROBOT_JOINTS)
+        self.T, self.m = task.steps, len(task.robot.joints)
         facts = scene_facts(task.name)
         self.ctrl_low, self.ctrl_high = facts.ctrl_low, facts.ctrl_high
         self.clients = clients

@@ -44,7 +44,6 @@ from ros_difftransfer.nodes.convert import (
 from ros_difftransfer.nodes.spec import SIM
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import get_simulator
-from ros_difftransfer.tasks import ROBOT_JOINTS
 from ros_difftransfer.verify import replay
 
 PARAMETERS = {
@@ -120,7 +119,7 @@ class SimNode(Node):
         """(task, actions (B, T, m), deltas (B, 6)) of a batched request, checked before any simulator is
         built; ValueError naming the field."""
         task = check_task(request.task)
-        batch, steps, m = int(request.batch), int(request.steps), len(ROBOT_JOINTS)
+        batch, steps, m = int(request.batch), int(request.steps), len(task.robot.joints)
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
         if steps != task.steps:
@@ -175,7 +174,7 @@ class SimNode(Node):
     def publish_replay(self, task, actions: np.ndarray, delta: np.ndarray) -> int:
         """Replay in the C engine and publish one JointState per control step; returns the count."""
         rep = replay(task, actions, delta)
-        frames = joint_state_frames(rep, scene_facts(task.name).control_dt, task.object_joint)
+        frames = joint_state_frames(task, rep, scene_facts(task.name).control_dt)
         start = time.time_ns()
         for frame in frames:
             msg = self._JointState()

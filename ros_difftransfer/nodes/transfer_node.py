@@ -63,7 +63,7 @@ from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.scene import scene_facts
 from ros_difftransfer.sim import Trajectory, check_actions
 from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
-from ros_difftransfer.tasks import ROBOT_JOINTS, Task
+from ros_difftransfer.tasks import Task
 from ros_difftransfer.transfer_step import (DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step,
                                             transfer_step, transfer_step_batch)
 
@@ -93,7 +93,7 @@ class RemoteSimulator:
     def __init__(self, task: Task, pool: SimPool) -> None:
         self.task = task
         self.T = task.steps
-        self.m = len(ROBOT_JOINTS)
+        self.m = len(task.robot.joints)
         self.facts = scene_facts(task.name)  # from the C engine: no JAX compile here
         self.ctrl_low, self.ctrl_high, self.control_dt = self.facts.ctrl_low, self.facts.ctrl_high, self.facts.control_dt
         self.pool = pool
@@ -130,7 +130,7 @@ class RemoteSimulator:
 
         a = self.check_actions(actions)
         msg = ActionSequence(task=self.task.name, scene_file=self.task.scene, scene_sha256=self.facts.sha256,
-                             delta=f64(delta), control_dt=self.control_dt, joint_names=list(ROBOT_JOINTS),
+                             delta=f64(delta), control_dt=self.control_dt, joint_names=self.task.joint_names,
                              steps=self.T, actuator_targets=f64(a))
         self.calls += 1
         response = self.pool.call("rollout", [Rollout.Request(actions=msg, publish_joint_states=False)], 1)[0]
