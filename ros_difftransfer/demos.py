@@ -1,8 +1,15 @@
-"""Source demonstrations: scripted fingertip waypoints -> inverse kinematics -> PD targets.
+"""Source demonstrations: scripted fingertip waypoints or a grasp -> inverse kinematics -> PD targets.
 
-A demonstration A_source (T x m) holds the joint position targets of the arm's position
-actuators per control step. It is made in the C engine (no JAX) by damped least-squares IK on
-the fingertip, checked by replaying it, and saved as a rosbag2 MCAP bag under bags/.
+A demonstration A_source (T x m) holds the joint position targets of the robot's position
+actuators per control step. It is made in the C engine (no JAX) by damped least-squares IK,
+checked by replaying it, and saved as a rosbag2 MCAP bag under bags/.
+
+- Waypoints (the paper's tasks): fingertip positions in the object's frame, IK on the position.
+- A grasp (a gripper, the kitchen tasks; `tasks.Grasp`): a frame fixed on the handle's body,
+  swept by the object joint as the real handle moves; IK on the gripper's position and
+  orientation, each step's joints kept close to the last; the fingers open, then shut; each
+  target offset by the gravity load of its posture over the actuator's stiffness, so that the
+  position servo holds the posture it is given.
 """
 
 from __future__ import annotations
@@ -16,7 +23,9 @@ import numpy as np
 from ros_difftransfer.bags import ActionRecord, JointStateFrame, read_actions, write_demo_bag
 from ros_difftransfer.pose import object_to_world
 from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_facts, scene_info
-from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, Task, get_task
+from scipy.spatial.transform import Rotation
+
+from ros_difftransfer.tasks import Task, get_task
 from ros_difftransfer.verify import Replay, replay
 
 
@@ -33,11 +42,12 @@ def fingertip_path(task: Task, info: SceneInfo, delta: np.ndarray, home_tip: np.
 
 
 def solve_ik(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, target: np.ndarray,
-             q_init: np.ndarray, iters: int = 60, damping: float = 0.02, posture_gain: float = 0.05) -> np.ndarray:
+             q_init: np.ndarray, iters: int = 60, damping: float = 0.02, posture_gain: float = 0.05,
+             home: np.ndarray | None = None, site: str = "fingertip") -> np.ndarray:
     """Arm joints that put the fingertip at `target` (damped least squares, posture in the null space)."""
-    site = m.site("fingertip").id
+    site = m.site(site).id
     q = np.array(q_init, float)
-    home = np.asarray(ROBOT_HOME)
+    home = np.asarray(q_init if home is None else home, float)
     low, high = m.jnt_range[[m.dof_jntid[i] for i in info.arm_dof]].T
     jac = np.zeros((3, m.nv))
     for _ in range(iters):
@@ -57,21 +67,184 @@ def solve_ik(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, target: np.nd
 
 
 def make_demo(task: Task, delta: np.ndarray | None = None) -> np.ndarray:
-    """A_source (T, m) for `task` at Δs (default 0) from its scripted waypoints."""
+    """A_source (T, m) for `task` at Δs (default 0) from its scripted waypoints or grasp."""
     delta = np.zeros(6) if delta is None else np.asarray(delta, float)
+    if task.grasp is not None:
+        return grasp_demo(task, delta)
     m = load_model(task)
     info = scene_info(task, m)
     d = mujoco.MjData(m)
     d.qpos[:] = initial_qpos(task, m, info)
     mujoco.mj_kinematics(m, d)
-    home_tip = np.array(d.site("fingertip").xpos)
+    home_tip = np.array(d.site(task.robot.tip_site).xpos)
     path = fingertip_path(task, info, delta, home_tip)
-    q = np.asarray(ROBOT_HOME, float)
+    q = task.home.copy()
     actions = np.empty((task.steps, len(q)))
     for t, target in enumerate(path):
-        q = solve_ik(m, d, info, target, q)
+        q = solve_ik(m, d, info, target, q, home=task.home, site=task.robot.tip_site)
         actions[t] = q
     return actions
+
+
+# --------------------------------------------------------------------------- grasp demonstrations
+
+
+def solve_pose_ik(m: mujoco.MjModel, d: mujoco.MjData, dofs: np.ndarray, qadr: np.ndarray, site: int,
+                  position: np.ndarray, rotation: Rotation, q_init: np.ndarray, q_ref: np.ndarray,
+                  iters: int = 200, damping: float = 0.03, posture_gain: float = 0.2,
+                  rotation_weight: float = 0.5) -> tuple[np.ndarray, float]:
+    """Joints (of `dofs`) that put `site` at `position` with `rotation` (damped least squares,
+    pulled toward `q_ref` in the null space); the joints and the position error left (m).
+    `d.qpos` holds the rest of the scene's state."""
+    q = np.array(q_init, float)
+    low, high = m.jnt_range[m.dof_jntid[dofs]].T
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    err_p = np.inf
+    for _ in range(iters):
+        d.qpos[qadr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        e_p = position - d.site_xpos[site]
+        e_r = (rotation * Rotation.from_matrix(d.site_xmat[site].reshape(3, 3)).inv()).as_rotvec()
+        err = np.concatenate([e_p, rotation_weight * e_r])
+        err_p = float(np.linalg.norm(e_p))
+        if np.linalg.norm(err) < 1e-6:
+            break
+        mujoco.mj_jacSite(m, d, jp, jr, site)
+        j = np.vstack([jp[:, dofs], rotation_weight * jr[:, dofs]])
+        pinv = j.T @ np.linalg.inv(j @ j.T + damping ** 2 * np.eye(6))
+        dq = pinv @ err + (np.eye(len(q)) - pinv @ j) @ (posture_gain * (q_ref - q))
+        q = np.clip(q + dq, low + 1e-3, high - 1e-3)
+    return q, err_p
+
+
+def gravity_targets(m: mujoco.MjModel, d: mujoco.MjData, qadr: np.ndarray, dofs: np.ndarray,
+                    q: np.ndarray) -> np.ndarray:
+    """Position targets under which the servos hold posture `q` against gravity at rest: q plus
+    the gravity load over each actuator's stiffness kp (one actuator per joint, in order)."""
+    d.qpos[qadr] = q
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    return q + d.qfrc_bias[dofs] / m.actuator_gainprm[: len(q), 0]
+
+
+def grasp_frame(task: Task, m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, value: float,
+                q0: np.ndarray) -> tuple[np.ndarray, Rotation]:
+    """The gripper's target pose with the object joint at `value` (rad or m): the task's grasp
+    frame on its handle's body, turned with the handle by the grasp's `follow` fraction."""
+    g = task.grasp
+    assert g is not None
+    local = Rotation.from_matrix(np.column_stack([np.cross(g.fingers, g.approach), g.fingers, g.approach]))
+
+    def at(v: float) -> tuple[np.ndarray, Rotation]:
+        d.qpos[:] = q0
+        d.qpos[info.object_qpos] = v
+        mujoco.mj_kinematics(m, d)
+        body = m.body(g.body).id
+        rot = Rotation.from_matrix(d.xmat[body].reshape(3, 3))
+        return d.xpos[body] + rot.apply(g.position), rot * local
+
+    position, rotation = at(value)
+    if g.follow != 1.0:
+        _, start = at(float(q0[info.object_qpos]))
+        rotation = Rotation.from_rotvec(g.follow * (rotation * start.inv()).as_rotvec()) * start
+    return position, rotation
+
+
+def grasp_schedule(task: Task) -> np.ndarray:
+    """Per control step (T, 3): the object joint value the grasp frame is at, the standoff back
+    along the approach (m), and the fingers' target (m), from the grasp's phases."""
+    g = task.grasp
+    assert g is not None
+    v0 = task.from_unit(task.initial)
+    marks = [0, g.reach, g.close, g.sweep_step, task.steps]
+    keys = np.array([[v0, g.standoff, g.open], [v0, 0.0, g.open], [v0, 0.0, g.closed], [g.sweep, 0.0, g.closed],
+                     [g.sweep, 0.0, g.closed]])
+    t = np.arange(1, task.steps + 1)
+    return np.stack([np.interp(t, marks, keys[:, k]) for k in range(3)], axis=1)
+
+
+def grasp_demo(task: Task, delta: np.ndarray) -> np.ndarray:
+    """A_source (T, m) of a grasp task at Δs: pose IK along the grasp schedule, gravity-loaded."""
+    return grasp_ik(task, delta)[0]
+
+
+def grasp_ik(task: Task, delta: np.ndarray, steps: int | None = None) -> tuple[np.ndarray, float]:
+    """A grasp task's demonstration at Δs (its first `steps` control steps; all by default) and
+    the largest position error (m) its IK left."""
+    m = load_model(task)
+    info = scene_info(task, m)
+    move_base_of(m, info, delta)
+    d = mujoco.MjData(m)
+    q0 = initial_qpos(task, m, info)
+    arm, fingers = info.arm_qpos[:-2], info.arm_qpos[-2:]
+    arm_dof = info.arm_dof[:-2]
+    site = m.site(task.robot.tip_site).id
+    q = task.home.copy()
+    actions = np.empty((task.steps, len(q)))
+    worst = 0.0
+    for t, (value, standoff, finger) in enumerate(grasp_schedule(task)[:steps]):
+        position, rotation = grasp_frame(task, m, d, info, value, q0)
+        d.qpos[:] = q0
+        q_arm, err = solve_pose_ik(m, d, arm_dof, arm, site, position - rotation.apply([0.0, 0.0, standoff]), rotation,
+                                   q[:-2], q[:-2])
+        worst = max(worst, err)
+        q = np.concatenate([q_arm, [finger, finger]])
+        d.qpos[:] = q0
+        actions[t] = gravity_targets(m, d, np.concatenate([arm, fingers]), info.arm_dof, q)
+    return actions[:steps], worst
+
+
+def move_base_of(m: mujoco.MjModel, info: SceneInfo, delta: np.ndarray) -> None:
+    """Move the task's base body by Δs in the model (in place), as a replay does."""
+    from ros_difftransfer.verify import move_base
+
+    move_base(m, info.base_body, info.base_pos0, info.base_quat0, np.asarray(delta, float))
+
+
+def ready_posture(task: Task, candidates: int = 60, seed: int = 0, margin: float = 0.3) -> tuple[np.ndarray, float]:
+    """A start posture for a grasp task: the gripper `standoff` back from its grasp at Δs = 0, in
+    the arm configuration (of IK solutions from `candidates` seeded random starts) that moves
+    its joints least along the sweep while keeping `margin` rad from every joint limit (room to
+    reach a moved object); and that travel (rad, summed over 15 points of the sweep).
+
+    What its task file's `home` holds: `difftransfer demos --task T --ready-posture` prints it."""
+    g = task.grasp
+    if g is None:
+        raise ValueError(f"task {task.name} has no grasp")
+    m = load_model(task)
+    info = scene_info(task, m)
+    d = mujoco.MjData(m)
+    q0 = initial_qpos(task, m, info)
+    arm, arm_dof = info.arm_qpos[:-2], info.arm_dof[:-2]
+    site = m.site(task.robot.tip_site).id
+    low, high = m.jnt_range[m.dof_jntid[arm_dof]].T
+    rng = np.random.default_rng(seed)
+    sweep = np.linspace(task.from_unit(task.initial), g.sweep, 15)
+    best: tuple[float, np.ndarray] | None = None
+    for k in range(candidates):
+        start = task.home[:-2] if k == 0 else rng.uniform(0.9 * low, 0.9 * high)
+        q = start
+        travel, worst = 0.0, 0.0
+        for i, value in enumerate(sweep):
+            position, rotation = grasp_frame(task, m, d, info, value, q0)
+            d.qpos[:] = q0
+            q_new, err = solve_pose_ik(m, d, arm_dof, arm, site, position, rotation, q, q,
+                                       iters=400 if i == 0 else 300, posture_gain=0.0 if i == 0 else 0.2)
+            travel += 0.0 if i == 0 else float(np.abs(q_new - q).max())
+            near = float(np.min(np.minimum(q_new - low, high - q_new)))
+            worst, q = max(worst, err, 1.0 if near < margin else 0.0), q_new
+            if i == 0:
+                grasp = q
+        if worst < 3e-3 and (best is None or travel < best[0]):
+            best = (travel, grasp)
+    if best is None:
+        raise RuntimeError(f"{task.name}: no arm configuration reaches the grasp along the whole sweep")
+    position, rotation = grasp_frame(task, m, d, info, task.from_unit(task.initial), q0)
+    d.qpos[:] = q0
+    q_ready, _ = solve_pose_ik(m, d, arm_dof, arm, site, position - rotation.apply([0.0, 0.0, g.standoff]), rotation,
+                               best[1], best[1], iters=400)
+    return np.concatenate([q_ready, [g.open, g.open]]), best[0]
 
 
 def action_record(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> ActionRecord:
@@ -84,20 +257,21 @@ def action_record(task: Task, actions: np.ndarray, delta: np.ndarray, robot_q0: 
         scene_sha256=facts.sha256,
         delta=np.asarray(delta, float),
         control_dt=facts.control_dt,
-        joint_names=list(ROBOT_JOINTS),
+        joint_names=task.joint_names,
         actuator_targets=np.asarray(actions, float),
-        initial_qpos=np.asarray(ROBOT_HOME if robot_q0 is None else robot_q0, float),
-        initial_qvel=np.zeros(len(ROBOT_JOINTS)),
+        initial_qpos=np.asarray(task.home if robot_q0 is None else robot_q0, float),
+        initial_qvel=np.zeros(len(task.robot.joints)),
     )
 
 
-def joint_state_frames(rep: Replay, control_dt: float, object_joint: str | None = None) -> list[JointStateFrame]:
+def joint_state_frames(task: Task, rep: Replay, control_dt: float) -> list[JointStateFrame]:
     """The JointState stream of a replay, one frame per control step (robot, then object joint)."""
-    names = list(ROBOT_JOINTS) + ([object_joint] if object_joint else [])
+    object_joint = task.object_joint
+    names = task.joint_names + [object_joint]
     frames = []
     for t in range(len(rep.object_joint)):
-        pos = np.append(rep.robot_qpos[t], rep.object_joint[t]) if object_joint else rep.robot_qpos[t]
-        vel = np.append(rep.robot_qvel[t], np.nan) if object_joint else rep.robot_qvel[t]
+        pos = np.append(rep.robot_qpos[t], rep.object_joint[t])
+        vel = np.append(rep.robot_qvel[t], np.nan)
         frames.append(JointStateFrame(t=(t + 1) * control_dt, names=names, position=pos, velocity=vel))
     return frames
 
@@ -109,7 +283,7 @@ def save_demo(task: Task, actions: np.ndarray, path: Path | None = None, *, forc
         shutil.rmtree(path)
     record = action_record(task, actions, np.zeros(6))
     rep = replay(task, actions, np.zeros(6))
-    return write_demo_bag(path, record, joint_state_frames(rep, record.control_dt, task.object_joint))
+    return write_demo_bag(path, record, joint_state_frames(task, rep, record.control_dt))
 
 
 def load_source(task: Task, bag: Path | str | None = None) -> ActionRecord:
@@ -129,7 +303,8 @@ def load_source(task: Task, bag: Path | str | None = None) -> ActionRecord:
 
 
 def generate_demos(names: list[str], *, force: bool = False) -> list[tuple[str, float, bool, Path]]:
-    """Make, verify (C engine) and save the source demonstration of each task."""
+    """Make, verify (C engine; for a task with a benchmark, also by the benchmark's own judge)
+    and save the source demonstration of each task."""
     out = []
     for name in names:
         task = get_task(name)
@@ -138,5 +313,12 @@ def generate_demos(names: list[str], *, force: bool = False) -> list[tuple[str, 
         if not rep.success:
             raise RuntimeError(f"the scripted demonstration of {name} fails (d = {rep.distance:.3g} {task.unit}); "
                                "its waypoints no longer fit the scene")
+        if task.benchmark is not None:
+            from ros_difftransfer.kitchen import judge
+
+            verdict = judge(task, actions, np.zeros(6), scene_facts(name).control_dt)
+            if not verdict.success:
+                raise RuntimeError(f"the scripted demonstration of {name} fails the benchmark's own check "
+                                   f"({verdict.element}: distance {verdict.distance:.3g} >= {verdict.threshold})")
         out.append((name, rep.distance, rep.success, save_demo(task, actions, force=force)))
     return out

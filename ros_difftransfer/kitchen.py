@@ -1,0 +1,318 @@
+"""Franka Kitchen (gymnasium-robotics' D4RL kitchen) as the scene of a task, and its own judge.
+
+The benchmark's model, `kitchen_env_model.xml`, is read from the installed package (nothing is
+copied into this repository) and changed in these ways only, to make a scene MJX simulates and
+differentiates (`build_spec`):
+
+- The element joints the task does not name are removed (those elements, the kettle among
+  them, stay where they are, fixed), and with them the equality constraints that couple them.
+- Every geom stops colliding; the only contacts are explicit pairs between the gripper's
+  finger pads (their capsules and boxes) and the collision geoms of the task's `contact`
+  bodies, with the contact parameters MuJoCo would mix for that pair of geoms in the benchmark
+  (condim, friction, solref, solimp, margin). The arm's links, the counters and the walls are
+  visual. Where MJX has no collision function for a pair (box-cylinder) or its gradient is NaN
+  (capsule-cylinder), a cylinder of the element becomes a capsule of its radius and half-length
+  (a long handle bar), or a box inscribed in it (a flat knob disc).
+- The physics step and the solver's iterations are the task's (`KitchenScene`): MJX runs that
+  many one-iteration Newton passes per step, each warm-started from the last (differentiable,
+  where MJX's own iteration loop is not), and the C engine the same number of iterations.
+- For simulation, every geom that collides with nothing and every body that neither holds a
+  kept joint nor carries the base or the robot is removed, with each body's inertia frozen
+  first, so the dynamics are those of the full scene (`visual=True` keeps them for drawing).
+
+The benchmark's judge (`judge`) replays actions in the *unmodified* model (its full collision
+set, its 2 ms step, 100 solver iterations; the task's base body moved by Δs) and applies the
+benchmark's own rule, read from the package: an element is done when its joint state is within
+`BONUS_THRESH` of `OBS_ELEMENT_GOALS[element]`. No JAX, no ROS.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import functools
+import importlib.util
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ros_difftransfer.pose import base_pose
+from ros_difftransfer.tasks import Task
+
+PACKAGE = "gymnasium_robotics"
+MODEL = Path("envs", "assets", "kitchen_franka", "kitchen_assets", "kitchen_env_model.xml")
+FINGER_BODIES = ("panda0_leftfinger", "panda0_rightfinger")
+#: The collision meshes of the hand and the wrist (both on panda0_link7), which the scene gives
+#: as their oriented bounding boxes.
+HAND_MESHES = ("hand_col", "link7_col")
+_PAD_TYPES = (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX)
+
+
+def model_path() -> Path:
+    """The installed benchmark's `kitchen_env_model.xml` (found without importing gymnasium)."""
+    spec = importlib.util.find_spec(PACKAGE)
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(f"Franka Kitchen's assets need the {PACKAGE} package: pip install gymnasium-robotics==1.4.2")
+    path = Path(next(iter(spec.submodule_search_locations))) / MODEL
+    if not path.is_file():
+        raise FileNotFoundError(f"{PACKAGE} is installed but has no {MODEL}")
+    return path
+
+
+def _collides(g: mujoco.MjsGeom) -> bool:
+    return bool(g.contype or g.conaffinity)
+
+
+def _primitive(g: mujoco.MjsGeom) -> None:
+    """A cylinder as MJX can collide and differentiate it: a capsule of its radius and
+    half-length when it is long (a handle bar), else the box inscribed in it (a flat disc)."""
+    if g.type != mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return
+    radius, half = float(g.size[0]), float(g.size[1])
+    if half >= radius:
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    else:
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = [radius / np.sqrt(2), radius / np.sqrt(2), half]
+
+
+def _hand_boxes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
+    """The hand's and the wrist's collision meshes as their oriented bounding boxes, which MJX
+    collides cheaply (one mesh pair cost more than the rest of a rollout here), named after the
+    meshes."""
+    m = spec.compile()
+    boxes = []
+    for name in HAND_MESHES:
+        mesh = m.mesh(name).id
+        gid = next(g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_dataid[g] == mesh)
+        geom = next(g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname == name)
+        geom.name, geom.type, geom.meshname = name, mujoco.mjtGeom.mjGEOM_BOX, ""
+        geom.size, geom.pos, geom.quat = m.geom_size[gid].copy(), m.geom_pos[gid].copy(), m.geom_quat[gid].copy()
+        boxes.append(geom)
+    return boxes
+
+
+def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
+    """An explicit contact pair with the parameters MuJoCo mixes for two colliding geoms."""
+    p = spec.add_pair(geomname1=g1.name, geomname2=g2.name)
+    p.condim = max(g1.condim, g2.condim)
+    f = np.maximum(g1.friction, g2.friction)
+    p.friction = [f[0], f[0], f[1], f[2], f[2]]
+    p.margin, p.gap = max(g1.margin, g2.margin), max(g1.gap, g2.gap)
+    if mujoco.mjtGeom.mjGEOM_MESH in (g1.type, g2.type):  # MJX has no margin for meshes
+        p.margin = p.gap = 0.0
+    w1, w2 = g1.solmix, g2.solmix
+    mix = 0.5 if w1 + w2 <= 0 else w1 / (w1 + w2)
+    p.solref = mix * np.asarray(g1.solref) + (1 - mix) * np.asarray(g2.solref)
+    p.solimp = mix * np.asarray(g1.solimp) + (1 - mix) * np.asarray(g2.solimp)
+
+
+def _keep_bodies(spec: mujoco.MjSpec, task: Task) -> set[str]:
+    """Bodies the simulation needs: those holding the robot's or a kept joint, the base, their
+    subtrees and their ancestors."""
+    anchors = {spec.joint(j).parent.name for j in (*task.robot.joints, *task.kitchen.joints)}  # type: ignore[union-attr]
+    anchors.add(task.base_body)
+
+    def chain(b: mujoco.MjsBody) -> list[str]:
+        names = []
+        while b.name != "world":
+            names.append(b.name)
+            b = b.parent
+        return names
+
+    keep: set[str] = set()
+    for body in spec.bodies:
+        names = chain(body)
+        if anchors & set(names):
+            keep.update(names)
+    return keep
+
+
+def build_spec(task: Task, visual: bool = False) -> mujoco.MjSpec:
+    """The task's scene made from the benchmark's model (see the module's docstring); with
+    `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits)."""
+    scene = task.kitchen
+    if scene is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    spec = mujoco.MjSpec.from_file(str(model_path()))
+    for k, b in enumerate(spec.bodies):
+        if not b.name:
+            b.name = f"_body{k}"
+    _freeze_inertia(spec)
+    keep_joints = set(task.robot.joints) | set(scene.joints)
+    unknown = keep_joints - {j.name for j in spec.joints}
+    if unknown:
+        raise ValueError(f"{task.name}: the kitchen has no joints {', '.join(sorted(unknown))}")
+    for e in list(spec.equalities):
+        spec.delete(e)
+    for j in list(spec.joints):
+        if j.name not in keep_joints:
+            spec.delete(j)
+    for key in list(spec.keys):
+        spec.delete(key)
+    contact = set(scene.contact)
+    hand = _hand_boxes(spec)
+    pads, parts = list(hand), []
+    count = dict.fromkeys(FINGER_BODIES, 0)
+    for i, g in enumerate(spec.geoms):
+        body = g.parent.name
+        if g.name not in HAND_MESHES and _collides(g) and (body in FINGER_BODIES or body in contact):
+            g.name = g.name or f"{body}_col{i}"
+            if body in FINGER_BODIES:
+                if g.type in _PAD_TYPES and (not scene.pads or count[body] in scene.pads):
+                    pads.append(g)
+                count[body] += 1
+            elif body in contact:
+                _primitive(g)
+                parts.append(g)
+        g.contype, g.conaffinity = 0, 0
+    missing = contact - {g.parent.name for g in parts}
+    if missing:
+        raise ValueError(f"{task.name}: bodies {', '.join(sorted(missing))} have no collision geoms to touch")
+    for pad in pads:
+        for part in parts:
+            _pair(spec, pad, part)
+    spec.option.timestep = scene.timestep
+    spec.option.iterations = scene.iterations
+    if not visual:
+        _strip(spec, task)
+    return spec
+
+
+def _freeze_inertia(spec: mujoco.MjSpec) -> None:
+    """Each body's mass and inertia as the benchmark's model computes them from its geoms, made
+    explicit, so that changing or removing geoms leaves the dynamics as they were."""
+    m = spec.compile()
+    for b in spec.bodies:
+        if b.name == "world":
+            continue
+        i = m.body(b.name).id
+        b.explicitinertial = True
+        b.mass, b.ipos, b.iquat, b.inertia = (float(m.body_mass[i]), m.body_ipos[i].copy(), m.body_iquat[i].copy(),
+                                              m.body_inertia[i].copy())
+
+
+def _strip(spec: mujoco.MjSpec, task: Task) -> None:
+    """Remove what the simulation never touches (each body's inertia is already explicit)."""
+    paired = {name for p in spec.pairs for name in (p.geomname1, p.geomname2)}
+    for g in list(spec.geoms):
+        if g.name not in paired:
+            spec.delete(g)
+    keep = _keep_bodies(spec, task) | {"world"}
+    for b in [b for b in spec.bodies if b.name not in keep and b.parent.name in keep]:
+        spec.delete(b)
+    used = {g.meshname for g in spec.geoms}
+    for mesh in [mesh for mesh in spec.meshes if mesh.name not in used]:
+        spec.delete(mesh)
+
+
+# --------------------------------------------------------------------------- the benchmark's judge
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The benchmark's judgement of a replay: the element's joint state at the end, its distance
+    to the benchmark's goal, and whether that is below the benchmark's threshold."""
+
+    element: str
+    state: np.ndarray
+    goal: np.ndarray
+    distance: float
+    success: bool
+    threshold: float
+
+
+@functools.lru_cache(maxsize=1)
+def benchmark_rule() -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], float]:
+    """OBS_ELEMENT_INDICES, OBS_ELEMENT_GOALS and BONUS_THRESH, from the installed package (its
+    import prints a notice on stdout, which is a CLI's JSON: it is kept off it)."""
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        from gymnasium_robotics.envs.franka_kitchen import kitchen_env
+
+    return (dict(kitchen_env.OBS_ELEMENT_INDICES), dict(kitchen_env.OBS_ELEMENT_GOALS), float(kitchen_env.BONUS_THRESH))
+
+
+@functools.lru_cache(maxsize=1)
+def _benchmark_model() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(model_path()))
+
+
+def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
+    """The benchmark's unmodified model with the task's base body moved by Δs."""
+    m = copy.copy(_benchmark_model())
+    b = m.body(task.base_body).id
+    m.body_pos[b], m.body_quat[b] = base_pose(np.array(m.body_pos[b]), np.array(m.body_quat[b]), np.asarray(delta, float))
+    return m
+
+
+def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
+          robot_q0: np.ndarray | None = None) -> Verdict:
+    """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
+    (a whole number of its physics steps), and judge the end by the benchmark's rule."""
+    if task.benchmark is None:
+        raise ValueError(f"task {task.name} has no benchmark check")
+    indices, goals, threshold = benchmark_rule()
+    if task.benchmark not in goals:
+        raise ValueError(f"{task.name}: the benchmark has no element {task.benchmark!r} (its elements: "
+                         f"{', '.join(goals)})")
+    m = benchmark_model(task, delta)
+    substeps = control_dt / m.opt.timestep
+    if abs(substeps - round(substeps)) > 1e-6 or round(substeps) < 1:
+        raise ValueError(f"{task.name}: the control step {control_dt} s is not a whole number of the benchmark's "
+                         f"{m.opt.timestep} s steps")
+    d = mujoco.MjData(m)
+    arm = [m.joint(j).qposadr[0] for j in task.robot.joints]
+    d.qpos[arm] = task.home if robot_q0 is None else robot_q0
+    actions = np.asarray(actions, float)
+    d.ctrl[:] = actions[0]
+    mujoco.mj_forward(m, d)
+    for a in actions:
+        d.ctrl[:] = a
+        mujoco.mj_step(m, d, nstep=int(round(substeps)))
+    state = np.array(d.qpos[indices[task.benchmark]])
+    goal = np.asarray(goals[task.benchmark], float)
+    distance = float(np.linalg.norm(state - goal))
+    return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold)
+
+
+# --------------------------------------------------------------------------- bounds by reachability
+
+
+def reach_problem(task: Task, delta: np.ndarray) -> str:
+    """Why the robot cannot reach the task's handle at Δs ('' when it can): its start posture
+    must touch nothing in the benchmark's full model, and the demonstration's IK must put the
+    gripper within 3 mm of its grasp schedule until the fingers have closed on the handle
+    (`demos.grasp_ik`). Whether the rest of the motion can be done is the transfer's question."""
+    from ros_difftransfer.demos import grasp_ik
+
+    m = benchmark_model(task, delta)
+    d = mujoco.MjData(m)
+    d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = task.home
+    mujoco.mj_forward(m, d)
+    robot = {b for b in range(m.nbody) if m.body(b).name.startswith("panda0_")}
+    for c in d.contact[: d.ncon]:
+        bodies = {int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])}
+        if bodies & robot and c.dist < 0:
+            names = sorted(m.body(b).name for b in bodies)
+            return f"the start posture touches {names[0]} and {names[1]}"
+    _, err = grasp_ik(task, delta, task.grasp.close if task.grasp else None)
+    return f"the gripper misses the handle by {1000 * err:.0f} mm" if err > 3e-3 else ""
+
+
+def corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The 64 corners (64, 6) of a box of Δs."""
+    return np.array([[high[k] if (i >> k) & 1 else low[k] for k in range(6)] for i in range(64)])
+
+
+def reach_bounds(task: Task, half: np.ndarray, factors: tuple[float, ...] = (1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2)) -> float:
+    """The largest of `factors` f for which the robot can do the grasp (`reach_problem`) at every
+    corner of the box ±f·half (and Δs = 0): how the kitchen tasks' bounds were chosen. 0 if none."""
+    if reach_problem(task, np.zeros(6)):
+        return 0.0
+    for f in factors:
+        if not any(reach_problem(task, c) for c in corners(-f * half, f * half)):
+            return f
+    return 0.0
