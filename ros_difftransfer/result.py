@@ -143,6 +143,9 @@ class RunResult:
     cost: Cost = field(default_factory=Cost)
     iterations_offline: int = 0  # N spent before the run and shared by many (MAML's meta-training)
     resumed: int = 0  # attempts carried over from a checkpoint (a run that went on after its peer died)
+    benchmark: str = ""  # the benchmark's element that also judged the final actions ("": no such judge)
+    benchmark_success: bool = False  # that judge's verdict (kitchen.judge: the unmodified model, its own rule)
+    benchmark_distance: float = math.nan
 
     @classmethod
     def of_hops(cls, *, method: str, seed: int, delta_target: np.ndarray, success: bool, reason: str,
@@ -171,7 +174,8 @@ class RunResult:
             wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True),
             forward_steps=self.cost.forward_steps, backward_steps=self.cost.backward_steps,
             gradient_evals=self.cost.gradient_evals, batched_calls=self.cost.batched_calls, sim_s=self.cost.sim_s,
-            iterations_offline=self.iterations_offline, resumed=self.resumed)
+            iterations_offline=self.iterations_offline, resumed=self.resumed, benchmark=self.benchmark,
+            benchmark_success=self.benchmark_success, benchmark_distance=self.benchmark_distance)
 
     def to_json(self) -> dict[str, Any]:
         """The CLI's JSON object (see :func:`run_json`)."""
@@ -200,6 +204,9 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
         "reason": summary.reason,
         "iterations_offline": summary.iterations_offline,
         "resumed": summary.resumed,
+        "benchmark": summary.benchmark or None,
+        "benchmark_success": summary.benchmark_success if summary.benchmark else None,
+        "benchmark_distance": summary.benchmark_distance if summary.benchmark else None,
         "cost": {"forward_steps": summary.forward_steps, "backward_steps": summary.backward_steps,
                  "rollouts": summary.rollouts, "gradient_evals": summary.gradient_evals,
                  "batched_calls": summary.batched_calls, "sim_s": round(summary.sim_s, 3)},

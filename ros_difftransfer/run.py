@@ -222,11 +222,24 @@ def run_transfer(
     _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
     result = dataclasses.replace(res, task=spec.name, method=method, seed=seed, success=bool(res.success and rep.success),
                                  distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),
-                                 distance_unit=spec.unit, wall_s=time.perf_counter() - t0, replay=rep, cost=cost,
-                                 rollouts=cost.rollouts)
+                                 distance_unit=spec.unit, replay=rep, cost=cost, rollouts=cost.rollouts,
+                                 **benchmark_verdict(spec, res.actions, target))
+    result.wall_s = time.perf_counter() - t0
     if write_bag:
         result.bag = save_result_bag(result, source, out_dir, bag_tag)
     return result
+
+
+def benchmark_verdict(task: Task, actions: np.ndarray, delta: np.ndarray) -> dict[str, Any]:
+    """The RunResult fields of the benchmark's own judgement of `actions` at Δs (none for a task
+    without a benchmark): a replay in its unmodified model, judged by its rule (`kitchen.judge`)."""
+    if task.benchmark is None:
+        return {}
+    from ros_difftransfer.kitchen import judge
+    from ros_difftransfer.scene import scene_facts
+
+    verdict = judge(task, actions, delta, scene_facts(task.name).control_dt)
+    return {"benchmark": verdict.element, "benchmark_success": verdict.success, "benchmark_distance": verdict.distance}
 
 
 def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None,
@@ -239,7 +252,7 @@ def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path
     path = Path(out_dir or RESULTS_DIR) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     actions = action_record(spec, result.actions, result.delta_target)
-    frames = joint_state_frames(result.replay, actions.control_dt, spec.object_joint) if result.replay else []
+    frames = joint_state_frames(spec, result.replay, actions.control_dt) if result.replay else []
     shapes, scene = replay_scene(spec, result.replay, result.delta_target) if result.replay else ([], [])
     return write_result_bag(path, actions=actions, source=source, hops=result.hops, summary=result.summary(),
                             joint_states=frames, method=result.method, delta_target=result.delta_target,

@@ -46,7 +46,19 @@ def test_the_summary_holds_every_field_of_the_json() -> None:
     assert [h["hop"] for h in out["path"]] == [0, 1] and out["path"][1]["delta"] == list(TARGET / 2)
     assert set(out) == {"task", "method", "seed", "delta_target", "success", "iterations", "subtasks", "rejected",
                         "rollouts", "distance", "distance_mjx", "distance_unit", "wall_s", "reason", "bag", "path",
-                        "params", "cost", "iterations_offline", "resumed"}
+                        "params", "cost", "iterations_offline", "resumed", "benchmark", "benchmark_success",
+                        "benchmark_distance"}
+    assert (out["benchmark"], out["benchmark_success"], out["benchmark_distance"]) == (None, None, None)  # no judge
+
+
+def test_a_benchmark_verdict_goes_into_the_summary_and_the_json() -> None:
+    import dataclasses
+
+    r = dataclasses.replace(judged(), benchmark="microwave", benchmark_success=True, benchmark_distance=0.125)
+    s = r.summary()
+    assert (s.benchmark, s.benchmark_success, s.benchmark_distance) == ("microwave", True, 0.125)
+    out = r.to_json()
+    assert (out["benchmark"], out["benchmark_success"], out["benchmark_distance"]) == ("microwave", True, 0.125)
 
 
 def test_the_json_of_a_result_bag_is_the_runs(tmp_path: Path) -> None:

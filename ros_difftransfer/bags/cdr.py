@@ -27,6 +27,8 @@ from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STAT
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
 MSG_PACKAGE = "difftransfer_interfaces"
+#: TransferSummary as it was before its benchmark fields, to read the bags recorded then.
+LEGACY_SUMMARY = f"{MSG_PACKAGE}/msg/TransferSummaryNoBenchmark"
 
 _MSGTYPE_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/(msg|srv|action)/[A-Za-z][A-Za-z0-9_]*$")
 
@@ -52,6 +54,10 @@ def typestore() -> Typestore:
             types.update(get_types_from_msg(msg_file.read_text(encoding="utf-8"), name))
         except Exception as exc:  # rosbags' parser raises several error types
             raise BagError(f"{msg_file}: cannot parse the message definition: {exc}") from exc
+    legacy = (MSG_DIR / "TransferSummary.msg")
+    if legacy.is_file():  # summaries recorded before the benchmark fields: decoded by `deserialize`
+        text = "\n".join(line for line in legacy.read_text(encoding="utf-8").splitlines() if "benchmark" not in line)
+        types.update(get_types_from_msg(text, LEGACY_SUMMARY))
     try:
         store.register(types)
     except Exception as exc:
@@ -240,14 +246,21 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
 
 
 def deserialize(raw_cdr: bytes, msgtype: str) -> Any:
-    """The rosbags message object of ``msgtype`` in ``raw_cdr`` (raises what rosbags raises)."""
-    return store_for(msgtype).deserialize_cdr(raw_cdr, msgtype)
+    """The rosbags message object of ``msgtype`` in ``raw_cdr`` (raises what rosbags raises); a
+    TransferSummary recorded before its benchmark fields is read by its older definition."""
+    store = store_for(msgtype)
+    try:
+        return store.deserialize_cdr(raw_cdr, msgtype)
+    except Exception:
+        if msgtype != TYPE_TRANSFER_SUMMARY:
+            raise
+        return store.deserialize_cdr(raw_cdr, LEGACY_SUMMARY)
 
 
 def decode_record(msgtype: str, raw_cdr: bytes) -> Any:
     """Inverse of :func:`encode_record` (a TransferPath decodes to its list of hops)."""
     try:
-        msg = typestore().deserialize_cdr(raw_cdr, msgtype)
+        msg = deserialize(raw_cdr, msgtype)
         return record_from_msg(msg, msgtype)
     except BagError:
         raise

@@ -49,7 +49,8 @@ def as_f64(value: Any, name: str, shape: tuple[int | None, ...] | None = None) -
 
 
 class _ArrayEq:
-    """Field-wise equality that compares numpy arrays by value (dataclass eq cannot)."""
+    """Field-wise equality that compares numpy arrays by value (dataclass eq cannot), a NaN
+    equal to a NaN (a record's "not measured")."""
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
@@ -59,7 +60,7 @@ class _ArrayEq:
             if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
                 if not np.array_equal(np.asarray(a), np.asarray(b)):
                     return False
-            elif a != b:
+            elif a != b and not (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)):
                 return False
         return True
 
@@ -158,9 +159,14 @@ class SummaryRecord(_ArrayEq):
     sim_s: float = 0.0
     iterations_offline: int = 0
     resumed: int = 0
+    benchmark: str = ""  # the benchmark's element that also judged the run ("" when the task has no such judge)
+    benchmark_success: bool = False
+    benchmark_distance: float = math.nan
 
     def __post_init__(self) -> None:
         self.resumed = int(self.resumed)
+        self.benchmark, self.benchmark_success = str(self.benchmark), bool(self.benchmark_success)
+        self.benchmark_distance = float(self.benchmark_distance)
         self.forward_steps, self.backward_steps = int(self.forward_steps), int(self.backward_steps)
         self.gradient_evals, self.batched_calls = int(self.gradient_evals), int(self.batched_calls)
         self.sim_s, self.iterations_offline = float(self.sim_s), int(self.iterations_offline)
@@ -270,5 +276,6 @@ FieldRecord = TypeVar("FieldRecord", HopRecord, SummaryRecord)
 
 
 def record_from_fields(cls: type[FieldRecord], msg: Any) -> FieldRecord:
-    """A hop or summary record from a message object with its fields (rosbags' or rclpy's)."""
-    return cls(**{f.name: getattr(msg, f.name) for f in fields(cls)})
+    """A hop or summary record from a message object with its fields (rosbags' or rclpy's); a
+    field the message lacks (a summary recorded before the benchmark fields) keeps its default."""
+    return cls(**{f.name: getattr(msg, f.name) for f in fields(cls) if hasattr(msg, f.name)})

@@ -22,3 +22,6 @@ uint32 batched_calls        # calls into the simulator (a batch of B counts once
 float64 sim_s               # seconds spent inside those calls
 uint32 iterations_offline   # N spent before the run and shared by many runs (MAML's meta-training)
 uint32 resumed              # attempts carried over from a checkpoint (the run went on after a peer died)
+string benchmark            # the benchmark's element that also judged the run ("": the task has no such judge)
+bool benchmark_success      # the benchmark's own success rule on a replay in its unmodified model
+float64 benchmark_distance  # that replay's distance to the benchmark's goal (NaN without a judge)
