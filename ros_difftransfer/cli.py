@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ros_difftransfer.tasks import DEG, TASK_NAMES
+from ros_difftransfer.tasks import DEG, KITCHEN_TASKS, TASK_NAMES
 
 
 #: The plot that `plot BAG` makes (`plot bag BAG`); other plots are other words after `plot`.
@@ -370,6 +370,22 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tasks(args: argparse.Namespace) -> int:
+    from ros_difftransfer.tasks import TASKS, describe
+
+    for task in TASKS.values():
+        row = describe(task)
+        if args.json:
+            print(json.dumps(row))
+        else:
+            judge = f", judged also by {row['benchmark']['suite']}'s '{row['benchmark']['element']}'" \
+                if row["benchmark"] else ""
+            print(f"{task.name:22s} {task.description}\n{'':22s} robot {task.robot.name}, "
+                  f"{len(task.robot.joints)} actuators, T = {task.steps} x {row['control_dt']:g} s{judge}; bounds "
+                  + " ".join(f"{k} [{lo:.3g}, {hi:.3g}]" for k, (lo, hi) in row["bounds"].items()))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from ros_difftransfer import benchmark
 
@@ -389,6 +405,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                     seeds=args.seeds, limit=args.limit, render_only=args.render_only)
         print(f"wrote {page}")
         return 0
+    if args.what == "physics":
+        from ros_difftransfer import physics_bench
+
+        return physics_bench.main(names or list(KITCHEN_TASKS), args.out)
     if args.what == "scale":
         from ros_difftransfer.scale_bench import PARTS, bench_scale
 
@@ -469,6 +489,11 @@ def build_parser() -> argparse.ArgumentParser:
     _task_files_option(s)
     s.set_defaults(fn=cmd_verify)
 
+    s = sub.add_parser("tasks", help="list the tasks: description, bounds, whether a benchmark judges them")
+    s.add_argument("--json", action="store_true", help="one JSON object a line per task")
+    _task_files_option(s, "also list the task in this YAML file")
+    s.set_defaults(fn=cmd_tasks)
+
     s = sub.add_parser("demos", help="regenerate the source demonstrations under bags/")
     s.add_argument("--task", action="append", choices=TASK_NAMES)
     s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
@@ -517,9 +542,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "paper", "scale"),
+    s.add_argument("what", choices=("core", "nodes", "paper", "physics", "scale"),
                    help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol; "
-                        "scale: batching (gradient batches, whole transfers, targets per minute)")
+                        "physics: MJX against C, gradients against finite differences, ms per rollout "
+                        "(default: the kitchen tasks); scale: batching (gradient batches, whole transfers, "
+                        "targets per minute)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
     s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale: one; default: the default)")

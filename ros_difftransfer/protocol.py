@@ -1,8 +1,8 @@
 """The paper's experiments on held-out targets: ``difftransfer bench paper``.
 
 For each task a fixed, seeded set of `N_TARGETS` targets drawn uniformly over the task's bounds
-in (x, y, yaw) — RLBench's variations, z, roll and pitch held at 0 — plus the task's default
-hard target. Every registered method runs on every target (`SEEDS` seeds for the stochastic
+in the dimensions it varies (the paper's tasks: x, y, yaw — RLBench's variations, z, roll and
+pitch held at 0; the kitchen tasks: all six) plus the task's default hard target. Every registered method runs on every target (`SEEDS` seeds for the stochastic
 ones, one for the deterministic), is judged by the C-engine replay (``run.run_transfer``), and
 is appended as one JSON line to a results file that is committed; a run already in the file is
 not run again, so an interrupted protocol resumes where it stopped. ``ros_difftransfer.report``
@@ -213,9 +213,11 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
                 fh.write(json.dumps(r) + "\n")
                 fh.flush()
                 made += 1
+                bench = "" if r.get("benchmark") is None else \
+                    f"  benchmark {'ok' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})"
                 say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
                     f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
-                    f"{r['distance_unit']}  {r['wall_s']:.1f} s")
+                    f"{r['distance_unit']}  {r['wall_s']:.1f} s{bench}")
     if failed:
         say(f"{failed} runs could not run and are not in {out}; see the NOT RUN lines above")
     return made

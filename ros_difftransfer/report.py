@@ -20,6 +20,8 @@ Run = dict[str, Any]
 TASK_ORDER = ("close_grill", "change_clock", "open_door", "open_drawer")
 TASK_LABEL = {"close_grill": "Close Grill", "change_clock": "Change Clock", "open_door": "Open Door",
               "open_drawer": "Open Drawer"}
+KITCHEN_ORDER = ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob")
+KITCHEN_METHODS = ("diff-transfer", "diff-transfer-paper", "direct", "dmp", "cem", "mppi")
 LABEL = {"diff-transfer": "Diff-Transfer (default)", "diff-transfer-paper": "Diff-Transfer (paper's Alg. 2)",
          "lambda0": "λ_t = 0", "linear": "Linear Interpolation", "direct": "Direct Transfer", "maml": "MAML",
          "dmp": "DMP", "cem": "CEM", "mppi": "MPPI"}
@@ -284,6 +286,28 @@ def machines(runs: Runs) -> list[str]:
     return lines
 
 
+def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
+    """Per Franka Kitchen task and method: the runs, how many each judge passed (the project's C
+    replay of its own scene; the benchmark's rule on its unmodified model), both, where they
+    disagree, and N̄ and wall time over the runs both passed. Empty without kitchen runs."""
+    head = ["task", "method", "runs", "own judge", "benchmark's judge", "both", "own ✓ benchmark ×",
+            "own × benchmark ✓", "N̄ (both ✓)", "wall s (both ✓)"]
+    rows = []
+    for task in KITCHEN_ORDER:
+        for m in methods:
+            rs = [r for r in runs.all if r["task"] == task and r["method"] == m]
+            if not rs:
+                continue
+            bench = [bool(r.get("benchmark_success")) for r in rs]
+            own = [bool(r["success"]) for r in rs]
+            both = [r for r, a, b in zip(rs, own, bench) if a and b]
+            rows.append([task, LABEL.get(m, m), str(len(rs)), f"{sum(own)}", f"{sum(bench)}", f"{len(both)}",
+                         f"{sum(a and not b for a, b in zip(own, bench))}",
+                         f"{sum(b and not a for a, b in zip(own, bench))}",
+                         _mean([r["iterations"] for r in both]), _mean([r["wall_s"] for r in both])])
+    return _table(head, rows) if rows else []
+
+
 def summary_table(runs: Runs, methods: Sequence[str], n_targets: int, seeds: int) -> list[str]:
     """Successes / runs per method and task, and how many of the protocol's planned runs ran
     (a method's planned runs: (n_targets + 1) targets x seeds, one seed if deterministic)."""
@@ -346,11 +370,25 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         "## Every target: successes / runs (N̄ over successes)",
         "",
         *target_table(r, every),
+        *kitchen_section(r),
         "## Where these numbers come from",
         "",
         *machines(r),
     ]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def kitchen_section(r: Runs) -> list[str]:
+    """The Franka Kitchen part of the page (nothing without kitchen runs)."""
+    table = kitchen_table(r)
+    if not table:
+        return []
+    return ["## Franka Kitchen: the project's judge and the benchmark's", "",
+            "The kitchen tasks' targets are drawn over all six dimensions of their bounds (same seed, the same "
+            "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
+            "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
+            "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
+            "", *table]
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.

@@ -9,7 +9,10 @@ primitive, moved into the object's new frame, reproduced and turned into joint t
    start from the robot's actual fingertip start, which does not move with the object; reproduce
    the motion and map it back to the world by the target's base pose.
 4. Turn each point into joint targets by the demonstrations' damped least-squares IK
-   (``demos.solve_ik``), warm-started from the previous step.
+   (``demos.solve_ik``), warm-started from the previous step. For a gripper (the kitchen
+   tasks) the tip's orientation at each step is the source's, turned with the object, the IK
+   is on position and orientation (``demos.solve_pose_ik``), the fingers keep the source's
+   targets and the arm's get the demonstrations' gravity offsets (``demos.gravity_targets``).
 
 Deterministic, no gradient: N is 0. It simulates nothing through the solver port (the cost
 account stays zero): its work is one C-engine replay of A_source, T + 1 IK solves, and one
@@ -26,7 +29,9 @@ import mujoco
 import numpy as np
 
 from ros_difftransfer.bags.records import ActionRecord
-from ros_difftransfer.demos import solve_ik
+from scipy.spatial.transform import Rotation
+
+from ros_difftransfer.demos import gravity_targets, solve_ik, solve_pose_ik
 from ros_difftransfer.methods.registry import Method, Problem, register
 from ros_difftransfer.pose import base_rotation
 from ros_difftransfer.result import HopLog, RunResult
@@ -49,15 +54,22 @@ class DMPTransfer:
     source_path: np.ndarray
 
 
-def fingertip_positions(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray) -> np.ndarray:
+def fingertip_positions(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray,
+                        site: str = "fingertip") -> np.ndarray:
     """World fingertip positions (n, 3) of arm joint configurations (n, m), by forward kinematics."""
-    site = m.site("fingertip").id
-    out = np.empty((len(qpos), 3))
+    return tip_poses(m, d, info, qpos, site)[0]
+
+
+def tip_poses(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray,
+              site: str) -> tuple[np.ndarray, Rotation]:
+    """World positions (n, 3) and orientations of the tip site at joint configurations (n, m)."""
+    sid = m.site(site).id
+    out, mats = np.empty((len(qpos), 3)), np.empty((len(qpos), 3, 3))
     for k, q in enumerate(qpos):
         d.qpos[info.arm_qpos] = q
         mujoco.mj_kinematics(m, d)
-        out[k] = d.site_xpos[site]
-    return out
+        out[k], mats[k] = d.site_xpos[sid], d.site_xmat[sid].reshape(3, 3)
+    return out, Rotation.from_matrix(mats)
 
 
 def to_object_frame(info: SceneInfo, delta: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -94,15 +106,27 @@ def dmp_transfer(task: Task, source: ActionRecord, target: np.ndarray,
     d.qpos[:] = initial_qpos(task, m, info, source.initial_qpos)
     rep = replay(task, source.actuator_targets, source.delta, source.initial_qpos, source.initial_qvel)
     q0 = np.asarray(source.initial_qpos, float)
-    world = fingertip_positions(m, d, info, np.vstack([q0[None], rep.robot_qpos]))
+    site = task.robot.tip_site
+    world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
     in_object = to_object_frame(info, source.delta, world)
     start = to_object_frame(info, target, world[:1])[0]
     path = to_world_frame(info, target, reproduce(in_object, start, source.control_dt, n_weights))
     q = q0.copy()
     actions = np.empty_like(source.actuator_targets)
+    if task.grasp is None:
+        for k, point in enumerate(path[1:]):
+            q = solve_ik(m, d, info, point, q, home=task.home, site=site)
+            actions[k] = q
+        return DMPTransfer(actions=actions, path=path, source_path=world)
+    turn = base_rotation(info.base_quat0, target) * base_rotation(info.base_quat0, source.delta).inv()
+    from ros_difftransfer.demos import move_base_of
+
+    move_base_of(m, info, target)
+    arm, arm_dof, sid = info.arm_qpos[:-2], info.arm_dof[:-2], m.site(site).id
     for k, point in enumerate(path[1:]):
-        q = solve_ik(m, d, info, point, q)
-        actions[k] = q
+        q_arm, _ = solve_pose_ik(m, d, arm_dof, arm, sid, point, turn * turns[k + 1], q[:-2], q[:-2])
+        q = np.concatenate([q_arm, source.actuator_targets[k, -2:]])
+        actions[k] = gravity_targets(m, d, info.arm_qpos, info.arm_dof, q)
     return DMPTransfer(actions=actions, path=path, source_path=world)
 
 

@@ -461,3 +461,23 @@ def test_planner_parameters_are_checked_as_one_config(ros):
     assert not refused.successful and "budget must be >= 1" in refused.reason
     assert set_budget(TEST_PLANNER["budget"] + 1).successful
     assert set_budget(TEST_PLANNER["budget"]).successful
+
+
+def test_a_kitchen_task_transfers_through_the_nodes_with_both_judges(ros_nodes):
+    """The Franka's nine actuators and the benchmark's verdict go through the messages: DMP (no
+    gradient; the planner's final MJX replay is the sim node's) to a small Δs, via the nodes and
+    in-process, the same JSON."""
+    from ros_difftransfer.nodes.client import transfer_via_ros
+    from ros_difftransfer.run import run_transfer
+
+    task = get_task("kitchen_light_switch")
+    delta = [0.005, -0.005, 0.0, 0.0, 0.0, 0.02]
+    via = transfer_via_ros(task.name, delta, "dmp", 0, 0, "", timeout=600.0, use_action=False)
+    local = run_transfer(task.name, delta, method="dmp", seed=0, write_bag=False).to_json()
+    assert via["benchmark"] == "light switch" and isinstance(via["benchmark_success"], bool)
+    for key in ("success", "distance", "distance_mjx", "benchmark_success", "benchmark_distance", "iterations"):
+        assert same(via[key], local[key]), key
+    from ros_difftransfer.bags import read_actions
+
+    actions = read_actions(via["bag"])
+    assert actions.joint_names == task.joint_names and actions.actuator_targets.shape == (task.steps, 9)

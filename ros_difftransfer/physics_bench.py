@@ -1,0 +1,142 @@
+"""``difftransfer bench physics``: how well a task's simulator does what the methods rely on.
+
+Per task, with its own physics settings (the kitchen tasks' `KitchenScene`):
+
+- MJX against the C engine: the largest difference of the object joint over the source actions'
+  rollout, at Δs = 0 and at a few seeded random targets (task unit);
+- MJX's gradient against central finite differences of L_task along seeded random directions in
+  the knot space the optimisers search, at several step sizes (relative error of the best);
+- for a task with a benchmark, the benchmark's own judgement of the source demonstration;
+- milliseconds per rollout and per value_and_grad (warm, the fastest of a few), and per rollout
+  in a batch of 64.
+
+Figures, not pass/fail: written to ``results/physics_<backend>.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ros_difftransfer.progress import iterate
+from ros_difftransfer.tasks import get_task, random_targets
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+EPSILONS = (1e-2, 1e-3, 1e-4)
+DIRECTIONS = 3
+TARGETS = 4
+
+
+def _fastest(fn: Any, *args: Any, repeats: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return float(best)
+
+
+def gradient_check(sim: Any, actions: np.ndarray, delta: np.ndarray, seed: int = 0) -> dict[str, Any]:
+    """MJX's directional derivative of L_task against central differences along `DIRECTIONS`
+    seeded unit directions of the knot space (each actuator's step scale applied)."""
+    from ros_difftransfer.knots import KnotSpace
+
+    space = KnotSpace.around(actions, 16, sim.ctrl_low - 10.0, sim.ctrl_high + 10.0, sim.task.robot.scale)
+    loss, grad, _ = sim.value_and_grad(actions, delta)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(DIRECTIONS):
+        v = rng.standard_normal(space.shape)
+        v /= np.linalg.norm(v)
+        analytic = float(np.sum(space.theta_grad(grad) * v))
+        numeric = {}
+        for eps in EPSILONS:
+            up, down = space.actions(eps * v), space.actions(-eps * v)
+            numeric[eps] = (sim.rollout(up, delta).loss - sim.rollout(down, delta).loss) / (2 * eps)
+        errors = {eps: abs(n - analytic) / max(abs(analytic), abs(n), 1e-12) for eps, n in numeric.items()}
+        rows.append({"analytic": analytic, "numeric": {str(e): n for e, n in numeric.items()},
+                     "best_relative_error": min(errors.values())})
+    return {"loss": float(loss), "grad_norm": float(np.linalg.norm(grad)), "finite": bool(np.all(np.isfinite(grad))),
+            "directions": rows, "median_best_relative_error": float(np.median([r["best_relative_error"] for r in rows]))}
+
+
+def bench_task(name: str) -> dict[str, Any]:
+    """One task's row (see the module's docstring)."""
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.scene import load_model, scene_facts
+    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.verify import replay
+
+    task = get_task(name)
+    sim = get_simulator(name)
+    m = load_model(task)
+    actions = load_source(task).actuator_targets
+    targets = [np.zeros(6), *random_targets(task, TARGETS, seed=99)]
+    agreement = []
+    for delta in targets:
+        c = replay(task, actions, delta).object_joint
+        q = sim.rollout(actions, delta).object_joint
+        agreement.append(float(np.max(np.abs(task.to_unit(q) - task.to_unit(c)))))
+    row: dict[str, Any] = {
+        "task": name, "timestep": float(m.opt.timestep), "solver_iterations": int(m.opt.iterations),
+        "substeps": task.substeps, "control_dt": scene_facts(name).control_dt, "steps": task.steps,
+        "contact_pairs": int(m.npair), "gravity": float(m.opt.gravity[2]),
+        "mjx_vs_c_max": max(agreement), "mjx_vs_c_at_zero": agreement[0], "unit": task.unit,
+        "gradient": gradient_check(sim, actions, np.zeros(6)),
+        "ms_per_rollout": 1000 * _fastest(sim.rollout, actions, np.zeros(6)),
+        "ms_per_value_and_grad": 1000 * _fastest(sim.value_and_grad, actions, np.zeros(6)),
+    }
+    batch = np.repeat(actions[None], 64, axis=0)
+    sim.rollout_batch(batch, np.zeros((64, 6)))
+    row["ms_per_rollout_in_batch_64"] = 1000 * _fastest(sim.rollout_batch, batch, np.zeros((64, 6)), repeats=2) / 64
+    if task.benchmark is not None:
+        from ros_difftransfer.kitchen import judge
+
+        verdict = judge(task, actions, np.zeros(6), scene_facts(name).control_dt)
+        row["benchmark_source"] = {"element": verdict.element, "state": verdict.state.tolist(),
+                                   "distance": verdict.distance, "success": verdict.success}
+        row["own_source"] = {"distance": replay(task, actions, np.zeros(6)).distance}
+    return row
+
+
+def write_physics(rows: list[dict[str, Any]], out: Path) -> Path:
+    """The rows as ``out``/physics_<backend>.json and .md, with the machine and commit."""
+    from ros_difftransfer.protocol import commit, machine
+
+    info = {"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()), "rows": rows}
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"physics_{info['machine']['backend']}.json"
+    path.write_text(json.dumps(info, indent=1) + "\n")
+    path.with_suffix(".md").write_text(physics_markdown(info))
+    return path
+
+
+def physics_markdown(info: dict[str, Any]) -> str:
+    m = info["machine"]
+    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
+             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end.", "",
+             "| task | physics step, solver iterations, steps per control step, pairs | MJX vs C, max over "
+             f"{TARGETS + 1} Δs | gradient vs finite differences (median best relative error) | ms per rollout: alone / "
+             "in a batch of 64 | ms per value_and_grad | source demonstration: own d / benchmark's distance |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in info["rows"]:
+        bench = r.get("benchmark_source")
+        source = (f"{r['own_source']['distance']:.3g} {r['unit']} / {bench['distance']:.3g} "
+                  f"({'pass' if bench['success'] else 'FAIL'})") if bench else "no benchmark"
+        lines.append(f"| {r['task']} | {r['timestep'] * 1000:g} ms, {r['solver_iterations']}, {r['substeps']}, "
+                     f"{r['contact_pairs']} | {r['mjx_vs_c_max']:.3g} {r['unit']} | "
+                     f"{r['gradient']['median_best_relative_error']:.2g} (|g| {r['gradient']['grad_norm']:.3g}) | "
+                     f"{r['ms_per_rollout']:.0f} / {r['ms_per_rollout_in_batch_64']:.1f} | "
+                     f"{r['ms_per_value_and_grad']:.0f} | {source} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(names: list[str], out: str | None = None) -> int:
+    rows = [bench_task(name) for name in iterate(names, "bench physics")]
+    print(f"wrote {write_physics(rows, Path(out) if out else RESULTS)}")
+    return 0
