@@ -34,4 +34,4 @@ grasp:
   close: 22
   sweep_step: 50
   standoff: 0.15
-camera: {lookat: [-0.25, 0.55, 2.2], distance: 1.3, azimuth: 250.0, elevation: -15.0}
+camera: {lookat: [-0.25, 0.55, 2.2], distance: 1.5, azimuth: 60.0, elevation: -20.0}

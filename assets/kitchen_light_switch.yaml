@@ -36,4 +36,4 @@ grasp:
   close: 22
   sweep_step: 50
   standoff: 0.15
-camera: {lookat: [-0.35, 0.5, 2.3], distance: 1.4, azimuth: 240.0, elevation: -15.0}
+camera: {lookat: [-0.35, 0.5, 2.3], distance: 1.6, azimuth: 60.0, elevation: -20.0}

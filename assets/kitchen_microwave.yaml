@@ -35,4 +35,4 @@ grasp:
   close: 22
   sweep_step: 50
   standoff: 0.15
-camera: {lookat: [-0.6, 0.45, 1.9], distance: 1.6, azimuth: 210.0, elevation: -25.0}
+camera: {lookat: [-0.6, 0.45, 1.9], distance: 1.6, azimuth: 60.0, elevation: -20.0}

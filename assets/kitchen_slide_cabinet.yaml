@@ -34,4 +34,4 @@ grasp:
   close: 22
   sweep_step: 50
   standoff: 0.15
-camera: {lookat: [0.0, 0.5, 2.4], distance: 1.6, azimuth: 240.0, elevation: -15.0}
+camera: {lookat: [0.0, 0.55, 2.4], distance: 1.6, azimuth: 60.0, elevation: -20.0}

@@ -392,7 +392,7 @@ def kitchen_section(r: Runs) -> list[str]:
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.
-README_BLOCKS = ("summary", "peers")
+README_BLOCKS = ("summary", "peers", "kitchen")
 
 
 def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
@@ -401,7 +401,7 @@ def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: i
     a README without a block's markers is left as it is there."""
     r = Runs(runs)
     every = ("diff-transfer", "diff-transfer-paper", "lambda0", "linear", "direct", "cem", "mppi", "dmp", "maml")
-    tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r)}
+    tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r), "kitchen": kitchen_table(r)}
     for name in README_BLOCKS:
         start, end = f"<!-- protocol:{name} -->", f"<!-- /protocol:{name} -->"
         if start in text and end in text:

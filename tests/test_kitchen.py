@@ -100,3 +100,18 @@ def test_a_delta_outside_the_bounds_is_refused_with_one_line_naming_the_bound(na
                           "0", "0", "0", "0", "0", str(task.bounds_high[5] + DEG)], capture_output=True, text=True)
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2 and len(lines) == 1 and "dyaw=" in lines[0], out.stderr
+
+
+@pytest.mark.parametrize("name", KITCHEN_TASKS)
+def test_a_transfer_to_a_small_held_out_delta_passes_both_judges(name: str) -> None:
+    """The default method to half the task's default target: the project's C replay and the
+    benchmark's own rule on its unmodified model both pass the transferred actions."""
+    from ros_difftransfer.run import run_transfer
+
+    task = get_task(name)
+    target = 0.5 * np.asarray(task.hard_target)
+    run = run_transfer(name, target, seed=0, write_bag=False)
+    assert run.success and run.distance <= task.success_threshold, run.reason
+    assert run.benchmark == task.benchmark and run.benchmark_success, run.benchmark_distance
+    again = kitchen.judge(task, run.actions, target, scene_facts(name).control_dt)
+    assert again.success and again.distance == pytest.approx(run.benchmark_distance)
