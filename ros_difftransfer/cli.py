@@ -371,8 +371,18 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
 
 
 def cmd_tasks(args: argparse.Namespace) -> int:
-    from ros_difftransfer.tasks import TASKS, describe
+    from ros_difftransfer.tasks import TASKS, describe, get_task
 
+    if args.reach_bounds:
+        from ros_difftransfer import kitchen
+
+        task = get_task(args.reach_bounds)
+        factor = kitchen.reach_bounds(task, report=lambda f, c, why: print(
+            f"f = {f:g}: {' '.join(f'{v:.3g}' for v in c)}: {why}", flush=True))
+        print(f"{task.name}: the robot reaches the handle at every corner of ±{factor:g} x "
+              f"({' '.join(f'{v:.3g}' for v in kitchen.REACH_HALF)}); the task file's bounds: "
+              f"{' '.join(f'{v:.3g}' for v in task.bounds_high)}")
+        return 0
     for task in TASKS.values():
         row = describe(task)
         if args.json:
@@ -491,6 +501,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("tasks", help="list the tasks: description, bounds, whether a benchmark judges them")
     s.add_argument("--json", action="store_true", help="one JSON object a line per task")
+    s.add_argument("--reach-bounds", metavar="TASK", choices=KITCHEN_TASKS, default=None,
+                   help="instead, the reachability check that chose a kitchen task's bounds (minutes)")
     _task_files_option(s, "also list the task in this YAML file")
     s.set_defaults(fn=cmd_tasks)
 

@@ -35,6 +35,7 @@ import importlib.util
 import io
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -302,17 +303,32 @@ def reach_problem(task: Task, delta: np.ndarray) -> str:
     return f"the gripper misses the handle by {1000 * err:.0f} mm" if err > 3e-3 else ""
 
 
+#: The box a kitchen task's bounds are a fraction of: 5 cm, 5 cm, 3 cm, 5°, 5°, 10°.
+REACH_HALF = np.array([0.05, 0.05, 0.03, np.radians(5), np.radians(5), np.radians(10)])
+REACH_FACTORS = (1.0, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+
+
 def corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """The 64 corners (64, 6) of a box of Δs."""
     return np.array([[high[k] if (i >> k) & 1 else low[k] for k in range(6)] for i in range(64)])
 
 
-def reach_bounds(task: Task, half: np.ndarray, factors: tuple[float, ...] = (1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.2)) -> float:
-    """The largest of `factors` f for which the robot can do the grasp (`reach_problem`) at every
-    corner of the box ±f·half (and Δs = 0): how the kitchen tasks' bounds were chosen. 0 if none."""
+def reach_bounds(task: Task, half: np.ndarray = REACH_HALF, factors: tuple[float, ...] = REACH_FACTORS,
+                 report: Any = None) -> float:
+    """The largest of `factors` f for which the robot can reach the handle (`reach_problem`) at
+    Δs = 0 and every corner of the box ±f·half: how the kitchen tasks' bounds were chosen (0 if
+    none). `report(f, corner, problem)` sees each corner that fails."""
     if reach_problem(task, np.zeros(6)):
         return 0.0
     for f in factors:
-        if not any(reach_problem(task, c) for c in corners(-f * half, f * half)):
+        failed = False
+        for c in corners(-f * half, f * half):
+            problem = reach_problem(task, c)
+            if problem:
+                failed = True
+                if report is None:
+                    break
+                report(f, c, problem)
+        if not failed:
             return f
     return 0.0

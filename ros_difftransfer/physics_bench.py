@@ -8,7 +8,12 @@ Per task, with its own physics settings (the kitchen tasks' `KitchenScene`):
   the knot space the optimisers search, at several step sizes (relative error of the best);
 - for a task with a benchmark, the benchmark's own judgement of the source demonstration;
 - milliseconds per rollout and per value_and_grad (warm, the fastest of a few), and per rollout
-  in a batch of 64.
+  in a batch of 64;
+- for a kitchen task, the settings the scene's were chosen from: the source demonstration's
+  final object joint in the C engine at physics steps of 2-10 ms with 1, 2 and 4 solver
+  iterations, and with all of each finger's pads, against the benchmark's own replay;
+- for a kitchen task, how many of the held-out targets the source actions solve untransferred,
+  by each judge.
 
 Figures, not pass/fail: written to ``results/physics_<backend>.json`` and ``.md``.
 """
@@ -65,6 +70,45 @@ def gradient_check(sim: Any, actions: np.ndarray, delta: np.ndarray, seed: int =
             "directions": rows, "median_best_relative_error": float(np.median([r["best_relative_error"] for r in rows]))}
 
 
+SWEEP_STEPS = (0.002, 0.004, 0.008, 0.01)
+SWEEP_ITERATIONS = (1, 2, 4)
+
+
+def settings_sweep(task: Any, actions: np.ndarray) -> list[dict[str, Any]]:
+    """The source actions' final object joint (task unit) in the C engine under other kitchen
+    scene settings: each physics step and solver iteration count (the control step kept), with
+    the task's pads and with every pad."""
+    import dataclasses
+
+    from ros_difftransfer.verify import replay
+
+    control_dt = task.kitchen.timestep * task.substeps
+    rows = []
+    for step in SWEEP_STEPS:
+        for iterations in SWEEP_ITERATIONS:
+            for pads in (task.kitchen.pads, ()):
+                scene = dataclasses.replace(task.kitchen, timestep=step, iterations=iterations, pads=pads)
+                variant = dataclasses.replace(task, kitchen=scene, substeps=int(round(control_dt / step)))
+                q = float(replay(variant, actions, np.zeros(6)).object_joint[-1])
+                rows.append({"timestep": step, "iterations": iterations, "pads": "task" if pads else "all",
+                             "final": float(task.to_unit(q)), "success": variant.succeeded(q)})
+    return rows
+
+
+def source_untransferred(task: Any, actions: np.ndarray) -> dict[str, int]:
+    """How many of the protocol's held-out targets the source actions solve as they are."""
+    from ros_difftransfer.kitchen import judge
+    from ros_difftransfer.protocol import held_out_targets
+    from ros_difftransfer.scene import scene_facts
+    from ros_difftransfer.verify import replay
+
+    targets = held_out_targets(task)
+    dt = scene_facts(task.name).control_dt
+    return {"targets": len(targets),
+            "own": sum(replay(task, actions, np.array(t.delta)).success for t in targets),
+            "benchmark": sum(judge(task, actions, np.array(t.delta), dt).success for t in targets)}
+
+
 def bench_task(name: str) -> dict[str, Any]:
     """One task's row (see the module's docstring)."""
     from ros_difftransfer.demos import load_source
@@ -101,6 +145,8 @@ def bench_task(name: str) -> dict[str, Any]:
         row["benchmark_source"] = {"element": verdict.element, "state": verdict.state.tolist(),
                                    "distance": verdict.distance, "success": verdict.success}
         row["own_source"] = {"distance": replay(task, actions, np.zeros(6)).distance}
+        row["settings"] = settings_sweep(task, actions)
+        row["source_untransferred"] = source_untransferred(task, actions)
     return row
 
 
@@ -133,6 +179,24 @@ def physics_markdown(info: dict[str, Any]) -> str:
                      f"{r['gradient']['median_best_relative_error']:.2g} (|g| {r['gradient']['grad_norm']:.3g}) | "
                      f"{r['ms_per_rollout']:.0f} / {r['ms_per_rollout_in_batch_64']:.1f} | "
                      f"{r['ms_per_value_and_grad']:.0f} | {source} |")
+    for r in info["rows"]:
+        if "settings" not in r:
+            continue
+        b = r["benchmark_source"]
+        u = r["source_untransferred"]
+        lines += ["", f"### {r['task']}: the source demonstration's final {r['unit']} under other settings "
+                  f"(goal {get_task(r['task']).goal:g}; the benchmark's own replay: {b['state'][0]:.3g} rad or m, "
+                  f"{'pass' if b['success'] else 'FAIL'})", "",
+                  "| physics step | solver iterations | the task's pads | every pad |", "| --- | --- | --- | --- |"]
+        cells: dict[tuple[float, int], dict[str, str]] = {}
+        for s in r["settings"]:
+            cells.setdefault((s["timestep"], s["iterations"]), {})[s["pads"]] = \
+                f"{s['final']:.3g}{'' if s['success'] else ' (fail)'}"
+        for (step, iterations), c in cells.items():
+            lines.append(f"| {step * 1000:g} ms | {iterations} | {c.get('task', '–')} | "
+                         f"{c.get('all', '–')} |")
+        lines += ["", f"The source actions, untransferred, solve {u['own']} of the {u['targets']} held-out targets "
+                  f"by the project's judge and {u['benchmark']} by the benchmark's."]
     return "\n".join(lines) + "\n"
 
 

@@ -88,3 +88,18 @@ def test_no_gl_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(render.RenderError) as err:
         render._gl_context(W, H)
     assert "no OpenGL context through MUJOCO_GL=egl (libEGL.so.1" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_kitchen_replay_is_drawn_with_the_whole_kitchen() -> None:
+    """The kitchen scene is drawn from the benchmark's full visual model (the simulated one keeps
+    only its colliding geoms), so the robot and the kitchen are seen and the demonstration moves."""
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.verify import replay
+
+    task = get_task("kitchen_light_switch")
+    rep = replay(task, load_source(task).actuator_targets, np.zeros(6))
+    m, geoms = render.render_model(task, np.zeros(6))
+    assert m.ngeom > 200 and len(geoms) >= 1  # the switch's lever is the ghosted moving part
+    frames = render.render_frames(task, np.zeros(6), [render.Panel("demo", rep)], [0, task.steps - 1], width=W,
+                                  height=H, labels=False)
+    assert frames.std() > 10 and np.abs(frames[0].astype(int) - frames[1].astype(int)).mean() > 0.5
