@@ -7,7 +7,6 @@ scene:
     contact: [lightswitchroot]
     timestep: 0.008
     iterations: 4
-    pads: [0, 4, 8, 12]
 robot: franka_kitchen
 home: [-1.688, 0.314, 2.563, -2.376, -2.083, 0.488, 2.181, 0.000, 0.000]   # demos.ready_posture (margin 0.3 rad)
 base_body: lightswitchbaseroot

@@ -7,7 +7,6 @@ scene:
     contact: [microdoorroot]    # the bodies whose collision geoms the finger pads touch
     timestep: 0.008             # s, the physics step (the benchmark's is 0.002)
     iterations: 4               # constraint solver iterations per physics step (MJX: chained passes)
-    pads: [0, 4, 8, 12]         # of each finger's collision geoms: its tip capsule, two below, its box
 robot: franka_kitchen
 home: [0.625, 0.659, 0.472, -1.625, -1.002, 0.854, 1.371, 0.040, 0.040]   # demos.ready_posture (margin 0.3 rad)
 base_body: microwave            # Δs moves the microwave

@@ -7,7 +7,6 @@ scene:
     contact: [slidelink]
     timestep: 0.008
     iterations: 4
-    pads: [0, 4, 8, 12]
 robot: franka_kitchen
 home: [1.209, -0.677, -0.504, -1.833, -1.000, 0.486, 0.750, 0.040, 0.040]   # demos.ready_posture (margin 0.3 rad)
 base_body: slidecabinet
