@@ -79,16 +79,23 @@ def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
     return rows
 
 
-def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
-    """bench core's rows as ``out``/bench_core.json, with the machine and commit they were measured on."""
+def write_rows(rows: list[dict[str, Any]], out: Path, stem: str, markdown: Any) -> Path:
+    """A benchmark's rows as ``out``/<stem>.json (with the machine, commit and load average they were
+    measured under) and the page ``markdown(info)`` as <stem>.md; the JSON's path. `stem` may name
+    the machine's JAX backend as ``{backend}``."""
     from ros_difftransfer.protocol import commit, machine
 
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "bench_core.json"
     info = {"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()), "rows": rows}
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{stem.format(backend=info['machine']['backend'])}.json"
     path.write_text(json.dumps(info, indent=1) + "\n")
-    path.with_suffix(".md").write_text(core_markdown(info))
+    path.with_suffix(".md").write_text(markdown(info))
     return path
+
+
+def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
+    """bench core's rows as ``out``/bench_core.json, with the machine and commit they were measured on."""
+    return write_rows(rows, out, "bench_core", core_markdown)
 
 
 def core_markdown(info: dict[str, Any]) -> str:

@@ -20,8 +20,6 @@ Figures, not pass/fail: written to ``results/physics_<backend>.json`` and ``.md`
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -72,12 +70,15 @@ def gradient_check(sim: Any, actions: np.ndarray, delta: np.ndarray, seed: int =
 
 SWEEP_STEPS = (0.002, 0.004, 0.008, 0.01)
 SWEEP_ITERATIONS = (1, 2, 4)
+#: Which of each finger's 13 collision geoms collide: every one (the tasks'), or four (its tip
+#: capsule, two lower ones and its box).
+SWEEP_PADS = {"all": (), "four": (0, 4, 8, 12)}
 
 
 def settings_sweep(task: Any, actions: np.ndarray) -> list[dict[str, Any]]:
     """The source actions' final object joint (task unit) in the C engine under other kitchen
     scene settings: each physics step and solver iteration count (the control step kept), with
-    the task's pads and with every pad."""
+    every finger pad and with four of each finger's (`SWEEP_PADS`)."""
     import dataclasses
 
     from ros_difftransfer.verify import replay
@@ -86,11 +87,11 @@ def settings_sweep(task: Any, actions: np.ndarray) -> list[dict[str, Any]]:
     rows = []
     for step in SWEEP_STEPS:
         for iterations in SWEEP_ITERATIONS:
-            for pads in (task.kitchen.pads, ()):
+            for label, pads in SWEEP_PADS.items():
                 scene = dataclasses.replace(task.kitchen, timestep=step, iterations=iterations, pads=pads)
                 variant = dataclasses.replace(task, kitchen=scene, substeps=int(round(control_dt / step)))
                 q = float(replay(variant, actions, np.zeros(6)).object_joint[-1])
-                rows.append({"timestep": step, "iterations": iterations, "pads": "task" if pads else "all",
+                rows.append({"timestep": step, "iterations": iterations, "pads": label,
                              "final": float(task.to_unit(q)), "success": variant.succeeded(q)})
     return rows
 
@@ -152,14 +153,9 @@ def bench_task(name: str) -> dict[str, Any]:
 
 def write_physics(rows: list[dict[str, Any]], out: Path) -> Path:
     """The rows as ``out``/physics_<backend>.json and .md, with the machine and commit."""
-    from ros_difftransfer.protocol import commit, machine
+    from ros_difftransfer.benchmark import write_rows
 
-    info = {"machine": machine(), "commit": commit(), "load_average": list(os.getloadavg()), "rows": rows}
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"physics_{info['machine']['backend']}.json"
-    path.write_text(json.dumps(info, indent=1) + "\n")
-    path.with_suffix(".md").write_text(physics_markdown(info))
-    return path
+    return write_rows(rows, out, "physics_{backend}", physics_markdown)
 
 
 def physics_markdown(info: dict[str, Any]) -> str:
@@ -187,14 +183,13 @@ def physics_markdown(info: dict[str, Any]) -> str:
         lines += ["", f"### {r['task']}: the source demonstration's final {r['unit']} under other settings "
                   f"(goal {get_task(r['task']).goal:g}; the benchmark's own replay: {b['state'][0]:.3g} rad or m, "
                   f"{'pass' if b['success'] else 'FAIL'})", "",
-                  "| physics step | solver iterations | the task's pads | every pad |", "| --- | --- | --- | --- |"]
+                  "| physics step | solver iterations | every pad | four pads a finger |", "| --- | --- | --- | --- |"]
         cells: dict[tuple[float, int], dict[str, str]] = {}
         for s in r["settings"]:
             cells.setdefault((s["timestep"], s["iterations"]), {})[s["pads"]] = \
                 f"{s['final']:.3g}{'' if s['success'] else ' (fail)'}"
         for (step, iterations), c in cells.items():
-            lines.append(f"| {step * 1000:g} ms | {iterations} | {c.get('task', '–')} | "
-                         f"{c.get('all', '–')} |")
+            lines.append(f"| {step * 1000:g} ms | {iterations} | {c.get('all', '–')} | {c.get('four', '–')} |")
         lines += ["", f"The source actions, untransferred, solve {u['own']} of the {u['targets']} held-out targets "
                   f"by the project's judge and {u['benchmark']} by the benchmark's."]
     return "\n".join(lines) + "\n"
