@@ -185,3 +185,20 @@ def test_bag_reindex_rebuilds_a_truncated_bag_and_reports_what_it_did(tmp_path: 
     assert again.returncode == 0 and "already whole" in again.stdout
     missing = run_cli("bag", "reindex", str(tmp_path / "nope"), timeout=120)
     assert missing.returncode == 2 and "no such bag" in missing.stderr
+
+
+def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
+    from ros_difftransfer.tasks import KITCHEN_TASKS, TASK_NAMES, get_task
+
+    out = run_cli("tasks", "--json")
+    assert out.returncode == 0, out.stderr
+    rows = {r["name"]: r for r in map(json.loads, out.stdout.splitlines())}
+    assert list(rows) == list(TASK_NAMES)
+    for name, row in rows.items():
+        task = get_task(name)
+        assert row["bounds"]["dyaw"] == [task.bounds_low[5], task.bounds_high[5]]
+        assert (row["benchmark"] is not None) == (name in KITCHEN_TASKS) and row["description"] == task.description
+    assert rows["kitchen_knob"]["benchmark"] == {"suite": "franka_kitchen", "element": "bottom burner"}
+    assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dz", "droll", "dpitch", "dyaw"]
+    text = run_cli("tasks")
+    assert text.returncode == 0 and "judged also by franka_kitchen's 'microwave'" in text.stdout
