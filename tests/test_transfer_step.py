@@ -39,6 +39,10 @@ def test_transfer_step_recovers_a_small_delta(name: str) -> None:
     assert abs(rep.distance - result.distance) <= (0.5 if task.unit == "deg" else 0.005)
 
 
+# three control steps of the fake's task's actuators
+_SHAPE = (3, len(get_task("close_grill").robot.joints))
+
+
 @dataclass
 class _FakeSim:
     """A simulator whose gradient is NaN on chosen calls: L = |A - 1|^2."""
@@ -71,7 +75,7 @@ class _FakeSim:
 
 def test_nonfinite_gradients_are_counted_and_never_applied() -> None:
     sim = _FakeSim(nan_calls={2, 3})
-    a0 = np.zeros((3, 2))
+    a0 = np.zeros(_SHAPE)
     result = transfer_step(sim, a0, np.zeros(6), n_epoch=400, learning_rate=0.05, eps_t=1e-6, knots=3)
     assert result.nonfinite_gradients == 2
     assert np.all(np.isfinite(result.actions))
@@ -90,13 +94,13 @@ def test_a_step_that_loses_contact_is_undone_with_a_smaller_step() -> None:
             return loss, g, traj
 
     sim = _Cliff(nan_calls=set())
-    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=300, learning_rate=0.4, eps_t=1e-4, knots=3)
+    result = transfer_step(sim, np.zeros(_SHAPE), np.zeros(6), n_epoch=300, learning_rate=0.4, eps_t=1e-4, knots=3)
     assert result.success and np.all(result.actions <= 1.3)
 
 
 def test_the_step_size_defaults_to_the_tasks() -> None:
     def one_step(lr):
-        return transfer_step(_FakeSim(nan_calls=set()), np.zeros((3, 2)), np.zeros(6), n_epoch=2, learning_rate=lr,
+        return transfer_step(_FakeSim(nan_calls=set()), np.zeros(_SHAPE), np.zeros(6), n_epoch=2, learning_rate=lr,
                              eps_t=0.0, knots=3).actions
 
     default = one_step(None)
@@ -106,9 +110,9 @@ def test_the_step_size_defaults_to_the_tasks() -> None:
 
 def test_persistent_nan_stops_with_reason() -> None:
     sim = _FakeSim(nan_calls=set(range(1, 100)))
-    result = transfer_step(sim, np.zeros((3, 2)), np.zeros(6), n_epoch=50, eps_t=1e-6, knots=3)
+    result = transfer_step(sim, np.zeros(_SHAPE), np.zeros(6), n_epoch=50, eps_t=1e-6, knots=3)
     assert result.reason == "non-finite gradients" and not result.success
-    np.testing.assert_array_equal(result.actions, np.zeros((3, 2)))
+    np.testing.assert_array_equal(result.actions, np.zeros(_SHAPE))
 
 
 @pytest.mark.parametrize("name", PAPER_TASKS)

@@ -145,7 +145,9 @@ def test_a_signal_during_a_callback_tells_its_work_to_stop_before_waiting_for_it
     from ros_support import RosClient
     from std_srvs.srv import Trigger
 
-    proc, lines, working, reader = _started([sys.executable, "-c", WORKING.format(pid=os.getpid())], "working")
+    # rclpy warns on stderr when the answer to the cancelled call finds no client: not the node's output.
+    quiet = ["-W", "ignore::RuntimeWarning:rclpy.service"]
+    proc, lines, working, reader = _started([sys.executable, *quiet, "-c", WORKING.format(pid=os.getpid())], "working")
     ros = RosClient()
     try:
         client = ros.node.create_client(Trigger, f"/working_peer_{os.getpid()}/work")
