@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import functools
 import importlib.util
 import io
@@ -96,6 +97,14 @@ def _hand_boxes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
     return boxes
 
 
+def _hand_meshes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
+    """The hand's and the wrist's collision meshes as the benchmark has them, named after them."""
+    geoms = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname in HAND_MESHES]
+    for g in geoms:
+        g.name = g.meshname
+    return geoms
+
+
 def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
     """An explicit contact pair with the parameters MuJoCo mixes for two colliding geoms."""
     p = spec.add_pair(geomname1=g1.name, geomname2=g2.name)
@@ -132,13 +141,20 @@ def _keep_bodies(spec: mujoco.MjSpec, task: Task) -> set[str]:
     return keep
 
 
-def build_spec(task: Task, visual: bool = False) -> mujoco.MjSpec:
+def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
+               every_contact: bool = False) -> mujoco.MjSpec:
     """The task's scene made from the benchmark's model (see the module's docstring); with
-    `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits)."""
+    `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits).
+    `hand_meshes` keeps the hand's collision meshes, and `every_contact` (with `visual`) every
+    collision of the benchmark, with its own geoms, instead of the pairs: changes undone, for
+    `judge_chain`."""
     scene = task.kitchen
     if scene is None:
         raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    if every_contact and not visual:
+        raise ValueError("every_contact needs visual=True: the stripped scene has lost the other geoms")
     spec = mujoco.MjSpec.from_file(str(model_path()))
+    collision = [(g.contype, g.conaffinity) for g in spec.geoms]
     for k, b in enumerate(spec.bodies):
         if not b.name:
             b.name = f"_body{k}"
@@ -155,7 +171,7 @@ def build_spec(task: Task, visual: bool = False) -> mujoco.MjSpec:
     for key in list(spec.keys):
         spec.delete(key)
     contact = set(scene.contact)
-    hand = _hand_boxes(spec)
+    hand = _hand_meshes(spec) if hand_meshes else _hand_boxes(spec)
     pads, parts = list(hand), []
     count = dict.fromkeys(FINGER_BODIES, 0)
     for i, g in enumerate(spec.geoms):
@@ -167,7 +183,8 @@ def build_spec(task: Task, visual: bool = False) -> mujoco.MjSpec:
                     pads.append(g)
                 count[body] += 1
             elif body in contact:
-                _primitive(g)
+                if not every_contact:
+                    _primitive(g)
                 parts.append(g)
         g.contype, g.conaffinity = 0, 0
     missing = contact - {g.parent.name for g in parts}
@@ -178,6 +195,11 @@ def build_spec(task: Task, visual: bool = False) -> mujoco.MjSpec:
             _pair(spec, pad, part)
     spec.option.timestep = scene.timestep
     spec.option.iterations = scene.iterations
+    if every_contact:
+        for p in list(spec.pairs):
+            spec.delete(p)
+        for g, (contype, conaffinity) in zip(spec.geoms, collision):
+            g.contype, g.conaffinity = contype, conaffinity
     if not visual:
         _strip(spec, task)
     return spec
@@ -249,34 +271,110 @@ def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
     return m
 
 
-def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
-          robot_q0: np.ndarray | None = None) -> Verdict:
-    """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
-    (a whole number of its physics steps), and judge the end by the benchmark's rule."""
+def _element_state(m: mujoco.MjModel, d: mujoco.MjData, element: str) -> np.ndarray:
+    """The benchmark's observation of `element` in any model with its joints (read by name)."""
+    indices, _, _ = benchmark_rule()
+    full = _benchmark_model()
+    names = [full.joint(int(np.flatnonzero(full.jnt_qposadr == i)[0])).name for i in indices[element]]
+    return np.array([_joint_value(m, d, full, n) for n in names])
+
+
+def _joint_value(m: mujoco.MjModel, d: mujoco.MjData, full: mujoco.MjModel, name: str) -> float:
+    """A joint's position in `m`, or, for one the scene removed, the value the benchmark's linear
+    joint equality gives it from its partner (the light's lamp follows its switch)."""
+    if name in {m.joint(j).name for j in range(m.njnt)}:
+        return float(d.qpos[m.joint(name).qposadr[0]])
+    for e in range(full.neq):
+        if full.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT:
+            continue
+        one, two = full.joint(int(full.eq_obj1id[e])).name, full.joint(int(full.eq_obj2id[e])).name
+        c0, c1 = float(full.eq_data[e][0]), float(full.eq_data[e][1])
+        if name == two and c1 != 0.0:
+            return (_joint_value(m, d, full, one) - c0) / c1
+        if name == one:
+            return c0 + c1 * _joint_value(m, d, full, two)
+    raise ValueError(f"the scene has no joint {name} and the benchmark couples it to none")
+
+
+def _verdict(task: Task, m: mujoco.MjModel, actions: np.ndarray, delta: np.ndarray | None, control_dt: float,
+             robot_q0: np.ndarray | None) -> Verdict:
+    """Replay `actions` in `m` (its base body moved by Δs unless `delta` is None: already moved),
+    each held for `control_dt`, and judge the end by the benchmark's rule."""
     if task.benchmark is None:
         raise ValueError(f"task {task.name} has no benchmark check")
-    indices, goals, threshold = benchmark_rule()
+    _, goals, threshold = benchmark_rule()
     if task.benchmark not in goals:
         raise ValueError(f"{task.name}: the benchmark has no element {task.benchmark!r} (its elements: "
                          f"{', '.join(goals)})")
-    m = benchmark_model(task, delta)
+    if delta is not None:
+        b = m.body(task.base_body).id
+        m.body_pos[b], m.body_quat[b] = base_pose(np.array(m.body_pos[b]), np.array(m.body_quat[b]),
+                                                  np.asarray(delta, float))
     substeps = control_dt / m.opt.timestep
     if abs(substeps - round(substeps)) > 1e-6 or round(substeps) < 1:
-        raise ValueError(f"{task.name}: the control step {control_dt} s is not a whole number of the benchmark's "
+        raise ValueError(f"{task.name}: the control step {control_dt} s is not a whole number of the model's "
                          f"{m.opt.timestep} s steps")
     d = mujoco.MjData(m)
-    arm = [m.joint(j).qposadr[0] for j in task.robot.joints]
-    d.qpos[arm] = task.home if robot_q0 is None else robot_q0
+    d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = task.home if robot_q0 is None else robot_q0
     actions = np.asarray(actions, float)
     d.ctrl[:] = actions[0]
     mujoco.mj_forward(m, d)
     for a in actions:
         d.ctrl[:] = a
         mujoco.mj_step(m, d, nstep=int(round(substeps)))
-    state = np.array(d.qpos[indices[task.benchmark]])
+    state = _element_state(m, d, task.benchmark)
     goal = np.asarray(goals[task.benchmark], float)
     distance = float(np.linalg.norm(state - goal))
     return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold)
+
+
+def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
+          robot_q0: np.ndarray | None = None) -> Verdict:
+    """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
+    (a whole number of its physics steps), and judge the end by the benchmark's rule."""
+    return _verdict(task, benchmark_model(task, delta), actions, None, control_dt, robot_q0)
+
+
+#: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the
+#: order that ends at the benchmark's own model.
+CHAIN = ("scene", "benchmark step", "hand meshes", "every contact", "benchmark")
+
+
+def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float) -> dict[str, dict[str, Any]]:
+    """Why the two judges part, measured: the benchmark's rule applied to replays (C MuJoCo) of
+    `actions` in the scene, in the scene at the benchmark's physics step and solver iterations,
+    with the hand's meshes for its boxes, with every collision of the benchmark for the pairs,
+    and in the benchmark's model. Between two stages exactly one change is undone, so the first
+    stage whose verdict is the benchmark's names the change that decides it."""
+    if task.kitchen is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    bench = _benchmark_model()
+    fine = dataclasses.replace(task, kitchen=dataclasses.replace(task.kitchen, timestep=float(bench.opt.timestep),
+                                                                 iterations=int(bench.opt.iterations)))
+    models = {"scene": build_spec(task, visual=True).compile(),
+              "benchmark step": build_spec(fine, visual=True).compile(),
+              "hand meshes": build_spec(fine, visual=True, hand_meshes=True).compile(),
+              "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True).compile()}
+    out = {}
+    for stage, m in models.items():
+        v = _verdict(task, m, actions, delta, control_dt, None)
+        out[stage] = {"success": v.success, "distance": v.distance}
+    v = judge(task, actions, delta, control_dt)
+    out["benchmark"] = {"success": v.success, "distance": v.distance}
+    return out
+
+
+def deciding_change(chain: dict[str, dict[str, Any]], own_success: bool) -> str | None:
+    """The change that makes the benchmark's verdict differ from the project's (None when they
+    agree): "rule" when the scene's replay already meets the benchmark's verdict under its rule
+    (the thresholds differ), else the first stage of `CHAIN` whose verdict is the benchmark's."""
+    final = chain["benchmark"]["success"]
+    if final == own_success:
+        return None
+    for stage in CHAIN:
+        if chain[stage]["success"] == final:
+            return "rule" if stage == "scene" else stage
+    return "benchmark"
 
 
 # --------------------------------------------------------------------------- bounds by reachability

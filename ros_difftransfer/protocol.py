@@ -158,8 +158,10 @@ def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
     out, errors = [], []
     for method in job.methods:
         try:
-            r = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed,
-                             write_bag=False).to_json()
+            result = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed, write_bag=False)
+            r = result.to_json()
+            if result.benchmark is not None:
+                r.update(judges(result))
         except Exception as exc:  # noqa: BLE001 - reported by run_protocol, the other methods still run
             errors.append(f"{job.target.task} {job.target.id} {method} seed {job.seed}: {type(exc).__name__}: {exc}")
             continue
@@ -168,6 +170,17 @@ def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
         out.append({"target": job.target.id, **r, "machine": info, "commit": revision,
                     "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
     return out, errors
+
+
+def judges(result: Any) -> dict[str, Any]:
+    """A kitchen run's `kitchen.judge_chain` (the benchmark's rule on replays with the scene's
+    changes undone one at a time) and the change that decides where the judges part."""
+    from ros_difftransfer.kitchen import deciding_change, judge_chain
+    from ros_difftransfer.scene import scene_facts
+
+    task = get_task(result.task)
+    chain = judge_chain(task, result.actions, result.delta_target, scene_facts(task.name).control_dt)
+    return {"judge_chain": chain, "deciding_change": deciding_change(chain, bool(result.success))}
 
 
 def read_runs(path: Path = RUNS_FILE) -> list[dict[str, Any]]:
@@ -214,7 +227,8 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
                 fh.flush()
                 made += 1
                 bench = "" if r.get("benchmark") is None else \
-                    f"  benchmark {'ok' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})"
+                    f"  benchmark {'ok' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})" + \
+                    (f", decided by {r['deciding_change']}" if r.get("deciding_change") else "")
                 say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
                     f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
                     f"{r['distance_unit']}  {r['wall_s']:.1f} s{bench}")
