@@ -378,6 +378,26 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
+    """Per kitchen task and method, where the judges part: how many of those runs each of the
+    scene's changes decides (`kitchen.deciding_change`, recorded with the run), and how many
+    were recorded without the measurement. Empty without a disagreement."""
+    from ros_difftransfer.kitchen import CHAIN
+
+    causes = ["rule", *CHAIN[1:]]
+    head = ["task", "method", "judges part", *(f"decided by {c}" for c in causes), "not measured"]
+    rows = []
+    for task in KITCHEN_ORDER:
+        for m in methods:
+            rs = [r for r in runs.all if r["task"] == task and r["method"] == m
+                  and bool(r.get("benchmark_success")) != bool(r["success"])]
+            if rs:
+                decided = [r.get("deciding_change") for r in rs]
+                rows.append([task, LABEL.get(m, m), str(len(rs)), *(str(decided.count(c)) for c in causes),
+                             str(sum("judge_chain" not in r for r in rs))])
+    return _table(head, rows) if rows else []
+
+
 def kitchen_section(r: Runs) -> list[str]:
     """The Franka Kitchen part of the page (nothing without kitchen runs)."""
     table = kitchen_table(r)
@@ -388,7 +408,22 @@ def kitchen_section(r: Runs) -> list[str]:
             "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
             "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
             "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
-            "", *table]
+            "", *table, *judges_section(r)]
+
+
+def judges_section(r: Runs) -> list[str]:
+    """Where the kitchen judges part, and the change that decides it (nothing if they agree)."""
+    table = judges_table(r)
+    if not table:
+        return []
+    return ["### Where the judges part, and why", "",
+            "Each kitchen run's actions are also replayed (C MuJoCo) with the scene's changes undone one at a "
+            "time: the benchmark's 2 ms physics step and 100 solver iterations (*benchmark step*), the hand's "
+            "collision meshes for their bounding boxes (*hand meshes*), every collision of the benchmark for the "
+            "gripper–element pairs (*every contact*), then the benchmark's own model (*benchmark*: the other "
+            "elements' joints). A disagreement is decided by the first of these whose verdict under the "
+            "benchmark's rule is the benchmark's; *rule*: the scene's own replay already fails the benchmark's "
+            "threshold.", "", *table]
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.
@@ -401,7 +436,8 @@ def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: i
     a README without a block's markers is left as it is there."""
     r = Runs(runs)
     every = ("diff-transfer", "diff-transfer-paper", "lambda0", "linear", "direct", "cem", "mppi", "dmp", "maml")
-    tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r), "kitchen": kitchen_table(r)}
+    tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r),
+              "kitchen": [*kitchen_table(r), *judges_table(r)]}
     for name in README_BLOCKS:
         start, end = f"<!-- protocol:{name} -->", f"<!-- /protocol:{name} -->"
         if start in text and end in text:

@@ -46,3 +46,18 @@ def test_the_readme_blocks_are_filled_between_their_markers_only() -> None:
     assert "\nafter\n" in filled and "| task | peer |" in filled
     assert report.fill_readme(filled, runs, n_targets=1, seeds=2) == filled  # filling again changes nothing
     assert report.fill_readme("no markers", runs) == "no markers"
+
+
+def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
+    base = protocol.read_runs(FIXTURES / "report_runs.jsonl")[0]
+
+    def run(target: str, own: bool, bench: bool, decided: str | None) -> dict:
+        return dict(base, task="kitchen_microwave", method="diff-transfer", target=target, success=own,
+                    benchmark="microwave", benchmark_success=bench, deciding_change=decided, judge_chain={})
+
+    runs = [run("t00", True, True, None), run("t01", True, False, "hand meshes"),
+            run("t02", True, False, "hand meshes"), run("t03", False, True, "benchmark step")]
+    r = report.Runs(runs)
+    assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(report.kitchen_table(r))
+    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
+    assert report.judges_table(report.Runs(runs[:1])) == []
