@@ -23,6 +23,7 @@ bounds:                         # kitchen.reach_bounds: 0.3 x (5 cm, 5 cm, 3 cm,
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.012, -0.012, 0, 0, 0, 2.4 deg]
 steps: 60
+budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: knob 2
   position: [0.0, 0.0, 0.05]          # on the knob's axis, 1.2 cm out from its grip's middle

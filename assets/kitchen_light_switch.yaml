@@ -23,6 +23,7 @@ bounds:                         # kitchen.reach_bounds: 0.6 x (5 cm, 5 cm, 3 cm,
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.024, -0.024, 0, 0, 0, 4.8 deg]
 steps: 60
+budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: lightswitchroot
   position: [0.0613, -0.075, 0.0]     # beside the lever's tip, on the side it is pushed from

@@ -23,6 +23,7 @@ bounds:                         # kitchen.reach_bounds: 0.4 x (5 cm, 5 cm, 3 cm,
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.016, -0.016, 0, 0, 0, 3.2 deg]
 steps: 60
+budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: slidelink
   position: [-0.183, -0.123, -0.1]    # on the handle bar, 10 cm below its middle

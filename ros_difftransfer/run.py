@@ -42,8 +42,11 @@ RESULTS_DIR = BAGS_DIR / "results"
 
 def resolve_config(task: Task, config: PathSearchConfig | None) -> PathSearchConfig:
     """The run's hyper-parameters: defaults, the task's ε_t, ε_final and learning rate when unset,
-    and L_task's scale in the reward (an untouched object costs 1)."""
+    the task's budget where the run keeps the default one, and L_task's scale in the reward (an
+    untouched object costs 1)."""
     cfg = config or PathSearchConfig()
+    if task.budget and cfg.budget == PathSearchConfig.budget:
+        cfg = dataclasses.replace(cfg, budget=task.budget)
     if cfg.eps_t <= 0:
         cfg = dataclasses.replace(cfg, eps_t=default_eps_t(task))
     if cfg.eps_final <= 0:

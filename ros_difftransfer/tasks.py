@@ -169,6 +169,7 @@ class Task:
     benchmark: str | None = None  # the element of the benchmark's own success check (Franka Kitchen's OBS_ELEMENT_GOALS)
     grasp: Grasp | None = None  # a gripper demonstration (instead of fingertip waypoints)
     vary: tuple[int, ...] = (0, 1, 5)  # the Δs dimensions that random targets vary (RLBench's: x, y, yaw)
+    budget: int = 0  # a run's iteration budget N when the run sets none (0: PathSearchConfig's)
     scene_dir: Path | None = None  # where `scene` is; None: ASSETS_DIR (the built-in tasks)
     source_bag_path: Path | None = None  # the source demonstration; None: BAGS_DIR/<name>_source
     task_file: Path | None = field(default=None, compare=False)  # the YAML file it was loaded from
@@ -252,7 +253,7 @@ class TaskFileError(ValueError):
 _REQUIRED = ("name", "scene", "object_joint", "unit", "initial", "goal", "success_threshold", "bounds",
              "hard_target", "steps")
 _OPTIONAL = ("description", "learning_rate", "waypoints", "source_bag", "camera", "robot", "home", "base_body",
-             "substeps", "benchmark", "grasp", "vary")
+             "substeps", "benchmark", "grasp", "vary", "budget")
 _DELTA_NAMES = ("dx", "dy", "dz", "droll", "dpitch", "dyaw")
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -467,7 +468,8 @@ def _parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
         description=str(doc.get("description", "")).strip(), camera=camera, robot=robot,
         base_body=f.text(doc.get("base_body", "object_base"), "base_body"),
         substeps=f.integer(doc.get("substeps", 1), "substeps"), kitchen=kitchen, benchmark=benchmark, grasp=grasp,
-        vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5), scene_dir=scene_dir, source_bag_path=source_bag,
+        vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5),
+        budget=f.integer(doc["budget"], "budget") if "budget" in doc else 0, scene_dir=scene_dir, source_bag_path=source_bag,
         task_file=path)
     try:
         validate_delta(task, task.hard_target)
@@ -627,7 +629,7 @@ def describe(task: Task) -> dict[str, Any]:
         "object_joint": task.object_joint, "unit": task.unit, "goal": task.goal,
         "success_threshold": task.success_threshold,
         "bounds": {n: (float(lo), float(hi)) for n, lo, hi in zip(_DELTA_NAMES, low, high)},
-        "vary": [_DELTA_NAMES[i] for i in task.vary], "hard_target": list(task.hard_target),
+        "vary": [_DELTA_NAMES[i] for i in task.vary], "hard_target": list(task.hard_target), "budget": task.budget or None,
         "benchmark": {"suite": "franka_kitchen", "element": task.benchmark} if task.benchmark else None,
         "task_file": str(task.task_file) if task.task_file else None,
     }

@@ -201,3 +201,17 @@ def test_without_its_assets_the_package_imports_and_names_the_missing_file(tmp_p
     assert tasks_module._load_builtin() == TASK_NAMES and tasks_module.TASKS == {}
     with pytest.raises(FileNotFoundError, match="close_grill.yaml"):
         get_task("close_grill")
+
+
+def test_a_tasks_budget_replaces_the_default_one_only() -> None:
+    import dataclasses
+
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.run import resolve_config
+
+    kitchen, paper = get_task("kitchen_knob"), get_task("open_door")
+    assert kitchen.budget == 60 and paper.budget == 0
+    assert resolve_config(kitchen, None).budget == 60
+    assert resolve_config(paper, None).budget == PathSearchConfig.budget
+    assert resolve_config(kitchen, PathSearchConfig(budget=200)).budget == 200
+    assert resolve_config(dataclasses.replace(paper, budget=7), None).budget == 7

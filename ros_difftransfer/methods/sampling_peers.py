@@ -2,7 +2,7 @@
 
 One sampling run in the knot basis that transfer_step optimises (``ros_difftransfer.sampling``),
 every generation one batched rollout through the solver port, until L_task ≤ ε_final or the
-generations run out. N counts generations; the cost account counts every rollout. They reach
+generations (at most the budget N) run out. N counts generations; the cost account counts every rollout. They reach
 ε_final by sampling, so run_transfer does not refine them with gradients.
 """
 
@@ -42,7 +42,7 @@ def run_cem(problem: Problem) -> RunResult:
     """CEM from A_source to Δs_target (population, elites, σ and generations from the config)."""
     t0, cfg = time.perf_counter(), problem.config
     out = cem(problem.port.rollout_batch, _space(problem), problem.target, cfg.eps_final, population=cfg.population,
-              elites=cfg.elites, sigma=cfg.sigma, generations=cfg.generations,
+              elites=cfg.elites, sigma=cfg.sigma, generations=min(cfg.generations, cfg.budget),
               rng=np.random.default_rng(problem.seed), should_stop=problem.should_stop)
     return _result(problem, "cem", out, t0)
 
@@ -52,7 +52,7 @@ def run_mppi(problem: Problem) -> RunResult:
     t0, cfg = time.perf_counter(), problem.config
     out = mppi(problem.port.rollout_batch, _space(problem), problem.target, cfg.eps_final,
                population=cfg.population, sigma=cfg.sigma, temperature=cfg.temperature,
-               generations=cfg.generations, rng=np.random.default_rng(problem.seed), should_stop=problem.should_stop)
+               generations=min(cfg.generations, cfg.budget), rng=np.random.default_rng(problem.seed), should_stop=problem.should_stop)
     return _result(problem, "mppi", out, t0)
 
 
