@@ -364,17 +364,19 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     return out
 
 
+#: What each stage of `CHAIN` undoes, as `deciding_change` names it ("rule": the scene's own
+#: replay already gives the benchmark's verdict under the benchmark's rule).
+CHANGES = {"scene": "rule", "benchmark step": "benchmark step", "hand meshes": "hand meshes",
+           "every contact": "every contact", "benchmark": "other joints"}
+
+
 def deciding_change(chain: dict[str, dict[str, Any]], own_success: bool) -> str | None:
     """The change that makes the benchmark's verdict differ from the project's (None when they
-    agree): "rule" when the scene's replay already meets the benchmark's verdict under its rule
-    (the thresholds differ), else the first stage of `CHAIN` whose verdict is the benchmark's."""
+    agree): that of the first stage of `CHAIN` whose verdict is the benchmark's (`CHANGES`)."""
     final = chain["benchmark"]["success"]
     if final == own_success:
         return None
-    for stage in CHAIN:
-        if chain[stage]["success"] == final:
-            return "rule" if stage == "scene" else stage
-    return "benchmark"
+    return CHANGES[next(stage for stage in CHAIN if chain[stage]["success"] == final)]
 
 
 # --------------------------------------------------------------------------- bounds by reachability

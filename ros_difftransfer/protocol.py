@@ -173,14 +173,22 @@ def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
 
 
 def judges(result: Any) -> dict[str, Any]:
-    """A kitchen run's `kitchen.judge_chain` (the benchmark's rule on replays with the scene's
-    changes undone one at a time) and the change that decides where the judges part."""
-    from ros_difftransfer.kitchen import deciding_change, judge_chain
+    """A kitchen run's `kitchen.judge_chain`: the benchmark's rule on replays with the scene's
+    changes undone one at a time (`kitchen.deciding_change` reads it)."""
+    from ros_difftransfer.kitchen import judge_chain
     from ros_difftransfer.scene import scene_facts
 
     task = get_task(result.task)
-    chain = judge_chain(task, result.actions, result.delta_target, scene_facts(task.name).control_dt)
-    return {"judge_chain": chain, "deciding_change": deciding_change(chain, bool(result.success))}
+    return {"judge_chain": judge_chain(task, result.actions, result.delta_target, scene_facts(task.name).control_dt)}
+
+
+def deciding(record: dict[str, Any]) -> str | None:
+    """The change that decides where a recorded kitchen run's judges part (None: they agree, or
+    the run has no judge chain)."""
+    from ros_difftransfer.kitchen import deciding_change
+
+    chain = record.get("judge_chain")
+    return deciding_change(chain, bool(record["success"])) if chain else None
 
 
 def read_runs(path: Path = RUNS_FILE) -> list[dict[str, Any]]:
@@ -228,7 +236,7 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
                 made += 1
                 bench = "" if r.get("benchmark") is None else \
                     f"  benchmark {'ok' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})" + \
-                    (f", decided by {r['deciding_change']}" if r.get("deciding_change") else "")
+                    (f", decided by {deciding(r)}" if deciding(r) else "")
                 say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
                     f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
                     f"{r['distance_unit']}  {r['wall_s']:.1f} s{bench}")

@@ -380,11 +380,12 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
 
 def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
     """Per kitchen task and method, where the judges part: how many of those runs each of the
-    scene's changes decides (`kitchen.deciding_change`, recorded with the run), and how many
-    were recorded without the measurement. Empty without a disagreement."""
-    from ros_difftransfer.kitchen import CHAIN
+    scene's changes decides (`kitchen.deciding_change` on the run's recorded judge chain), and
+    how many were recorded without it. Empty without a disagreement."""
+    from ros_difftransfer.kitchen import CHAIN, CHANGES
+    from ros_difftransfer.protocol import deciding
 
-    causes = ["rule", *CHAIN[1:]]
+    causes = [CHANGES[stage] for stage in CHAIN]
     head = ["task", "method", "judges part", *(f"decided by {c}" for c in causes), "not measured"]
     rows = []
     for task in KITCHEN_ORDER:
@@ -392,7 +393,7 @@ def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[s
             rs = [r for r in runs.all if r["task"] == task and r["method"] == m
                   and bool(r.get("benchmark_success")) != bool(r["success"])]
             if rs:
-                decided = [r.get("deciding_change") for r in rs]
+                decided = [deciding(r) for r in rs]
                 rows.append([task, LABEL.get(m, m), str(len(rs)), *(str(decided.count(c)) for c in causes),
                              str(sum("judge_chain" not in r for r in rs))])
     return _table(head, rows) if rows else []
@@ -421,9 +422,9 @@ def judges_section(r: Runs) -> list[str]:
             "time: the benchmark's 2 ms physics step and 100 solver iterations (*benchmark step*), the hand's "
             "collision meshes for their bounding boxes (*hand meshes*), every collision of the benchmark for the "
             "gripper–element pairs (*every contact*), then the benchmark's own model (*benchmark*: the other "
-            "elements' joints). A disagreement is decided by the first of these whose verdict under the "
-            "benchmark's rule is the benchmark's; *rule*: the scene's own replay already fails the benchmark's "
-            "threshold.", "", *table]
+            "elements' joints, *other joints*). A disagreement is decided by the first of these whose verdict "
+            "under the benchmark's rule is the benchmark's; *rule*: the scene's own replay already gives it "
+            "under the benchmark's threshold.", "", *table]
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.

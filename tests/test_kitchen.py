@@ -162,4 +162,5 @@ def test_the_deciding_change_is_the_first_stage_with_the_benchmarks_verdict() ->
     assert kitchen.deciding_change(chain(True, True, False, False, False), own_success=True) == "hand meshes"
     assert kitchen.deciding_change(chain(True, False, True, False, False), own_success=True) == "benchmark step"
     assert kitchen.deciding_change(chain(False, False, False, False, False), own_success=True) == "rule"
-    assert kitchen.deciding_change(chain(True, True, True, True, False), own_success=True) == "benchmark"
+    assert kitchen.deciding_change(chain(True, True, True, True, False), own_success=True) == "other joints"
+    assert kitchen.deciding_change(chain(True, True, True, True, True), own_success=False) == "rule"

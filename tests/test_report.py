@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from ros_difftransfer import protocol, report
+from ros_difftransfer import kitchen, protocol, report
 
 FIXTURES = Path(__file__).parent / "fixtures"
 
@@ -51,12 +51,13 @@ def test_the_readme_blocks_are_filled_between_their_markers_only() -> None:
 def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     base = protocol.read_runs(FIXTURES / "report_runs.jsonl")[0]
 
-    def run(target: str, own: bool, bench: bool, decided: str | None) -> dict:
+    def run(target: str, own: bool, *chain: bool) -> dict:
         return dict(base, task="kitchen_microwave", method="diff-transfer", target=target, success=own,
-                    benchmark="microwave", benchmark_success=bench, deciding_change=decided, judge_chain={})
+                    benchmark="microwave", benchmark_success=chain[-1],
+                    judge_chain={stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, chain)})
 
-    runs = [run("t00", True, True, None), run("t01", True, False, "hand meshes"),
-            run("t02", True, False, "hand meshes"), run("t03", False, True, "benchmark step")]
+    runs = [run("t00", True, True, True, True, True, True), run("t01", True, True, True, False, False, False),
+            run("t02", True, True, True, False, False, False), run("t03", False, False, True, True, True, True)]
     r = report.Runs(runs)
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(report.kitchen_table(r))
     assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
