@@ -34,3 +34,12 @@ def test_each_method_solves_a_small_target(method: str) -> None:
     assert rep.success and rep.distance == pytest.approx(r.distance)
     if method in ("cem", "mppi"):
         assert r.cost.gradient_evals == 0  # the peers never take a gradient
+
+
+@pytest.mark.parametrize("method", ["cem", "mppi"])
+def test_the_budget_bounds_a_sampling_peers_generations(method: str) -> None:
+    """Two generations of budget: a peer that has not converged stops there, N = 2."""
+    far = np.array(get_task(TASK).hard_target)
+    r = run_transfer(TASK, far, method=method, seed=0, config=PathSearchConfig(budget=2, population=8, elites=4,
+                                                                              generations=30), write_bag=False)
+    assert r.iterations == 2 and r.cost.rollouts == 16 and not r.success
