@@ -476,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
                              "commas or spaces, # comments; bad rows are reported by line and skipped")
     whence.add_argument("--random", type=int, default=None, metavar="N",
-                        help="N targets uniform over the task's (x, y, yaw) bounds, drawn from --seed")
+                        help="N targets uniform over the task's bounds in its vary dimensions, drawn from --seed")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
     s.add_argument("--budget", type=int, default=0, help="iterations over all hops per target (0: default)")

@@ -55,7 +55,7 @@ class Target:
 
 
 def held_out_targets(task: Task, n: int = N_TARGETS, seed: int = TARGET_SEED) -> list[Target]:
-    """`n` targets uniform over the task's (x, y, yaw) bounds from `seed`, then the hard target."""
+    """`n` targets uniform over the task's bounds in its `vary` dimensions from `seed`, then the hard target."""
     out = [Target(task.name, f"t{i:02d}", tuple(float(v) for v in delta))
            for i, delta in enumerate(random_targets(task, n, seed))]
     out.append(Target(task.name, "hard", tuple(float(v) for v in task.hard_target)))
