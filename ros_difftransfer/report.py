@@ -424,7 +424,26 @@ def judges_section(r: Runs) -> list[str]:
             "gripper–element pairs (*every contact*), then the benchmark's own model (*benchmark*: the other "
             "elements' joints, *other joints*). A disagreement is decided by the first of these whose verdict "
             "under the benchmark's rule is the benchmark's; *rule*: the scene's own replay already gives it "
-            "under the benchmark's threshold.", "", *table]
+            "under the benchmark's threshold.", "", *table, *benchmark_failures(r)]
+
+
+def benchmark_failures(runs: Runs) -> list[str]:
+    """Every kitchen run the benchmark's judge fails, named: its target, both judges' distances
+    and the change that decides it."""
+    from ros_difftransfer.protocol import deciding
+
+    failed = [r for r in runs.all if r.get("benchmark") is not None and not r.get("benchmark_success")]
+    if not failed:
+        return []
+    lines = [f"Runs the benchmark's judge fails ({len(failed)}):", ""]
+    for task in KITCHEN_ORDER:
+        for r in (x for x in failed if x["task"] == task):
+            own = f"own {'✓' if r['success'] else '×'} d {r['distance']:.3g} {r['distance_unit']}"
+            cause = deciding(r) if r["success"] else None
+            lines.append(f"- {task} {r['target']} {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {own}, "
+                         f"benchmark's distance {r['benchmark_distance']:.3g}"
+                         + (f", decided by {cause}" if cause else ""))
+    return [*lines, ""]
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.

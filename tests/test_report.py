@@ -53,7 +53,7 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
 
     def run(target: str, own: bool, *chain: bool) -> dict:
         return dict(base, task="kitchen_microwave", method="diff-transfer", target=target, success=own,
-                    benchmark="microwave", benchmark_success=chain[-1],
+                    benchmark="microwave", benchmark_success=chain[-1], benchmark_distance=0.1 if chain[-1] else 0.6,
                     judge_chain={stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, chain)})
 
     runs = [run("t00", True, True, True, True, True, True), run("t01", True, True, True, False, False, False),
@@ -62,3 +62,6 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(report.kitchen_table(r))
     assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
     assert report.judges_table(report.Runs(runs[:1])) == []
+    named = report.benchmark_failures(r)
+    assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
+    assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
