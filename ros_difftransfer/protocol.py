@@ -162,7 +162,7 @@ def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
         try:
             result = run_transfer(job.target.task, job.target.delta, method=method, seed=job.seed, write_bag=False)
             r = result.to_json()
-            if result.benchmark is not None:
+            if get_task(result.task).benchmark is not None:
                 r.update(judges(result))
         except Exception as exc:  # noqa: BLE001 - reported by run_protocol, the other methods still run
             errors.append(f"{job.target.task} {job.target.id} {method} seed {job.seed}: {type(exc).__name__}: {exc}")
