@@ -263,12 +263,17 @@ def _benchmark_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(model_path()))
 
 
-def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
-    """The benchmark's unmodified model with the task's base body moved by Δs."""
-    m = copy.copy(_benchmark_model())
+def _moved(m: mujoco.MjModel, task: Task, delta: np.ndarray) -> mujoco.MjModel:
+    """A copy of `m` with the task's base body moved by Δs."""
+    m = copy.copy(m)
     b = m.body(task.base_body).id
     m.body_pos[b], m.body_quat[b] = base_pose(np.array(m.body_pos[b]), np.array(m.body_quat[b]), np.asarray(delta, float))
     return m
+
+
+def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
+    """The benchmark's unmodified model with the task's base body moved by Δs."""
+    return _moved(_benchmark_model(), task, delta)
 
 
 def _element_state(m: mujoco.MjModel, d: mujoco.MjData, element: str) -> np.ndarray:
@@ -296,20 +301,16 @@ def _joint_value(m: mujoco.MjModel, d: mujoco.MjData, full: mujoco.MjModel, name
     raise ValueError(f"the scene has no joint {name} and the benchmark couples it to none")
 
 
-def _verdict(task: Task, m: mujoco.MjModel, actions: np.ndarray, delta: np.ndarray | None, control_dt: float,
+def _verdict(task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float,
              robot_q0: np.ndarray | None) -> Verdict:
-    """Replay `actions` in `m` (its base body moved by Δs unless `delta` is None: already moved),
-    each held for `control_dt`, and judge the end by the benchmark's rule."""
+    """Replay `actions` in `m` (its base body already moved by Δs), each held for `control_dt`,
+    and judge the end by the benchmark's rule."""
     if task.benchmark is None:
         raise ValueError(f"task {task.name} has no benchmark check")
     _, goals, threshold = benchmark_rule()
     if task.benchmark not in goals:
         raise ValueError(f"{task.name}: the benchmark has no element {task.benchmark!r} (its elements: "
                          f"{', '.join(goals)})")
-    if delta is not None:
-        b = m.body(task.base_body).id
-        m.body_pos[b], m.body_quat[b] = base_pose(np.array(m.body_pos[b]), np.array(m.body_quat[b]),
-                                                  np.asarray(delta, float))
     substeps = control_dt / m.opt.timestep
     if abs(substeps - round(substeps)) > 1e-6 or round(substeps) < 1:
         raise ValueError(f"{task.name}: the control step {control_dt} s is not a whole number of the model's "
@@ -332,12 +333,26 @@ def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
           robot_q0: np.ndarray | None = None) -> Verdict:
     """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
     (a whole number of its physics steps), and judge the end by the benchmark's rule."""
-    return _verdict(task, benchmark_model(task, delta), actions, None, control_dt, robot_q0)
+    return _verdict(task, benchmark_model(task, delta), actions, control_dt, robot_q0)
 
 
 #: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the
 #: order that ends at the benchmark's own model.
 CHAIN = ("scene", "benchmark step", "hand meshes", "every contact", "benchmark")
+
+
+@functools.lru_cache(maxsize=8)
+def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
+    """`judge_chain`'s models before the benchmark's, at Δs = 0, compiled once per task."""
+    if task.kitchen is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    bench = _benchmark_model()
+    fine = dataclasses.replace(task, kitchen=dataclasses.replace(task.kitchen, timestep=float(bench.opt.timestep),
+                                                                 iterations=int(bench.opt.iterations)))
+    return {"scene": build_spec(task, visual=True).compile(),
+            "benchmark step": build_spec(fine, visual=True).compile(),
+            "hand meshes": build_spec(fine, visual=True, hand_meshes=True).compile(),
+            "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True).compile()}
 
 
 def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float) -> dict[str, dict[str, Any]]:
@@ -346,18 +361,9 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     with the hand's meshes for its boxes, with every collision of the benchmark for the pairs,
     and in the benchmark's model. Between two stages exactly one change is undone, so the first
     stage whose verdict is the benchmark's names the change that decides it."""
-    if task.kitchen is None:
-        raise ValueError(f"task {task.name} has no franka_kitchen scene")
-    bench = _benchmark_model()
-    fine = dataclasses.replace(task, kitchen=dataclasses.replace(task.kitchen, timestep=float(bench.opt.timestep),
-                                                                 iterations=int(bench.opt.iterations)))
-    models = {"scene": build_spec(task, visual=True).compile(),
-              "benchmark step": build_spec(fine, visual=True).compile(),
-              "hand meshes": build_spec(fine, visual=True, hand_meshes=True).compile(),
-              "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True).compile()}
     out = {}
-    for stage, m in models.items():
-        v = _verdict(task, m, actions, delta, control_dt, None)
+    for stage, m in _chain_models(task).items():
+        v = _verdict(task, _moved(m, task, delta), actions, control_dt, None)
         out[stage] = {"success": v.success, "distance": v.distance}
     v = judge(task, actions, delta, control_dt)
     out["benchmark"] = {"success": v.success, "distance": v.distance}

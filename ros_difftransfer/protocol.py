@@ -236,9 +236,10 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
                 fh.write(json.dumps(r) + "\n")
                 fh.flush()
                 made += 1
+                cause = deciding(r)
                 bench = "" if r.get("benchmark") is None else \
                     f"  benchmark {'ok' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})" + \
-                    (f", decided by {deciding(r)}" if deciding(r) else "")
+                    (f", decided by {cause}" if cause else "")
                 say(f"{r['task']:12s} {r['target']:4s} {r['method']:19s} seed {r['seed']}: "
                     f"{'ok  ' if r['success'] else 'FAIL'} N {r['iterations']:4d}  d {r['distance']:.3g} "
                     f"{r['distance_unit']}  {r['wall_s']:.1f} s{bench}")

@@ -439,7 +439,7 @@ def benchmark_failures(runs: Runs) -> list[str]:
     for task in KITCHEN_ORDER:
         for r in (x for x in failed if x["task"] == task):
             own = f"own {'✓' if r['success'] else '×'} d {r['distance']:.3g} {r['distance_unit']}"
-            cause = deciding(r) if r["success"] else None
+            cause = deciding(r)
             lines.append(f"- {task} {r['target']} {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {own}, "
                          f"benchmark's distance {r['benchmark_distance']:.3g}"
                          + (f", decided by {cause}" if cause else ""))
