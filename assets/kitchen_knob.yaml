@@ -7,6 +7,7 @@ scene:
     contact: [knob 2]
     timestep: 0.008
     iterations: 4
+    near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
 robot: franka_kitchen
 home: [2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.040, 0.040]   # the grasp's IK 0.15 m back (demos.ready_posture finds no posture 0.1 rad clear of the joint limits)
 base_body: ovenroot             # Δs moves the stove, its knobs with it

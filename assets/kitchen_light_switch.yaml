@@ -7,6 +7,7 @@ scene:
     contact: [lightswitchroot]
     timestep: 0.008
     iterations: 4
+    near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
 robot: franka_kitchen
 home: [-1.688, 0.314, 2.563, -2.376, -2.083, 0.488, 2.181, 0.000, 0.000]   # demos.ready_posture (margin 0.3 rad)
 base_body: lightswitchbaseroot

@@ -8,11 +8,13 @@ differentiates (`build_spec`):
   them, stay where they are, fixed), and with them the equality constraints that couple them.
 - Every geom stops colliding; the only contacts are explicit pairs between the gripper's
   finger pads (their capsules and boxes) and the collision geoms of the task's `contact`
-  bodies, with the contact parameters MuJoCo would mix for that pair of geoms in the benchmark
+  bodies, and between the fingertips (`TIP_PADS`) and the task's neighbours (every body with a
+  collision geom within the scene's `near` of theirs, `neighbours`; not the hand's boxes, which
+  are fatter than its mesh and would strike a neighbour the hand misses), with the contact parameters MuJoCo would mix for that pair of geoms in the benchmark
   (condim, friction, solref, solimp, margin). The arm's links, the counters and the walls are
   visual. Where MJX has no collision function for a pair (box-cylinder) or its gradient is NaN
   (capsule-cylinder), a cylinder of the element becomes a capsule of its radius and half-length
-  (a long handle bar), or a box inscribed in it (a flat knob disc).
+  (a long handle bar), or the box it is inscribed in (a flat knob disc).
 - The physics step and the solver's iterations are the task's (`KitchenScene`): MJX runs that
   many one-iteration Newton passes per step, each warm-started from the last (differentiable,
   where MJX's own iteration loop is not), and the C engine the same number of iterations.
@@ -50,6 +52,9 @@ FINGER_BODIES = ("panda0_leftfinger", "panda0_rightfinger")
 #: The collision meshes of the hand and the wrist (both on panda0_link7), which the scene gives
 #: as their oriented bounding boxes.
 HAND_MESHES = ("hand_col", "link7_col")
+#: The finger geoms that touch a task's neighbours: the first two pairs of pad capsules, at the
+#: tip (every pad would cost 10x a light switch rollout here, these 3.4x).
+TIP_PADS = (0, 1, 2, 3)
 _PAD_TYPES = (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX)
 
 
@@ -70,7 +75,9 @@ def _collides(g: mujoco.MjsGeom) -> bool:
 
 def _primitive(g: mujoco.MjsGeom) -> None:
     """A cylinder as MJX can collide and differentiate it: a capsule of its radius and
-    half-length when it is long (a handle bar), else the box inscribed in it (a flat disc)."""
+    half-length when it is long (a handle bar), else the box it is inscribed in (a flat disc:
+    what the disc stops, the box stops too; a smaller box let the fingertips past a knob's
+    flange to the wall behind it, which the benchmark's disc keeps them off)."""
     if g.type != mujoco.mjtGeom.mjGEOM_CYLINDER:
         return
     radius, half = float(g.size[0]), float(g.size[1])
@@ -78,7 +85,7 @@ def _primitive(g: mujoco.MjsGeom) -> None:
         g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
     else:
         g.type = mujoco.mjtGeom.mjGEOM_BOX
-        g.size = [radius / np.sqrt(2), radius / np.sqrt(2), half]
+        g.size = [radius, radius, half]
 
 
 def _hand_boxes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
@@ -120,11 +127,38 @@ def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
     p.solimp = mix * np.asarray(g1.solimp) + (1 - mix) * np.asarray(g2.solimp)
 
 
+def neighbours(contact: tuple[str, ...], near: float) -> tuple[str, ...]:
+    """The bodies, other than the robot's and `contact`, with a collision geom within `near` m
+    of one of the `contact` bodies' in the benchmark's model (as it stands, Δs = 0)."""
+    if near <= 0:
+        return ()
+    m = _benchmark_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
+    body = {g: m.body(int(m.geom_bodyid[g])).name for g in colliding}
+    mine = [g for g in colliding if body[g] in contact]
+    fromto = np.zeros(6)
+    found = {body[g] for g in colliding
+             if body[g] not in contact and not body[g].startswith("panda0_")
+             and any(mujoco.mj_geomDistance(m, d, h, g, near, fromto) < near for h in mine)}
+    return tuple(sorted(found))
+
+
+def contact_bodies(task: Task) -> tuple[str, ...]:
+    """The bodies whose collision geoms the finger pads touch in the task's scene: its
+    `contact` bodies and their `neighbours`."""
+    if task.kitchen is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    return task.kitchen.contact + neighbours(task.kitchen.contact, task.kitchen.near)
+
+
 def _keep_bodies(spec: mujoco.MjSpec, task: Task) -> set[str]:
-    """Bodies the simulation needs: those holding the robot's or a kept joint, the base, their
-    subtrees and their ancestors."""
+    """Bodies the simulation needs: those holding the robot's or a kept joint, the base, the
+    bodies the pads touch, their subtrees and their ancestors."""
     anchors = {spec.joint(j).parent.name for j in (*task.robot.joints, *task.kitchen.joints)}  # type: ignore[union-attr]
     anchors.add(task.base_body)
+    anchors.update(contact_bodies(task))
 
     def chain(b: mujoco.MjsBody) -> list[str]:
         names = []
@@ -170,10 +204,11 @@ def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
             spec.delete(j)
     for key in list(spec.keys):
         spec.delete(key)
-    contact = set(scene.contact)
+    contact = set(contact_bodies(task))
     hand = _hand_meshes(spec) if hand_meshes else _hand_boxes(spec)
     pads, parts = list(hand), []
     count = dict.fromkeys(FINGER_BODIES, 0)
+    index: dict[str, int] = {}
     for i, g in enumerate(spec.geoms):
         body = g.parent.name
         if g.name not in HAND_MESHES and _collides(g) and (body in FINGER_BODIES or body in contact):
@@ -181,6 +216,7 @@ def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
             if body in FINGER_BODIES:
                 if g.type in _PAD_TYPES and (not scene.pads or count[body] in scene.pads):
                     pads.append(g)
+                    index[g.name] = count[body]
                 count[body] += 1
             elif body in contact:
                 if not every_contact:
@@ -192,6 +228,8 @@ def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
         raise ValueError(f"{task.name}: bodies {', '.join(sorted(missing))} have no collision geoms to touch")
     for pad in pads:
         for part in parts:
+            if part.parent.name not in scene.contact and (pad in hand or index[pad.name] not in TIP_PADS):
+                continue
             _pair(spec, pad, part)
     spec.option.timestep = scene.timestep
     spec.option.iterations = scene.iterations

@@ -95,6 +95,9 @@ class KitchenScene:
     #: Which of each finger's 13 collision geoms touch (0-11 its pad capsules, tip first in pairs,
     #: 12 the box at its base); all of them when empty.
     pads: tuple[int, ...] = ()
+    #: The pads also touch every body with a collision geom within this many metres of the
+    #: `contact` bodies' (the neighbours a gripper can strike: the knobs beside a switch).
+    near: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -320,8 +323,8 @@ class _Fields:
         return value
 
     def kitchen(self, value: Any) -> KitchenScene:
-        """`scene: {franka_kitchen: {joints, contact, timestep, iterations}}`."""
-        k = self.mapping(value, "scene.franka_kitchen", ("joints", "contact", "timestep", "iterations", "pads"),
+        """`scene: {franka_kitchen: {joints, contact, timestep, iterations, pads, near}}`."""
+        k = self.mapping(value, "scene.franka_kitchen", ("joints", "contact", "timestep", "iterations", "pads", "near"),
                          ("joints", "contact", "timestep", "iterations"))
         pads = k.get("pads", [])
         if not isinstance(pads, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i <= 12
@@ -334,7 +337,8 @@ class _Fields:
                 raise self.error(f"scene.franka_kitchen.{key}", f"must be a non-empty list of names, got {v!r}")
             names[key] = tuple(v)
         return KitchenScene(names["joints"], names["contact"], self.positive(k["timestep"], "scene.franka_kitchen.timestep"),
-                            self.integer(k["iterations"], "scene.franka_kitchen.iterations"), tuple(sorted(set(pads))))
+                            self.integer(k["iterations"], "scene.franka_kitchen.iterations"), tuple(sorted(set(pads))),
+                            self.positive(k["near"], "scene.franka_kitchen.near") if "near" in k else 0.0)
 
     def grasp(self, value: Any, steps: int) -> Grasp:
         keys = ("body", "position", "approach", "fingers", "sweep", "reach", "close", "sweep_step", "standoff",

@@ -40,7 +40,7 @@ def test_the_simulated_scene_is_the_franka_with_gravity_and_frictional_contact_p
     assert m.opt.gravity[2] == pytest.approx(-9.81)
     assert not np.any(m.geom_contype) and not np.any(m.geom_conaffinity)  # nothing collides but the pairs
     robot = {m.body(b).id for b in ("panda0_leftfinger", "panda0_rightfinger", "panda0_link7")}
-    element = {b for b in range(m.nbody) if m.body(b).name in task.kitchen.contact}
+    element = {b for b in range(m.nbody) if m.body(b).name in kitchen.contact_bodies(task)}
     for p in range(m.npair):
         bodies = {int(m.geom_bodyid[m.pair_geom1[p]]), int(m.geom_bodyid[m.pair_geom2[p]])}
         assert bodies & robot and bodies & element
@@ -50,6 +50,24 @@ def test_the_simulated_scene_is_the_franka_with_gravity_and_frictional_contact_p
     free = {m.joint(j).name for j in range(m.njnt)} - set(task.joint_names)
     assert free == set(task.kitchen.joints) and task.object_joint in free
     assert visual_model(task).nq == m.nq and visual_model(task).ngeom > m.ngeom
+
+
+@pytest.mark.parametrize(("name", "struck"), [("kitchen_light_switch", "knob 2"), ("kitchen_knob", "lightswitchroot")])
+def test_the_fingertips_touch_the_neighbours_a_transfer_struck_in_the_benchmark(name: str, struck: str) -> None:
+    """Traced replays: a light switch transfer's fingers struck knob 2 beside the switch, a knob
+    transfer's the light switch above the knob. Both are neighbours now, touched by the four
+    tip capsules of each finger and not by the hand's boxes; the element keeps every pad."""
+    task = get_task(name)
+    assert struck in kitchen.neighbours(task.kitchen.contact, task.kitchen.near)
+    m = load_model(task)
+    by_body: dict[str, set[str]] = {}
+    for p in range(m.npair):
+        pad, part = m.geom(int(m.pair_geom1[p])), int(m.geom_bodyid[m.pair_geom2[p]])
+        by_body.setdefault(m.body(part).name, set()).add(pad.name)
+    assert len(by_body[struck]) == 2 * len(kitchen.TIP_PADS)
+    assert not any(h in by_body[struck] for h in kitchen.HAND_MESHES)
+    assert len(by_body[task.kitchen.contact[0]]) > len(by_body[struck])
+    assert kitchen.neighbours(task.kitchen.contact, 0.0) == ()
 
 
 @pytest.mark.parametrize("name", KITCHEN_TASKS)

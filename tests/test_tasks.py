@@ -215,3 +215,11 @@ def test_a_tasks_budget_replaces_the_default_one_only() -> None:
     assert resolve_config(paper, None).budget == PathSearchConfig.budget
     assert resolve_config(kitchen, PathSearchConfig(budget=200)).budget == 200
     assert resolve_config(dataclasses.replace(paper, budget=7), None).budget == 7
+
+
+def test_a_kitchen_scenes_near_must_be_a_positive_distance(tmp_path) -> None:
+    doc = yaml.safe_load((ASSETS_DIR / "kitchen_knob.yaml").read_text())
+    assert load_task_file(_copy_task(tmp_path, "kitchen_knob")).kitchen.near == doc["scene"]["franka_kitchen"]["near"]
+    doc["scene"]["franka_kitchen"]["near"] = -0.01
+    with pytest.raises(TaskFileError, match="field 'scene.franka_kitchen.near': must be > 0"):
+        load_task_file(_copy_task(tmp_path, "kitchen_knob", scene=doc["scene"]))

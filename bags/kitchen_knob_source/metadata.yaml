@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 61
     path: kitchen_knob_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797612644175378087
+      nanoseconds_since_epoch: 1797631214206636888
   message_count: 61
   relative_file_paths:
   - kitchen_knob_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797612644175378087
+    nanoseconds_since_epoch: 1797631214206636888
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1

@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 61
     path: kitchen_microwave_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797612625435930228
+      nanoseconds_since_epoch: 1797631420725114744
   message_count: 61
   relative_file_paths:
   - kitchen_microwave_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797612625435930228
+    nanoseconds_since_epoch: 1797631420725114744
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1
