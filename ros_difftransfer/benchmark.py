@@ -7,6 +7,10 @@
   to results/bench_core.json with the machine.
 - `nodes`: per-iteration cost of transfer_step through the nodes against in-process, and the
   nodes' start-up time (`difftransfer up`'s).
+- `via-ros`: each task's default target and seeded random ones transferred through the three
+  nodes (the planner's Transfer and TransferMany actions), each judged as every run is (the C
+  replay, and the benchmark's judge for a kitchen task), beside the protocol's in-process run
+  to the same default target; written to results/via_ros.json/.md.
 
 The methods' comparison on held-out targets is ``difftransfer bench paper`` (ros_difftransfer.protocol).
 """
@@ -161,13 +165,84 @@ def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]
     return row
 
 
+def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1) -> list[dict[str, Any]]:
+    """`via-ros`'s rows (see the module's docstring); the nodes run on this host only."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from ros_difftransfer.nodes.client import transfer_many_via_ros, transfer_via_ros
+    from ros_difftransfer.nodes.supervisor import start
+    from ros_difftransfer.protocol import read_runs
+    from ros_difftransfer.tasks import random_targets
+
+    protocol = {r["task"]: r for r in read_runs() if r["method"] == "diff-transfer" and r["target"] == "hard"
+                and r["seed"] == 0}
+    rows: list[dict[str, Any]] = []
+
+    def row(name: str, target: str, out: dict[str, Any] | None, error: str | None, request_s: float) -> None:
+        keep = ("delta_target", "success", "distance", "distance_unit", "iterations", "wall_s", "benchmark_success",
+                "benchmark_distance", "bag")
+        rows.append({"task": name, "target": target, "request_s": round(request_s, 1), "error": error,
+                     **{k: (out or {}).get(k) for k in keep}})
+        print(json.dumps(rows[-1]), flush=True)
+
+    with start(ready_timeout=None) as nodes:
+        ready = nodes.wait_ready(900.0)
+        for name in iterate(names, "bench via-ros"):
+            task = get_task(name)
+            t0 = time.perf_counter()
+            out = transfer_via_ros(name, list(task.hard_target), timeout=None, use_action=True)
+            row(name, "default", out, None, time.perf_counter() - t0)
+            done = rows[-1]
+            done["nodes_ready_s"] = round(ready, 1)
+            if name in protocol:
+                p = protocol[name]
+                done["in_process"] = {k: p.get(k) for k in ("success", "iterations", "distance", "benchmark_success",
+                                                              "wall_s", "commit")}
+            t0 = time.perf_counter()
+            answers: dict[int, tuple[dict[str, Any] | None, str | None]] = {}
+            targets = [list(t) for t in random_targets(task, n_random, seed)]
+            transfer_many_via_ros(name, targets, seed=seed, timeout=None,
+                                  on_done=lambda i, o, e: answers.__setitem__(i, (o, e)))
+            for i in range(len(targets)):
+                o, e = answers.get(i, (None, "no answer"))
+                row(name, f"random {i} (seed {seed})", o, e, (time.perf_counter() - t0) / len(targets))
+    return rows
+
+
+def via_ros_markdown(info: dict[str, Any]) -> str:
+    """bench via-ros's rows as a table, with the machine and commit."""
+    m = info["machine"]
+    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
+             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end. Each target is "
+             "transferred through the three nodes (`difftransfer bench via-ros`); `in process` is the protocol's "
+             "run of the default method to the same default target (seed 0).", "",
+             "| task | target | own judge (d) | benchmark's judge (distance) | N | wall s | in process: own / benchmark, N |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in info["rows"]:
+        if r["success"] is None:
+            lines.append(f"| {r['task']} | {r['target']} | not run: {r['error']} | – | – | – | – |")
+            continue
+        bench = "–" if r["benchmark_success"] is None else \
+            f"{'pass' if r['benchmark_success'] else 'FAIL'} ({r['benchmark_distance']:.3g})"
+        p = r.get("in_process")
+        inproc = "–" if p is None else (f"{'pass' if p['success'] else 'FAIL'} / "
+                                        f"{'–' if p['benchmark_success'] is None else 'pass' if p['benchmark_success'] else 'FAIL'}, "
+                                        f"{p['iterations']}")
+        lines.append(f"| {r['task']} | {r['target']} | {'pass' if r['success'] else 'FAIL'} ({r['distance']:.3g} "
+                     f"{r['distance_unit']}) | {bench} | {r['iterations']} | {r['wall_s']:.1f} | {inproc} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(what: str, names: list[str], seeds: int = 5, jobs: int | None = None, out: str | None = None,
-         methods: tuple[str, ...] = ()) -> int:
-    """``difftransfer bench core|nodes`` (``bench paper`` is ros_difftransfer.protocol)."""
+         methods: tuple[str, ...] = (), targets: int | None = None) -> int:
+    """``difftransfer bench core|nodes|via-ros`` (``bench paper`` is ros_difftransfer.protocol)."""
     if what == "core":
         print(f"wrote {write_core(bench_core(names), Path(out) if out else RESULTS)}")
         return 0
     if what == "nodes":
         bench_nodes(names[0] if len(names) == 1 else "open_door")
         return 0
-    raise ValueError(f"unknown benchmark {what!r}: choose core, nodes or paper")
+    if what == "via-ros":
+        rows = bench_via_ros(names, n_random=2 if targets is None else targets)
+        print(f"wrote {write_rows(rows, Path(out) if out else RESULTS, 'via_ros', via_ros_markdown)}")
+        return 0
+    raise ValueError(f"unknown benchmark {what!r}: choose core, nodes, paper or via-ros")

@@ -411,7 +411,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         page = protocol.bench_paper(names or list(TASK_NAMES), args.methods or list(method_names()),
                                     jobs=args.jobs or max(1, (os.cpu_count() or 2) // 2),
-                                    out=Path(args.out) if args.out else protocol.RUNS_FILE, n_targets=args.targets,
+                                    out=Path(args.out) if args.out else protocol.RUNS_FILE,
+                                    n_targets=protocol.N_TARGETS if args.targets is None else args.targets,
                                     seeds=args.seeds, limit=args.limit, render_only=args.render_only)
         print(f"wrote {page}")
         return 0
@@ -431,6 +432,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     parts=args.parts or PARTS, schedules=args.schedules or ("lockstep", "hops"),
                     method=args.methods[0] if args.methods else None)
         return 0
+    if args.what == "via-ros":
+        return benchmark.main(args.what, names or list(KITCHEN_TASKS), out=args.out, targets=args.targets)
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
                           methods=tuple(args.methods or ()))
 
@@ -554,8 +557,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_bag_play)
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "paper", "physics", "scale"),
+    s.add_argument("what", choices=("core", "nodes", "paper", "physics", "scale", "via-ros"),
                    help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol; "
+                        "via-ros: default and random targets through the nodes (default: the kitchen tasks); "
                         "physics: MJX against C, gradients against finite differences, ms per rollout "
                         "(default: the kitchen tasks); scale: batching (gradient batches, whole transfers, "
                         "targets per minute)")
@@ -563,7 +567,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
     s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale: one; default: the default)")
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (paper; default: cores / 2)")
-    s.add_argument("--targets", type=int, default=20, help="random targets per task, plus the hard one (paper)")
+    s.add_argument("--targets", type=int, default=None,
+                   help="random targets per task, plus the hard one (paper; default 20); random targets (via-ros; default 2)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
     s.add_argument("--landscapes", action="store_true",
