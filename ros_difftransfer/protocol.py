@@ -258,7 +258,8 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
                 render_only: bool = False) -> Path:
     """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
     (next to the runs file) from every run in the file, and for the committed runs file the
-    project README's protocol tables (between its ``protocol:`` markers); returns the page's path."""
+    protocol tables (between ``protocol:`` markers) of the project README and of docs/*.md;
+    returns the page's path."""
     from ros_difftransfer import report
 
     if not render_only:
@@ -266,9 +267,10 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
     page = out.parent / "README.md"
     runs = read_runs(out)
     page.write_text(report.render(runs, n_targets=n_targets, seeds=seeds))
-    if out == RUNS_FILE and (REPO / "README.md").is_file():
-        readme = REPO / "README.md"
-        readme.write_text(report.fill_readme(readme.read_text(), runs, n_targets=n_targets, seeds=seeds))
+    if out == RUNS_FILE:
+        for doc in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+            if doc.is_file():
+                doc.write_text(report.fill_readme(doc.read_text(), runs, n_targets=n_targets, seeds=seeds))
     return page
 
 
