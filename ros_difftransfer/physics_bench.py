@@ -161,7 +161,8 @@ def write_physics(rows: list[dict[str, Any]], out: Path) -> Path:
 def physics_markdown(info: dict[str, Any]) -> str:
     m = info["machine"]
     lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
-             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end.", "",
+             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end; a row measured at "
+             "another commit names it.", "",
              "| task | physics step, solver iterations, steps per control step, pairs | MJX vs C, max over "
              f"{TARGETS + 1} Δs | gradient vs finite differences (median best relative error) | ms per rollout: alone / "
              "in a batch of 64 | ms per value_and_grad | source demonstration: own d / benchmark's distance |",
@@ -170,7 +171,8 @@ def physics_markdown(info: dict[str, Any]) -> str:
         bench = r.get("benchmark_source")
         source = (f"{r['own_source']['distance']:.3g} {r['unit']} / {bench['distance']:.3g} "
                   f"({'pass' if bench['success'] else 'FAIL'})") if bench else "no benchmark"
-        lines.append(f"| {r['task']} | {r['timestep'] * 1000:g} ms, {r['solver_iterations']}, {r['substeps']}, "
+        at = f" (commit {r['commit']})" if r.get("commit") not in (None, info["commit"]) else ""
+        lines.append(f"| {r['task']}{at} | {r['timestep'] * 1000:g} ms, {r['solver_iterations']}, {r['substeps']}, "
                      f"{r['contact_pairs']} | {r['mjx_vs_c_max']:.3g} {r['unit']} | "
                      f"{r['gradient']['median_best_relative_error']:.2g} (|g| {r['gradient']['grad_norm']:.3g}) | "
                      f"{r['ms_per_rollout']:.0f} / {r['ms_per_rollout_in_batch_64']:.1f} | "
@@ -195,7 +197,23 @@ def physics_markdown(info: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def merged(rows: list[dict[str, Any]], previous: Path, revision: str) -> list[dict[str, Any]]:
+    """`rows` (measured at `revision`) and, after them, the rows of `previous` (a physics JSON)
+    for the tasks not measured now, each row naming the commit it was measured at."""
+    import json
+
+    old = json.loads(previous.read_text()) if previous.is_file() else {"rows": [], "commit": None}
+    done = {r["task"] for r in rows}
+    return [*({**r, "commit": revision} for r in rows),
+            *({"commit": old["commit"], **r} for r in old["rows"] if r["task"] not in done)]
+
+
 def main(names: list[str], out: str | None = None) -> int:
+    """Measure `names`; the file keeps the rows of the other tasks from its last run."""
+    from ros_difftransfer.protocol import commit, machine
+
     rows = [bench_task(name) for name in iterate(names, "bench physics")]
-    print(f"wrote {write_physics(rows, Path(out) if out else RESULTS)}")
+    folder = Path(out) if out else RESULTS
+    rows = merged(rows, folder / f"physics_{machine()['backend']}.json", commit())
+    print(f"wrote {write_physics(rows, folder)}")
     return 0

@@ -34,3 +34,15 @@ def test_the_page_has_a_row_per_task_and_the_sweep() -> None:
     page = physics_bench.physics_markdown(info)
     assert "| kitchen_slide_cabinet | 8 ms, 4, 5, 112 |" in page and "| 8 ms | 4 | 0.43 | 0.42 |" in page
     assert "solve 21 of the 21 held-out targets by the project's judge and 20 by the benchmark's" in page
+
+
+def test_a_run_of_some_tasks_keeps_the_others_rows_with_their_commit(tmp_path) -> None:
+    import json
+
+    previous = tmp_path / "physics_cpu.json"
+    previous.write_text(json.dumps({"commit": "old", "rows": [{"task": "kitchen_microwave", "x": 1},
+                                                              {"task": "kitchen_knob", "x": 2}]}))
+    rows = physics_bench.merged([{"task": "kitchen_knob", "x": 3}], previous, "new")
+    assert rows == [{"task": "kitchen_knob", "x": 3, "commit": "new"}, {"commit": "old", "task": "kitchen_microwave", "x": 1}]
+    assert physics_bench.merged([{"task": "kitchen_knob"}], tmp_path / "none.json", "new") == [
+        {"task": "kitchen_knob", "commit": "new"}]
