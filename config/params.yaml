@@ -18,7 +18,7 @@ difftransfer_transfer:
     learning_rate: 0.0                   # Adam learning rate when the request's learning_rate is 0; 0: the task's default
     knots: 16                            # knots of transfer_step's piecewise-linear action offset (T: plain T x m update)
     eps_t: 0.0                           # ε_t (L_task at which a sub-task counts as reached) when the request's is 0; 0: the task's default (0.3 x success threshold)^2
-    sim_timeout_s: 300.0                 # longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)
+    sim_timeout_s: 1200.0                # longest wait for one sim-node answer, s (a kitchen task's first batched gradient compiles for 4-6 minutes on a loaded 2-core CPU)
     peer_wait_s: 10.0                    # how long the sim node's services may take to appear, s
     sim_node: /difftransfer_sim          # the sim node whose services are called, when sim_nodes is empty
     sim_nodes: []                        # a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split over the ones that answer; empty: sim_node alone
@@ -62,7 +62,7 @@ difftransfer_planner:
     replans: 2                           # runs a stochastic method starts again with another seed when its MJX success fails the C replay
     transfer_node: /difftransfer_transfer # the transfer node whose transfer_step service computes each hop
     sim_node: /difftransfer_sim          # the sim node whose rollout service gives the final actions' MJX d
-    transfer_timeout_s: 900.0            # longest wait for one hop (one transferStep call), s
+    transfer_timeout_s: 3600.0           # longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its compile
     peer_wait_s: 10.0                    # how long the transfer node's service may take to appear, s
     out_dir: ""                          # where result bags go (empty: the library's default)
     write_bag: true                      # write a result bag of every run

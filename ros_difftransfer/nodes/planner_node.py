@@ -135,7 +135,7 @@ CONFIG_NOTES = {
 NODE_PARAMETERS = {
     "transfer_node": ("/" + TRANSFER.name, "the transfer node whose transfer_step service computes each hop"),
     "sim_node": ("/" + SIM.name, "the sim node whose rollout service gives the final actions' MJX d"),
-    "transfer_timeout_s": (900.0, "longest wait for one hop (one transferStep call), s"),
+    "transfer_timeout_s": (3600.0, "longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its compile"),
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
     "write_bag": (True, "write a result bag of every run"),

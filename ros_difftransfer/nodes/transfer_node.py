@@ -73,7 +73,7 @@ PARAMETERS = {
     "knots": (DEFAULT_KNOTS, "knots of transfer_step's piecewise-linear action offset (T: plain T x m update)"),
     "eps_t": (0.0, "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
                    "0: the task's default (0.3 x success threshold)^2"),
-    "sim_timeout_s": (300.0, "longest wait for one sim-node answer, s (a cold gradient compile takes about a minute)"),
+    "sim_timeout_s": (1200.0, "longest wait for one sim-node answer, s (a kitchen task's first batched gradient compiles for 4-6 minutes on a loaded 2-core CPU)"),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
     "sim_node": ("/" + SIM.name, "the sim node whose services are called, when sim_nodes is empty"),
     "sim_nodes": ([], "a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split "
