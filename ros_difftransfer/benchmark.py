@@ -189,8 +189,11 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1) -> list[di
         for name in iterate(names, "bench via-ros"):
             task = get_task(name)
             t0 = time.perf_counter()
-            out = transfer_via_ros(name, list(task.hard_target), timeout=None, use_action=True)
-            row(name, "default", out, None, time.perf_counter() - t0)
+            try:
+                out, error = transfer_via_ros(name, list(task.hard_target), timeout=None, use_action=True), None
+            except (RuntimeError, ValueError) as e:  # a node's failure is this target's row, not the benchmark's end
+                out, error = None, f"{type(e).__name__}: {e}"
+            row(name, "default", out, error, time.perf_counter() - t0)
             done = rows[-1]
             done["nodes_ready_s"] = round(ready, 1)
             if name in protocol:
@@ -200,8 +203,11 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1) -> list[di
             t0 = time.perf_counter()
             answers: dict[int, tuple[dict[str, Any] | None, str | None]] = {}
             targets = [list(t) for t in random_targets(task, n_random, seed)]
-            transfer_many_via_ros(name, targets, seed=seed, timeout=None,
-                                  on_done=lambda i, o, e: answers.__setitem__(i, (o, e)))
+            try:
+                transfer_many_via_ros(name, targets, seed=seed, timeout=None,
+                                      on_done=lambda i, o, e: answers.__setitem__(i, (o, e)))
+            except (RuntimeError, ValueError) as e:
+                answers = {i: answers.get(i, (None, f"{type(e).__name__}: {e}")) for i in range(len(targets))}
             for i in range(len(targets)):
                 o, e = answers.get(i, (None, "no answer"))
                 row(name, f"random {i} (seed {seed})", o, e, (time.perf_counter() - t0) / len(targets))
