@@ -52,13 +52,13 @@ def test_unknown_task_names_the_known_ones() -> None:
 def test_scene_hash_covers_included_robot(tmp_path, monkeypatch) -> None:
     import shutil
 
-    import ros_difftransfer.tasks as tasks
+    import ros_difftransfer.task_spec as spec
 
-    for f in tasks.ASSETS_DIR.glob("*.xml"):
+    for f in spec.ASSETS_DIR.glob("*.xml"):
         shutil.copy(f, tmp_path / f.name)
     task = get_task("close_grill")
     before = scene_sha256(task)
-    monkeypatch.setattr(tasks, "ASSETS_DIR", tmp_path)
+    monkeypatch.setattr(spec, "ASSETS_DIR", tmp_path)
     assert scene_sha256(task) == before
     (tmp_path / "panda_arm.xml").write_text((tmp_path / "panda_arm.xml").read_text() + "\n")
     assert scene_sha256(task) != before
