@@ -165,8 +165,10 @@ def bench_nodes(name: str = "open_door", iterations: int = 20) -> dict[str, Any]
     return row
 
 
-def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1) -> list[dict[str, Any]]:
-    """`via-ros`'s rows (see the module's docstring); the nodes run on this host only."""
+def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1,
+                  on_task: Any = None) -> list[dict[str, Any]]:
+    """`via-ros`'s rows (see the module's docstring); the nodes run on this host only.
+    `on_task(rows)` sees the rows so far after each task (the file is written as it goes)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from ros_difftransfer.nodes.client import transfer_many_via_ros, transfer_via_ros
     from ros_difftransfer.nodes.supervisor import start
@@ -211,6 +213,8 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1) -> list[di
             for i in range(len(targets)):
                 o, e = answers.get(i, (None, "no answer"))
                 row(name, f"random {i} (seed {seed})", o, e, (time.perf_counter() - t0) / len(targets))
+            if on_task is not None:
+                on_task(rows)
     return rows
 
 
@@ -248,7 +252,9 @@ def main(what: str, names: list[str], seeds: int = 5, jobs: int | None = None, o
         bench_nodes(names[0] if len(names) == 1 else "open_door")
         return 0
     if what == "via-ros":
-        rows = bench_via_ros(names, n_random=2 if targets is None else targets)
-        print(f"wrote {write_rows(rows, Path(out) if out else RESULTS, 'via_ros', via_ros_markdown)}")
+        def write(rows: list[dict[str, Any]]) -> Path:
+            return write_rows(rows, Path(out) if out else RESULTS, "via_ros", via_ros_markdown)
+
+        print(f"wrote {write(bench_via_ros(names, n_random=2 if targets is None else targets, on_task=write))}")
         return 0
     raise ValueError(f"unknown benchmark {what!r}: choose core, nodes, paper or via-ros")
