@@ -97,6 +97,13 @@ def write_rows(rows: list[dict[str, Any]], out: Path, stem: str, markdown: Any) 
     return path
 
 
+def measured_on(info: dict[str, Any]) -> str:
+    """A results page's first words: the machine, the commit and the load it was measured under."""
+    m = info["machine"]
+    return (f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
+            f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end")
+
+
 def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
     """bench core's rows as ``out``/bench_core.json, with the machine and commit they were measured on."""
     return write_rows(rows, out, "bench_core", core_markdown)
@@ -104,9 +111,7 @@ def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
 
 def core_markdown(info: dict[str, Any]) -> str:
     """bench core's rows as a markdown table, with the machine and commit."""
-    m = info["machine"]
-    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
-             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end.", "",
+    lines = [measured_on(info) + ".", "",
              "| task | compile forward / gradient / vmap-8 gradient | ms per rollout: alone / in a batch of 64 | "
              "ms per value_and_grad | value_and_grad in rollouts: alone / batched | vmap-8 speed-up | "
              "transfer_step, small Δs |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -220,9 +225,7 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1,
 
 def via_ros_markdown(info: dict[str, Any]) -> str:
     """bench via-ros's rows as a table, with the machine and commit."""
-    m = info["machine"]
-    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
-             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end. Each target is "
+    lines = [measured_on(info) + ". Each target is "
              "transferred through the three nodes (`difftransfer bench via-ros`); `in process` is the protocol's "
              "run of the default method to the same default target (seed 0).", "",
              "| task | target | own judge (d) | benchmark's judge (distance) | N | wall s | in process: own / benchmark, N |",

@@ -127,9 +127,11 @@ def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
     p.solimp = mix * np.asarray(g1.solimp) + (1 - mix) * np.asarray(g2.solimp)
 
 
+@functools.lru_cache(maxsize=None)
 def neighbours(contact: tuple[str, ...], near: float) -> tuple[str, ...]:
     """The bodies, other than the robot's and `contact`, with a collision geom within `near` m
-    of one of the `contact` bodies' in the benchmark's model (as it stands, Δs = 0)."""
+    of one of the `contact` bodies' in the benchmark's model (as it stands, Δs = 0); computed
+    once per task scene, though every scene build asks for them twice."""
     if near <= 0:
         return ()
     m = _benchmark_model()

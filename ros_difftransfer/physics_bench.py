@@ -159,10 +159,9 @@ def write_physics(rows: list[dict[str, Any]], out: Path) -> Path:
 
 
 def physics_markdown(info: dict[str, Any]) -> str:
-    m = info["machine"]
-    lines = [f"Measured on {m['host']} ({m['cpus']} cores, {m['backend']}, jax {m['jax']}), commit {info['commit']}, "
-             f"load average {', '.join(f'{v:.1f}' for v in info['load_average'])} at the end; a row measured at "
-             "another commit names it.", "",
+    from ros_difftransfer.benchmark import measured_on
+
+    lines = [measured_on(info) + "; a row measured at another commit names it.", "",
              "| task | physics step, solver iterations, steps per control step, pairs | MJX vs C, max over "
              f"{TARGETS + 1} Δs | gradient vs finite differences (median best relative error) | ms per rollout: alone / "
              "in a batch of 64 | ms per value_and_grad | source demonstration: own d / benchmark's distance |",

@@ -42,3 +42,13 @@ def node_keys() -> str:
     from ros_difftransfer.nodes.spec import LAUNCHED
 
     return ", ".join(n.key for n in LAUNCHED)
+
+
+def task_choice(s: argparse.ArgumentParser, verb: str) -> None:
+    """`--task NAME` or `--task-file FILE` (one of them required): the task a command `verb`s."""
+    from ros_difftransfer.tasks import TASK_NAMES
+
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument("--task", choices=TASK_NAMES)
+    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
+                       help=f"a task YAML file (README: Your own task): {verb} that task")

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ros_difftransfer.cli.common import UserError, print_json, task_of
-from ros_difftransfer.tasks import DEG, TASK_NAMES
+from ros_difftransfer.cli.common import UserError, print_json, task_choice, task_of
+from ros_difftransfer.tasks import DEG
 
 
 def _print_result(r: dict[str, Any]) -> None:
@@ -242,10 +242,7 @@ def add_transfer(sub: Any) -> None:
     from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
-    which = s.add_mutually_exclusive_group(required=True)
-    which.add_argument("--task", choices=TASK_NAMES)
-    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
-                       help="a task YAML file (README: Your own task): transfer that task")
+    task_choice(s, "transfer")
     s.add_argument("--delta", nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
                    help="object base pose change: metres and radians (default: the task's hard target)")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
@@ -263,10 +260,7 @@ def add_transfer_many(sub: Any) -> None:
     from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 
     s = sub.add_parser("transfer-many", help="transfer to many targets at once, their hops batched")
-    which = s.add_mutually_exclusive_group(required=True)
-    which.add_argument("--task", choices=TASK_NAMES)
-    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
-                       help="a task YAML file (README: Your own task): transfer that task")
+    task_choice(s, "transfer")
     whence = s.add_mutually_exclusive_group(required=True)
     whence.add_argument("--targets", type=Path, default=None,
                         help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
@@ -291,10 +285,7 @@ def add_transfer_many(sub: Any) -> None:
 
 def add_maml_train(sub: Any) -> None:
     s = sub.add_parser("maml-train", help="meta-train the MAML baseline's policy of a task (results/maml/<task>.pt)")
-    which = s.add_mutually_exclusive_group(required=True)
-    which.add_argument("--task", choices=TASK_NAMES)
-    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
-                       help="a task YAML file (README: Your own task): meta-train that task")
+    task_choice(s, "meta-train")
     s.add_argument("--epochs", type=int, default=1000, help="meta-training epochs (the paper's 1000)")
     s.add_argument("--max-minutes", type=float, default=0.0,
                    help="stop after this many minutes of training, not counting the first (compiling) epoch, "
