@@ -52,8 +52,9 @@ def test_a_node_refuses_a_bad_task_file_with_one_line_naming_the_field(tmp_path:
 
 def test_transfer_via_ros_shows_the_actions_feedback_per_hop(ros_nodes, capsys) -> None:
     from ros_difftransfer import cli
+    from ros_difftransfer.cli.transfer import _planner_budget
 
-    assert cli._planner_budget() == TEST_PLANNER["budget"]
+    assert _planner_budget() == TEST_PLANNER["budget"]
     code = cli.main(["transfer", "--task", TASK, "--delta", *map(str, NEAR), "--via-ros"])
     out = capsys.readouterr()
     assert code == 0, out.err
