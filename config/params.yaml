@@ -67,4 +67,5 @@ difftransfer_planner:
     out_dir: ""                          # where result bags go (empty: the library's default)
     write_bag: true                      # write a result bag of every run
     checkpoint_dir: ""                   # where a transfer's last accepted sub-task is kept while it runs, so that the same request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)
+    joint_names: []                      # the robot's names of the actuated joints, in the model's order, for the JointTrajectory of every task with that many joints (empty: each task's own, its task file's ros.joint_names)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)

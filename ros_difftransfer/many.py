@@ -409,6 +409,7 @@ def run_transfer_many(
     write_bag: bool = True,
     patience_s: float | None = None,
     pretrain_workers: int | None = None,
+    joint_names: list[str] | None = None,
 ) -> ManyResult:
     """Transfer the task's source actions to every target with `method`, all runs together.
 
@@ -424,7 +425,8 @@ def run_transfer_many(
     torch steps per target do not hold the GIL the coordinator needs; None: half the cores, at
     least 1 and at most 8 (on 2 cores too: with none, the coordinator waited on the target threads
     for much of a run of 16 Algorithm 2 targets); 0: in the target threads. The workers are
-    spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard."""
+    spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard. `joint_names`:
+    the robot's names in each bag's JointTrajectory (as run_transfer's)."""
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
     from ros_difftransfer.q_network import pretrain_in, torch_one_thread
     from ros_difftransfer.run import local_port, resolve_config, run_transfer
@@ -472,7 +474,8 @@ def run_transfer_many(
             outcomes[i].result = run_transfer(
                 spec.name, checked[i], method=method, seed=seed, config=cfg, source_bag=source_bag,
                 port=_TargetPort(board, spec, facts.ctrl_low, facts.ctrl_high), on_hop=report_hop(i),
-                should_stop=should_stop, out_dir=out_dir, write_bag=write_bag, bag_tag=f"t{i:03d}")
+                should_stop=should_stop, out_dir=out_dir, write_bag=write_bag, bag_tag=f"t{i:03d}",
+                joint_names=joint_names)
         except Exception as exc:  # noqa: BLE001 - this target's failure, the others go on
             outcomes[i].error = f"{type(exc).__name__}: {exc}"
         finally:

@@ -177,6 +177,7 @@ def run_transfer(
     resume: Checkpoint | None = None,
     checkpoint: Callable[[Checkpoint], None] | None = None,
     bag_tag: str = "",
+    joint_names: list[str] | None = None,
 ) -> RunResult:
     """Transfer the task's source actions to Δs_target with the registered `method`.
 
@@ -186,7 +187,8 @@ def run_transfer(
     `checkpoint(Checkpoint)` is called after every accepted attempt; a run given `resume` goes on
     from that checkpoint's sub-task, its attempts, N and cost counted in (`resumed` says how many
     attempts it carried over). `bag_tag` goes into the bag's name (run_transfer_many: the
-    target's index)."""
+    target's index); `joint_names` are the robot's names of the actuated joints in the bag's
+    JointTrajectory (default: the task's, `Task.robot_joint_names`)."""
     t0 = time.perf_counter()
     spec = get_task(task)
     chosen = get_method(method)
@@ -229,7 +231,7 @@ def run_transfer(
                                  **benchmark_verdict(spec, res.actions, target))
     result.wall_s = time.perf_counter() - t0
     if write_bag:
-        result.bag = save_result_bag(result, source, out_dir, bag_tag)
+        result.bag = save_result_bag(result, source, out_dir, bag_tag, joint_names)
     return result
 
 
@@ -246,9 +248,10 @@ def benchmark_verdict(task: Task, actions: np.ndarray, delta: np.ndarray) -> dic
 
 
 def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path | None = None,
-                    tag: str = "") -> Path:
-    """The run as a rosbag2 MCAP bag: source and final actions, path, progress, summary, joint states, and
-    the final replay as markers and TF (scene_markers) for ROS viewers."""
+                    tag: str = "", joint_names: list[str] | None = None) -> Path:
+    """The run as a rosbag2 MCAP bag: source and final actions (also as a JointTrajectory under the
+    robot's `joint_names`, default the task's), path, progress, summary, joint states, and the
+    final replay as markers and TF (scene_markers) for ROS viewers."""
     spec = get_task(result.task)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
     name = "_".join(filter(None, (result.task, result.method, f"s{result.seed}", tag, stamp)))
@@ -259,4 +262,5 @@ def save_result_bag(result: RunResult, source: ActionRecord, out_dir: str | Path
     shapes, scene = replay_scene(spec, result.replay, result.delta_target) if result.replay else ([], [])
     return write_result_bag(path, actions=actions, source=source, hops=result.hops, summary=result.summary(),
                             joint_states=frames, method=result.method, delta_target=result.delta_target,
-                            scene_shapes=shapes, scene_frames=scene)
+                            scene_shapes=shapes, scene_frames=scene,
+                            robot_joint_names=joint_names or spec.robot_joint_names)

@@ -104,12 +104,15 @@ def initial_qpos(task: Task, m: mujoco.MjModel, info: SceneInfo, robot_q0: np.nd
 class SceneFacts:
     """What a task's scene fixes for all its action sequences: the control step (its physics
     step times the task's substeps) and the hash of the scene files (recorded with every
-    sequence), and the actuators' control range."""
+    sequence), the actuators' control range, and the object base's source pose in the world
+    (position, quaternion w x y z)."""
 
     control_dt: float
     sha256: str
     ctrl_low: np.ndarray
     ctrl_high: np.ndarray
+    base_pos0: np.ndarray
+    base_quat0: np.ndarray
 
 
 @functools.lru_cache(maxsize=None)
@@ -117,5 +120,9 @@ def scene_facts(name: str) -> SceneFacts:
     """The SceneFacts of task `name`, computed on first use and kept for the process."""
     task = get_task(name)
     m = load_model(task)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    base = m.body(task.base_body).id
     return SceneFacts(control_dt=float(m.opt.timestep) * task.substeps, sha256=scene_sha256(task),
-                      ctrl_low=np.array(m.actuator_ctrlrange[:, 0]), ctrl_high=np.array(m.actuator_ctrlrange[:, 1]))
+                      ctrl_low=np.array(m.actuator_ctrlrange[:, 0]), ctrl_high=np.array(m.actuator_ctrlrange[:, 1]),
+                      base_pos0=np.array(d.xpos[base]), base_quat0=np.array(d.xquat[base]))

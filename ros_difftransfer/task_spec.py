@@ -142,6 +142,23 @@ class Camera:
 
 
 @dataclass(frozen=True)
+class RosFrame:
+    """How a robot's ROS graph names a task's things (the task file's ``ros`` field).
+
+    ``frame`` is the frame a target pose (geometry_msgs/PoseStamped) is given in;
+    ``source_position`` / ``source_orientation`` (x, y, z, w) are the object base's pose in that
+    frame at Δs = 0 (None: its pose in the scene's world, and ``frame`` is that world). A target
+    pose becomes Δs through them (pose.delta_of_pose). ``joint_names`` are the robot's names for
+    the task's actuated joints, in their order (empty: the model's), as a JointTrajectory carries
+    them to ros2_control."""
+
+    frame: str = "world"
+    source_position: tuple[float, float, float] | None = None
+    source_orientation: tuple[float, float, float, float] | None = None
+    joint_names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class Task:
     """One manipulation task: scene, manipulated joint, goal and task space."""
 
@@ -173,6 +190,7 @@ class Task:
     scene_dir: Path | None = None  # where `scene` is; None: ASSETS_DIR (the built-in tasks)
     source_bag_path: Path | None = None  # the source demonstration; None: BAGS_DIR/<name>_source
     task_file: Path | None = field(default=None, compare=False)  # the YAML file it was loaded from
+    ros: RosFrame = field(default_factory=RosFrame)  # target-pose frame, source pose, the robot's joint names
 
     @property
     def scene_path(self) -> Path:
@@ -186,6 +204,11 @@ class Task:
     def joint_names(self) -> list[str]:
         """The robot's actuated joints: the columns of the task's action sequences."""
         return list(self.robot.joints)
+
+    @property
+    def robot_joint_names(self) -> list[str]:
+        """The robot's names for the actuated joints: the task file's ``ros.joint_names``, else the model's."""
+        return list(self.ros.joint_names) or self.joint_names
 
     @property
     def home(self) -> np.ndarray:
@@ -253,7 +276,7 @@ class TaskFileError(ValueError):
 _REQUIRED = ("name", "scene", "object_joint", "unit", "initial", "goal", "success_threshold", "bounds",
              "hard_target", "steps")
 _OPTIONAL = ("description", "learning_rate", "waypoints", "source_bag", "camera", "robot", "home", "base_body",
-             "substeps", "benchmark", "grasp", "vary", "budget")
+             "substeps", "benchmark", "grasp", "vary", "budget", "ros")
 DELTA_NAMES = ("dx", "dy", "dz", "droll", "dpitch", "dyaw")
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -367,6 +390,27 @@ class _Fields:
             return robot
         return replace(robot, home=self.vector(home, "home", len(robot.joints)))
 
+    def ros(self, value: Any, joints: int) -> RosFrame:
+        """`ros: {frame, source_pose: {position, orientation}, joint_names}`."""
+        r = self.mapping(value, "ros", ("frame", "source_pose", "joint_names"))
+        frame = self.text(r.get("frame", "world"), "ros.frame")
+        position = orientation = None
+        if "source_pose" in r:
+            p = self.mapping(r["source_pose"], "ros.source_pose", ("position", "orientation"), ("position", "orientation"))
+            position = self.vector(p["position"], "ros.source_pose.position", 3)
+            orientation = self.vector(p["orientation"], "ros.source_pose.orientation", 4)
+            if not math.isclose(float(np.linalg.norm(orientation)), 1.0, abs_tol=1e-3):
+                raise self.error("ros.source_pose.orientation", f"must be a unit quaternion (x, y, z, w), "
+                                 f"its norm is {np.linalg.norm(orientation):.4g}")
+        elif frame != "world":
+            raise self.error("ros.source_pose", f"missing: poses in frame {frame!r} need the object base's pose in it")
+        names = r.get("joint_names", [])
+        if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names) \
+                or len(names) not in (0, joints) or len(set(names)) != len(names):
+            raise self.error("ros.joint_names", f"must be {joints} distinct names (the robot's, in the order of "
+                             f"the task's actuators), got {names!r}")
+        return RosFrame(frame, position, orientation, tuple(names))  # type: ignore[arg-type]
+
     def vary(self, value: Any) -> tuple[int, ...]:
         if not isinstance(value, list) or not value or any(v not in DELTA_NAMES for v in value):
             raise self.error("vary", f"must be a list of Δs names ({', '.join(DELTA_NAMES)}), got {value!r}")
@@ -471,7 +515,7 @@ def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
         substeps=f.integer(doc.get("substeps", 1), "substeps"), kitchen=kitchen, benchmark=benchmark, grasp=grasp,
         vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5),
         budget=f.integer(doc["budget"], "budget") if "budget" in doc else 0, scene_dir=scene_dir, source_bag_path=source_bag,
-        task_file=path)
+        task_file=path, ros=f.ros(doc["ros"], len(robot.joints)) if "ros" in doc else RosFrame())
     try:
         validate_delta(task, task.hard_target)
     except ValueError as exc:

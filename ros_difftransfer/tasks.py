@@ -30,6 +30,7 @@ from ros_difftransfer.task_spec import (  # noqa: F401  (re-exported: the packag
     Grasp,
     KitchenScene,
     Robot,
+    RosFrame,
     Task,
     TaskFileError,
     Waypoint,

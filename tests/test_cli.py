@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ros_difftransfer.bags import bag_info, read_actions, read_summary
@@ -112,6 +113,26 @@ def test_transfer_shows_a_line_per_hop_on_stderr_and_none_with_json(fake_run, ca
     assert cli.main(["transfer", "--task", "open_door", "--json"]) == 0
     out = capsys.readouterr()
     assert out.err == "" and json.loads(out.out)["task"] == "open_door"
+
+
+def test_transfer_to_a_pose_asks_for_its_delta_and_refuses_a_bad_pose(fake_run, capsys) -> None:
+    from ros_difftransfer.pose import task_pose_of_delta
+
+    delta = [0.05, -0.05, 0.0, 0.0, 0.0, -0.3]
+    position, orientation = task_pose_of_delta(get_task("open_door"), delta)
+    pose = [str(v) for v in [*position, *orientation]]
+    assert cli.main(["transfer", "--task", "open_door", "--pose", *pose, "--json"]) == 0
+    np.testing.assert_allclose(fake_run.calls[-1][1], delta, rtol=0, atol=1e-12)
+    assert json.loads(capsys.readouterr().out)["target_pose"]["frame"] == "world"
+    for args, words in ((["--pose", *pose, "--frame", "map"], "--frame: 'map' is not the frame"),
+                        (["--pose", *pose[:6], "2"], "--pose QX QY QZ QW: not a unit quaternion"),
+                        (["--frame", "world"], "--frame names the frame of --pose")):
+        assert cli.main(["transfer", "--task", "open_door", *args]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert len(fake_run.calls) == 1
+    assert cli.main(["transfer", "--task", "open_door", "--pose", *pose, "--delta", "0", "0", "0", "0", "0", "0"]) == 2
+    assert "--delta: not allowed with argument --pose" in capsys.readouterr().err
 
 
 def test_transfer_of_a_task_file_and_a_bad_one(fake_run, tmp_path: Path, capsys, monkeypatch) -> None:

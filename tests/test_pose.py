@@ -43,3 +43,58 @@ def test_the_mjx_rollouts_base_pose_equals_the_numpy_one(delta) -> None:
     np.testing.assert_allclose(np.asarray(pos), want_pos, atol=1e-15)
     quat = np.asarray(quat)
     np.testing.assert_allclose(quat * np.sign(quat @ want_quat), want_quat, atol=1e-12)  # q and -q: one rotation
+
+
+FRAME_SOURCE = (np.array([0.3, -0.2, 0.1]), Rotation.from_euler("z", 45, degrees=True).as_quat())  # (x, y, z, w)
+
+
+@pytest.mark.parametrize("delta", [d for d in DELTAS if abs(d[4]) < np.pi / 2 - 0.1])
+def test_a_target_pose_in_another_frame_gives_back_its_delta(delta) -> None:
+    from ros_difftransfer.pose import delta_of_pose, pose_of_delta
+
+    world = (POS0, QUAT0)
+    position, orientation = pose_of_delta(world, FRAME_SOURCE, delta)
+    got = delta_of_pose(world, FRAME_SOURCE, (position, orientation))
+    np.testing.assert_allclose(got[:3], delta[:3], atol=1e-12)
+    want = Rotation.from_euler("ZYX", delta[[5, 4, 3]])
+    assert Rotation.from_euler("ZYX", got[[5, 4, 3]]).approx_equal(want, atol=1e-12)
+    # The frame is placed so that the source pose in it is the world's source pose.
+    p0, q0 = pose_of_delta(world, FRAME_SOURCE, np.zeros(6))
+    np.testing.assert_allclose(p0, FRAME_SOURCE[0], atol=1e-12)
+    assert Rotation.from_quat(q0).approx_equal(Rotation.from_quat(FRAME_SOURCE[1]), atol=1e-12)
+
+
+def test_moving_the_target_along_the_frames_x_moves_the_base_along_the_frames_x_in_the_world() -> None:
+    from ros_difftransfer.pose import delta_of_pose
+
+    world = (POS0, QUAT0)
+    position = FRAME_SOURCE[0] + [0.1, 0.0, 0.0]
+    delta = delta_of_pose(world, FRAME_SOURCE, (position, FRAME_SOURCE[1]))
+    # T_wF = T_wS T_FS^-1 turns the frame's x by (90 - 45) degrees about z.
+    np.testing.assert_allclose(delta, [0.1 * np.cos(np.pi / 4), 0.1 * np.sin(np.pi / 4), 0, 0, 0, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("frame, position, orientation, field", [
+    ("map", [0.5, 0.0, 0.3], [0, 0, 0, 1], "header.frame_id"),
+    ("world", [0.5, 0.0, 0.3], [0, 0, 0.1, 1], "pose.orientation"),
+    ("world", [0.5, 0.0, 0.9], [0, 0, 0, 1], "pose.position"),
+    ("world", [0.5, 0.0, 0.3], [0, 0, 0.7071068, 0.7071068], "pose.orientation"),
+])
+def test_a_bad_target_pose_is_refused_naming_its_field(frame, position, orientation, field) -> None:
+    from ros_difftransfer.pose import task_delta_of_pose
+    from ros_difftransfer.tasks import get_task
+
+    with pytest.raises(ValueError) as err:
+        task_delta_of_pose(get_task("open_door"), frame, position, orientation)
+    assert str(err.value).startswith(field + ":"), err.value
+
+
+def test_a_task_pose_and_its_delta_are_inverse_at_the_hard_target() -> None:
+    from ros_difftransfer.pose import task_delta_of_pose, task_pose_of_delta
+    from ros_difftransfer.tasks import get_task
+
+    for name in ("close_grill", "kitchen_microwave"):  # the microwave's base is turned in the world
+        task = get_task(name)
+        position, orientation = task_pose_of_delta(task, task.hard_target)
+        got = task_delta_of_pose(task, "world", position, orientation)
+        np.testing.assert_allclose(got, task.hard_target, rtol=0, atol=1e-12)

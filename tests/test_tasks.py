@@ -143,6 +143,10 @@ def test_register_task_file_is_idempotent_and_refuses_a_clash(tmp_path, monkeypa
                                  "steps": [5]}}]}, "waypoints[0].arc.axis"),
         ({"waypoints": None}, "waypoints"),
         ({"camera": {"distance": 0}}, "camera.distance"),
+        ({"ros": {"frame": "panda_link0"}}, "ros.source_pose"),
+        ({"ros": {"source_pose": {"position": [0, 0, 0], "orientation": [0, 0, 0, 2]}}}, "ros.source_pose.orientation"),
+        ({"ros": {"joint_names": ["a", "b"]}}, "ros.joint_names"),
+        ({"ros": {"frames": "world"}}, "ros.frames"),
     ],
 )
 def test_a_malformed_task_file_is_refused_naming_the_field(tmp_path, changes: dict, field: str) -> None:
@@ -223,3 +227,21 @@ def test_a_kitchen_scenes_near_must_be_a_positive_distance(tmp_path) -> None:
     doc["scene"]["franka_kitchen"]["near"] = -0.01
     with pytest.raises(TaskFileError, match="field 'scene.franka_kitchen.near': must be > 0"):
         load_task_file(_copy_task(tmp_path, "kitchen_knob", scene=doc["scene"]))
+
+
+def test_a_task_files_ros_frame_places_its_poses_and_names_the_robots_joints(tmp_path, monkeypatch) -> None:
+    from ros_difftransfer.pose import task_delta_of_pose
+
+    monkeypatch.setattr(tasks_module, "TASKS", dict(tasks_module.TASKS))
+    names = [f"fr3_joint{i}" for i in range(1, 8)]
+    # The robot's base frame: the door's base 0.5 m ahead of it, turned 90 degrees.
+    ros = {"frame": "fr3_link0", "joint_names": names,
+           "source_pose": {"position": [0.5, 0.0, 0.3], "orientation": [0, 0, 0.7071068, 0.7071068]}}
+    task = register_task_file(_copy_task(tmp_path, ros=ros))
+    assert task.robot_joint_names == names and task.joint_names == get_task("open_door").joint_names
+    assert task.ros.frame == "fr3_link0"
+    delta = task_delta_of_pose(task, "fr3_link0", [0.55, 0.0, 0.3], [0, 0, 0.7071068, 0.7071068])
+    # The door's base is unturned in the world and turned 90 degrees in the frame: the frame's x is the world's -y.
+    np.testing.assert_allclose(delta, [0.0, -0.05, 0, 0, 0, 0], atol=1e-6)
+    with pytest.raises(ValueError, match="header.frame_id: 'world' is not the frame"):
+        task_delta_of_pose(task, "world", [0.5, 0.0, 0.3], [0, 0, 0, 1])

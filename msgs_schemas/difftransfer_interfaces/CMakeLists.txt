@@ -10,6 +10,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(action_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActionSequence.msg"
@@ -26,7 +27,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/TransferToDelta.srv"
   "action/Transfer.action"
   "action/TransferMany.action"
-  DEPENDENCIES std_msgs builtin_interfaces action_msgs
+  DEPENDENCIES std_msgs builtin_interfaces action_msgs geometry_msgs
 )
 
 # The PyPI wheels' <pkg>__rosidl_generator_py imported targets carry the include

@@ -13,6 +13,7 @@
   <depend>std_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>action_msgs</depend>
+  <depend>geometry_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

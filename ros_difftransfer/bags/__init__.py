@@ -21,6 +21,7 @@ from ros_difftransfer.bags.reader import (
     iter_raw_messages,
     read_actions,
     read_hops,
+    read_joint_trajectory,
     read_joint_states,
     read_summary,
     topic_qos,
@@ -28,6 +29,7 @@ from ros_difftransfer.bags.reader import (
 from ros_difftransfer.bags.records import (
     TOPIC_ACTIONS,
     TOPIC_JOINT_STATES,
+    TOPIC_JOINT_TRAJECTORY,
     TOPIC_PATH,
     TOPIC_PROGRESS,
     TOPIC_SCENE_MARKERS,
@@ -36,6 +38,7 @@ from ros_difftransfer.bags.records import (
     TOPIC_TF,
     TYPE_ACTION_SEQUENCE,
     TYPE_JOINT_STATE,
+    TYPE_JOINT_TRAJECTORY,
     TYPE_MARKER_ARRAY,
     TYPE_PATH_HOP,
     TYPE_TF_MESSAGE,
@@ -47,6 +50,7 @@ from ros_difftransfer.bags.records import (
     SceneFrame,
     SceneShape,
     SummaryRecord,
+    TrajectoryRecord,
 )
 from ros_difftransfer.bags.reindex import ReindexResult, reindex
 from ros_difftransfer.bags.writer import RawBagWriter, make_qos, write_demo_bag, write_result_bag
@@ -55,6 +59,7 @@ __all__ = [
     "MSG_DIR",
     "TOPIC_ACTIONS",
     "TOPIC_JOINT_STATES",
+    "TOPIC_JOINT_TRAJECTORY",
     "TOPIC_PATH",
     "TOPIC_PROGRESS",
     "TOPIC_SCENE_MARKERS",
@@ -63,6 +68,7 @@ __all__ = [
     "TOPIC_TF",
     "TYPE_ACTION_SEQUENCE",
     "TYPE_JOINT_STATE",
+    "TYPE_JOINT_TRAJECTORY",
     "TYPE_MARKER_ARRAY",
     "TYPE_PATH_HOP",
     "TYPE_TF_MESSAGE",
@@ -80,6 +86,7 @@ __all__ = [
     "SceneShape",
     "ReindexResult",
     "SummaryRecord",
+    "TrajectoryRecord",
     "bag_info",
     "decode_record",
     "encode_record",
@@ -88,6 +95,7 @@ __all__ = [
     "make_qos",
     "read_actions",
     "read_hops",
+    "read_joint_trajectory",
     "read_joint_states",
     "read_summary",
     "reindex",

@@ -19,10 +19,11 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_MARKER_ARRAY, TYPE_PATH_HOP,
-                                           TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
-                                           HopRecord, JointStateFrame, Record, SceneFrame, SceneShape, SummaryRecord,
-                                           message_fields, record_from_fields)
+from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_JOINT_TRAJECTORY,
+                                           TYPE_MARKER_ARRAY, TYPE_PATH_HOP, TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH,
+                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, Record,
+                                           SceneFrame, SceneShape, SummaryRecord, TrajectoryRecord, message_fields,
+                                           record_from_fields)
 
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
@@ -147,6 +148,16 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
         return TYPE_JOINT_STATE, store.types[TYPE_JOINT_STATE](
             header=_header(store, stamp_ns), name=list(record.names),
             position=record.position, velocity=record.velocity, effort=np.zeros(0))
+    if isinstance(record, TrajectoryRecord):
+        t, empty = store.types, np.zeros(0)
+        points = []
+        for q, s in zip(record.positions, record.times):
+            sec, nanosec = divmod(int(round(float(s) * 1e9)), 1_000_000_000)
+            points.append(t["trajectory_msgs/msg/JointTrajectoryPoint"](
+                positions=np.ascontiguousarray(q), velocities=empty, accelerations=empty, effort=empty,
+                time_from_start=t["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec)))
+        return TYPE_JOINT_TRAJECTORY, t[TYPE_JOINT_TRAJECTORY](
+            header=_header(store, 0), joint_names=list(record.joint_names), points=points)
     raise TypeError(f"cannot encode {type(record).__name__}; expected one of the *Record types")
 
 
@@ -242,6 +253,11 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
     if msgtype == TYPE_JOINT_STATE:
         return JointStateFrame(t=t, names=list(msg.name), position=msg.position,
                                velocity=msg.velocity)
+    if msgtype == TYPE_JOINT_TRAJECTORY:
+        m = len(msg.joint_names)
+        return TrajectoryRecord(list(msg.joint_names),
+                                np.array([p.positions for p in msg.points], float).reshape(len(msg.points), m),
+                                [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
     raise ValueError(f"no record type for {msgtype}")
 
 

@@ -28,10 +28,11 @@ from rosbags.rosbag2.metadata import parse_qos
 
 from ros_difftransfer.bags.cdr import deserialize, record_from_msg
 from ros_difftransfer.bags.errors import BagError, BagNotFoundError, BagTruncatedWarning
-from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_PATH, TOPIC_PROGRESS,
-                                           TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_PATH_HOP,
-                                           TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord,
-                                           JointStateFrame, SummaryRecord)
+from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_PATH,
+                                           TOPIC_PROGRESS, TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE,
+                                           TYPE_JOINT_TRAJECTORY, TYPE_PATH_HOP, TYPE_TRANSFER_PATH,
+                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame,
+                                           SummaryRecord, TrajectoryRecord)
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_FOOTER = 0x02
@@ -471,6 +472,15 @@ def read_summary(path: str | os.PathLike[str]) -> SummaryRecord | None:
     """The last TransferSummary, or None if the bag has none."""
     records = _records(BagReader(path), TOPIC_SUMMARY, TYPE_TRANSFER_SUMMARY)
     return records[-1] if records else None
+
+
+def read_joint_trajectory(path: str | os.PathLike[str], topic: str = TOPIC_JOINT_TRAJECTORY) -> TrajectoryRecord:
+    """The last JointTrajectory on ``topic`` (a result bag's final actions, as a controller takes them)."""
+    bag = BagReader(path)
+    records = _records(bag, topic, TYPE_JOINT_TRAJECTORY)
+    if not records:
+        raise _missing(bag, topic)
+    return records[-1]
 
 
 def read_joint_states(

@@ -21,6 +21,7 @@ TOPIC_SUMMARY = "/difftransfer/summary"
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_SCENE_MARKERS = "/difftransfer/scene_markers"
 TOPIC_TF = "/tf"
+TOPIC_JOINT_TRAJECTORY = "/difftransfer/joint_trajectory"
 
 TYPE_ACTION_SEQUENCE = "difftransfer_interfaces/msg/ActionSequence"
 TYPE_PATH_HOP = "difftransfer_interfaces/msg/PathHop"
@@ -29,6 +30,7 @@ TYPE_TRANSFER_SUMMARY = "difftransfer_interfaces/msg/TransferSummary"
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 TYPE_TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+TYPE_JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
 #: visualization_msgs/Marker's shape types that scene geoms become.
 MARKER_CUBE, MARKER_SPHERE, MARKER_CYLINDER = 1, 2, 3
@@ -211,6 +213,37 @@ class JointStateFrame(_ArrayEq):
 
 
 @dataclass(eq=False)
+class TrajectoryRecord(_ArrayEq):
+    """Actions as a controller takes them (trajectory_msgs/JointTrajectory): the robot's joint
+    names, one point per control step with its positions (the actuators' targets) and
+    ``times`` (time_from_start, seconds). The header's stamp is zero: start on receipt."""
+
+    joint_names: list[str]
+    positions: np.ndarray
+    times: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.joint_names = [str(n) for n in self.joint_names]
+        m = len(self.joint_names)
+        if len(set(self.joint_names)) != m:
+            raise ValueError(f"TrajectoryRecord.joint_names must be distinct, got {self.joint_names}")
+        self.positions = as_f64(self.positions, f"TrajectoryRecord.positions (T, m={m} joints)", (None, m))
+        self.times = as_f64(self.times, f"TrajectoryRecord.times (T={len(self.positions)})", (len(self.positions),))
+        if len(self.times) and (self.times[0] <= 0 or np.any(np.diff(self.times) <= 0)):
+            raise ValueError("TrajectoryRecord.times must increase from above 0 (time_from_start of each point)")
+
+    @classmethod
+    def of_actions(cls, actions: ActionRecord, joint_names: list[str] | None = None) -> TrajectoryRecord:
+        """The trajectory of an action sequence: step k's targets at (k + 1) control steps,
+        under the robot's `joint_names` (default: the model's, ``actions.joint_names``)."""
+        names = list(actions.joint_names if not joint_names else joint_names)
+        if len(names) != len(actions.joint_names):
+            raise ValueError(f"{len(names)} joint names for {len(actions.joint_names)} actuated joints "
+                             f"({', '.join(actions.joint_names)}): give one robot name per joint, in their order")
+        return cls(names, actions.actuator_targets, actions.control_dt * np.arange(1, actions.steps + 1))
+
+
+@dataclass(eq=False)
 class SceneShape(_ArrayEq):
     """One drawable part of the scene (a geom, or a capsule's cap) as a visualization_msgs/Marker,
     fixed in the frame of the body that carries it, so TF moves it.
@@ -261,7 +294,7 @@ class SceneFrame(_ArrayEq):
         self.rotations = as_f64(self.rotations, "SceneFrame.rotations (x, y, z, w)", (n, 4))
 
 
-Record = ActionRecord | HopRecord | SummaryRecord | JointStateFrame
+Record = ActionRecord | HopRecord | SummaryRecord | JointStateFrame | TrajectoryRecord
 
 
 def message_fields(record: HopRecord | SummaryRecord) -> dict[str, Any]:

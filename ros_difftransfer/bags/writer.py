@@ -38,11 +38,12 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, wri
 
 from ros_difftransfer.bags.cdr import encode_markers, encode_record, encode_tf, encode_transfer_path, type_definition
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_PATH, TOPIC_PROGRESS,
-                                           TOPIC_SCENE_MARKERS, TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY, TOPIC_TF,
-                                           TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_MARKER_ARRAY, TYPE_PATH_HOP,
-                                           TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH, TYPE_TRANSFER_SUMMARY, ActionRecord,
-                                           HopRecord, JointStateFrame, SceneFrame, SceneShape, SummaryRecord, as_f64)
+from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_PATH,
+                                           TOPIC_PROGRESS, TOPIC_SCENE_MARKERS, TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY,
+                                           TOPIC_TF, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_JOINT_TRAJECTORY,
+                                           TYPE_MARKER_ARRAY, TYPE_PATH_HOP, TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH,
+                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, SceneFrame,
+                                           SceneShape, SummaryRecord, TrajectoryRecord, as_f64)
 
 ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 # rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.
@@ -334,7 +335,7 @@ class RawBagWriter:
                     pass
 
 
-_LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY)
+_LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY)
 
 
 def _write_bag(path: Path, topics: dict[str, str],
@@ -402,10 +403,13 @@ def write_result_bag(
     start_ns: int | None = None,
     scene_shapes: Sequence[SceneShape] = (),
     scene_frames: Sequence[SceneFrame] = (),
+    robot_joint_names: Sequence[str] | None = None,
 ) -> Path:
     """Write the bag of one transfer run; returns its directory.
 
-    Topics: TOPIC_ACTIONS (final actions), TOPIC_SOURCE_ACTIONS (if ``source``),
+    Topics: TOPIC_ACTIONS (final actions), TOPIC_JOINT_TRAJECTORY (the final actions as one
+    trajectory_msgs/JointTrajectory under ``robot_joint_names``, default the model's names),
+    TOPIC_SOURCE_ACTIONS (if ``source``),
     TOPIC_PATH (one TransferPath with all hops), TOPIC_PROGRESS (one PathHop per
     hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t; with
     ``scene_frames``, for each frame a tf2_msgs/TFMessage on TOPIC_TF and (with
@@ -442,6 +446,8 @@ def write_result_bag(
     if source is not None:
         add(TOPIC_SOURCE_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
     add(TOPIC_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
+    trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
+    add(TOPIC_JOINT_TRAJECTORY, TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
     add(TOPIC_PATH, TYPE_TRANSFER_PATH,
         encode_transfer_path(actions.task, str(method), target, hops, start))
     for hop in hops:

@@ -57,7 +57,8 @@ def cmd_bag_reindex(args: argparse.Namespace) -> int:
 def cmd_bag_play(args: argparse.Namespace) -> int:
     from ros_difftransfer.nodes.player_node import format_result, play
 
-    out = play(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, execute=args.execute, timeout=args.timeout)
+    out = play(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, execute=args.execute, timeout=args.timeout,
+               remap=args.remap, wait_for_subscribers=args.wait_subscribers)
     print_json(out) if args.json else print(format_result(out))
     return 0 if out.get("success", True) else 1
 
@@ -111,6 +112,10 @@ def add_bag(sub: Any) -> None:
     b.add_argument("--rate", type=float, default=1.0)
     b.add_argument("--loop", action="store_true")
     b.add_argument("--topics", nargs="*", default=None)
+    b.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
+                   help="publish bag topic FROM as TO, e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory")
+    b.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                   help="first wait (up to --timeout) until every played topic has N subscribers, e.g. a controller")
     b.add_argument("--execute", action="store_true", help="send the recorded actions to the sim node, report d")
     b.add_argument("--timeout", type=float, default=120.0)
     b.add_argument("--json", action="store_true")

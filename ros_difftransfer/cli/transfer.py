@@ -52,7 +52,13 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
     from ros_difftransfer.tasks import get_task, validate_delta
 
     task = get_task(task_of(args))
-    delta = validate_delta(task, task.hard_target if args.delta is None else args.delta)
+    pose = _pose_of(args, task)
+    if pose is not None:
+        from ros_difftransfer.pose import task_delta_of_pose
+
+        delta = task_delta_of_pose(task, *pose, fields=("--frame", "--pose X Y Z", "--pose QX QY QZ QW"))
+    else:
+        delta = validate_delta(task, task.hard_target if getattr(args, "delta", None) is None else args.delta)
     overrides: dict[str, Any] = {}
     if args.budget:
         overrides["budget"] = args.budget
@@ -63,7 +69,7 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
         with HopProgress(task, delta, budget, enabled=not args.json) as progress:
             out = transfer_via_ros(task.name, delta.tolist(), args.method, args.seed, args.budget or 0,
                                    str(args.source or ""), timeout=args.timeout, use_action=True,
-                                   on_hop=progress.on_feedback)
+                                   on_hop=progress.on_feedback, pose=pose)
     else:
         from ros_difftransfer.run import run_transfer
 
@@ -72,7 +78,18 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
             result = run_transfer(task.name, delta, method=args.method, seed=args.seed, config=config,
                                   source_bag=args.source, out_dir=args.out, on_hop=progress.on_hop)
         out = result.to_json()
+    if pose is not None:
+        out["target_pose"] = {"frame": pose[0], "position": pose[1], "orientation": pose[2]}
     return out
+
+
+def _pose_of(args: argparse.Namespace, task: Any) -> tuple[str, list[float], list[float]] | None:
+    """`--pose X Y Z QX QY QZ QW [--frame F]` as (frame, position, orientation); None without --pose."""
+    if getattr(args, "pose", None) is None:
+        if getattr(args, "frame", None) is not None:
+            raise UserError("difftransfer transfer: --frame names the frame of --pose; give --pose too")
+        return None
+    return (task.ros.frame if args.frame is None else args.frame), list(args.pose[:3]), list(args.pose[3:])
 
 
 def _many_targets(args: argparse.Namespace, task: Any) -> tuple[list[Any], list[str], list[str]]:
@@ -243,8 +260,13 @@ def add_transfer(sub: Any) -> None:
 
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
     task_choice(s, "transfer")
-    s.add_argument("--delta", nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
-                   help="object base pose change: metres and radians (default: the task's hard target)")
+    target = s.add_mutually_exclusive_group()
+    target.add_argument("--delta", nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
+                        help="object base pose change: metres and radians (default: the task's hard target)")
+    target.add_argument("--pose", nargs=7, type=float, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+                        help="instead of --delta, the object base's target pose: position [m] and unit quaternion, "
+                             "in the task's frame (its task file's ros.frame; `world` by default)")
+    s.add_argument("--frame", default=None, help="the frame --pose is given in; it must be the task's")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--budget", type=int, default=0, help="iterations over all hops (0: default)")

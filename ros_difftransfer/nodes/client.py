@@ -77,11 +77,26 @@ def call_service(node: Any, executor: Any, srv_type: Any, name: str, request: An
         client.destroy()
 
 
+def pose_stamped(frame: str, position: Sequence[float], orientation: Sequence[float]) -> Any:
+    """A geometry_msgs/PoseStamped in `frame` (orientation x, y, z, w; stamp 0: "the latest")."""
+    from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+    from std_msgs.msg import Header
+
+    x, y, z = (float(v) for v in position)
+    qx, qy, qz, qw = (float(v) for v in orientation)
+    return PoseStamped(header=Header(frame_id=str(frame)),
+                       pose=Pose(position=Point(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)))
+
+
 def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-transfer", seed: int = 0,
                      budget: int = 0, source_bag: str | None = "", timeout: float | None = 1800.0, *,
                      use_action: bool = False, on_hop: Callable[[Any], None] | None = None,
-                     peer_wait: float = 10.0, planner: str = "/" + PLANNER.name) -> dict[str, Any]:
+                     peer_wait: float = 10.0, planner: str = "/" + PLANNER.name,
+                     pose: tuple[str, Sequence[float], Sequence[float]] | None = None) -> dict[str, Any]:
     """Ask the running planner (``difftransfer up``) for a transfer; the JSON of ``RunResult.to_json()``.
+
+    The target is ``delta``, or with ``pose`` (frame, position, orientation x y z w) the object
+    base's target pose, sent as a PoseStamped (``delta`` is then not sent).
 
     By service (TransferToDelta), or with ``use_action`` by the Transfer action, whose feedback
     goes to ``on_hop`` (a Transfer.Feedback per hop) and which is canceled on Ctrl-C. The JSON is
@@ -105,8 +120,10 @@ def transfer_via_ros(task: str, delta: Sequence[float], method: str = "diff-tran
     )
     from ros_difftransfer.result import run_json
 
-    fields = dict(task=task, delta_target=f64(delta), method=method or "", seed=int(seed), budget=int(budget or 0),
-                  source_bag=str(source_bag or ""))
+    fields = dict(task=task, delta_target=f64([] if pose is not None else delta), method=method or "", seed=int(seed),
+                  budget=int(budget or 0), source_bag=str(source_bag or ""))
+    if pose is not None:
+        fields["target_pose"] = pose_stamped(*pose)
     deadline = time.monotonic() + timeout if timeout else None
     with ros_node("difftransfer_client") as (node, executor):
         if use_action:
@@ -160,13 +177,15 @@ def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method:
                           budget: int = 0, parallel_candidates: int = 0, timeout: float | None = 7200.0, *,
                           on_done: Callable[[int, dict[str, Any] | None, str | None], None] | None = None,
                           on_feedback: Callable[[Any], None] | None = None, peer_wait: float = 10.0,
-                          planner: str = "/" + PLANNER.name) -> dict[str, Any]:
+                          planner: str = "/" + PLANNER.name,
+                          poses: Sequence[tuple[str, Sequence[float], Sequence[float]]] = ()) -> dict[str, Any]:
     """Ask the running planner for transfers to many targets (the TransferMany action).
 
     `on_feedback` gets every feedback message (a hop of a target, or a target's end); once the
     goal ends, `on_done(index, json, error)` gets each target's JSON (``RunResult.to_json()``'s
     object) or its error, in order. Returns {targets, successes, wall_s, calls,
-    targets_per_minute}. Raises as :func:`transfer_via_ros` does."""
+    targets_per_minute}. With ``poses`` (frame, position, orientation each), the targets are sent
+    as PoseStamped and ``targets`` must be empty. Raises as :func:`transfer_via_ros` does."""
     from difftransfer_interfaces.action import TransferMany
     from rclpy.action import ActionClient
 
@@ -175,7 +194,8 @@ def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method:
 
     flat = [float(v) for t in targets for v in t]
     goal = TransferMany.Goal(task=task, targets=f64(flat), method=method or "", seed=int(seed),
-                             budget=int(budget or 0), parallel_candidates=int(parallel_candidates or 0))
+                             budget=int(budget or 0), parallel_candidates=int(parallel_candidates or 0),
+                             target_poses=[pose_stamped(*p) for p in poses])
     deadline = time.monotonic() + timeout if timeout else None
     with ros_node("difftransfer_client") as (node, executor):
         client = ActionClient(node, TransferMany, f"{planner}/transfer_many")

@@ -140,6 +140,23 @@ def check_delta(task: Task, values: Any, field: str) -> np.ndarray:
         raise ValueError(f"{field}: {exc}") from None
 
 
+def check_target(task: Task, delta_target: Any, target_pose: Any, field: str = "delta_target",
+                 pose_field: str = "target_pose") -> np.ndarray:
+    """The Δs a request asks for: its ``delta_target``, or, left empty, its ``target_pose`` (a
+    geometry_msgs/PoseStamped, given when its header.frame_id is set) turned into Δs through the
+    task's frame and source pose (pose.task_delta_of_pose); ValueError naming the field."""
+    from ros_difftransfer.pose import POSE_FIELDS, task_delta_of_pose
+
+    if not target_pose.header.frame_id:
+        return check_delta(task, delta_target, field)
+    if len(delta_target):
+        raise ValueError(f"{field} and {pose_field}: give one target, not both ({pose_field} is set by its "
+                         "header.frame_id)")
+    p, q = target_pose.pose.position, target_pose.pose.orientation
+    return task_delta_of_pose(task, target_pose.header.frame_id, [p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                              tuple(f"{pose_field}.{f}" for f in POSE_FIELDS))  # type: ignore[arg-type]
+
+
 def check_scene(task: Task, msg: Any, what: str) -> None:
     """An ActionSequence's scene_file, scene_sha256 and control_dt against the task's scene.
 

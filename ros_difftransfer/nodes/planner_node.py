@@ -11,8 +11,12 @@
   the transfer node (which spreads its batched gradients over its sim nodes); feedback per hop
   and per finished target (with its summary), cancel stops every target's run, the result holds
   every target's summary, path, bag and error.
-- Topics: ``~/progress`` (PathHop, every attempt as it ends) and ``~/path`` (TransferPath of a
-  finished run, transient-local so that a late subscriber gets the last one).
+- Topics: ``~/progress`` (PathHop, every attempt as it ends), ``~/path`` (TransferPath of a
+  finished run) and ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory: the final actions of
+  a successful Transfer or TransferToDelta, under the robot's joint names, the same message as
+  its bag's /difftransfer/joint_trajectory), both transient-local so that a late subscriber gets
+  the last one. A target is a Δs or the object base's pose (``target_pose``, a PoseStamped in the
+  task's frame).
 - One transfer at a time: a request (service or goal) while one runs is answered at once with
   STATUS_BUSY and a message saying what runs. Malformed requests get STATUS_INVALID naming the
   field (a ``source_bag`` that is not a readable demonstration of the task included); a run that
@@ -29,7 +33,7 @@
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
-  ``write_bag``, ``checkpoint_dir``.
+  ``write_bag``, ``checkpoint_dir``, ``joint_names``.
 
 ``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
 """
@@ -71,8 +75,8 @@ from ros_difftransfer.nodes.convert import (
     STATUS_INVALID,
     STATUS_OK,
     actions_msg,
-    check_delta,
     check_source_bag,
+    check_target,
     check_task,
     f64,
     from_f64,
@@ -141,6 +145,8 @@ NODE_PARAMETERS = {
     "write_bag": (True, "write a result bag of every run"),
     "checkpoint_dir": ("", "where a transfer's last accepted sub-task is kept while it runs, so that the same "
                            "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)"),
+    "joint_names": ([], "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
+                        "every task with that many joints (empty: each task's own, its task file's ros.joint_names)"),
     **TASK_FILES_PARAMETER,
 }
 
@@ -244,6 +250,9 @@ class PlannerNode(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.progress_pub = self.create_publisher(PathHop, "~/progress", 100)
         self.path_pub = self.create_publisher(TransferPath, "~/path", latched)
+        from trajectory_msgs.msg import JointTrajectory
+
+        self.trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", latched)
         group = ReentrantCallbackGroup()
         self.create_service(TransferToDelta, "~/transfer_to_delta", self._on_transfer_to_delta, callback_group=group)
         self._action = ActionServer(self, Transfer, "~/transfer", execute_callback=self._execute_goal,
@@ -298,7 +307,7 @@ class PlannerNode(Node):
     def _parse(self, request, goal_handle) -> Job:
         """The job a request asks for; ValueError naming the first bad field."""
         task = check_task(request.task)
-        delta = check_delta(task, request.delta_target, "delta_target")
+        delta = check_target(task, request.delta_target, request.target_pose)
         overrides = {"budget": int(request.budget)} if request.budget else {}
         return Job(task, delta, *self._run_fields(request, task, overrides), goal_handle)
 
@@ -427,7 +436,8 @@ class PlannerNode(Node):
                                   source_bag=job.source_bag, port=self._port(job),
                                   on_hop=lambda hop: self._on_hop(job, hop),
                                   should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
-                                  resume=resume, checkpoint=lambda point: point.save(saved))
+                                  resume=resume, checkpoint=lambda point: point.save(saved),
+                                  joint_names=self._joint_names(job.task))
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             status, message = failure(exc, "transfer")
             if not isinstance(exc, PeerError):
@@ -444,6 +454,8 @@ class PlannerNode(Node):
                    + (f", resumed after {result.resumed} attempts" if result.resumed else "")
                    + (f", bag {result.bag}" if result.bag else ""))
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
+        if result.success:
+            self._publish_trajectory(job.task, result)
         if job.canceled:
             status = STATUS_CANCELED
             if result.success:
@@ -454,6 +466,21 @@ class PlannerNode(Node):
             status = STATUS_FAILED
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
+
+    def _joint_names(self, task: Task) -> list[str]:
+        """The robot's names of the task's actuated joints: the ``joint_names`` parameter where it
+        has one per joint, else the task's own (Task.robot_joint_names)."""
+        names = [str(n) for n in param(self, "joint_names") or []]
+        return names if len(names) == len(task.joint_names) else task.robot_joint_names
+
+    def _publish_trajectory(self, task: Task, result: RunResult) -> None:
+        """The final actions on ``~/joint_trajectory``: the very CDR bytes of the bag's copy."""
+        from ros_difftransfer.bags import TrajectoryRecord, encode_record
+        from ros_difftransfer.demos import action_record
+
+        record = TrajectoryRecord.of_actions(action_record(task, result.actions, result.delta_target),
+                                             self._joint_names(task))
+        self.trajectory_pub.publish(encode_record(record)[1])
 
     def _port(self, job: Job | ManyJob) -> RosSolver:
         """The run's solver port: its transfer steps on the transfer node, rollouts on the sim node."""
@@ -476,14 +503,24 @@ class PlannerNode(Node):
     def _parse_many(self, request, goal_handle) -> ManyJob:
         task = check_task(request.task)
         flat = from_f64(request.targets)
-        if flat.size == 0 or flat.size % 6:
+        if len(request.target_poses):
+            if flat.size:
+                raise ValueError("targets and target_poses: give the targets one way, not both")
+            targets = []
+            for i, pose in enumerate(request.target_poses):
+                if not pose.header.frame_id:
+                    raise ValueError(f"target_poses[{i}].header.frame_id: empty; a pose names its frame "
+                                     f"({task.ros.frame!r} for task {task.name})")
+                targets.append(check_target(task, [], pose, pose_field=f"target_poses[{i}]"))
+        elif flat.size == 0 or flat.size % 6:
             raise ValueError(f"targets must hold 6 values per target (at least one), got {flat.size} values")
-        targets = []
-        for i, delta in enumerate(flat.reshape(-1, 6)):
-            try:
-                targets.append(validate_delta(task, delta))
-            except ValueError as exc:
-                raise ValueError(f"target {i}: {exc}") from None
+        else:
+            targets = []
+            for i, delta in enumerate(flat.reshape(-1, 6)):
+                try:
+                    targets.append(validate_delta(task, delta))
+                except ValueError as exc:
+                    raise ValueError(f"target {i}: {exc}") from None
         overrides: dict[str, Any] = {}
         if request.budget:
             overrides["budget"] = int(request.budget)
@@ -515,7 +552,7 @@ class PlannerNode(Node):
             many = run_transfer_many(job.task.name, job.targets, method=job.method, seed=job.seed, config=job.config,
                                      source_bag=job.source_bag, port=port, schedule="hops", on_hop=on_hop,
                                      on_done=on_done, should_stop=job.stop.is_set, out_dir=out_dir,
-                                     write_bag=bool(param(self, "write_bag")))
+                                     write_bag=bool(param(self, "write_bag")), joint_names=self._joint_names(job.task))
         except FileNotFoundError as exc:
             return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
         except Exception as exc:  # noqa: BLE001 - the node keeps serving

@@ -30,7 +30,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
@@ -90,10 +90,27 @@ def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> boo
 # --------------------------------------------------------------------------- playback
 
 
+def parse_remaps(values: Iterable[str]) -> dict[str, str]:
+    """``FROM:=TO`` topic remappings (as ``ros2 bag play --remap``) as {bag topic: published name}."""
+    out: dict[str, str] = {}
+    for value in values:
+        src, sep, dst = str(value).partition(":=")
+        if not sep or not src.startswith("/") or not dst.startswith("/") or " " in dst:
+            raise PlaybackError(f"--remap {value!r}: give FROM:=TO with absolute topic names, e.g. "
+                                "/difftransfer/joint_trajectory:=/arm_controller/joint_trajectory")
+        out[src] = dst
+    return out
+
+
 def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscribers: int, start_delay_s: float,
               ros_args: Sequence[str] | None, domain_id: int | None, should_stop: Callable[[], bool] | None,
-              on_message: Callable[[Any], None] | None) -> dict[str, Any]:
+              on_message: Callable[[Any], None] | None, remap: Mapping[str, str]) -> dict[str, Any]:
     from rclpy.duration import Duration
+
+    unknown = sorted(set(remap) - set(pb.topics))
+    if unknown:
+        raise PlaybackError(f"--remap: {', '.join(unknown)} is not a played topic of {pb.info['path']} "
+                            f"(played: {', '.join(pb.topics)})")
 
     classes: dict[str, type] = {}
     skipped: dict[str, str] = {}
@@ -115,7 +132,7 @@ def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscrib
         log = node.get_logger()
         for name, reason in skipped.items():
             log.warning(f"skipping {name}: {reason}")
-        pubs = {name: node.create_publisher(classes[name], name, qos_profile(pb.topics[name].qos))
+        pubs = {name: node.create_publisher(classes[name], remap.get(name, name), qos_profile(pb.topics[name].qos))
                 for name in classes}
         t_start = time.monotonic()
         try:
@@ -167,7 +184,7 @@ def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscrib
         "loop": pb.loop,
         "loops": scheduled // per_pass if per_pass else 0,
         "published": sum(published.values()),
-        "topics": {name: {"type": pb.topics[name].msgtype, "published": published[name],
+        "topics": {name: {"type": pb.topics[name].msgtype, "published": published[name], "as": remap.get(name, name),
                           "reliable": pb.topics[name].qos.reliable,
                           "transient_local": pb.topics[name].qos.transient_local} for name in classes},
         "skipped": skipped,
@@ -278,14 +295,16 @@ def play(bag: str | os.PathLike[str], rate: float = 1.0, loop: bool = False, top
          wait_for_subscribers: int = 0, start_delay_s: float = 0.0, peer_wait: float = 10.0,
          sim: str = DEFAULT_SIM, actions_topic: str = TOPIC_ACTIONS, ros_args: Sequence[str] | None = None,
          domain_id: int | None = None, should_stop: Callable[[], bool] | None = None,
-         on_message: Callable[[Any], None] | None = None) -> dict[str, Any]:
+         on_message: Callable[[Any], None] | None = None, remap: Iterable[str] = ()) -> dict[str, Any]:
     """``difftransfer bag play``: republish ``bag`` (or, with ``execute``, run its actions in the sim node).
 
     Playback: ``rate`` (> 0) scales the recorded timing (2 = twice as fast), ``loop`` repeats
     (``max_loops`` passes; None: until Ctrl-C or ``should_stop()``), ``topics`` selects topic
     names (None: every topic whose message class is installed; the others are skipped and listed).
     ``wait_for_subscribers`` N > 0 first waits, up to ``timeout`` s, until every played topic has N
-    matched subscribers; ``start_delay_s`` waits before the first message. Returns a dict: mode
+    matched subscribers; ``start_delay_s`` waits before the first message; ``remap`` (``FROM:=TO``
+    each) publishes bag topic FROM under name TO, e.g. a result's JointTrajectory to a
+    controller's ``~/joint_trajectory``. Returns a dict: mode
     ``play``, ``published`` (total), per-topic counts, ``loops``, ``wall_s``, ``interrupted``.
 
     Execute: see :func:`execute_via_ros` (``timeout`` bounds the sim node's answer, ``peer_wait``
@@ -296,19 +315,21 @@ def play(bag: str | os.PathLike[str], rate: float = 1.0, loop: bool = False, top
     for an unreadable bag, PeerTimeout/PeerError (RuntimeError) for peers.
     """
     if execute:
-        if loop or topics is not None or float(rate) != 1.0:
+        if loop or topics is not None or float(rate) != 1.0 or list(remap):
             raise PlaybackError("--execute sends the bag's action sequence to the sim node; "
-                                "--rate, --loop and --topics apply to playback only")
+                                "--rate, --loop, --topics and --remap apply to playback only")
         return execute_via_ros(bag, timeout=timeout, peer_wait=peer_wait, sim=sim, actions_topic=actions_topic,
                                ros_args=ros_args, domain_id=domain_id)
     if not (math.isfinite(float(timeout)) and timeout > 0):
         raise PlaybackError(f"timeout must be > 0 seconds, got {timeout!r}")
     if int(wait_for_subscribers) < 0 or float(start_delay_s) < 0:
         raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
+    remaps = parse_remaps(remap)
     pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
     return _playback(pb, explicit=topics is not None, timeout=float(timeout),
                      wait_for_subscribers=int(wait_for_subscribers), start_delay_s=float(start_delay_s),
-                     ros_args=ros_args, domain_id=domain_id, should_stop=should_stop, on_message=on_message)
+                     ros_args=ros_args, domain_id=domain_id, should_stop=should_stop, on_message=on_message,
+                     remap=remaps)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -318,6 +339,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop", action="store_true", help="repeat the bag until interrupted")
     p.add_argument("--max-loops", type=int, default=None, help="with --loop: stop after this many passes")
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="play only these topics")
+    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
+                   help="publish bag topic FROM as TO (e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory)")
     p.add_argument("--execute", action="store_true",
                    help="send the bag's action sequence to the sim node and report d and success")
     p.add_argument("--timeout", type=float, default=120.0,
@@ -340,7 +363,8 @@ def format_result(out: dict[str, Any]) -> str:
     lines = [f"played {out['published']} messages from {out['bag']} at rate {out['rate']:g}"
              + (f", {out['loops']} loop(s)" if out["loop"] else "") + f" in {out['wall_s']:.2f} s"
              + (" (interrupted)" if out["interrupted"] else "")]
-    lines += [f"  {name}  {t['type']}  {t['published']}" for name, t in out["topics"].items()]
+    lines += [f"  {name}{'' if t.get('as', name) == name else ' as ' + t['as']}  {t['type']}  {t['published']}"
+              for name, t in out["topics"].items()]
     lines += [f"  skipped {name}: {why}" for name, why in out["skipped"].items()]
     return "\n".join(lines)
 
@@ -368,7 +392,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         out = play(ns.bag, ns.rate, ns.loop, ns.topics, ns.execute, ns.timeout, max_loops=ns.max_loops,
                    wait_for_subscribers=ns.wait_subscribers, start_delay_s=ns.start_delay, peer_wait=ns.peer_wait,
-                   sim=ns.sim, ros_args=ros_args or None)
+                   sim=ns.sim, ros_args=ros_args or None, remap=ns.remap)
     except (PlaybackError, ValueError, FileNotFoundError) as exc:
         print(f"difftransfer-player: error: {exc}", file=sys.stderr)
         return 2

@@ -108,7 +108,7 @@ def test_missing_metadata_reads_mcap_directly(result_bag: dict) -> None:
     assert bags.read_hops(path) == result_bag["hops"]
     assert bags.read_actions(path / "run_0.mcap") == result_bag["actions"]
     info = bags.bag_info(path)
-    assert info["message_count"] == 11 and info["complete"] is False
+    assert info["message_count"] == 12 and info["complete"] is False
     assert any("metadata.yaml is missing" in p for p in info["problems"])
 
 
@@ -178,7 +178,7 @@ def test_bag_written_by_rosbags_with_standard_type(tmp_path: Path) -> None:
 
 def test_bag_reader_exposes_topics_qos_and_messages(result_bag: dict) -> None:
     reader = bags.BagReader(result_bag["path"])
-    assert reader.complete and reader.problems == [] and reader.message_count == 11
+    assert reader.complete and reader.problems == [] and reader.message_count == 12
     assert reader.topics()[TOPIC_PROGRESS] == {"name": TOPIC_PROGRESS, "type": bags.TYPE_PATH_HOP, "count": 3,
                                                "serialization_format": "cdr"}
     assert reader.start_ns == START and reader.end_ns == START + 30_000_000
@@ -201,7 +201,7 @@ def test_topic_qos_reads_the_channels_without_metadata(result_bag: dict) -> None
 
 def test_iter_raw_messages_time_order_and_filter(result_bag: dict) -> None:
     msgs = list(bags.iter_raw_messages(result_bag["path"]))
-    assert len(msgs) == 11
+    assert len(msgs) == 12
     stamps = [ts for _, _, ts, _ in msgs]
     assert stamps == sorted(stamps)
     only = list(bags.iter_raw_messages(result_bag["path"], topics=[TOPIC_PROGRESS]))

@@ -20,6 +20,7 @@ from ros_difftransfer import bags
 from ros_difftransfer.bags import (
     TOPIC_ACTIONS,
     TOPIC_JOINT_STATES,
+    TOPIC_JOINT_TRAJECTORY,
     TOPIC_PATH,
     TOPIC_PROGRESS,
     TOPIC_SOURCE_ACTIONS,
@@ -51,6 +52,20 @@ def test_hops_and_summary_round_trip(result_bag: dict) -> None:
 
 def test_joint_states_round_trip(result_bag: dict) -> None:
     assert_frames_equal(bags.read_joint_states(result_bag["path"]), result_bag["joints"])
+
+
+def test_the_joint_trajectory_is_the_actions_under_the_robots_names(tmp_path: Path) -> None:
+    act = make_actions(2, steps=7)
+    robot = ["fr3_joint1", "fr3_joint2", "fr3_joint3"]
+    path = bags.write_result_bag(tmp_path / "run", actions=act, robot_joint_names=robot, start_ns=START)
+    traj = bags.read_joint_trajectory(path)
+    assert traj.joint_names == robot
+    np.testing.assert_array_equal(traj.positions, act.actuator_targets)
+    np.testing.assert_allclose(traj.times, act.control_dt * np.arange(1, 8), rtol=0, atol=1e-9)
+    assert bags.topic_qos(path)[TOPIC_JOINT_TRAJECTORY][0].durability.name == "TRANSIENT_LOCAL"
+    with pytest.raises(ValueError, match="2 joint names for 3 actuated joints"):
+        bags.write_result_bag(tmp_path / "bad", actions=act, robot_joint_names=robot[:2])
+    assert not (tmp_path / "bad").exists()
 
 
 def test_demo_bag(tmp_path: Path) -> None:
@@ -90,6 +105,7 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
                 TOPIC_PROGRESS: bags.TYPE_PATH_HOP,
                 TOPIC_SUMMARY: bags.TYPE_TRANSFER_SUMMARY,
                 TOPIC_JOINT_STATES: bags.TYPE_JOINT_STATE,
+                TOPIC_JOINT_TRAJECTORY: bags.TYPE_JOINT_TRAJECTORY,
             }[channel.topic]
             decoded.setdefault(channel.topic, []).append((message.log_time, msg))
         for ch in summary.channels.values():
@@ -99,7 +115,7 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
             assert yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
 
     want_counts = {TOPIC_ACTIONS: 1, TOPIC_SOURCE_ACTIONS: 1, TOPIC_PATH: 1, TOPIC_PROGRESS: 3,
-                   TOPIC_SUMMARY: 1, TOPIC_JOINT_STATES: 4}
+                   TOPIC_SUMMARY: 1, TOPIC_JOINT_STATES: 4, TOPIC_JOINT_TRAJECTORY: 1}
     assert stat_counts == want_counts
     assert {k: len(v) for k, v in decoded.items()} == want_counts
 
@@ -112,6 +128,13 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
     np.testing.assert_array_equal(np.array(msg.actuator_targets), act.actuator_targets.reshape(-1))
     np.testing.assert_array_equal(np.array(msg.delta), act.delta)
     np.testing.assert_array_equal(np.array(msg.initial_qvel), act.initial_qvel)
+
+    _, traj = decoded[TOPIC_JOINT_TRAJECTORY][0]
+    assert list(traj.joint_names) == JOINTS and len(traj.points) == 7
+    assert (traj.header.stamp.sec, traj.header.stamp.nanosec) == (0, 0)  # a controller starts it on receipt
+    for k, point in enumerate(traj.points):
+        np.testing.assert_array_equal(np.array(point.positions), act.actuator_targets[k])
+        assert point.time_from_start.sec * 10**9 + point.time_from_start.nanosec == round((k + 1) * act.control_dt * 1e9)
 
     _, path_msg = decoded[TOPIC_PATH][0]
     assert path_msg.method == "diff_transfer" and path_msg.task == act.task
@@ -140,12 +163,12 @@ def test_metadata_yaml_version9_with_qos(result_bag: dict) -> None:
     assert info["version"] == 9
     assert info["storage_identifier"] == "mcap"
     assert info["relative_file_paths"] == ["run_0.mcap"]
-    assert info["message_count"] == 11
+    assert info["message_count"] == 12
     assert info["starting_time"]["nanoseconds_since_epoch"] == START
     assert info["duration"]["nanoseconds"] == 30_000_000
     by_topic = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
     assert set(by_topic) == {TOPIC_ACTIONS, TOPIC_SOURCE_ACTIONS, TOPIC_PATH, TOPIC_PROGRESS,
-                             TOPIC_SUMMARY, TOPIC_JOINT_STATES}
+                             TOPIC_SUMMARY, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY}
     for name, t in by_topic.items():
         tm = t["topic_metadata"]
         assert tm["serialization_format"] == "cdr"
@@ -153,7 +176,7 @@ def test_metadata_yaml_version9_with_qos(result_bag: dict) -> None:
         (qos,) = tm["offered_qos_profiles"]
         assert qos["reliability"] == "reliable"
         want = "transient_local" if name in (TOPIC_ACTIONS, TOPIC_SOURCE_ACTIONS, TOPIC_PATH,
-                                             TOPIC_SUMMARY) else "volatile"
+                                             TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY) else "volatile"
         assert qos["durability"] == want
     # rosbags' directory reader matches channel QoS against metadata.yaml: it must see all.
     with Reader(result_bag["path"]) as reader:
