@@ -1,12 +1,15 @@
-"""`difftransfer tasks` and `demos`: the tasks and their source demonstrations."""
+"""`difftransfer tasks` and `demos`: the tasks and their source demonstrations (built in, or imported
+from a recording)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 from typing import Any
 
-from ros_difftransfer.cli.common import task_files_option
+from ros_difftransfer.cli.common import task_choice, task_files_option, task_of
 from ros_difftransfer.tasks import KITCHEN_TASKS, TASK_NAMES
 
 
@@ -54,9 +57,50 @@ def add_tasks(sub: Any) -> None:
     s.set_defaults(fn=cmd_tasks)
 
 
+def cmd_demos_import(args: argparse.Namespace) -> int:
+    from ros_difftransfer import demo_import
+    from ros_difftransfer.tasks import get_task
+
+    task = get_task(task_of(args))
+    path = demo_import.demo_path(task, args.out)
+    demo_import.check_writable(path, args.force)
+    demo = demo_import.import_demo(args.bag, task, topic=args.topic,
+                                   joint_map=demo_import.parse_joint_map(args.joint_map, task.joint_names),
+                                   start=args.start, end=args.end)
+    if demo.held_steps:
+        print(f"{task.name}: the recording ends {demo.held_steps} control steps before the horizon; "
+              "its last posture is held for them", file=sys.stderr)
+    if not demo.completes and args.force:
+        print(f"{task.name}: warning: the recording does not complete the task: {demo.failure()}; "
+              "written anyway (--force)", file=sys.stderr)
+    print(demo.summary(demo_import.save_imported(demo, path, force=args.force)))
+    return 0
+
+
 def add_demos(sub: Any) -> None:
-    s = sub.add_parser("demos", help="regenerate the source demonstrations under bags/")
+    s = sub.add_parser("demos", help="regenerate the source demonstrations under bags/, or import one "
+                                     "(demos import BAG)")
     s.add_argument("--task", action="append", choices=TASK_NAMES)
     s.add_argument("--force", action="store_true", help="replace existing demonstration bags")
     task_files_option(s, "also make the demonstration of the task in this YAML file")
     s.set_defaults(fn=cmd_demos)
+    which = s.add_subparsers(dest="demos_command", metavar="{import}", required=False)
+    i = which.add_parser("import", help="a task's demonstration from a recorded sensor_msgs/JointState bag "
+                                        "(ros2 bag record /joint_states), checked by a C replay",
+                         description="Make a task's source demonstration from a rosbag2 bag (MCAP or sqlite3) "
+                                     "of sensor_msgs/JointState: joints mapped by name, resampled to the task's "
+                                     "control step, replayed from home at Δs = 0 (docs/demonstrations.md).")
+    i.add_argument("bag", type=Path, help="the recorded bag (a directory, or an .mcap file)")
+    task_choice(i, "make the demonstration of")
+    i.add_argument("--topic", default="/joint_states", help="the JointState topic (default: /joint_states)")
+    i.add_argument("--joint-map", action="append", default=[], metavar="RECORDED:MODEL,...",
+                   help="recorded joint names -> the task's, where they differ (e.g. fr3_joint1:panda_joint1,...)")
+    i.add_argument("--start", type=float, default=0.0, metavar="S",
+                   help="seconds after the first message where the demonstration starts (default 0)")
+    i.add_argument("--end", type=float, default=None, metavar="E",
+                   help="seconds after the first message where it ends (default: the last message)")
+    i.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write DIR/<task>_source instead of the task's own demonstration bag")
+    i.add_argument("--force", action="store_true",
+                   help="replace an existing bag, and write a demonstration that does not complete the task")
+    i.set_defaults(fn=cmd_demos_import)
