@@ -68,7 +68,7 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
         budget = args.budget or (None if args.json else _planner_budget())
         with HopProgress(task, delta, budget, enabled=not args.json) as progress:
             out = transfer_via_ros(task.name, delta.tolist(), args.method, args.seed, args.budget or 0,
-                                   str(args.source or ""), timeout=args.timeout, use_action=True,
+                                   str(args.source.resolve()) if args.source else "", timeout=args.timeout, use_action=True,
                                    on_hop=progress.on_feedback, pose=pose)
     else:
         from ros_difftransfer.run import run_transfer
@@ -141,7 +141,7 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
 
             summary = transfer_many_via_ros(task.name, [list(t) for t in targets], args.method, args.seed,
                                             args.budget or 0, args.parallel_candidates or 0, timeout=args.timeout,
-                                            on_done=done)
+                                            on_done=done, source_bag=str(args.source.resolve()) if args.source else "")
         else:
             from ros_difftransfer.many import run_transfer_many
 

@@ -178,14 +178,16 @@ def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method:
                           on_done: Callable[[int, dict[str, Any] | None, str | None], None] | None = None,
                           on_feedback: Callable[[Any], None] | None = None, peer_wait: float = 10.0,
                           planner: str = "/" + PLANNER.name,
-                          poses: Sequence[tuple[str, Sequence[float], Sequence[float]]] = ()) -> dict[str, Any]:
+                          poses: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
+                          source_bag: str = "") -> dict[str, Any]:
     """Ask the running planner for transfers to many targets (the TransferMany action).
 
     `on_feedback` gets every feedback message (a hop of a target, or a target's end); once the
     goal ends, `on_done(index, json, error)` gets each target's JSON (``RunResult.to_json()``'s
     object) or its error, in order. Returns {targets, successes, wall_s, calls,
     targets_per_minute}. With ``poses`` (frame, position, orientation each), the targets are sent
-    as PoseStamped and ``targets`` must be empty. Raises as :func:`transfer_via_ros` does."""
+    as PoseStamped and ``targets`` must be empty; ``source_bag`` is a demonstration bag on the
+    planner's machine to start from. Raises as :func:`transfer_via_ros` does."""
     from difftransfer_interfaces.action import TransferMany
     from rclpy.action import ActionClient
 
@@ -195,7 +197,7 @@ def transfer_many_via_ros(task: str, targets: Sequence[Sequence[float]], method:
     flat = [float(v) for t in targets for v in t]
     goal = TransferMany.Goal(task=task, targets=f64(flat), method=method or "", seed=int(seed),
                              budget=int(budget or 0), parallel_candidates=int(parallel_candidates or 0),
-                             target_poses=[pose_stamped(*p) for p in poses])
+                             target_poses=[pose_stamped(*p) for p in poses], source_bag=str(source_bag or ""))
     deadline = time.monotonic() + timeout if timeout else None
     with ros_node("difftransfer_client") as (node, executor):
         client = ActionClient(node, TransferMany, f"{planner}/transfer_many")
