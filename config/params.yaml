@@ -68,4 +68,6 @@ difftransfer_planner:
     write_bag: true                      # write a result bag of every run
     checkpoint_dir: ""                   # where a transfer's last accepted sub-task is kept while it runs, so that the same request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)
     joint_names: []                      # the robot's names of the actuated joints, in the model's order, for the JointTrajectory of every task with that many joints (empty: each task's own, its task file's ros.joint_names)
+    use_library: true                    # start each run from the nearest solved transfer of the library when it is nearer than the source, and add every success to it (false: always from the source, nothing added)
+    library_path: ""                     # the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else $XDG_DATA_HOME/ros_difftransfer/library.sqlite3)
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)

@@ -191,7 +191,7 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1,
                      **{k: (out or {}).get(k) for k in keep}})
         print(json.dumps(rows[-1]), flush=True)
 
-    with start(ready_timeout=None) as nodes:
+    with start(ready_timeout=None, env={"DIFFTRANSFER_LIBRARY": "off"}) as nodes:  # every run from the source
         ready = nodes.wait_ready(900.0)
         for name in iterate(names, "bench via-ros"):
             task = get_task(name)

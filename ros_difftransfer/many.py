@@ -410,6 +410,7 @@ def run_transfer_many(
     patience_s: float | None = None,
     pretrain_workers: int | None = None,
     joint_names: list[str] | None = None,
+    library: str | Path | None = None,
 ) -> ManyResult:
     """Transfer the task's source actions to every target with `method`, all runs together.
 
@@ -426,7 +427,10 @@ def run_transfer_many(
     least 1 and at most 8 (on 2 cores too: with none, the coordinator waited on the target threads
     for much of a run of 16 Algorithm 2 targets); 0: in the target threads. The workers are
     spawned, so a script that calls this needs an ``if __name__ == "__main__":`` guard. `joint_names`:
-    the robot's names in each bag's JointTrajectory (as run_transfer's)."""
+    the robot's names in each bag's JointTrajectory (as run_transfer's). `library`: a library file
+    of solved transfers (None: none): each target starts from its nearest entry when that is
+    nearer than the source, and each success is added (as run_transfer's; the entries of
+    targets of the same call that end first are not waited for)."""
     from ros_difftransfer.methods import DEFAULT_METHOD, get_method
     from ros_difftransfer.q_network import pretrain_in, torch_one_thread
     from ros_difftransfer.run import local_port, resolve_config, run_transfer
@@ -475,7 +479,7 @@ def run_transfer_many(
                 spec.name, checked[i], method=method, seed=seed, config=cfg, source_bag=source_bag,
                 port=_TargetPort(board, spec, facts.ctrl_low, facts.ctrl_high), on_hop=report_hop(i),
                 should_stop=should_stop, out_dir=out_dir, write_bag=write_bag, bag_tag=f"t{i:03d}",
-                joint_names=joint_names)
+                joint_names=joint_names, library=library)
         except Exception as exc:  # noqa: BLE001 - this target's failure, the others go on
             outcomes[i].error = f"{type(exc).__name__}: {exc}"
         finally:

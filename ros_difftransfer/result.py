@@ -146,6 +146,11 @@ class RunResult:
     benchmark: str = ""  # the benchmark's element that also judged the final actions ("": no such judge)
     benchmark_success: bool = False  # that judge's verdict (kitchen.judge: the unmodified model, its own rule)
     benchmark_distance: float = math.nan
+    # How the run used a library of solved transfers ({} without one): its path, the start
+    # ("source", "checkpoint" or an entry id) with the start's Δs and scaled distance to the
+    # target, the source's distance, the entry it was added as (None: not added) and an error
+    # that stopped the library's use ("" none). Kept in the summary's params_yaml as `library`.
+    library: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def of_hops(cls, *, method: str, seed: int, delta_target: np.ndarray, success: bool, reason: str,
@@ -171,7 +176,9 @@ class RunResult:
             task=self.task, method=self.method, seed=self.seed, delta_target=self.delta_target, success=self.success,
             iterations=self.iterations, subtasks=self.subtasks, rejected=self.rejected, rollouts=self.rollouts,
             distance=self.distance, distance_mjx=self.distance_mjx, distance_unit=self.distance_unit,
-            wall_s=self.wall_s, reason=self.reason, params_yaml=yaml.safe_dump(self.config, sort_keys=True),
+            wall_s=self.wall_s, reason=self.reason,
+            params_yaml=yaml.safe_dump({**self.config, **({"library": self.library} if self.library else {})},
+                                       sort_keys=True),
             forward_steps=self.cost.forward_steps, backward_steps=self.cost.backward_steps,
             gradient_evals=self.cost.gradient_evals, batched_calls=self.cost.batched_calls, sim_s=self.cost.sim_s,
             iterations_offline=self.iterations_offline, resumed=self.resumed, benchmark=self.benchmark,
@@ -186,7 +193,12 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
     """The CLI's JSON object of a run: its summary, every attempt and where its bag is.
 
     The one place it is made: from a RunResult in this process, and from the planner's answer
-    (or a result bag) in a client of the nodes, which so rebuild nothing."""
+    (or a result bag) in a client of the nodes, which so rebuild nothing. `start` says where the
+    run started ({"from": "source"}, or "library" with the entry's id, Δs and scaled distance to
+    the target) and `library` how it used one (None: it had none); both come from the params'
+    `library` key, which `params` leaves out."""
+    params = yaml.safe_load(summary.params_yaml) or {}
+    library = params.pop("library", None)
     return {
         "task": summary.task,
         "method": summary.method,
@@ -216,5 +228,22 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
              "loss": h.loss, "distance": h.distance, "accepted": h.accepted}
             for h in hops
         ],
-        "params": yaml.safe_load(summary.params_yaml) or {},
+        "start": start_json(library),
+        "library": None if library is None else {"path": library.get("path"), "added": library.get("added"),
+                                                 "error": library.get("error") or None},
+        "params": params,
     }
+
+
+def start_json(library: dict[str, Any] | None) -> dict[str, Any]:
+    """Where a run started, from its `library` record (None: it had no library, so the source)."""
+    if not library:
+        return {"from": "source"}
+    start = library.get("start", "source")
+    out: dict[str, Any] = {"from": "library" if isinstance(start, int) else str(start)}
+    if isinstance(start, int):
+        out["entry"] = start
+    if "start_delta" in library:
+        out["delta"] = [float(v) for v in library["start_delta"]]
+        out["distance"] = float(library["start_distance"])
+    return out

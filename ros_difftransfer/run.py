@@ -10,12 +10,19 @@ method's MJX success fails that replay (the engines disagree on a contact), the 
 from the start with another seed, up to `PathSearchConfig.replans` times within the budget
 left, every attempt counted in N and the cost: a user's engine is the C one, so an answer that
 only MJX accepts is not an answer.
+
+Given a library of solved transfers (:mod:`ros_difftransfer.library`), a run starts from the
+entry nearest to its target when that is nearer than the source (the path search's scaled
+norm), and a successful run is added to it; the result's `library` says which start it used.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import logging
+import sqlite3
 import time
 from collections.abc import Callable
 from datetime import datetime, timezone
@@ -27,6 +34,7 @@ import numpy as np
 
 from ros_difftransfer.bags import ActionRecord, write_result_bag
 from ros_difftransfer.demos import action_record, joint_state_frames, load_source
+from ros_difftransfer.library import Key, Library, LibraryError, scaled_distance
 from ros_difftransfer.methods import DEFAULT_METHOD, Problem, get_method
 from ros_difftransfer.methods.diff_transfer import sampling_of
 from ros_difftransfer.path_search import PathSearchConfig, check_outcome
@@ -38,6 +46,7 @@ from ros_difftransfer.transfer_step import Sampling, default_eps_final, default_
 from ros_difftransfer.verify import replay
 
 RESULTS_DIR = BAGS_DIR / "results"
+_log = logging.getLogger(__name__)
 
 
 def resolve_config(task: Task, config: PathSearchConfig | None) -> PathSearchConfig:
@@ -161,6 +170,73 @@ class _Tracker:
                                                 cost=self.cost0.plus(self.port.cost.since(self.cost_start))))
 
 
+class _LibraryRun:
+    """A run's use of the library: its start (the nearest entry, when nearer than the source) and,
+    on success, its entry. A library that cannot be opened, read or written is reported in one
+    warning line and the run goes on without it (from the source); `record` says what happened."""
+
+    def __init__(self, path: str | Path | None, task: Task) -> None:
+        self.store: Library | None = None
+        self.record: dict[str, Any] = {}
+        if path is None:
+            return
+        self.record = {"path": str(Path(path).expanduser()), "start": "source", "added": None, "error": ""}
+        try:
+            self.key = Key.of_task(task)
+            self.store = Library(path)
+        except (LibraryError, OSError) as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        text = (str(exc) if isinstance(exc, LibraryError)
+                else f"library {self.record['path']}: {type(exc).__name__}: {exc}")
+        self.record["error"] = text
+        _log.warning("difftransfer: %s; going on without the library", text)
+        self.close()
+
+    def start(self, source: ActionRecord, target: np.ndarray, cfg: PathSearchConfig, resume: Checkpoint | None,
+              allowed: bool) -> Checkpoint:
+        """Where the run starts: `resume` when given, else the nearest entry when the method may
+        start from one (`allowed`) and it is nearer to `target` than the source, else the source.
+        The record says which, with the start's Δs and both scaled distances."""
+        own = Checkpoint(source.delta, source.actuator_targets, [source.delta], [])
+        if resume is not None:
+            if self.record:
+                self.record["start"] = "checkpoint"
+            return resume
+        if self.store is None:
+            return own
+        apart = float(scaled_distance(source.delta, target, cfg.scale))
+        self.record.update(start_delta=[float(v) for v in source.delta], start_distance=apart, source_distance=apart)
+        try:
+            found = self.store.nearest(self.key, target, cfg.scale, source.actuator_targets.shape) if allowed else None
+        except (sqlite3.Error, OSError) as exc:
+            self._fail(exc)
+            return own
+        if found is None or found[1] >= apart:
+            return own
+        entry, distance = found
+        self.record.update(start=entry.id, start_delta=[float(v) for v in entry.delta], start_distance=distance)
+        return Checkpoint(entry.delta, entry.actions, [entry.delta], [])
+
+    def add(self, result: RunResult, source: ActionRecord, source_bag: str | Path | None) -> None:
+        """Store a successful run (judged by the C replay) as an entry."""
+        if self.store is None or not result.success:
+            return
+        try:
+            self.record["added"] = self.store.add(
+                self.key, result.delta_target, result.actions, iterations=result.iterations, distance=result.distance,
+                unit=result.distance_unit, method=result.method, seed=result.seed, source_bag=source_bag,
+                source_actions=source.actuator_targets)
+        except (sqlite3.Error, OSError, ValueError) as exc:
+            self._fail(exc)
+
+    def close(self) -> None:
+        if self.store is not None:
+            self.store.close()
+            self.store = None
+
+
 def run_transfer(
     task: str,
     delta_target: Any,
@@ -178,6 +254,7 @@ def run_transfer(
     checkpoint: Callable[[Checkpoint], None] | None = None,
     bag_tag: str = "",
     joint_names: list[str] | None = None,
+    library: str | Path | None = None,
 ) -> RunResult:
     """Transfer the task's source actions to Δs_target with the registered `method`.
 
@@ -188,14 +265,36 @@ def run_transfer(
     from that checkpoint's sub-task, its attempts, N and cost counted in (`resumed` says how many
     attempts it carried over). `bag_tag` goes into the bag's name (run_transfer_many: the
     target's index); `joint_names` are the robot's names of the actuated joints in the bag's
-    JointTrajectory (default: the task's, `Task.robot_joint_names`)."""
+    JointTrajectory (default: the task's, `Task.robot_joint_names`).
+
+    `library`: a library file of solved transfers (None: none; the CLI and the planner node pass
+    the user's, ``library.default_path``). Unless resumed or the method starts only from its
+    source (`Method.from_library`), the run starts from the entry nearest to Δs_target when that
+    is nearer than the source's Δs in the path search's scaled norm; a successful run is added.
+    The result's `library` records the start used ("source" or the entry's id, with its Δs and
+    distance) and the entry added; a library that cannot be used is reported in one warning line
+    and the run goes on from the source."""
     t0 = time.perf_counter()
     spec = get_task(task)
     chosen = get_method(method)
     target = validate_delta(spec, delta_target)
     cfg = resolve_config(spec, config)
     source = load_source(spec, source_bag)
-    start = resume or Checkpoint(source.delta, source.actuator_targets, [source.delta], [])
+    with contextlib.closing(_LibraryRun(library, spec)) as shelf:
+        start = shelf.start(source, target, cfg, resume, chosen.from_library)
+        result = _solve(spec, chosen, method, target, cfg, source, start, seed, port, on_hop, should_stop, checkpoint)
+        shelf.add(result, source, source_bag)
+        result.library = dict(shelf.record)
+    result.wall_s = time.perf_counter() - t0
+    if write_bag:
+        result.bag = save_result_bag(result, source, out_dir, bag_tag, joint_names)
+    return result
+
+
+def _solve(spec: Task, chosen: Any, method: str, target: np.ndarray, cfg: PathSearchConfig, source: ActionRecord,
+           start: Checkpoint, seed: int, port: SolverPort | None, on_hop: Callable[[HopLog], None] | None,
+           should_stop: Callable[[], bool] | None, checkpoint: Callable[[Checkpoint], None] | None) -> RunResult:
+    """run_transfer's search from `start`, its re-plans and its judgement by the C replay."""
     tracker = _Tracker(port or local_port(spec, cfg, should_stop), start, on_hop, checkpoint)
     begin = dataclasses.replace(source, delta=start.delta, actuator_targets=start.actions)
     problem = Problem(task=spec, source=begin, target=target, port=tracker, config=cfg, seed=seed, on_hop=tracker.hop,
@@ -225,14 +324,10 @@ def run_transfer(
                               final_hop=None if res.final_hop is None else res.final_hop + offset)
     port = tracker.port
     _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
-    result = dataclasses.replace(res, task=spec.name, method=method, seed=seed, success=bool(res.success and rep.success),
-                                 distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),
-                                 distance_unit=spec.unit, replay=rep, cost=cost, rollouts=cost.rollouts,
-                                 **benchmark_verdict(spec, res.actions, target))
-    result.wall_s = time.perf_counter() - t0
-    if write_bag:
-        result.bag = save_result_bag(result, source, out_dir, bag_tag, joint_names)
-    return result
+    return dataclasses.replace(res, task=spec.name, method=method, seed=seed, success=bool(res.success and rep.success),
+                               distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),
+                               distance_unit=spec.unit, replay=rep, cost=cost, rollouts=cost.rollouts,
+                               **benchmark_verdict(spec, res.actions, target))
 
 
 def benchmark_verdict(task: Task, actions: np.ndarray, delta: np.ndarray) -> dict[str, Any]:

@@ -1,6 +1,9 @@
-"""Shared test settings: DDS stays on this machine, in a domain of this run's own."""
+"""Shared test settings: DDS stays on this machine, in a domain of this run's own; the user's
+library of solved transfers is off (a run starts from the source unless a test names a library)."""
 
 import os
+
+os.environ["DIFFTRANSFER_LIBRARY"] = "off"
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))

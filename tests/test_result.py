@@ -47,7 +47,8 @@ def test_the_summary_holds_every_field_of_the_json() -> None:
     assert set(out) == {"task", "method", "seed", "delta_target", "success", "iterations", "subtasks", "rejected",
                         "rollouts", "distance", "distance_mjx", "distance_unit", "wall_s", "reason", "bag", "path",
                         "params", "cost", "iterations_offline", "resumed", "benchmark", "benchmark_success",
-                        "benchmark_distance"}
+                        "benchmark_distance", "start", "library"}
+    assert out["start"] == {"from": "source"} and out["library"] is None  # a run without a library
     assert (out["benchmark"], out["benchmark_success"], out["benchmark_distance"]) == (None, None, None)  # no judge
 
 

@@ -1,8 +1,8 @@
 """`difftransfer`: the command line of ros_difftransfer.
 
 Every failure caused by the user's input ends with one line on stderr saying what was wrong,
-and a non-zero exit status. One module per command group (transfer, bags, nodes, tasks, bench);
-this one only builds the parser from theirs and dispatches.
+and a non-zero exit status. One module per command group (transfer, bags, nodes, tasks, bench,
+library); this one only builds the parser from theirs and dispatches.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ros_difftransfer.cli import bags, bench, nodes, tasks, transfer
+from ros_difftransfer.cli import bags, bench, library, nodes, tasks, transfer
 from ros_difftransfer.cli.common import Parser, UserError
 
 __all__ = ["UserError", "build_parser", "main", "parse_args"]
@@ -18,7 +18,7 @@ __all__ = ["UserError", "build_parser", "main", "parse_args"]
 #: The commands in the order `difftransfer --help` lists them, each with its group's parser.
 COMMANDS = (transfer.add_demo, transfer.add_transfer, transfer.add_transfer_many, bags.add_verify, tasks.add_tasks,
             tasks.add_demos, nodes.add_up, nodes.add_graph, nodes.add_run, bags.add_bag, bench.add_bench,
-            transfer.add_maml_train, bags.add_render)
+            transfer.add_maml_train, bags.add_render, library.add_library)
 
 
 def build_parser() -> argparse.ArgumentParser:

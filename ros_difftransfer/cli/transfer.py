@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ros_difftransfer.cli.common import UserError, print_json, task_choice, task_of
+from ros_difftransfer.cli.library import add_library_options, run_library
 from ros_difftransfer.tasks import DEG
 
 
@@ -21,6 +22,14 @@ def _print_result(r: dict[str, Any]) -> None:
     print(f"  N          {r['iterations']} iterations (gradient steps and sampling generations) over {len(r.get('path', []))} attempts, "
           f"{r.get('subtasks', 0)} sub-tasks")
     print(f"  wall       {r['wall_s']:.1f} s")
+    start, library = r.get("start") or {"from": "source"}, r.get("library")
+    if start["from"] == "library":
+        print(f"  start      library entry {start['entry']} at scaled distance {start['distance']:.3g} from the target")
+    else:
+        print(f"  start      {start['from']}")
+    if library:
+        added = f" (added as entry {library['added']})" if library.get("added") is not None else ""
+        print(f"  library    {library['path']}{added}" + (f"  unusable: {library['error']}" if library.get("error") else ""))
     print(f"  bag        {r['bag']}")
 
 
@@ -62,6 +71,7 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
     if args.budget:
         overrides["budget"] = args.budget
+    library = run_library(args, "transfer")
     if args.via_ros:
         from ros_difftransfer.nodes.client import transfer_via_ros
 
@@ -76,7 +86,8 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
         config = PathSearchConfig(**overrides)
         with HopProgress(task, delta, config.budget, enabled=not args.json) as progress:
             result = run_transfer(task.name, delta, method=args.method, seed=args.seed, config=config,
-                                  source_bag=args.source, out_dir=args.out, on_hop=progress.on_hop)
+                                  source_bag=args.source, out_dir=args.out, on_hop=progress.on_hop,
+                                  library=library)
         out = result.to_json()
     if pose is not None:
         out["target_pose"] = {"frame": pose[0], "position": pose[1], "orientation": pose[2]}
@@ -122,6 +133,7 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
         overrides["budget"] = args.budget
     if args.parallel_candidates:
         overrides["parallel_candidates"] = args.parallel_candidates
+    library = run_library(args, "transfer-many")
     failed = 0
 
     with RunsProgress(len(targets), f"{task.name} x {len(targets)}", enabled=not args.json) as progress:
@@ -150,7 +162,8 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
 
             many = run_transfer_many(task.name, targets, method=args.method, seed=args.seed,
                                      config=PathSearchConfig(**overrides), source_bag=args.source,
-                                     schedule=args.schedule, on_done=local_done, out_dir=args.out)
+                                     schedule=args.schedule, on_done=local_done, out_dir=args.out,
+                                     library=library)
             summary = {"targets": len(many.outcomes), "successes": many.successes, "wall_s": many.wall_s,
                        "calls": many.calls, "targets_per_minute": many.targets_per_minute}
     if not args.json:
@@ -273,6 +286,7 @@ def add_transfer(sub: Any) -> None:
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
     s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
     s.add_argument("--json", action="store_true", help="print one JSON object (and no progress)")
+    add_library_options(s)
     s.add_argument("--via-ros", action="store_true", help="send the request to running nodes (difftransfer up)")
     s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
     s.set_defaults(fn=cmd_transfer)
@@ -300,6 +314,7 @@ def add_transfer_many(sub: Any) -> None:
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
     s.add_argument("--out", type=Path, default=None, help="directory for the result bags (one per target)")
     s.add_argument("--json", action="store_true", help="one JSON object a line per target (and no progress)")
+    add_library_options(s)
     s.add_argument("--via-ros", action="store_true", help="send the targets to running nodes (difftransfer up)")
     s.add_argument("--timeout", type=float, default=7200.0, help="seconds to wait for the nodes (--via-ros)")
     s.set_defaults(fn=cmd_transfer_many)

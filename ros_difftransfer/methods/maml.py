@@ -520,4 +520,4 @@ def run(problem: Problem) -> RunResult:
 
 register(Method("maml", run, "first-order MAML of a two-layer MLP knot policy on 4 source tasks, fine-tuned 20 "
                 "epochs on the target (the paper's baseline)", stochastic=True, refine=False, label="MAML",
-                paper="MAML"))
+                paper="MAML", from_library=False))

@@ -54,7 +54,9 @@ class Method:
     toward ε_final (the gradient methods); the others reach ε_final by their own means or not.
     `sampling_hops`: its transfer steps (and so the refinement) sample where the gradient is
     zero (`transfer_step.sampling_transfer_step`).
-    `label`: how the tables name it; `paper`: the paper's name for it, if the paper has it."""
+    `label`: how the tables name it; `paper`: the paper's name for it, if the paper has it.
+    `from_library`: run_transfer may start it from a library's solved transfer instead of the
+    source (not where what it learned offline is tied to the source's actions)."""
 
     name: str
     run: Callable[[Problem], RunResult]
@@ -64,6 +66,7 @@ class Method:
     sampling_hops: bool = False
     label: str = ""
     paper: str = ""
+    from_library: bool = True
 
 
 _REGISTRY: dict[str, Method] = {}

@@ -33,7 +33,10 @@
 - Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
-  ``write_bag``, ``checkpoint_dir``, ``joint_names``.
+  ``write_bag``, ``checkpoint_dir``, ``joint_names``, ``use_library`` and ``library_path`` (the
+  library of solved transfers, :mod:`ros_difftransfer.library`: a run starts from its nearest
+  entry when that is nearer than the source, and every success is added; the answer's summary
+  says which start it used in its params' ``library``).
 
 ``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
 """
@@ -147,6 +150,10 @@ NODE_PARAMETERS = {
                            "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)"),
     "joint_names": ([], "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
                         "every task with that many joints (empty: each task's own, its task file's ros.joint_names)"),
+    "use_library": (True, "start each run from the nearest solved transfer of the library when it is nearer than "
+                          "the source, and add every success to it (false: always from the source, nothing added)"),
+    "library_path": ("", "the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else "
+                         "$XDG_DATA_HOME/ros_difftransfer/library.sqlite3)"),
     **TASK_FILES_PARAMETER,
 }
 
@@ -437,7 +444,7 @@ class PlannerNode(Node):
                                   on_hop=lambda hop: self._on_hop(job, hop),
                                   should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
                                   resume=resume, checkpoint=lambda point: point.save(saved),
-                                  joint_names=self._joint_names(job.task))
+                                  joint_names=self._joint_names(job.task), library=self._library())
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             status, message = failure(exc, "transfer")
             if not isinstance(exc, PeerError):
@@ -466,6 +473,16 @@ class PlannerNode(Node):
             status = STATUS_FAILED
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         return Outcome(status, summary, result)
+
+    def _library(self) -> Path | None:
+        """The library file runs use: ``library_path``, else the default one; None with ``use_library`` off
+        (or the default turned off by DIFFTRANSFER_LIBRARY=off)."""
+        from ros_difftransfer.library import default_path
+
+        if not bool(param(self, "use_library")):
+            return None
+        where = str(param(self, "library_path") or "")
+        return Path(where).expanduser() if where else default_path()
 
     def _joint_names(self, task: Task) -> list[str]:
         """The robot's names of the task's actuated joints: the ``joint_names`` parameter where it
@@ -552,7 +569,8 @@ class PlannerNode(Node):
             many = run_transfer_many(job.task.name, job.targets, method=job.method, seed=job.seed, config=job.config,
                                      source_bag=job.source_bag, port=port, schedule="hops", on_hop=on_hop,
                                      on_done=on_done, should_stop=job.stop.is_set, out_dir=out_dir,
-                                     write_bag=bool(param(self, "write_bag")), joint_names=self._joint_names(job.task))
+                                     write_bag=bool(param(self, "write_bag")), joint_names=self._joint_names(job.task),
+                                     library=self._library())
         except FileNotFoundError as exc:
             return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
