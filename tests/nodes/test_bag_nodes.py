@@ -145,7 +145,7 @@ def test_player_republishes_a_rosbags_bag_with_its_timing(ros: RosClient, tmp_pa
     result = json.loads(out.strip().splitlines()[-1])
     assert result["published"] == 2 * (N_JS + 1) and result["loops"] == 2 and not result["interrupted"]
     assert result["topics"]["/description"] == {"type": "std_msgs/msg/String", "published": 2, "reliable": True,
-                                                "transient_local": True}
+                                                "transient_local": True, "as": "/description"}
     ros.wait_for(lambda: len(got["js"]) >= 2 * N_JS and len(got["latched"]) >= 2, 10.0, "every message")
     for s in subs:
         ros.node.destroy_subscription(s)
