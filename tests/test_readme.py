@@ -88,6 +88,10 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
     (tmp_path / "examples").symlink_to(REPO / "examples")
     (tmp_path / "my_targets.csv").write_text("0.05, -0.05, 0, 0, 0, -0.3\n0.02 0.02 0 0 0 0.1\n")
     cli = [sys.executable, "-m", "ros_difftransfer.cli"]
+
+    def interruptible() -> None:  # Ctrl-C stops these as in a terminal, even when this run's SIGINT is ignored
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     nodes: subprocess.Popen | None = None
     bag = ""
 
@@ -103,7 +107,8 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
                 stop_nodes()
                 log = tmp_path / f"up_{time.monotonic_ns()}.log"
                 with log.open("w") as fh:
-                    nodes = subprocess.Popen([*cli, *argv], cwd=tmp_path, env=env, stdout=fh, stderr=subprocess.STDOUT)
+                    nodes = subprocess.Popen([*cli, *argv], cwd=tmp_path, env=env, stdout=fh, stderr=subprocess.STDOUT,
+                                             preexec_fn=interruptible)
                 deadline = time.monotonic() + 1200
                 while "ready in" not in log.read_text():
                     assert nodes.poll() is None and time.monotonic() < deadline, f"{line}: {log.read_text()[-2000:]}"
@@ -114,7 +119,7 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
                 argv.append("--force")  # an earlier run of this test (or the user) made it already
             if "--loop" in argv:  # plays until Ctrl-C, as a user would stop it
                 proc = subprocess.Popen([*cli, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                        stderr=subprocess.PIPE, text=True)
+                                        stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
                 time.sleep(15)
                 proc.send_signal(signal.SIGINT)
                 out, err = proc.communicate(timeout=60)
