@@ -47,6 +47,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     parts=args.parts or PARTS, schedules=args.schedules or ("lockstep", "hops"),
                     method=args.methods[0] if args.methods else None)
         return 0
+    if args.what == "library":
+        from ros_difftransfer.library_bench import N_TARGETS, bench_library
+
+        if args.methods and len(args.methods) > 1:
+            raise ValueError(f"bench library measures one method at a time, got {len(args.methods)}: {' '.join(args.methods)}")
+        bench_library(names or list(TASK_NAMES), N_TARGETS if args.targets is None else args.targets,
+                      method=args.methods[0] if args.methods else None, out_dir=Path(args.out) if args.out else None)
+        return 0
     if args.what == "via-ros":
         return benchmark.main(args.what, names or list(KITCHEN_TASKS), out=args.out, targets=args.targets)
     return benchmark.main(args.what, names or list(TASK_NAMES), args.seeds, jobs=args.jobs, out=args.out,
@@ -57,25 +65,28 @@ def add_bench(sub: Any) -> None:
     from ros_difftransfer.methods import method_names
 
     s = sub.add_parser("bench", help="benchmarks that print figures")
-    s.add_argument("what", choices=("core", "nodes", "paper", "physics", "scale", "via-ros"),
+    s.add_argument("what", choices=("core", "library", "nodes", "paper", "physics", "scale", "via-ros"),
                    help="core: simulator figures; nodes: cost through the nodes; paper: the held-out protocol; "
                         "via-ros: default and random targets through the nodes (default: the kitchen tasks); "
                         "physics: MJX against C, gradients against finite differences, ms per rollout "
                         "(default: the kitchen tasks); scale: batching (gradient batches, whole transfers, "
-                        "targets per minute)")
+                        "targets per minute); library: a stream of random targets with the library of solved "
+                        "transfers and without (default: the paper's tasks)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
-    s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale: one; default: the default)")
+    s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale, library: one; default: the default)")
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (paper; default: cores / 2)")
     s.add_argument("--targets", type=int, default=None,
-                   help="random targets per task, plus the hard one (paper; default 20); random targets (via-ros; default 2)")
+                   help="random targets per task, plus the hard one (paper; default 20); random targets (via-ros; "
+                        "default 2); targets per stream (library; default 100)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
     s.add_argument("--landscapes", action="store_true",
                    help="instead, the Q landscape per task: a diff-transfer-paper run to its hard target, "
                         "results/landscape_<task>.png (paper)")
     s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl); the "
-                                               "directory of scale_<backend>.json/.md (scale; default: results/)")
+                                               "directory of scale_<backend>.json/.md (scale) or library_<backend>.json/.md "
+                                               "(library; default: results/)")
     s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
     s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
     s.add_argument("--schedules", nargs="+", choices=("lockstep", "hops"), default=None,
