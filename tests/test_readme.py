@@ -13,6 +13,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -94,6 +95,8 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
 
     nodes: subprocess.Popen | None = None
     bag = ""
+    made = [d for d in (REPO / "bags" / f"{f.stem}_source" for f in (REPO / "examples").glob("*.yaml"))
+            if not d.exists()]  # a task file's demonstration goes into the package's bags/: removed after
 
     def stop_nodes() -> None:
         if nodes is not None and nodes.poll() is None:
@@ -131,3 +134,5 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
                 bag = _bag_of(done.stdout) or bag
     finally:
         stop_nodes()
+        for d in made:
+            shutil.rmtree(d, ignore_errors=True)
