@@ -122,7 +122,7 @@ def markdown(report: dict[str, Any]) -> str:
             s = row[label]
             x = rat.get(label, {})
             lines.append(f"| {row['task']} | {label} | {s['successes']}/{s['targets']} | {s['mean_N']} | "
-                         f"{s['mean_wall_s']} | {s['from_entry']} | {x.get('N', '') or ''} | {x.get('wall', '') or ''} |")
+                         f"{s['mean_wall_s']} | {s['from_entry']} | {x.get('N') or ''} | {x.get('wall') or ''} |")
     return "\n".join(lines) + "\n"
 
 

@@ -51,7 +51,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from ros_difftransfer.library_bench import N_TARGETS, bench_library
 
         if args.methods and len(args.methods) > 1:
-            raise ValueError(f"bench library measures one method at a time, got {len(args.methods)}: {' '.join(args.methods)}")
+            raise ValueError(f"bench library measures one method at a time, got {len(args.methods)}: "
+                             f"{' '.join(args.methods)}")
         bench_library(names or list(TASK_NAMES), N_TARGETS if args.targets is None else args.targets,
                       method=args.methods[0] if args.methods else None, out_dir=Path(args.out) if args.out else None)
         return 0
@@ -85,8 +86,8 @@ def add_bench(sub: Any) -> None:
                    help="instead, the Q landscape per task: a diff-transfer-paper run to its hard target, "
                         "results/landscape_<task>.png (paper)")
     s.add_argument("--out", default=None, help="the runs file (paper; default: results/paper_runs.jsonl); the "
-                                               "directory of scale_<backend>.json/.md (scale) or library_<backend>.json/.md "
-                                               "(library; default: results/)")
+                                               "directory of scale_<backend>.json/.md (scale) or "
+                                               "library_<backend>.json/.md (library; default: results/)")
     s.add_argument("--many", type=int, nargs="*", default=[1, 16], help="target counts (scale; default: 1 16)")
     s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
     s.add_argument("--schedules", nargs="+", choices=("lockstep", "hops"), default=None,
