@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from ros_difftransfer.progress import iterate
+from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import DEG, get_task
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
 SMALL_DELTA = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)
 
 

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import get_task, random_targets
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
 STREAM_SEED = 23
 WARM_SEED = 2301
 N_TARGETS = 100

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 
 from ros_difftransfer.progress import iterate
+from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import get_task, random_targets
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
 EPSILONS = (1e-2, 1e-3, 1e-4)
 DIRECTIONS = 3
 TARGETS = 4

@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import DEG, Task, get_task
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
 JITTER = np.array([0.02, 0.02, 0.0, 0.0, 0.0, 6 * DEG])
 
 
