@@ -1,4 +1,4 @@
-"""bench library: its streams on a real task (two targets), its table and its command line."""
+"""bench library: its streams on a real task (three targets), its table and its command line."""
 
 import json
 
@@ -7,16 +7,18 @@ from ros_difftransfer.library_bench import STREAM_SEED, WARM_SEED, bench_library
 
 
 def test_the_streams_use_the_library_only_where_they_have_one(tmp_path) -> None:
-    report = bench_library(["close_grill"], 2, out_dir=tmp_path)
+    report = bench_library(["close_grill"], 3, out_dir=tmp_path)
     row = report["tasks"][0]
-    assert row["task"] == "close_grill" and row["targets"] == 2
+    assert row["task"] == "close_grill" and row["targets"] == 3
     assert row["none"]["from_entry"] == 0  # no library, every run from the source
     assert row["cold"]["runs"][0]["start"] == "source"  # an empty library has nothing to offer
+    assert row["cold"]["from_entry"] >= 1  # by its third target the stream's own successes are nearer
     for label in ("none", "cold", "fill", "warm"):
         runs = row[label]["runs"]
-        assert len(runs) == 2 and row[label]["successes"] == sum(r["success"] for r in runs)
+        assert len(runs) == 3 and row[label]["successes"] == sum(r["success"] for r in runs)
         assert all(r["N"] >= 1 for r in runs)
     for r in row["cold"]["runs"] + row["warm"]["runs"]:  # an entry is used only when nearer than the source
+        assert r["source_distance"] is not None  # the library was consulted
         if r["start"] == "entry":
             assert r["start_distance"] < r["source_distance"]
         else:
