@@ -11,8 +11,11 @@ from __future__ import annotations
 import contextlib
 import copy
 import functools
+import hashlib
 import io
 import os
+import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,17 +29,24 @@ import numpy as np
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
     from mujoco import mjx
 
+from ros_difftransfer.exported import Exported
 from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_info
 from ros_difftransfer.tasks import Task, get_task
 
 jax.config.update("jax_enable_x64", True)
 
 
+def cache_dir() -> Path | None:
+    """The persistent compilation cache's folder ($DIFFTRANSFER_JAX_CACHE; "0": none)."""
+    cache = os.environ.get("DIFFTRANSFER_JAX_CACHE", str(Path.home() / ".cache" / "ros_difftransfer" / "jax"))
+    return Path(cache) if cache and cache != "0" else None
+
+
 def _enable_compilation_cache() -> None:
     """Persist XLA executables across processes: a cold gradient compile takes a minute."""
-    cache = os.environ.get("DIFFTRANSFER_JAX_CACHE", str(Path.home() / ".cache" / "ros_difftransfer" / "jax"))
-    if cache and cache != "0":
-        jax.config.update("jax_compilation_cache_dir", cache)
+    cache = cache_dir()
+    if cache is not None:
+        jax.config.update("jax_compilation_cache_dir", str(cache))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
@@ -157,12 +167,14 @@ class Simulator:
         self.ctrl_high = np.array(self.mj_model.actuator_ctrlrange[:, 1])
         d0 = mjx.make_data(self.mjx_model)
         self._d0 = d0.replace(qpos=jnp.asarray(self.qpos0), ctrl=jnp.asarray(self.qpos0[self.info.arm_qpos]))
+        self._q0 = jnp.asarray(self.qpos0)
         goal = task.from_unit(task.goal)
         scale = task.to_unit(1.0)
-        info, mx = self.info, self.mjx_model
+        info, mx, base = self.info, self.mjx_model, self._d0
 
-        def simulate(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, jnp.ndarray]:
+        def simulate(actions: jnp.ndarray, delta: jnp.ndarray, q0: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
             mp = place_object(info, mx, delta)
+            d0 = base.replace(qpos=q0, ctrl=q0[info.arm_qpos])
 
             def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
                 d = control_step(mp, d, a, substeps, passes)
@@ -171,21 +183,24 @@ class Simulator:
             _, (qr, qo) = jax.lax.scan(body, mjx.forward(mp, d0), actions)
             return qr, qo
 
-        def loss_fn(actions: jnp.ndarray, delta: jnp.ndarray, d0: mjx.Data) -> tuple[jnp.ndarray, tuple[jnp.ndarray, jnp.ndarray]]:
-            qr, qo = simulate(actions, delta, d0)
+        def loss_fn(actions: jnp.ndarray, delta: jnp.ndarray, q0: jnp.ndarray) -> tuple[jnp.ndarray, tuple[jnp.ndarray, jnp.ndarray]]:
+            qr, qo = simulate(actions, delta, q0)
             return ((qo[-1] - goal) * scale) ** 2, (qr, qo)
 
         vg = jax.value_and_grad(loss_fn, has_aux=True)
-        self._rollout = jax.jit(loss_fn)
-        self._value_and_grad = jax.jit(vg)
-        self._rollout_batch = jax.jit(jax.vmap(loss_fn, in_axes=(0, 0, None)))
-        self._value_and_grad_batch = jax.jit(jax.vmap(vg, in_axes=(0, 0, None)))
+        key = trace_key(task, traced, (goal, scale, substeps, passes), self.qpos0)
+        where = cache_dir()
+        where = where / "exported" if where is not None else None
+        self._rollout = Exported(loss_fn, f"{task.name}-rollout", key, where)
+        self._value_and_grad = Exported(vg, f"{task.name}-value_and_grad", key, where)
+        self._rollout_batch = Exported(jax.vmap(loss_fn, in_axes=(0, 0, None)), f"{task.name}-rollout_batch", key, where)
+        self._value_and_grad_batch = Exported(jax.vmap(vg, in_axes=(0, 0, None)), f"{task.name}-value_and_grad_batch",
+                                              key, where)
 
-    def _d0_for(self, robot_q0: np.ndarray | None) -> mjx.Data:
+    def _q0_for(self, robot_q0: np.ndarray | None) -> jnp.ndarray:
         if robot_q0 is None:
-            return self._d0
-        q = jnp.asarray(self.qpos0).at[self.info.arm_qpos].set(jnp.asarray(robot_q0, float))
-        return self._d0.replace(qpos=q, ctrl=jnp.asarray(robot_q0, float))
+            return self._q0
+        return self._q0.at[self.info.arm_qpos].set(jnp.asarray(robot_q0, float))
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         return check_actions(self.task, actions, self.T, self.m)
@@ -193,29 +208,71 @@ class Simulator:
     def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
         """Simulate A at Δs: the trajectory per control step and L_task."""
         a = self.check_actions(actions)
-        loss, (qr, qo) = self._rollout(jnp.asarray(a), jnp.asarray(delta, float), self._d0_for(robot_q0))
+        loss, (qr, qo) = self._rollout(jnp.asarray(a), jnp.asarray(delta, float), self._q0_for(robot_q0))
         return Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
 
     def value_and_grad(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> tuple[float, np.ndarray, Trajectory]:
         """L_task, dL_task/dA and the trajectory, in one pass."""
         a = self.check_actions(actions)
-        (loss, (qr, qo)), g = self._value_and_grad(jnp.asarray(a), jnp.asarray(delta, float), self._d0_for(robot_q0))
+        (loss, (qr, qo)), g = self._value_and_grad(jnp.asarray(a), jnp.asarray(delta, float), self._q0_for(robot_q0))
         traj = Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
         return float(loss), np.asarray(g), traj
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and object joint (B, T) for B action sequences at B deltas."""
-        loss, (_, qo) = self._rollout_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._d0)
+        loss, (_, qo) = self._rollout_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._q0)
         return np.asarray(loss), np.asarray(qo)
 
     def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and gradients (B, T, m) for B action sequences at B deltas."""
-        (loss, _), g = self._value_and_grad_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._d0)
+        (loss, _), g = self._value_and_grad_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._q0)
         return np.asarray(loss), np.asarray(g)
+
+    def warm(self, rollout_batches: Sequence[int] = (), gradient_batches: Sequence[int] = ()) -> None:
+        """Compile (or load from the caches) the rollout, the gradient and the batched forms of these
+        sizes, each in its own thread: loading executables runs outside Python's lock, so on several
+        cores a fresh process waits for the largest instead of the sum."""
+        a, d = jnp.zeros((self.T, self.m)), jnp.zeros(6)
+        jobs = [(self._rollout, (a, d, self._q0)), (self._value_and_grad, (a, d, self._q0))]
+        jobs += [(self._rollout_batch, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0)) for b in rollout_batches]
+        jobs += [(self._value_and_grad_batch, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0))
+                 for b in gradient_batches]
+        errors: list[BaseException] = []
+
+        def compile_one(fn: Exported, args: tuple) -> None:
+            try:
+                jax.block_until_ready(fn(*args))
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                errors.append(exc)
+
+        threads = [threading.Thread(target=compile_one, args=job, daemon=True) for job in jobs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        if errors:
+            raise errors[0]
 
     def jit_cache_sizes(self) -> dict[str, int]:
         """How many executables each jitted function holds: a new Δs must not add one."""
-        return {name: fn._cache_size() for name, fn in (("rollout", self._rollout), ("value_and_grad", self._value_and_grad))}
+        return {name: fn.cache_size() for name, fn in (("rollout", self._rollout), ("value_and_grad", self._value_and_grad))}
+
+
+def trace_key(task: Task, traced: mujoco.MjModel, constants: tuple, qpos0: np.ndarray) -> str:
+    """A digest of everything a Simulator's traced functions depend on: this module's code, the
+    versions of JAX, MuJoCo and the package, the traced model (options included) and the task's
+    constants, so an exported trace is reused only where it would trace the same."""
+    import ros_difftransfer
+
+    model = np.empty(mujoco.mj_sizeModel(traced), dtype=np.uint8)
+    mujoco.mj_saveModel(traced, None, model)
+    h = hashlib.sha256()
+    for part in (Path(__file__).read_bytes(), Path(ros_difftransfer.__file__).read_bytes(), model.tobytes(),
+                 np.asarray(qpos0, float).tobytes()):
+        h.update(hashlib.sha256(part).digest())
+    h.update(repr((jax.__version__, ros_difftransfer._installed_jaxlib(), mujoco.__version__,
+                   ros_difftransfer.__version__, task.name, task.steps, constants, MJX_LS_ITERATIONS)).encode())
+    return h.hexdigest()
 
 
 @functools.lru_cache(maxsize=None)

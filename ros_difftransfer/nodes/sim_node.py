@@ -13,8 +13,8 @@ Services (one compiled Simulator per task, built on first use or at start from `
   deltas, forward only (the sampling methods' populations); B = 1 the unbatched rollout.
 
 Parameters: ``tasks`` (string list; compile these at start, before the services appear),
-``warmup`` (bool; run one rollout and gradient per listed task at start, so that the first
-request does not pay the compile), ``task_files`` (string list; a user's task YAML files).
+``warmup`` (bool; compile, or load from the caches, each listed task's rollout, gradient and the
+default method's batch at start, so that the first request does not pay for them), ``task_files`` (string list; a user's task YAML files).
 The services run in one mutually exclusive callback group (JAX work is serialised; requests
 queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
 Every request is checked before any simulator is built (a malformed one never compiles a task);
@@ -48,7 +48,7 @@ from ros_difftransfer.verify import replay
 
 PARAMETERS = {
     "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
-    "warmup": (True, "run one rollout and one gradient of every task in `tasks` before serving"),
+    "warmup": (True, "compile the rollout, the gradient and the default's batch of every task in `tasks` before serving"),
     **TASK_FILES_PARAMETER,
 }
 
@@ -85,11 +85,12 @@ class SimNode(Node):
         sim = self.simulator(name)
         if not warm:
             return
+        from ros_difftransfer.path_search import PathSearchConfig  # torch: imported only to warm
+
         t0 = time.perf_counter()
-        self.get_logger().info(f"compiling {name} (rollout and gradient)...")
-        actions = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
-        sim.rollout(actions, np.zeros(6))
-        sim.value_and_grad(actions, np.zeros(6))
+        batch = PathSearchConfig().hop_population  # the default method's batch of hop candidates
+        self.get_logger().info(f"compiling {name} (rollout, gradient, batch of {batch})...")
+        sim.warm(rollout_batches=(batch,))
         self.get_logger().info(f"{name} compiled in {time.perf_counter() - t0:.1f} s")
 
     # ------------------------------------------------------------------ services
