@@ -318,17 +318,26 @@ class Library:
         """The entry of `key` (and actions of `shape`, when given) nearest to `target` in the scaled
         norm ‖(Δs - target) / scale‖, and that distance; None when the key has no entry. Ties go to
         the newest."""
+        found = self.nearest_k(key, target, scale, 1, shape)
+        return found[0] if found else None
+
+    def nearest_k(self, key: Key, target: Any, scale: Sequence[float], k: int, shape: tuple[int, int] | None = None
+                  ) -> list[tuple[Entry, float]]:
+        """The `k` entries of `key` (and `shape`) nearest to `target` in the scaled norm, nearest
+        first (ties: the newest first), each with its distance."""
         where, args = _key_filter(key, shape)
         rows = self._db.execute(f"SELECT id, {', '.join(DELTA_COLUMNS)} FROM transfers WHERE {where} "
                                 "ORDER BY id DESC", args).fetchall()
         if not rows:
-            return None
+            return []
         table = np.asarray(rows, float)
         dist = scaled_distance(table[:, 1:], target, scale)
-        best = int(np.argmin(dist))
-        entry = self.get(int(table[best, 0]))
-        assert entry is not None
-        return entry, float(dist[best])
+        out = []
+        for i in np.argsort(dist, kind="stable")[:max(1, int(k))]:
+            entry = self.get(int(table[i, 0]))
+            assert entry is not None
+            out.append((entry, float(dist[i])))
+        return out
 
     def get(self, entry_id: int) -> Entry | None:
         """The entry `entry_id`, None when there is none."""

@@ -12,8 +12,9 @@ left, every attempt counted in N and the cost: a user's engine is the C one, so 
 only MJX accepts is not an answer.
 
 Given a library of solved transfers (:mod:`ros_difftransfer.library`), a run starts from the
-entry nearest to its target when that is nearer than the source (the path search's scaled
-norm), and a successful run is added to it; the result's `library` says which start it used.
+entry, of those nearer to its target than the source (the path search's scaled norm), whose
+actions leave the lowest L_task at the target (one batched rollout of the nearest few), and a
+successful run is added to it; the result's `library` says which start it used.
 """
 
 from __future__ import annotations
@@ -195,10 +196,12 @@ class _LibraryRun:
         self.close()
 
     def start(self, source: ActionRecord, target: np.ndarray, cfg: PathSearchConfig, resume: Checkpoint | None,
-              allowed: bool) -> Checkpoint:
-        """Where the run starts: `resume` when given, else the nearest entry when the method may
-        start from one (`allowed`) and it is nearer to `target` than the source, else the source.
-        The record says which, with the start's Δs and both scaled distances."""
+              allowed: bool, port: SolverPort) -> Checkpoint:
+        """Where the run starts: `resume` when given, else, when the method may start from an entry
+        (`allowed`), the best of the `cfg.hop_population` entries nearest to `target` that are nearer
+        than the source: the one whose actions leave the lowest L_task at the target, found in one
+        batched rollout (the hop candidates' batch), else the source. The record says which, with
+        the start's Δs, both scaled distances and how many entries were screened."""
         own = Checkpoint(source.delta, source.actuator_targets, [source.delta], [])
         if resume is not None:
             if self.record:
@@ -207,15 +210,25 @@ class _LibraryRun:
         if self.store is None:
             return own
         apart = float(scaled_distance(source.delta, target, cfg.scale))
-        self.record.update(start_delta=[float(v) for v in source.delta], start_distance=apart, source_distance=apart)
+        self.record.update(start_delta=[float(v) for v in source.delta], start_distance=apart, source_distance=apart,
+                           screened=0)
         try:
-            found = self.store.nearest(self.key, target, cfg.scale, source.actuator_targets.shape) if allowed else None
+            found = self.store.nearest_k(self.key, target, cfg.scale, cfg.hop_population,
+                                         source.actuator_targets.shape) if allowed else []
         except (sqlite3.Error, OSError) as exc:
             self._fail(exc)
             return own
-        if found is None or found[1] >= apart:
+        nearer = [(entry, distance) for entry, distance in found if distance < apart]
+        if not nearer:
             return own
-        entry, distance = found
+        best = 0
+        if len(nearer) > 1:
+            stack = np.stack([entry.actions for entry, _ in nearer])
+            pad = np.repeat(stack[:1], cfg.hop_population - len(nearer), axis=0)
+            losses, _ = port.rollout_batch(np.concatenate([stack, pad]), np.repeat(target[None], len(stack) + len(pad), 0))
+            best = int(np.argmin(np.where(np.isfinite(losses[:len(nearer)]), losses[:len(nearer)], np.inf)))
+            self.record.update(screened=len(nearer), start_loss=float(losses[best]))
+        entry, distance = nearer[best]
         self.record.update(start=entry.id, start_delta=[float(v) for v in entry.delta], start_distance=distance)
         return Checkpoint(entry.delta, entry.actions, [entry.delta], [])
 
@@ -280,8 +293,9 @@ def run_transfer(
     target = validate_delta(spec, delta_target)
     cfg = resolve_config(spec, config)
     source = load_source(spec, source_bag)
+    port = port or local_port(spec, cfg, should_stop)
     with contextlib.closing(_LibraryRun(library, spec)) as shelf:
-        start = shelf.start(source, target, cfg, resume, chosen.from_library)
+        start = shelf.start(source, target, cfg, resume, chosen.from_library, port)
         result = _solve(spec, chosen, method, target, cfg, source, start, seed, port, on_hop, should_stop, checkpoint)
         shelf.add(result, source, source_bag)
         result.library = dict(shelf.record)
@@ -292,10 +306,10 @@ def run_transfer(
 
 
 def _solve(spec: Task, chosen: Any, method: str, target: np.ndarray, cfg: PathSearchConfig, source: ActionRecord,
-           start: Checkpoint, seed: int, port: SolverPort | None, on_hop: Callable[[HopLog], None] | None,
+           start: Checkpoint, seed: int, port: SolverPort, on_hop: Callable[[HopLog], None] | None,
            should_stop: Callable[[], bool] | None, checkpoint: Callable[[Checkpoint], None] | None) -> RunResult:
     """run_transfer's search from `start`, its re-plans and its judgement by the C replay."""
-    tracker = _Tracker(port or local_port(spec, cfg, should_stop), start, on_hop, checkpoint)
+    tracker = _Tracker(port, start, on_hop, checkpoint)
     begin = dataclasses.replace(source, delta=start.delta, actuator_targets=start.actions)
     problem = Problem(task=spec, source=begin, target=target, port=tracker, config=cfg, seed=seed, on_hop=tracker.hop,
                       should_stop=should_stop)

@@ -261,6 +261,30 @@ def test_a_nearby_request_starts_from_the_solved_transfer_never_from_another_sce
         assert lib.get(result.library["added"]).key == key
 
 
+def test_of_the_nearer_entries_the_run_starts_from_the_one_that_leaves_the_lowest_loss(solved, tmp_path: Path) -> None:
+    """A decoy of the same task at the very target whose actions (the arm held still) do nothing: the
+    nearest entry, but its rollout at the target leaves the door shut, so the run starts from the
+    real solved transfer farther away."""
+    from ros_difftransfer.run import run_transfer
+    from ros_difftransfer.sim import get_simulator
+
+    first, _ = solved
+    path, key = tmp_path / "lib.sqlite3", Key.of_task(get_task(TASK))
+    sim = get_simulator(TASK)
+    still = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
+    with Library(path) as lib:
+        real = lib.add(key, SOLVED, first.actions, iterations=first.iterations, distance=first.distance, unit="deg",
+                       method="diff-transfer")
+        decoy = lib.add(key, NEARBY, still, iterations=1, distance=1.0, unit="deg", method="diff-transfer")
+        assert lib.nearest(key, NEARBY, CONFIG.scale)[0].id == decoy
+    result = run_transfer(TASK, NEARBY, config=CONFIG, write_bag=False, library=path)
+    assert result.success, result.reason
+    assert result.library["start"] == real and result.library["screened"] == 2
+    decoy_loss = sim.rollout(still, np.asarray(NEARBY)).loss
+    solved_loss = sim.rollout(first.actions, np.asarray(NEARBY)).loss
+    assert result.library["start_loss"] == pytest.approx(solved_loss) and solved_loss < decoy_loss
+
+
 def test_no_library_or_a_farther_entry_starts_from_the_source(solved) -> None:
     from ros_difftransfer.run import run_transfer
 

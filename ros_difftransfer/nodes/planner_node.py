@@ -34,8 +34,9 @@
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
   ``write_bag``, ``checkpoint_dir``, ``joint_names``, ``use_library`` and ``library_path`` (the
-  library of solved transfers, :mod:`ros_difftransfer.library`: a run starts from its nearest
-  entry when that is nearer than the source, and every success is added; the answer's summary
+  library of solved transfers, :mod:`ros_difftransfer.library`: a run starts from the entry,
+  of those nearer than the source, that leaves the lowest task loss at the target, and every
+  success is added; the answer's summary
   says which start it used in its params' ``library``).
 
 ``message`` of a finished run reads ``"<reason>; <summary>"`` (reason as in RunResult.reason).
