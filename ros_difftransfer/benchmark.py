@@ -5,6 +5,10 @@
   gradient in rollouts, issue 14's exchange rate between the gradient and sampling methods), the
   vmap speed-up over a loop, and transfer_step wall time on the small Δs of the tests; written
   to results/bench_core.json with the machine.
+  Beside them, each task's fresh-process figures (:func:`cold_start`): the first call of the
+  rollout, the gradient and the default's batch against a warm call, and a first transfer
+  against a second one to the same target, in a new process whose caches (compilation cache and
+  exported traces) an earlier process filled.
 - `nodes`: per-iteration cost of transfer_step through the nodes against in-process, and the
   nodes' start-up time (`difftransfer up`'s).
 - `via-ros`: each task's default target and seeded random ones transferred through the three
@@ -19,6 +23,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -38,8 +44,9 @@ def _timed(fn: Any, *args: Any) -> tuple[float, Any]:
     return time.perf_counter() - t0, out
 
 
-def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
-    """Compile and run-time figures of the simulator and transfer_step, one row per task."""
+def bench_core(names: list[str], repeats: int = 5, cold: bool = True) -> list[dict[str, Any]]:
+    """Compile and run-time figures of the simulator and transfer_step, one row per task, and
+    (`cold`) its fresh-process figures."""
     import jax
 
     from ros_difftransfer.demos import load_source
@@ -79,8 +86,67 @@ def bench_core(names: list[str], repeats: int = 5) -> list[dict[str, Any]]:
             "transfer_step_s": round(t_step, 2), "transfer_step_iterations": res.iterations,
             "transfer_step_success": res.success,
         })
+        if cold:
+            rows[-1]["fresh_process"] = cold_start(name)
         print(json.dumps(rows[-1]), flush=True)
     return rows
+
+
+COLD_TARGET_SEED = 2300
+
+
+def cold_child(name: str, part: str) -> dict[str, Any]:
+    """What a fresh process measures (run by :func:`cold_start` in a new interpreter): `part`
+    "calls" times each simulator function's first call and a warm one; "transfer" a first transfer
+    of the default method to one seeded random target and a second to the same target."""
+    t0 = time.perf_counter()
+    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.sim import get_simulator
+
+    out: dict[str, Any] = {"import_s": time.perf_counter() - t0}
+    task = get_task(name)
+    if part == "transfer":
+        from ros_difftransfer.run import run_transfer
+
+        target = np.random.default_rng(COLD_TARGET_SEED).uniform(*task.bounds)
+        for key in ("first", "warm"):
+            t = time.perf_counter()
+            r = run_transfer(name, target, seed=0, write_bag=False, library=None)
+            out[f"{key}_transfer_s"], out[f"{key}_success"] = time.perf_counter() - t, bool(r.success)
+            out["iterations"] = r.iterations
+        return out
+    sim = get_simulator(name)
+    a = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
+    b = PathSearchConfig().hop_population
+    calls = {"rollout": (sim.rollout, a, np.zeros(6)), "value_and_grad": (sim.value_and_grad, a, np.zeros(6)),
+             f"rollout_batch_{b}": (sim.rollout_batch, np.repeat(a[None], b, axis=0), np.zeros((b, 6)))}
+    for key, (fn, *args) in calls.items():
+        out[f"first_{key}_s"] = _timed(fn, *args)[0]
+        out[f"warm_{key}_s"] = min(_timed(fn, *args)[0] for _ in range(3))
+    return out
+
+
+def cold_start(name: str) -> dict[str, Any]:
+    """A task's fresh-process figures: one process fills the caches, then one times each function's
+    first call and one a first transfer against a warm one (see :func:`cold_child`)."""
+    def child(part: str) -> dict[str, Any]:
+        code = ("import json; from ros_difftransfer.benchmark import cold_child; "
+                f"print(json.dumps(cold_child({name!r}, {part!r})))")
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=3600)
+        if done.returncode != 0:
+            raise RuntimeError(f"the fresh process of {name} ({part}) failed: {done.stderr.strip()[-2000:]}")
+        return {**json.loads(done.stdout.strip().splitlines()[-1]), "process_s": time.perf_counter() - t0}
+
+    child("transfer")
+    calls, transfer = child("calls"), child("transfer")
+    row = {k: round(v, 3) for k, v in calls.items() if k.endswith("_s") and k != "process_s"}
+    row.update({"first_transfer_s": round(transfer["first_transfer_s"], 2),
+                "warm_transfer_s": round(transfer["warm_transfer_s"], 2),
+                "first_over_warm": round(transfer["first_transfer_s"] / transfer["warm_transfer_s"], 1),
+                "transfer_process_s": round(transfer["process_s"], 1), "iterations": transfer["iterations"],
+                "success": transfer["first_success"] and transfer["warm_success"]})
+    return row
 
 
 def write_rows(rows: list[dict[str, Any]], out: Path, stem: str, markdown: Any) -> Path:
@@ -120,6 +186,21 @@ def core_markdown(info: dict[str, Any]) -> str:
                      f"{r['ms_per_rollout']} / {r['ms_per_rollout_in_batch_64']} | {r['ms_per_value_and_grad']} | "
                      f"{r['value_and_grad_over_rollout']} / {r['value_and_grad_over_batched_rollout']} | "
                      f"{r['vmap8_speedup']}× | {r['transfer_step_s']} s ({r['transfer_step_iterations']} it.) |")
+    fresh = [r for r in info["rows"] if "fresh_process" in r]
+    if fresh:
+        b = next(k for k in fresh[0]["fresh_process"] if k.startswith("first_rollout_batch_"))[len("first_"):-2]
+        lines += ["", "A fresh process, its caches (the compilation cache and the exported traces) filled by an earlier "
+                  "one: each function's first call against a warm call, and the default's first transfer to a seeded "
+                  "random target against a second transfer to it in the same process.", "",
+                  f"| task | first call / warm call: rollout | value_and_grad | {b.replace('_', ' ')} | import s | "
+                  "first transfer s | warm transfer s | first / warm | whole process s | N |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in fresh:
+            f = r["fresh_process"]
+            cell = [f"{f[f'first_{k}_s']:.2f} / {f[f'warm_{k}_s']:.3f} s" for k in ("rollout", "value_and_grad", b)]
+            lines.append(f"| {r['task']} | {' | '.join(cell)} | {f['import_s']:.1f} | {f['first_transfer_s']} | "
+                         f"{f['warm_transfer_s']} | {f['first_over_warm']}× | {f['transfer_process_s']} | "
+                         f"{f['iterations']}{'' if f['success'] else ' (failed)'} |")
     return "\n".join(lines) + "\n"
 
 

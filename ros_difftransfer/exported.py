@@ -70,8 +70,8 @@ class Exported:
             try:
                 return jax.jit(jax.export.deserialize(bytearray(path.read_bytes())).call)
             except Exception as exc:  # noqa: BLE001 - any unreadable file is rebuilt
-                warnings.warn(f"ros_difftransfer: rebuilding the traced {self.name} ({path}): {type(exc).__name__}: {exc}",
-                              RuntimeWarning, stacklevel=4)
+                warnings.warn(f"ros_difftransfer: rebuilding the traced {self.name} ({path}): "
+                              f"{type(exc).__name__}: {exc}", RuntimeWarning, stacklevel=4)
         specs = [jax.ShapeDtypeStruct(shape, dtype) for shape, dtype in sig]
         exported = jax.export.export(self._jit)(*specs)
         try:

@@ -221,16 +221,17 @@ class _LibraryRun:
         nearer = [(entry, distance) for entry, distance in found if distance < apart]
         if not nearer:
             return own
-        best = 0
+        best, before = 0, port.cost.copy()
         if len(nearer) > 1:
             stack = np.stack([entry.actions for entry, _ in nearer])
             pad = np.repeat(stack[:1], cfg.hop_population - len(nearer), axis=0)
-            losses, _ = port.rollout_batch(np.concatenate([stack, pad]), np.repeat(target[None], len(stack) + len(pad), 0))
+            batch = np.concatenate([stack, pad])
+            losses, _ = port.rollout_batch(batch, np.repeat(target[None], len(batch), axis=0))
             best = int(np.argmin(np.where(np.isfinite(losses[:len(nearer)]), losses[:len(nearer)], np.inf)))
             self.record.update(screened=len(nearer), start_loss=float(losses[best]))
         entry, distance = nearer[best]
         self.record.update(start=entry.id, start_delta=[float(v) for v in entry.delta], start_distance=distance)
-        return Checkpoint(entry.delta, entry.actions, [entry.delta], [])
+        return Checkpoint(entry.delta, entry.actions, [entry.delta], [], cost=port.cost.since(before))
 
     def add(self, result: RunResult, source: ActionRecord, source_bag: str | Path | None) -> None:
         """Store a successful run (judged by the C replay) as an entry."""
@@ -297,6 +298,8 @@ def run_transfer(
     with contextlib.closing(_LibraryRun(library, spec)) as shelf:
         start = shelf.start(source, target, cfg, resume, chosen.from_library, port)
         result = _solve(spec, chosen, method, target, cfg, source, start, seed, port, on_hop, should_stop, checkpoint)
+        if shelf.record.get("screened", 0) > 1:  # the screening batch: one simulator call, in N as every batch
+            result = dataclasses.replace(result, iterations=result.iterations + 1)
         shelf.add(result, source, source_bag)
         result.library = dict(shelf.record)
     result.wall_s = time.perf_counter() - t0

@@ -234,9 +234,8 @@ class Simulator:
         cores a fresh process waits for the largest instead of the sum."""
         a, d = jnp.zeros((self.T, self.m)), jnp.zeros(6)
         jobs = [(self._rollout, (a, d, self._q0)), (self._value_and_grad, (a, d, self._q0))]
-        jobs += [(self._rollout_batch, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0)) for b in rollout_batches]
-        jobs += [(self._value_and_grad_batch, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0))
-                 for b in gradient_batches]
+        for fn, sizes in ((self._rollout_batch, rollout_batches), (self._value_and_grad_batch, gradient_batches)):
+            jobs += [(fn, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0)) for b in sizes]
         errors: list[BaseException] = []
 
         def compile_one(fn: Exported, args: tuple) -> None:
@@ -255,7 +254,7 @@ class Simulator:
 
     def jit_cache_sizes(self) -> dict[str, int]:
         """How many executables each jitted function holds: a new Δs must not add one."""
-        return {name: fn.cache_size() for name, fn in (("rollout", self._rollout), ("value_and_grad", self._value_and_grad))}
+        return {"rollout": self._rollout.cache_size(), "value_and_grad": self._value_and_grad.cache_size()}
 
 
 def trace_key(task: Task, traced: mujoco.MjModel, constants: tuple, qpos0: np.ndarray) -> str:

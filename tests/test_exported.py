@@ -77,7 +77,8 @@ def test_a_fresh_process_gets_the_same_rollout_from_the_exported_trace(tmp_path:
     no cache (a plain jit): the same L_task and gradient to the last bit."""
     code = ("import numpy as np; from ros_difftransfer.sim import get_simulator; from ros_difftransfer.demos import "
             "load_source; s = get_simulator('close_grill'); a = load_source(s.task).actuator_targets; "
-            "l, g, _ = s.value_and_grad(a, np.array([0.02, 0, 0, 0, 0, 0.1])); print(repr(l), repr(float(np.abs(g).sum())))")
+            "l, g, _ = s.value_and_grad(a, np.array([0.02, 0, 0, 0, 0, 0.1])); "
+            "print(repr(l), repr(float(np.abs(g).sum())))")
 
     def run(cache: str) -> str:
         env = {**__import__("os").environ, "DIFFTRANSFER_JAX_CACHE": cache}
