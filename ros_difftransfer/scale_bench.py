@@ -11,8 +11,9 @@ The targets are the hard target and jittered copies of it (±2 cm in x and y, ±
 seed): random targets over the whole task space are mostly reached in one or two iterations,
 which measures Python overhead rather than simulation. Sequential runs of many targets take
 long (a GPU run is latency-bound: about 24 s each), so the sequential rate of n targets is
-measured on its first `sequential_sample` targets and says so. The batched run's shapes are
-compiled before it is timed (the compile is reported beside it).
+measured on its first `sequential_sample` targets and says so. One untimed run to the first
+target warms the sequential path, and the batched run's shapes are compiled before it is timed
+(the compile is reported beside it), so neither rate counts a compile.
 
 Everything is written to ``results/scale_<backend>.json`` and ``.md``. Figures only: nothing
 here passes or fails on a clock.
@@ -158,6 +159,10 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
         for n in counts:
             targets = bench_targets(task, n, seed)
             sample = min(n, sequential_sample)
+            if not sequential:  # a process's first run pays its compiles (or cache loads): warm up, untimed
+                t, _ = _timed(lambda: run_transfer(task.name, targets[0], method=method, seed=seed, config=config,
+                                                   write_bag=False))
+                log(f"bench scale: warm-up run (not timed): {t:.1f} s")
             while len(sequential) < sample:
                 i = len(sequential)
                 t, r = _timed(lambda: run_transfer(task.name, targets[i], method=method, seed=seed, config=config,
