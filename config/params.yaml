@@ -9,7 +9,7 @@
 difftransfer_sim:
   ros__parameters:
     tasks: []                            # tasks to compile at start (empty: each task compiles on its first request)
-    warmup: true                         # run one rollout and one gradient of every task in `tasks` before serving
+    warmup: true                         # compile the rollout, the gradient and the default's batch of every task in `tasks` before serving
     task_files: []                       # task YAML files to load at start, besides the built-in tasks (README: Your own task)
 
 difftransfer_transfer:

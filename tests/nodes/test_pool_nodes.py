@@ -70,7 +70,9 @@ def _steps_request() -> TransferSteps.Request:
 
 @pytest.fixture(scope="module")
 def reference(ros):
-    """The batched call of two hops through the pool, nothing killed."""
+    """The batched call of two hops through the pool, nothing killed, and its wall when warm (the
+    first call also loads the batched shapes on the sim nodes, so its wall would time a kill late)."""
+    ros.call(TransferSteps, f"{TRANSFER}/transfer_steps", _steps_request(), timeout=900.0)
     t0 = time.monotonic()
     response = ros.call(TransferSteps, f"{TRANSFER}/transfer_steps", _steps_request(), timeout=900.0)
     return response, time.monotonic() - t0
