@@ -53,16 +53,17 @@ class Exported:
             return found
         with self._lock:
             if sig not in self._by_signature:
-                self._by_signature[sig] = self._load(sig, args)
+                self._by_signature[sig] = self._load(sig)
             return self._by_signature[sig]
 
     def path(self, sig: tuple) -> Path | None:
+        """The file of signature `sig` (None without a directory)."""
         if self.directory is None:
             return None
         digest = hashlib.sha256(repr((FORMAT, self.key, jax.default_backend(), sig)).encode()).hexdigest()[:24]
         return self.directory / f"{self.name}-{digest}.jaxexport"
 
-    def _load(self, sig: tuple, args: Sequence[Any]) -> Callable[..., Any]:
+    def _load(self, sig: tuple) -> Callable[..., Any]:
         path = self.path(sig)
         if path is None:
             return self._jit

@@ -14,7 +14,6 @@ import functools
 import hashlib
 import io
 import os
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,27 +229,13 @@ class Simulator:
 
     def warm(self, rollout_batches: Sequence[int] = (), gradient_batches: Sequence[int] = ()) -> None:
         """Compile (or load from the caches) the rollout, the gradient and the batched forms of these
-        sizes, each in its own thread: loading executables runs outside Python's lock, so on several
-        cores a fresh process waits for the largest instead of the sum."""
+        sizes, so that the first request pays for none of them."""
         a, d = jnp.zeros((self.T, self.m)), jnp.zeros(6)
         jobs = [(self._rollout, (a, d, self._q0)), (self._value_and_grad, (a, d, self._q0))]
         for fn, sizes in ((self._rollout_batch, rollout_batches), (self._value_and_grad_batch, gradient_batches)):
             jobs += [(fn, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0)) for b in sizes]
-        errors: list[BaseException] = []
-
-        def compile_one(fn: Exported, args: tuple) -> None:
-            try:
-                jax.block_until_ready(fn(*args))
-            except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
-                errors.append(exc)
-
-        threads = [threading.Thread(target=compile_one, args=job, daemon=True) for job in jobs]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        if errors:
-            raise errors[0]
+        for fn, args in jobs:
+            jax.block_until_ready(fn(*args))
 
     def jit_cache_sizes(self) -> dict[str, int]:
         """How many executables each jitted function holds: a new Δs must not add one."""

@@ -33,14 +33,15 @@ def test_the_core_page_shows_each_fresh_process_figure_and_a_failed_transfer() -
              "first_transfer_s": 8.4, "warm_transfer_s": 0.78, "first_over_warm": 10.8, "transfer_process_s": 12.6,
              "iterations": 6, "success": True}
     rows = [{**core, "task": "open_drawer", "fresh_process": fresh},
-            {**core, "task": "open_door", "fresh_process": {**fresh, "success": False}}, {**core, "task": "change_clock"}]
-    info = {"machine": {"host": "vm", "cpus": 2, "backend": "cpu", "jax": "0.4"}, "commit": "abc", "load_average": [2.0] * 3,
-            "rows": rows}
+            {**core, "task": "open_door", "fresh_process": {**fresh, "success": False}},
+            {**core, "task": "change_clock"}]
+    info = {"machine": {"host": "vm", "cpus": 2, "backend": "cpu", "jax": "0.4"}, "commit": "abc",
+            "load_average": [2.0] * 3, "rows": rows}
     lines = core_markdown(info).splitlines()
     assert any("rollout batch 32" in line for line in lines)
     drawer = [line for line in lines if line.startswith("| open_drawer |")]
     door = [line for line in lines if line.startswith("| open_door |")]
     assert len(drawer) == 2 and len(door) == 2 and len([x for x in lines if x.startswith("| change_clock |")]) == 1
-    assert drawer[1] == ("| open_drawer | 1.01 / 0.008 s | 5.36 / 0.171 s | 0.99 / 0.081 s | 3.0 | 8.4 | 0.78 | 10.8× | "
-                         "12.6 | 6 |")
+    assert drawer[1] == ("| open_drawer | 1.01 / 0.008 s | 5.36 / 0.171 s | 0.99 / 0.081 s | 3.0 | 8.4 | 0.78 | "
+                         "10.8× | 12.6 | 6 |")
     assert door[1].endswith("| 6 (failed) |")

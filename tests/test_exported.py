@@ -1,5 +1,6 @@
 """Traced functions kept on disk: read back instead of traced, per signature and key, rebuilt when unreadable."""
 
+import os
 import subprocess
 import sys
 import warnings
@@ -81,7 +82,7 @@ def test_a_fresh_process_gets_the_same_rollout_from_the_exported_trace(tmp_path:
             "print(repr(l), repr(float(np.abs(g).sum())))")
 
     def run(cache: str) -> str:
-        env = {**__import__("os").environ, "DIFFTRANSFER_JAX_CACHE": cache}
+        env = {**os.environ, "DIFFTRANSFER_JAX_CACHE": cache}
         return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
                               timeout=600).stdout.strip()
 

@@ -14,7 +14,8 @@ Services (one compiled Simulator per task, built on first use or at start from `
 
 Parameters: ``tasks`` (string list; compile these at start, before the services appear),
 ``warmup`` (bool; compile, or load from the caches, each listed task's rollout, gradient and the
-default method's batch at start, so that the first request does not pay for them), ``task_files`` (string list; a user's task YAML files).
+default method's batch at start, so that the first request does not pay for them),
+``task_files`` (string list; a user's task YAML files).
 The services run in one mutually exclusive callback group (JAX work is serialised; requests
 queue), on a MultiThreadedExecutor so that parameter and graph requests are answered meanwhile.
 Every request is checked before any simulator is built (a malformed one never compiles a task);
@@ -48,7 +49,8 @@ from ros_difftransfer.verify import replay
 
 PARAMETERS = {
     "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
-    "warmup": (True, "compile the rollout, the gradient and the default's batch of every task in `tasks` before serving"),
+    "warmup": (True, "compile the rollout, the gradient and the default's batch of every task in `tasks` "
+                     "before serving"),
     **TASK_FILES_PARAMETER,
 }
 
