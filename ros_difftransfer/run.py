@@ -23,6 +23,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import math
 import sqlite3
 import time
 from collections.abc import Callable
@@ -86,10 +87,12 @@ def refine_target(res: RunResult, target: np.ndarray, port: SolverPort, cfg: Pat
     Every hop stops at ε_t, the target's too, so a run would end anywhere within ε_t of the
     goal. The step starts from the reached actions and keeps the best it evaluates, so it never
     ends worse; its iterations count in N and it is logged as a last hop to Δs_target (q_value
-    NaN). No-op on failure, with ε_final ≥ ε_t, or without budget left. Its outcome is checked
-    as a search hop's is (`check_outcome`). `sampling`: refine with the sampling transfer step."""
+    NaN). No-op on failure, with ε_final ≥ ε_t, without budget left, or when the hop that reached
+    the target is already within ε_final. Its outcome is checked as a search hop's is
+    (`check_outcome`). `sampling`: refine with the sampling transfer step."""
     allowed = min(cfg.n_epoch, cfg.budget - res.iterations)
-    if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1:
+    reached = res.hops[res.final_hop].loss if res.final_hop is not None and res.final_hop < len(res.hops) else math.inf
+    if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1 or reached <= cfg.eps_final:
         return res
     out = port.transfer_step(res.actions, res.final_delta, target, allowed, cfg.eps_final, sampling=sampling)
     iterations, loss, _, actions = check_outcome(out, target, allowed)

@@ -205,9 +205,9 @@ def sampling_transfer_step(
       the Adam update (learning rate `learning_rate`) scaled by `line_steps` step multipliers
       plus perturbations of LOCAL_SIGMA; the winning multiplier is kept and a step that
       improves nothing quarters it;
-    - if it is zero (no contact) or not finite, CEM generations (the elites' mean and σ, which
-      random-walk while every sample scores the same) until one sample changes L_task, then
-      value_and_grad again.
+    - if it is zero (no contact) or not finite, or the first batch scored all the same, CEM
+      generations (the elites' mean and σ; while every sample scores the same the mean
+      random-walks and σ stays) until one sample changes L_task, then value_and_grad again.
     Only a batch's best sample can replace the best actions, and only when it lowers L_task, so
     the result never ends worse than `actions_init`; `success` comes from replaying it.
     """
@@ -248,7 +248,9 @@ def sampling_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *,
     mean, std = theta.copy(), np.full(shape, sampling.sigma)
     opt = optax.adam(learning_rate)
     state = opt.init(theta)
-    multiplier, gradient_mode, flat_loss = 1.0, True, loss
+    # A first batch that scored all the same (no perturbation touches the object) says the
+    # gradient there is zero: sample for contact without spending a value_and_grad on it.
+    multiplier, gradient_mode, flat_loss = 1.0, not bool(np.all(losses == losses[0])), loss
     reason = "n_epoch reached"
     while loss > eps:
         if counts["calls"] >= n_epoch:
@@ -285,7 +287,11 @@ def sampling_step(sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *,
         k = int(order[0])
         if not gradient_mode:
             elite = batch[order[:sampling.elites]]
-            mean, std = elite.mean(axis=0), np.maximum(elite.std(axis=0), 1e-3)
+            mean = elite.mean(axis=0)
+            # Elites of a batch that scored all the same carry no information: keep σ, so the
+            # search for contact does not narrow while it random-walks.
+            flat = bool(np.all(losses[order[:sampling.elites]] == losses[k]))
+            std = np.full(shape, sampling.sigma) if flat else np.maximum(elite.std(axis=0), 1e-3)
         if losses[k] < loss:
             if k < len(line):
                 multiplier = float(multipliers[k])

@@ -60,7 +60,7 @@ def test_subtasks_vary_only_what_the_target_changes() -> None:
     assert low[1] == high[1] == 0 and low[2] == high[2] == 0 and low[4] == high[4] == 0
 
 
-def _reached(iterations: int, loss: float, success: bool = True):
+def _reached(iterations: int, loss: float, success: bool = True, final_hop: int | None = None):
     from ros_difftransfer.result import HopLog, RunResult
 
     target = np.array(TARGET)
@@ -68,7 +68,7 @@ def _reached(iterations: int, loss: float, success: bool = True):
                  q_value=0.0, depth=1)
     return RunResult.of_hops(method="diff-transfer", seed=0, delta_target=target, success=success,
                              reason="reached target", actions=np.zeros((4, 7)), path=[np.zeros(6), target], hops=[hop],
-                             rollouts=iterations + 1, wall_s=0.0, config={})
+                             rollouts=iterations + 1, wall_s=0.0, config={}, final_hop=final_hop)
 
 
 class _Hop:
@@ -116,6 +116,9 @@ def test_refine_target_leaves_failures_and_a_disabled_eps_final_alone() -> None:
     spent = resolve_config(task, PathSearchConfig(budget=10))
     assert refine_target(_reached(10, 1.0), np.array(TARGET), hop, spent).iterations == 10
     assert hop.calls == []
+    fine = _reached(10, 0.5 * cfg.eps_final, final_hop=0)  # the hop that reached the target is already within ε_final
+    assert refine_target(fine, np.array(TARGET), hop, cfg) is fine and hop.calls == []
+    assert refine_target(_reached(10, 2.0 * cfg.eps_final, final_hop=0), np.array(TARGET), hop, cfg).iterations > 10
 
 
 def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
@@ -170,12 +173,22 @@ class _Port(_Hop):
         return np.zeros(len(actions)), np.zeros(len(actions))
 
 
+class _CoarsePort(_Port):
+    """A `_Port` whose hops stop between ε_final and ε_t (1.0 for Change Clock), so a run refines."""
+
+    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
+        out = super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
+        out.loss = out.loss if eps_t is not None else 1.0
+        return out
+
+
 def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) -> None:
     from ros_difftransfer.run import Checkpoint
 
     far = (0.12, 0.0, 0.0, 0.0, 0.0, 0.0)  # linear: three hops of 4 cm
     seen: list[Checkpoint] = []
-    whole = run_transfer("change_clock", far, method="linear", port=_Port(), write_bag=False, checkpoint=seen.append)
+    whole = run_transfer("change_clock", far, method="linear", port=_CoarsePort(), write_bag=False,
+                         checkpoint=seen.append)
     assert [len(c.hops) for c in seen] == [1, 2, 3, 4]  # after every accepted attempt (the refinement's too)
     first = Checkpoint.load(seen[0].save(tmp_path / "c.npz"))
     np.testing.assert_array_equal(first.delta, seen[0].delta)
@@ -183,7 +196,7 @@ def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) ->
     fields = [(h.hop_index, h.delta.tolist(), h.iterations, h.loss, h.distance, h.accepted, h.depth) for h in first.hops]
     assert fields == [(h.hop_index, h.delta.tolist(), h.iterations, h.loss, h.distance, h.accepted, h.depth)
                       for h in seen[0].hops] and first.cost == seen[0].cost
-    port = _Port()
+    port = _CoarsePort()
     resumed = run_transfer("change_clock", far, method="linear", port=port, write_bag=False, resume=first)
     assert resumed.resumed == 1 and port.starts[0] == list(first.delta)  # it starts where the checkpoint is
     assert [h.delta.tolist() for h in resumed.hops] == [h.delta.tolist() for h in whole.hops]

@@ -143,3 +143,28 @@ def test_the_sampling_step_regains_contact_where_the_gradient_is_zero(name: str)
     assert out.rollouts == 1 + out.gradient_evals + 32 * (out.iterations - out.gradient_evals)
     again = sampling_transfer_step(name, source, target, n_epoch=30, sampling=Sampling(seed=0))
     np.testing.assert_array_equal(again.actions, out.actions)
+
+
+def test_the_sampling_step_keeps_sigma_and_spends_no_gradient_where_every_sample_scores_the_same() -> None:
+    """Driven by hand in a world where nothing touches the object (every rollout scores 100): the
+    flat first batch sends it straight to sampling, and the flat elites never narrow σ."""
+    from ros_difftransfer.lockstep import Gradient, Judge, Rollouts
+    from ros_difftransfer.transfer_step import Sampling, sampling_step
+
+    sim = get_simulator("close_grill")
+    source = load_source(sim.task).actuator_targets
+    gen = sampling_step(sim, source, np.zeros(6), n_epoch=25, sampling=Sampling(seed=3))
+    request, spreads = next(gen), []
+    while True:
+        assert not isinstance(request, Gradient)
+        if isinstance(request, Judge):
+            try:
+                gen.send(sim.rollout(request.actions, request.delta))
+            except StopIteration as done:
+                result = done.value
+            break
+        assert isinstance(request, Rollouts)
+        spreads.append(float(np.std(request.actions - request.actions.mean(axis=0), axis=0).mean()))
+        request = gen.send((np.full(len(request.actions), 100.0), np.zeros(len(request.actions))))
+    assert result.gradient_evals == 0 and result.iterations == 25
+    assert spreads[-1] > 0.5 * spreads[1]  # σ held: shrinking elites would leave about 0.1 of it by now

@@ -2,13 +2,14 @@
 that stalls, and transfer steps that sample where the gradient is zero.
 
 1. Probe: one `sampling_transfer_step` from A_source straight to Δs_target with at most
-   `probe_iterations` iterations. Where the source actions already touch the moved object this
-   is Direct Transfer with a line search, and where they do not its sampling finds contact.
+   `probe_iterations` iterations, toward ε_final (it counts as reached at ε_t). Where the
+   source actions already touch the moved object this is Direct Transfer with a line search,
+   and where they do not its sampling finds contact.
 2. If the probe stalls: the paper's Q-guided path search (Algorithm 2) from the source, every
    hop a `sampling_transfer_step`, within the budget the probe left.
 The probe is logged as the first hop (its iterations count in N); run_transfer then refines a
-reached target toward ε_final with the same step. The paper's plain Algorithm 2 is the method
-``diff-transfer-paper``.
+target the probe or the search reached, unless it is already within ε_final, with the same
+step. The paper's plain Algorithm 2 is the method ``diff-transfer-paper``.
 """
 
 from __future__ import annotations
@@ -68,12 +69,16 @@ def run(problem: Problem) -> RunResult:
     probe: list[HopLog] = []
     probe_rollouts = 0
     if probe_budget > 0:
-        out = sampling_hops(problem)(a0, source, target, probe_budget)
+        # The probe goes on to ε_final within its own iterations once it has reached ε_t, so a
+        # target reached there needs no separate refinement step (a fresh batch and a replay).
+        refine_to = cfg.eps_final if 0 < cfg.eps_final < cfg.eps_t else None
+        out = sampling_hops(problem)(a0, source, target, probe_budget, refine_to)
+        reached = bool(out.success) or (refine_to is not None and out.loss <= cfg.eps_t)
         hop = HopLog(hop_index=0, delta=target, iterations=out.iterations, loss=out.loss, distance=out.distance,
-                     accepted=bool(out.success), q_value=float("nan"), depth=1)
+                     accepted=reached, q_value=float("nan"), depth=1)
         problem.report(hop)
         probe, probe_rollouts = [hop], int(out.rollouts)
-        if out.success:
+        if reached:
             return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=True,
                                      reason="reached target", actions=out.actions, path=[source, target],
                                      hops=probe, rollouts=out.rollouts, wall_s=time.perf_counter() - t0,
