@@ -158,11 +158,12 @@ def method_table(runs: Runs, methods: Sequence[str], paper: Callable[[str, str],
 
 
 def peers_table(runs: Runs, default: str = "diff-transfer", peers: Sequence[str] = ("cem", "mppi")) -> list[str]:
-    """The default against each sampling peer on the (target, seed) pairs both solved: success,
-    then mean wall time, simulated steps (forward + backward), rollouts, gradient evaluations,
-    batched calls and d of each."""
-    head = ["task", "peer", "default / peer success", "both solved", "wall s: default / peer",
-            "steps: default / peer", "rollouts: default / peer", "gradients: default / peer",
+    """The default against each sampling peer on the same (target, seed) pairs: success, the wall
+    time per solved run (all the pairs' wall over their successes, so a failure's time counts),
+    then, on the pairs both solved, mean wall time, simulated steps (forward + backward),
+    rollouts, gradient evaluations, batched calls and d of each."""
+    head = ["task", "peer", "default / peer success", "wall s per solved run: default / peer", "both solved",
+            "wall s: default / peer", "steps: default / peer", "rollouts: default / peer", "gradients: default / peer",
             "calls: default / peer", "d̄: default / peer", "peer-solved runs the default missed"]
     rows = []
     for task in runs.tasks:
@@ -183,12 +184,19 @@ def peers_table(runs: Runs, default: str = "diff-transfer", peers: Sequence[str]
             rows.append([TASK_LABEL[task], LABEL[peer],
                          f"{sum(mine[k]['success'] for k in pairs)}/{len(pairs)} / "
                          f"{sum(theirs[k]['success'] for k in pairs)}/{len(pairs)}",
+                         f"{_per_solved([mine[k] for k in pairs])} / {_per_solved([theirs[k] for k in pairs])}",
                          str(len(both)), pair(lambda r: r["wall_s"], "{:.2f}"), pair(_steps, "{:.0f}"),
                          pair(lambda r: r["cost"]["rollouts"], "{:.0f}"),
                          pair(lambda r: r["cost"]["gradient_evals"], "{:.0f}"),
                          pair(lambda r: r["cost"]["batched_calls"], "{:.0f}"), pair(lambda r: r["distance"], digits),
                          ", ".join(missed) or "none"])
     return _table(head, rows)
+
+
+def _per_solved(rs: Sequence[Run]) -> str:
+    """All the runs' wall time over their successes, in seconds ("–" without a success)."""
+    solved = sum(bool(r["success"]) for r in rs)
+    return f"{sum(r['wall_s'] for r in rs) / solved:.2f}" if solved else "–"
 
 
 def split_table(runs: Runs, split_head: str, split: Callable[[str], Sequence[tuple[str, set[str]]]],
@@ -354,9 +362,10 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         *method_table(r, t2, _paper_t2),
         "## The default against the sampling peers (same targets and seeds)",
         "",
-        "Wall time, simulated steps (forward + backward control steps), rollouts, gradient evaluations, batched "
-        "calls and d are means over the (target, seed) pairs that both methods solved; each pair ran back to back "
-        "in one worker, so both saw the same load.",
+        "Wall time per solved run is the wall time of all the (target, seed) pairs over the successes among them, "
+        "so a failed run's time counts. Wall time, simulated steps (forward + backward control steps), rollouts, "
+        "gradient evaluations, batched calls and d are then means over the pairs that both methods solved; each "
+        "pair ran back to back in one worker, so both saw the same load.",
         "",
         *peers_table(r),
         "## When the path search pays: split by Direct Transfer's first gradient",

@@ -17,8 +17,9 @@ def test_the_numbers_are_the_runs_own() -> None:
     text = report.render(runs, n_targets=1, seeds=2)
     # default on Open Door: N 10 and 15 per target -> 12.5 ± 2.5 over its 4 successes
     assert "| Open Door | Diff-Transfer (default) | 4/4 | 12.5 ± 2.5 |" in text
-    # CEM solved t00 only: both solved 2 pairs; the default's steps there are 30000 + 3000
-    assert "| Open Door | CEM | 4/4 / 2/4 | 2 | 1.50 / 0.80 | 33000 / 28800 |" in text
+    # CEM solved t00 only: per solved run 3.2 s of wall over 2 (its failures' time counts), the
+    # default 6.0 s over 4; both solved 2 pairs; the default's steps there are 30000 + 3000
+    assert "| Open Door | CEM | 4/4 / 2/4 | 1.50 / 1.60 | 2 | 1.50 / 0.80 | 33000 / 28800 |" in text
     # the hard target is Direct's zero-gradient target
     r = report.Runs(runs)
     assert r.zero_gradient_targets("open_door") == {"hard"}
