@@ -246,4 +246,6 @@ def start_json(library: dict[str, Any] | None) -> dict[str, Any]:
     if "start_delta" in library:
         out["delta"] = [float(v) for v in library["start_delta"]]
         out["distance"] = float(library["start_distance"])
+    if library.get("answered"):
+        out["answered"] = True  # the entry's actions were the answer, as they were
     return out

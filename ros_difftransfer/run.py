@@ -182,6 +182,7 @@ class _LibraryRun:
     def __init__(self, path: str | Path | None, task: Task) -> None:
         self.store: Library | None = None
         self.record: dict[str, Any] = {}
+        self.start_q = math.nan  # the screened start's final object joint at the target
         if path is None:
             return
         self.record = {"path": str(Path(path).expanduser()), "start": "source", "added": None, "error": ""}
@@ -229,12 +230,37 @@ class _LibraryRun:
             stack = np.stack([entry.actions for entry, _ in nearer])
             pad = np.repeat(stack[:1], cfg.hop_population - len(nearer), axis=0)
             batch = np.concatenate([stack, pad])
-            losses, _ = port.rollout_batch(batch, np.repeat(target[None], len(batch), axis=0))
+            losses, q_final = port.rollout_batch(batch, np.repeat(target[None], len(batch), axis=0))
             best = int(np.argmin(np.where(np.isfinite(losses[:len(nearer)]), losses[:len(nearer)], np.inf)))
             self.record.update(screened=len(nearer), start_loss=float(losses[best]))
+            self.start_q = float(q_final[best])
         entry, distance = nearer[best]
         self.record.update(start=entry.id, start_delta=[float(v) for v in entry.delta], start_distance=distance)
         return Checkpoint(entry.delta, entry.actions, [entry.delta], [], cost=port.cost.since(before))
+
+    def answer(self, spec: Task, method: str, seed: int, target: np.ndarray, cfg: PathSearchConfig,
+               start: Checkpoint, on_hop: Callable[[HopLog], None] | None) -> RunResult | None:
+        """The screened start as the run's answer when its actions already leave L_task within
+        ε_final at the target and the C replay agrees (the screening batch is its one simulator
+        call in N); else None, and the run searches from it."""
+        loss = self.record.get("start_loss", math.inf)
+        if self.store is None or not loss <= cfg.eps_final:
+            return None
+        rep = replay(spec, start.actions, target)
+        if not rep.success:
+            return None
+        hop = HopLog(hop_index=0, delta=target, iterations=1, loss=loss, distance=spec.distance(self.start_q),
+                     accepted=True, q_value=float("nan"), depth=1)
+        if on_hop:
+            on_hop(hop)
+        self.record["answered"] = True
+        res = RunResult.of_hops(method=method, seed=seed, delta_target=target, success=True,
+                                reason="reached target: a library entry's actions", actions=start.actions,
+                                path=[*start.path, target], hops=[hop], rollouts=start.cost.rollouts, wall_s=0.0,
+                                config=cfg.to_dict(), final_hop=0)
+        return dataclasses.replace(res, task=spec.name, distance=rep.distance, distance_mjx=hop.distance,
+                                   distance_unit=spec.unit, replay=rep, cost=start.cost,
+                                   **benchmark_verdict(spec, start.actions, target))
 
     def add(self, result: RunResult, source: ActionRecord, source_bag: str | Path | None) -> None:
         """Store a successful run (judged by the C replay) as an entry."""
@@ -287,7 +313,9 @@ def run_transfer(
     `library`: a library file of solved transfers (None: none; the CLI and the planner node pass
     the user's, ``library.default_path``). Unless resumed or the method starts only from its
     source (`Method.from_library`), the run starts from the entry nearest to Δs_target when that
-    is nearer than the source's Δs in the path search's scaled norm; a successful run is added.
+    is nearer than the source's Δs in the path search's scaled norm (when its actions already leave
+    L_task within ε_final there and the C replay agrees, they are the answer, after the one
+    screening call); a successful run is added.
     The result's `library` records the start used ("source" or the entry's id, with its Δs and
     distance) and the entry added; a library that cannot be used is reported in one warning line
     and the run goes on from the source."""
@@ -300,9 +328,12 @@ def run_transfer(
     port = port or local_port(spec, cfg, should_stop)
     with contextlib.closing(_LibraryRun(library, spec)) as shelf:
         start = shelf.start(source, target, cfg, resume, chosen.from_library, port)
-        result = _solve(spec, chosen, method, target, cfg, source, start, seed, port, on_hop, should_stop, checkpoint)
-        if shelf.record.get("screened", 0) > 1:  # the screening batch: one simulator call, in N as every batch
-            result = dataclasses.replace(result, iterations=result.iterations + 1)
+        result = shelf.answer(spec, method, seed, target, cfg, start, on_hop)
+        if result is None:
+            result = _solve(spec, chosen, method, target, cfg, source, start, seed, port, on_hop, should_stop,
+                            checkpoint)
+            if shelf.record.get("screened", 0) > 1:  # the screening batch: one simulator call, in N as every batch
+                result = dataclasses.replace(result, iterations=result.iterations + 1)
         shelf.add(result, source, source_bag)
         result.library = dict(shelf.record)
     result.wall_s = time.perf_counter() - t0

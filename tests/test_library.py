@@ -285,6 +285,42 @@ def test_of_the_nearer_entries_the_run_starts_from_the_one_that_leaves_the_lowes
     assert result.library["start_loss"] == pytest.approx(solved_loss) and solved_loss < decoy_loss
 
 
+def test_an_entry_that_already_reaches_the_target_is_the_answer_when_the_c_replay_agrees(
+        solved, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Asked again for SOLVED (a decoy entry beside it, so the entries are screened), the run returns
+    the stored actions after the screening batch alone: N = 1; where the C replay rejects them, it
+    searches from them instead."""
+    import dataclasses
+
+    import ros_difftransfer.run as run_module
+    from ros_difftransfer.run import resolve_config
+    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.verify import replay
+
+    first, _ = solved
+    sim = get_simulator(TASK)
+    loss = sim.rollout(first.actions, np.asarray(SOLVED)).loss
+    eps_t = resolve_config(get_task(TASK), CONFIG).eps_t
+    assert loss < eps_t
+    config = dataclasses.replace(CONFIG, eps_final=min(2.0 * loss, 0.5 * (loss + eps_t)))
+    path, key = tmp_path / "lib.sqlite3", Key.of_task(get_task(TASK))
+    still = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
+    with Library(path) as lib:
+        real = lib.add(key, SOLVED, first.actions, iterations=first.iterations, distance=first.distance, unit="deg",
+                       method="diff-transfer")
+        lib.add(key, NEARBY, still, iterations=1, distance=1.0, unit="deg", method="diff-transfer")
+    hit = run_module.run_transfer(TASK, SOLVED, config=config, write_bag=False, library=path)
+    assert hit.success and hit.iterations == 1 and hit.library["start"] == real and hit.library["answered"]
+    assert hit.cost.rollouts == config.hop_population and hit.replay is not None and hit.replay.success
+    np.testing.assert_array_equal(hit.actions, first.actions)
+    assert hit.to_json()["start"]["answered"] is True
+    monkeypatch.setattr(run_module, "replay", lambda task, actions, delta: dataclasses.replace(
+        replay(task, actions, delta), success=False) if np.array_equal(actions, first.actions) else replay(
+        task, actions, delta))
+    searched = run_module.run_transfer(TASK, SOLVED, config=config, write_bag=False, library=path)
+    assert "answered" not in searched.library and searched.iterations > 1
+
+
 def test_no_library_or_a_farther_entry_starts_from_the_source(solved) -> None:
     from ros_difftransfer.run import run_transfer
 
