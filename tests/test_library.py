@@ -376,7 +376,7 @@ def test_transfer_with_a_library_and_with_no_library(solved, capsys, tmp_path: P
     assert cli.main([*args, "--library", str(path)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["start"]["from"] == "library" and out["start"]["distance"] < 1e-9
-    # the answer was in the library: the screening batch, the first batch at the target, the refinement
+    # the answer was in the library: a few calls at most (the screening batch, the probe's batches)
     assert out["iterations"] <= 3
     assert cli.main([*args, "--no-library"]) == 0
     out = json.loads(capsys.readouterr().out)
