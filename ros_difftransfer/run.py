@@ -263,8 +263,11 @@ class _LibraryRun:
                                    **benchmark_verdict(spec, start.actions, target))
 
     def add(self, result: RunResult, source: ActionRecord, source_bag: str | Path | None) -> None:
-        """Store a successful run (judged by the C replay) as an entry."""
+        """Store a successful run (judged by the C replay) as an entry, unless it is an entry's
+        own answer at that entry's Δs (it would store the same actions twice)."""
         if self.store is None or not result.success:
+            return
+        if self.record.get("answered") and self.record.get("start_distance") == 0.0:
             return
         try:
             self.record["added"] = self.store.add(

@@ -314,6 +314,7 @@ def test_an_entry_that_already_reaches_the_target_is_the_answer_when_the_c_repla
     assert hit.cost.rollouts == config.hop_population and hit.replay is not None and hit.replay.success
     np.testing.assert_array_equal(hit.actions, first.actions)
     assert hit.to_json()["start"]["answered"] is True
+    assert hit.library["added"] is None  # the same actions at the same Δs are not stored twice
     monkeypatch.setattr(run_module, "replay", lambda task, actions, delta: dataclasses.replace(
         replay(task, actions, delta), success=False) if np.array_equal(actions, first.actions) else replay(
         task, actions, delta))
@@ -371,11 +372,12 @@ def test_every_target_of_run_transfer_many_uses_the_library(monkeypatch: pytest.
 
 def test_transfer_with_a_library_and_with_no_library(solved, capsys, tmp_path: Path) -> None:
     _, path = solved
-    args = ["transfer", "--task", TASK, "--delta", *map(str, SOLVED), "--budget", "300", "--out", str(tmp_path),
+    near = (*SOLVED[:5], SOLVED[5] + 0.002)  # beside the solved Δs, so a success is stored even when answered
+    args = ["transfer", "--task", TASK, "--delta", *map(str, near), "--budget", "300", "--out", str(tmp_path),
             "--json"]
     assert cli.main([*args, "--library", str(path)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["start"]["from"] == "library" and out["start"]["distance"] < 1e-9
+    assert out["start"]["from"] == "library" and out["start"]["distance"] < 0.01 and out["library"]["added"]
     # the answer was in the library: a few calls at most (the screening batch, the probe's batches)
     assert out["iterations"] <= 3
     assert cli.main([*args, "--no-library"]) == 0
@@ -383,8 +385,10 @@ def test_transfer_with_a_library_and_with_no_library(solved, capsys, tmp_path: P
     assert out["start"] == {"from": "source"} and out["library"] is None
     assert cli.main([*args[:-1], "--library", str(path)]) == 0  # the printed result says it too
     printed = capsys.readouterr().out
-    assert re.search(r"start      library entry \d+ at scaled distance 0 from the target", printed), printed
-    assert f"library    {path} (added as entry" in printed
+    # the first run stored its answer at `near`: asked again, that entry is the answer, not stored twice
+    assert re.search(r"start      library entry \d+ at scaled distance 0 from the target, its actions the answer",
+                     printed), printed
+    assert f"library    {path}\n" in printed
     assert cli.main([*args, "--library", str(path), "--no-library"]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
     assert cli.main([*args, "--via-ros", "--no-library"]) == 2

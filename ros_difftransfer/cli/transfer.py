@@ -24,7 +24,9 @@ def _print_result(r: dict[str, Any]) -> None:
     print(f"  wall       {r['wall_s']:.1f} s")
     start, library = r.get("start") or {"from": "source"}, r.get("library")
     if start["from"] == "library":
-        print(f"  start      library entry {start['entry']} at scaled distance {start['distance']:.3g} from the target")
+        answer = ", its actions the answer" if start.get("answered") else ""
+        print(f"  start      library entry {start['entry']} at scaled distance {start['distance']:.3g} from the target"
+              + answer)
     else:
         print(f"  start      {start['from']}")
     if library:
