@@ -123,12 +123,7 @@ def test_a_delta_outside_the_bounds_is_refused_with_one_line_naming_the_bound(na
 #: Measured (kitchen.judge_chain on this run): the scene passes it, the benchmark does not; at the
 #: benchmark's 2 ms step the scene's distance rises from 0.01 to 0.28 rad and with the hand's
 #: meshes for its boxes it fails (0.37), as the benchmark does (0.39, threshold 0.3).
-#: The knob (measured the same way): the scene's distance is 0.16 rad, 0.04 at the benchmark's step,
-#: 0.25 with its true cylinders for the pairs' flange boxes, 0.33 with every collision of the
-#: benchmark (no contact there is outside the pairs' geoms), the benchmark's own 0.33: a grasp on
-#: the knob's grip this marginal turns it by amounts that differ by 0.3 rad between equivalent models.
-_JUDGES_PART = {"kitchen_light_switch": "the scene's 8 ms step and the hand's boxes: the benchmark fails it",
-                "kitchen_knob": "a marginal grasp: every contact's replay turns the knob 0.17 rad less; the benchmark fails it"}
+_JUDGES_PART = {"kitchen_light_switch": "the scene's 8 ms step and the hand's boxes: the benchmark fails it"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=_JUDGES_PART[n], strict=True))

@@ -244,20 +244,23 @@ def test_action_transfer_gives_feedback_per_hop(ros):
 
 
 def test_via_ros_json_equals_in_process_run(ros_nodes):
-    """Same seed, same config: the JSON of `--via-ros` is the in-process run's, hop for hop."""
+    """Same seed, same config: the JSON of `--via-ros` is the in-process run's, hop for hop. The
+    hard target: the default's probe samples for contact, then takes gradient steps (8 iterations
+    at seed 0), every one of them through the nodes."""
     from ros_difftransfer.nodes.client import transfer_via_ros
     from ros_difftransfer.run import run_transfer
 
+    hard = list(get_task(TASK).hard_target)
     hops: list = []
     t0 = time.monotonic()
-    via = transfer_via_ros(TASK, FAR, "diff-transfer", 0, 20, "", timeout=600.0, use_action=True, on_hop=hops.append)
+    via = transfer_via_ros(TASK, hard, "diff-transfer", 0, 20, "", timeout=600.0, use_action=True, on_hop=hops.append)
     wall_ros = time.monotonic() - t0
     t0 = time.monotonic()
-    local = run_transfer(TASK, FAR, seed=0, config=config(budget=20), write_bag=False).to_json()
-    print(f"diff-transfer to {FAR} with budget 20: run {via['wall_s']:.1f} s in the planner ({wall_ros:.1f} s for "
+    local = run_transfer(TASK, hard, seed=0, config=config(budget=20), write_bag=False).to_json()
+    print(f"diff-transfer to {hard} with budget 20: run {via['wall_s']:.1f} s in the planner ({wall_ros:.1f} s for "
           f"transfer_via_ros, discovery included), {local['wall_s']:.1f} s in-process; "
           f"{len(local['path'])} attempts, {local['iterations']} iterations")
-    assert len(local["path"]) >= 2 and local["iterations"] > 1
+    assert local["iterations"] > 1 and local["cost"]["gradient_evals"] >= 1
     assert [h.hop_index for h in hops] == [h["hop"] for h in via["path"]]
     assert via.keys() == local.keys()
     for key in via:
