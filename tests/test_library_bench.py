@@ -4,6 +4,7 @@ import json
 
 from ros_difftransfer import cli
 from ros_difftransfer.library_bench import STREAM_SEED, WARM_SEED, bench_library, markdown, ratios
+from ros_difftransfer.tasks import PAPER_TASKS
 
 
 def test_the_streams_use_the_library_only_where_they_have_one(tmp_path) -> None:
@@ -51,6 +52,6 @@ def test_bench_library_reaches_its_function(monkeypatch, capsys) -> None:
     assert cli.main(["bench", "library", "--tasks", "open_drawer", "--targets", "7"]) == 0
     assert seen["bench"][0] == (["open_drawer"], 7) and seen["bench"][1]["method"] is None
     assert cli.main(["bench", "library"]) == 0
-    assert seen["bench"][0][1] == library_bench.N_TARGETS and len(seen["bench"][0][0]) >= 4
+    assert seen["bench"][0] == (list(PAPER_TASKS), library_bench.N_TARGETS)  # as its help says: the paper's tasks
     assert cli.main(["bench", "library", "--methods", "cem", "mppi"]) == 2
     assert "bench library measures one method at a time" in capsys.readouterr().err

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ros_difftransfer.cli.common import task_files_option
-from ros_difftransfer.tasks import KITCHEN_TASKS, TASK_NAMES
+from ros_difftransfer.tasks import KITCHEN_TASKS, PAPER_TASKS, TASK_NAMES
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -53,7 +53,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if args.methods and len(args.methods) > 1:
             raise ValueError(f"bench library measures one method at a time, got {len(args.methods)}: "
                              f"{' '.join(args.methods)}")
-        bench_library(names or list(TASK_NAMES), N_TARGETS if args.targets is None else args.targets,
+        bench_library(names or list(PAPER_TASKS), N_TARGETS if args.targets is None else args.targets,
                       method=args.methods[0] if args.methods else None, out_dir=Path(args.out) if args.out else None)
         return 0
     if args.what == "via-ros":
