@@ -45,7 +45,7 @@ from ros_difftransfer.scene_markers import replay_scene
 from ros_difftransfer.solver import LocalSolver, SolverPort
 from ros_difftransfer.tasks import BAGS_DIR, Task, get_task, validate_delta
 from ros_difftransfer.transfer_step import Sampling, default_eps_final, default_eps_t
-from ros_difftransfer.verify import replay
+from ros_difftransfer.verify import Replay, replay
 
 RESULTS_DIR = BAGS_DIR / "results"
 _log = logging.getLogger(__name__)
@@ -258,9 +258,7 @@ class _LibraryRun:
                                 reason="reached target: a library entry's actions", actions=start.actions,
                                 path=[*start.path, target], hops=[hop], rollouts=start.cost.rollouts, wall_s=0.0,
                                 config=cfg.to_dict(), final_hop=0)
-        return dataclasses.replace(res, task=spec.name, distance=rep.distance, distance_mjx=hop.distance,
-                                   distance_unit=spec.unit, replay=rep, cost=start.cost,
-                                   **benchmark_verdict(spec, start.actions, target))
+        return _judged(res, spec, target, rep, hop.distance, start.cost)
 
     def add(self, result: RunResult, source: ActionRecord, source_bag: str | Path | None) -> None:
         """Store a successful run (judged by the C replay) as an entry, unless it is an entry's
@@ -376,12 +374,18 @@ def _solve(spec: Task, chosen: Any, method: str, target: np.ndarray, cfg: PathSe
                               iterations=sum(h.iterations for h in hops), rejected=sum(not h.accepted for h in hops),
                               subtasks=sum(h.accepted for h in hops), resumed=len(start.hops),
                               final_hop=None if res.final_hop is None else res.final_hop + offset)
-    port = tracker.port
-    _, q_final = port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
-    return dataclasses.replace(res, task=spec.name, method=method, seed=seed, success=bool(res.success and rep.success),
-                               distance=rep.distance, distance_mjx=spec.distance(float(q_final[0])),
-                               distance_unit=spec.unit, replay=rep, cost=cost, rollouts=cost.rollouts,
-                               **benchmark_verdict(spec, res.actions, target))
+    _, q_final = tracker.port.rollout_batch(np.asarray(res.actions, float)[None], target[None])
+    return _judged(dataclasses.replace(res, method=method, seed=seed), spec, target, rep,
+                   spec.distance(float(q_final[0])), cost)
+
+
+def _judged(res: RunResult, spec: Task, target: np.ndarray, rep: Replay, distance_mjx: float, cost: Cost
+            ) -> RunResult:
+    """`res` as the run's answer: successful only if its C replay `rep` at Δs_target is, with that
+    replay's d, the port's own d (`distance_mjx`), what it simulated and the benchmark's verdict."""
+    return dataclasses.replace(res, task=spec.name, success=bool(res.success and rep.success), distance=rep.distance,
+                               distance_mjx=distance_mjx, distance_unit=spec.unit, replay=rep, cost=cost,
+                               rollouts=cost.rollouts, **benchmark_verdict(spec, res.actions, target))
 
 
 def benchmark_verdict(task: Task, actions: np.ndarray, delta: np.ndarray) -> dict[str, Any]:
