@@ -38,6 +38,8 @@ from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import DEG, Task, get_task
 
 JITTER = np.array([0.02, 0.02, 0.0, 0.0, 0.0, 6 * DEG])
+ROLLOUT_ROWS_CPU = (1, 32, 256, 1024)  # rows of the batched rollout sweep: one probe batch up to 32 targets of them
+ROLLOUT_ROWS_GPU = (1, 32, 256, 1024, 8192)  # 8192: 256 targets of 32 rows, a full lockstep call
 
 
 def log(line: str) -> None:
@@ -92,6 +94,36 @@ def gradient_rows(task: Task, batches: Sequence[int], max_call_s: float) -> dict
             log(f"bench scale: stopping the batch sweep: B = {b} took {t:.0f} s a call (> {max_call_s:g} s)")
             break
     return {"value_and_grad_ms": round(1000 * warm, 1), "value_and_grad_cold_s": round(cold, 1), "batches": rows}
+
+
+def rollout_rows(task: Task, sizes: Sequence[int], max_call_s: float) -> dict[str, Any]:
+    """One rollout's latency, and the throughput of batched rollouts of each R rows: the call the
+    sampling steps (and a lockstep of many targets) make."""
+    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.sim import get_simulator
+
+    sim = get_simulator(task.name)
+    a = load_source(task).actuator_targets
+    hard = np.asarray(task.hard_target, float)
+    cold, _ = _timed(sim.rollout, a, np.zeros(6))
+    warm = min(_timed(sim.rollout, a, np.zeros(6))[0] for _ in range(5))
+    log(f"bench scale: rollout {1000 * warm:.0f} ms warm, {cold:.1f} s cold (compile, or the cache's load)")
+    rows = []
+    for r in sizes:
+        if r == 1:
+            continue
+        deltas = np.zeros((r, 6))
+        deltas[:, 0] = np.linspace(0.0, hard[0], r)
+        actions = np.repeat(a[None], r, axis=0)
+        first, _ = _timed(sim.rollout_batch, actions, deltas)
+        t = min(_timed(sim.rollout_batch, actions, deltas)[0] for _ in range(2))
+        rows.append({"R": r, "compile_s": round(first - t, 1), "call_s": round(t, 4),
+                     "rollouts_per_s": round(r / t, 1), "speedup_vs_one_at_a_time": round(r * warm / t, 2)})
+        log(f"bench scale: R = {r}: {t:.3f} s a call, {r / t:.1f} rollouts/s ({r * warm / t:.1f}x one at a time)")
+        if t > max_call_s:
+            log(f"bench scale: stopping the rollout sweep: R = {r} took {t:.0f} s a call (> {max_call_s:g} s)")
+            break
+    return {"rollout_ms": round(1000 * warm, 1), "rollout_cold_s": round(cold, 1), "batches": rows}
 
 
 def whole_transfer(task: Task, method: str | None = None) -> dict[str, Any]:
@@ -188,6 +220,9 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
                                  "mean_N": round(float(np.mean([o.result.iterations for o in many.outcomes
                                                                 if o.result is not None] or [np.nan])), 1),
                                  "compile_s": round(compile_s, 1),
+                                 "sim_s": round(float(many.stats.get("sim_s", 0.0)), 1),
+                                 "rollout_rows": int(many.stats.get("rollout_rows", 0)),
+                                 "padded_rows": int(many.stats.get("padded_rows", 0)),
                                  "ratio_to_sequential": round(rate / row["sequential_per_min"], 2)}
                 log(f"bench scale: {n} targets batched ({schedule}): {wall:.1f} s, {rate:.2f} targets/min, "
                     f"{many.successes}/{n} reached, {rate / row['sequential_per_min']:.2f}x sequential")
@@ -208,6 +243,15 @@ def markdown(report: dict[str, Any]) -> str:
              f"Commit {report['commit']}, {report['date']}, jax {m['jax']}, load average at start "
              f"{report['load_start']}, at end {report['load_end']}; {report['wall_s']:.0f} s in all"
              + (f" (this run: {', '.join(report['parts'])})" if report.get("parts") else "") + "."]
+    if "rollouts" in report:
+        o = report["rollouts"]
+        lines += ["", "| one rollout | warm | cold |", "| --- | --- | --- |",
+                  f"| T = {report['T']} | {o['rollout_ms']} ms | {o['rollout_cold_s']} s |", "",
+                  "| R (batched rollouts) | s a call | rollouts/s | x one at a time | compile s |",
+                  "| --- | --- | --- | --- | --- |"]
+        for r in o["batches"]:
+            lines.append(f"| {r['R']} | {r['call_s']} | {r['rollouts_per_s']} | {r['speedup_vs_one_at_a_time']} | "
+                         f"{r['compile_s']} |")
     if "gradients" in report:
         g = report["gradients"]
         lines += ["", "| one value_and_grad | warm | cold |", "| --- | --- | --- |",
@@ -233,10 +277,18 @@ def markdown(report: dict[str, Any]) -> str:
                          f"{r['sequential_success']} | {lock.get('per_min', '')} | {lock.get('success', '')} | "
                          f"{lock.get('ratio_to_sequential', '')} | {hops.get('per_min', '')} | "
                          f"{hops.get('ratio_to_sequential', '')} |")
+        spent = [r for r in report["targets"] if "sim_s" in r.get("lockstep", {})]
+        if spent:
+            lines += ["", "| targets | lockstep wall s | of it in simulator calls s | calls | rollout rows (padding) |",
+                      "| --- | --- | --- | --- | --- |"]
+            for r in spent:
+                lock = r["lockstep"]
+                lines.append(f"| {r['targets']} | {lock['wall_s']} | {lock['sim_s']} | {lock['calls']} | "
+                             f"{lock['rollout_rows']} ({lock['padded_rows']}) |")
     return "\n".join(lines) + "\n"
 
 
-PARTS = ("gradients", "transfer", "targets")
+PARTS = ("rollouts", "gradients", "transfer", "targets")
 
 
 def _write(report: dict[str, Any], stem: Path) -> None:
@@ -284,7 +336,7 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
         earlier = json.loads(stem.with_suffix(".json").read_text())
         if (earlier.get("task"), earlier.get("method", DEFAULT_METHOD), earlier.get("machine", {}).get("device")) == (
                 task.name, method, info["device"]):
-            report = {k: earlier[k] for k in ("gradients", "transfer", "targets") if k in earlier}
+            report = {k: earlier[k] for k in PARTS if k in earlier}
     report.update({"task": task.name, "method": method, "T": task.steps, "machine": info, "commit": commit(),
                    "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "note": shared,
                    "load_start": load_start, "parts": list(parts)})
@@ -294,6 +346,9 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
         report["wall_s"] = time.perf_counter() - t0
         _write(report, stem)
 
+    if "rollouts" in parts:
+        report["rollouts"] = rollout_rows(task, ROLLOUT_ROWS_GPU if gpu else ROLLOUT_ROWS_CPU, max_call_s)
+        save()
     if "gradients" in parts:
         report["gradients"] = gradient_rows(task, batches, max_call_s)
         if not gpu and max(batches) < 4096:

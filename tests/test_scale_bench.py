@@ -29,15 +29,22 @@ def test_the_report_renders_every_row() -> None:
                       "batches": [{"B": 1, "call_s": 0.278, "gradients_per_s": 3.6, "speedup_vs_one_at_a_time": 1.0,
                                    "compile_s": 39.7}],
                       "capped": "B stops at 256."},
+        "rollouts": {"rollout_ms": 12.0, "rollout_cold_s": 5.0,
+                     "batches": [{"R": 32, "call_s": 0.05, "rollouts_per_s": 640.0, "speedup_vs_one_at_a_time": 7.68,
+                                  "compile_s": 3.1}]},
         "transfer": {"cold_s": 90.0, "warm_s": 20.0, "iterations": 44},
         "targets": [{"targets": 16, "sequential_per_min": 3.0, "sequential_measured_on": 16,
                      "sequential_success": "16/16", "lockstep": {"per_min": 7.5, "success": "16/16",
-                                                                 "ratio_to_sequential": 2.5},
+                                                                 "ratio_to_sequential": 2.5, "wall_s": 128.0,
+                                                                 "sim_s": 100.5, "calls": 63, "rollout_rows": 2048,
+                                                                 "padded_rows": 512},
                      "hops": {"per_min": 4.0, "ratio_to_sequential": 1.33}}],
     }
     text = markdown(report)
     assert "| 16 | 3.0 (16) | 16/16 | 7.5 | 16/16 | 2.5 | 4.0 | 1.33 |" in text
     assert "| 1 | 0.278 | 3.6 | 1.0 | 39.7 |" in text and "B stops at 256." in text and "shared" in text
+    assert "| T = 150 | 12.0 ms | 5.0 s |" in text and "| 32 | 0.05 | 640.0 | 7.68 | 3.1 |" in text
+    assert "| 16 | 128.0 | 100.5 | 63 | 2048 (512) |" in text
 
 
 def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch, capsys) -> None:
@@ -50,7 +57,9 @@ def test_bench_scale_and_up_sims_reach_their_functions(monkeypatch, capsys) -> N
     assert cli.main(["bench", "scale", "--with-256", "--max-batch", "16", "--budget", "300"]) == 0
     args, kwargs = seen["bench"]
     assert args == ("close_grill", [1, 16, 256]) and kwargs["batches"] == [1, 4, 16] and kwargs["budget"] == 300
-    assert kwargs["method"] is None
+    assert kwargs["method"] is None and kwargs["parts"] == scale_bench.PARTS
+    assert cli.main(["bench", "scale", "--parts", "rollouts"]) == 0
+    assert seen["bench"][1]["parts"] == ["rollouts"]
     assert cli.main(["bench", "scale", "--methods", "diff-transfer-paper"]) == 0
     assert seen["bench"][1]["method"] == "diff-transfer-paper"
     assert cli.main(["bench", "scale", "--methods", "direct", "linear"]) == 2
@@ -72,10 +81,12 @@ def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) 
     grads = {"value_and_grad_ms": 1.0, "value_and_grad_cold_s": 2.0, "batches": []}
     monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: grads)
     monkeypatch.setattr(scale_bench, "whole_transfer", lambda task, method: {"cold_s": 9.0, "warm_s": 3.0, "iterations": 7})
-    scale_bench.bench_scale("close_grill", parts=["gradients"], out_dir=tmp_path)
+    monkeypatch.setattr(scale_bench, "rollout_rows", lambda *a: {"rollout_ms": 1.0, "rollout_cold_s": 2.0, "batches": []})
+    scale_bench.bench_scale("close_grill", parts=["rollouts", "gradients"], out_dir=tmp_path)
     monkeypatch.setattr(scale_bench, "gradient_rows", lambda *a: pytest.fail("gradients measured again"))
     report = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path)
     saved = json.loads((tmp_path / "scale_cpu.json").read_text())
+    assert saved["rollouts"]["rollout_ms"] == 1.0
     assert saved["gradients"] == grads and saved["transfer"]["warm_s"] == 3.0 and saved == json.loads(json.dumps(report))
     assert "| close_grill | 9.0 s | 3.0 s | 7 |" in (tmp_path / "scale_cpu.md").read_text()
     other = scale_bench.bench_scale("close_grill", parts=["transfer"], out_dir=tmp_path, method="direct")

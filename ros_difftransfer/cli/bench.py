@@ -92,7 +92,7 @@ def add_bench(sub: Any) -> None:
     s.add_argument("--with-256", action="store_true", help="also 256 targets (scale; long on a CPU)")
     s.add_argument("--schedules", nargs="+", choices=("lockstep", "hops"), default=None,
                    help="batched schedules of the targets part (scale; default: both)")
-    s.add_argument("--parts", nargs="+", choices=("gradients", "transfer", "targets"), default=None,
+    s.add_argument("--parts", nargs="+", choices=("rollouts", "gradients", "transfer", "targets"), default=None,
                    help="what to measure (scale; default: all; a subset keeps the file's other parts)")
     s.add_argument("--max-batch", type=int, default=0,
                    help="largest gradient batch B (scale; default: 256 on a CPU, 4096 on a GPU)")
