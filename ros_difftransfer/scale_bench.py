@@ -59,6 +59,14 @@ def bench_targets(task: Task, n: int, seed: int = 0) -> np.ndarray:
     return np.array(out[:n])
 
 
+def sample_indices(n: int, k: int) -> list[int]:
+    """k of n targets' indices spread evenly from the first to the last: the sequential runs a
+    count's rate is measured on. The first targets alone are not a fair sample: the hard target's
+    nearest jitters end in a few iterations, and later ones need path searches (Close Grill's first
+    4 of 32: mean N 3.8, all 32: 17)."""
+    return sorted({int(round(x)) for x in np.linspace(0, n - 1, k)}) if k < n else list(range(n))
+
+
 def _timed(fn: Any, *args: Any) -> tuple[float, Any]:
     t0 = time.perf_counter()
     out = fn(*args)
@@ -185,7 +193,7 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
     from ros_difftransfer.run import run_transfer
 
     config = PathSearchConfig(**({"budget": budget} if budget else {}))
-    sequential: list[Any] = []  # runs of the first targets, shared by every count
+    sequential: dict[int, tuple[float, Any]] = {}  # index -> (wall, result), shared by every count
     rows = []
     with tempfile.TemporaryDirectory(prefix="difftransfer_scale_") as tmp:
         for n in counts:
@@ -195,13 +203,15 @@ def targets_rows(task: Task, counts: Sequence[int], sequential_sample: int, budg
                 t, _ = _timed(lambda: run_transfer(task.name, targets[0], method=method, seed=seed, config=config,
                                                    write_bag=False))
                 log(f"bench scale: warm-up run (not timed): {t:.1f} s")
-            while len(sequential) < sample:
-                i = len(sequential)
+            picked = sample_indices(n, sample)
+            for i in picked:
+                if i in sequential:
+                    continue
                 t, r = _timed(lambda: run_transfer(task.name, targets[i], method=method, seed=seed, config=config,
                                                    out_dir=Path(tmp) / "seq"))
-                sequential.append((t, r))
-                log(f"bench scale: sequential run {i + 1}: {t:.1f} s, N = {r.iterations}, success {r.success}")
-            seq = sequential[:sample]
+                sequential[i] = (t, r)
+                log(f"bench scale: sequential run of target {i}: {t:.1f} s, N = {r.iterations}, success {r.success}")
+            seq = [sequential[i] for i in picked]
             seq_s = sum(t for t, _ in seq)
             row: dict[str, Any] = {
                 "targets": n, "sequential_measured_on": sample, "sequential_s": round(seq_s, 1),
@@ -322,7 +332,7 @@ def bench_scale(task_name: str = "close_grill", counts: Sequence[int] = (1, 16),
     info = machine()
     gpu = info["backend"] != "cpu"
     batches = list(batches or ((1, 16, 256, 4096) if gpu else (1, 4, 16, 64, 256)))
-    sequential_sample = sequential_sample or (4 if gpu else 16)
+    sequential_sample = sequential_sample or 16
     load_start = [round(v, 2) for v in os.getloadavg()]
     shared = (f"Measured on a {info['cpus']}-core machine shared with other jobs (load average {load_start[0]} at "
               "start): absolute times are inflated, ratios measured in one run under the same load."

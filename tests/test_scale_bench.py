@@ -103,3 +103,13 @@ def test_a_run_of_some_parts_keeps_the_files_other_parts(monkeypatch, tmp_path) 
     assert [r["targets"] for r in merged["targets"]] == [1, 16, 256] and merged["transfer"]["warm_s"] == 3.0
     with pytest.raises(ValueError, match="parts must be some of"):
         scale_bench.bench_scale("close_grill", parts=["speed"], out_dir=tmp_path)
+
+
+def test_the_sequential_sample_spreads_over_the_targets_from_first_to_last() -> None:
+    from ros_difftransfer.scale_bench import sample_indices
+
+    assert sample_indices(256, 4) == [0, 85, 170, 255]
+    assert sample_indices(16, 16) == list(range(16)) and sample_indices(3, 16) == [0, 1, 2]
+    picked = sample_indices(256, 16)
+    assert len(picked) == 16 and picked[0] == 0 and picked[-1] == 255
+    assert max(np.diff(picked)) - min(np.diff(picked)) <= 1

@@ -97,7 +97,7 @@ def add_bench(sub: Any) -> None:
     s.add_argument("--max-batch", type=int, default=0,
                    help="largest gradient batch B (scale; default: 256 on a CPU, 4096 on a GPU)")
     s.add_argument("--sequential-sample", type=int, default=0,
-                   help="sequential runs measured per target count (scale; default: 16 on a CPU, 4 on a GPU)")
+                   help="sequential runs measured per target count, spread over its targets (scale; default: 16)")
     s.add_argument("--budget", type=int, default=0, help="iterations per target (scale; default: the method's)")
     task_files_option(s, "also bench the task in this YAML file")
     s.set_defaults(fn=cmd_bench)
