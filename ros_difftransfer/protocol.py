@@ -259,11 +259,15 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
     """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
     (next to the runs file) from every run in the file, and for the committed runs file the
     protocol tables (between ``protocol:`` markers) of the project README and of docs/*.md;
-    returns the page's path."""
+    returns the page's path. The committed file's tables count the protocol's planned runs
+    (N_TARGETS, SEEDS) whatever slice this call ran (``--seeds 1`` resumes seed 0 only); another
+    file's count this call's."""
     from ros_difftransfer import report
 
     if not render_only:
         run_protocol(tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit)
+    if out == RUNS_FILE:
+        n_targets, seeds = N_TARGETS, SEEDS
     page = out.parent / "README.md"
     runs = read_runs(out)
     page.write_text(report.render(runs, n_targets=n_targets, seeds=seeds))

@@ -66,3 +66,23 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     named = report.benchmark_failures(r)
     assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
     assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
+
+
+def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_plan(monkeypatch, tmp_path) -> None:
+    runs_file = tmp_path / "results" / "paper_runs.jsonl"
+    runs_file.parent.mkdir()
+    runs_file.write_text((FIXTURES / "report_runs.jsonl").read_text())
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text("<!-- protocol:summary -->\n<!-- /protocol:summary -->\n")
+    monkeypatch.setattr(protocol, "RUNS_FILE", runs_file)
+    monkeypatch.setattr(protocol, "REPO", tmp_path)
+    planned = 2 * (protocol.N_TARGETS + 1) * protocol.SEEDS
+    protocol.bench_paper(["open_door", "open_drawer"], ["diff-transfer"], out=runs_file, n_targets=1, seeds=1,
+                         render_only=True)
+    assert f"| 5/5 | 5 / {planned} (partial) |" in (tmp_path / "README.md").read_text()
+    assert f"5 / {planned} (partial)" in (runs_file.parent / "README.md").read_text()
+    other = tmp_path / "mine" / "runs.jsonl"
+    other.parent.mkdir()
+    other.write_text(runs_file.read_text())
+    protocol.bench_paper(["open_door"], ["diff-transfer"], out=other, n_targets=1, seeds=2, render_only=True)
+    assert "| 5/5 | 5 / 8 (partial) |" in (other.parent / "README.md").read_text()
