@@ -38,8 +38,8 @@ from ros_difftransfer.protocol import RESULTS
 from ros_difftransfer.tasks import DEG, Task, get_task
 
 JITTER = np.array([0.02, 0.02, 0.0, 0.0, 0.0, 6 * DEG])
-ROLLOUT_ROWS_CPU = (1, 32, 256, 1024)  # rows of the batched rollout sweep: one probe batch up to 32 targets of them
-ROLLOUT_ROWS_GPU = (1, 32, 256, 1024, 8192)  # 8192: 256 targets of 32 rows, a full lockstep call
+ROLLOUT_ROWS_CPU = (32, 256, 1024)  # rows of the batched rollout sweep: one probe batch up to 32 targets of them
+ROLLOUT_ROWS_GPU = (32, 256, 1024, 8192)  # 8192: 256 targets of 32 rows, a full lockstep call
 
 
 def log(line: str) -> None:
@@ -73,64 +73,50 @@ def _timed(fn: Any, *args: Any) -> tuple[float, Any]:
     return time.perf_counter() - t0, out
 
 
-def gradient_rows(task: Task, batches: Sequence[int], max_call_s: float) -> dict[str, Any]:
-    """One value_and_grad's latency, and the throughput of vmapped batches of each B."""
+def _sweep(task: Task, sizes: Sequence[int], max_call_s: float, call: str, key: str, unit: str
+           ) -> tuple[float, float, list[dict[str, Any]]]:
+    """The simulator's `call` alone (warm and cold seconds) and its batched twin ``<call>_batch``
+    over the source actions at each size (rows named by `key`, throughput in `unit`/s), stopping
+    after a size whose call took longer than `max_call_s`."""
     from ros_difftransfer.demos import load_source
     from ros_difftransfer.sim import get_simulator
 
     sim = get_simulator(task.name)
+    one, batched = getattr(sim, call), getattr(sim, f"{call}_batch")
     a = load_source(task).actuator_targets
     hard = np.asarray(task.hard_target, float)
-    cold, _ = _timed(sim.value_and_grad, a, np.zeros(6))
-    warm = min(_timed(sim.value_and_grad, a, np.zeros(6))[0] for _ in range(5))
-    log(f"bench scale: value_and_grad {1000 * warm:.0f} ms warm, {cold:.1f} s cold (compile, or the cache's load)")
+    cold, _ = _timed(one, a, np.zeros(6))
+    warm = min(_timed(one, a, np.zeros(6))[0] for _ in range(5))
+    log(f"bench scale: {call} {1000 * warm:.0f} ms warm, {cold:.1f} s cold (compile, or the cache's load)")
     rows = []
-    for b in batches:
+    for b in sizes:
         deltas = np.zeros((b, 6))
         deltas[:, 0] = np.linspace(0.0, hard[0], b)
         actions = np.repeat(a[None], b, axis=0)
         if b == 1:
             first, t = cold, warm
         else:
-            first, _ = _timed(sim.value_and_grad_batch, actions, deltas)
-            t = min(_timed(sim.value_and_grad_batch, actions, deltas)[0] for _ in range(2))
-        rows.append({"B": b, "compile_s": round(first - t, 1) if b > 1 else round(cold - warm, 1),
-                     "call_s": round(t, 4), "gradients_per_s": round(b / t, 1),
-                     "speedup_vs_one_at_a_time": round(b * warm / t, 2)})
-        log(f"bench scale: B = {b}: {t:.3f} s a call, {b / t:.1f} gradients/s ({b * warm / t:.1f}x one at a time)")
+            first, _ = _timed(batched, actions, deltas)
+            t = min(_timed(batched, actions, deltas)[0] for _ in range(2))
+        rows.append({key: b, "compile_s": round(first - t, 1), "call_s": round(t, 4),
+                     f"{unit}_per_s": round(b / t, 1), "speedup_vs_one_at_a_time": round(b * warm / t, 2)})
+        log(f"bench scale: {key} = {b}: {t:.3f} s a call, {b / t:.1f} {unit}/s ({b * warm / t:.1f}x one at a time)")
         if t > max_call_s:
-            log(f"bench scale: stopping the batch sweep: B = {b} took {t:.0f} s a call (> {max_call_s:g} s)")
+            log(f"bench scale: stopping the {call} sweep: {key} = {b} took {t:.0f} s a call (> {max_call_s:g} s)")
             break
+    return warm, cold, rows
+
+
+def gradient_rows(task: Task, batches: Sequence[int], max_call_s: float) -> dict[str, Any]:
+    """One value_and_grad's latency, and the throughput of vmapped batches of each B."""
+    warm, cold, rows = _sweep(task, batches, max_call_s, "value_and_grad", "B", "gradients")
     return {"value_and_grad_ms": round(1000 * warm, 1), "value_and_grad_cold_s": round(cold, 1), "batches": rows}
 
 
 def rollout_rows(task: Task, sizes: Sequence[int], max_call_s: float) -> dict[str, Any]:
     """One rollout's latency, and the throughput of batched rollouts of each R rows: the call the
     sampling steps (and a lockstep of many targets) make."""
-    from ros_difftransfer.demos import load_source
-    from ros_difftransfer.sim import get_simulator
-
-    sim = get_simulator(task.name)
-    a = load_source(task).actuator_targets
-    hard = np.asarray(task.hard_target, float)
-    cold, _ = _timed(sim.rollout, a, np.zeros(6))
-    warm = min(_timed(sim.rollout, a, np.zeros(6))[0] for _ in range(5))
-    log(f"bench scale: rollout {1000 * warm:.0f} ms warm, {cold:.1f} s cold (compile, or the cache's load)")
-    rows = []
-    for r in sizes:
-        if r == 1:
-            continue
-        deltas = np.zeros((r, 6))
-        deltas[:, 0] = np.linspace(0.0, hard[0], r)
-        actions = np.repeat(a[None], r, axis=0)
-        first, _ = _timed(sim.rollout_batch, actions, deltas)
-        t = min(_timed(sim.rollout_batch, actions, deltas)[0] for _ in range(2))
-        rows.append({"R": r, "compile_s": round(first - t, 1), "call_s": round(t, 4),
-                     "rollouts_per_s": round(r / t, 1), "speedup_vs_one_at_a_time": round(r * warm / t, 2)})
-        log(f"bench scale: R = {r}: {t:.3f} s a call, {r / t:.1f} rollouts/s ({r * warm / t:.1f}x one at a time)")
-        if t > max_call_s:
-            log(f"bench scale: stopping the rollout sweep: R = {r} took {t:.0f} s a call (> {max_call_s:g} s)")
-            break
+    warm, cold, rows = _sweep(task, sizes, max_call_s, "rollout", "R", "rollouts")
     return {"rollout_ms": round(1000 * warm, 1), "rollout_cold_s": round(cold, 1), "batches": rows}
 
 
