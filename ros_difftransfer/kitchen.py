@@ -278,7 +278,8 @@ def _strip(spec: mujoco.MjSpec, task: Task) -> None:
 @dataclass(frozen=True)
 class Verdict:
     """The benchmark's judgement of a replay: the element's joint state at the end, its distance
-    to the benchmark's goal, and whether that is below the benchmark's threshold."""
+    to the benchmark's goal, and whether that is below the benchmark's threshold; and the bodies
+    the robot struck on the way (`touched`)."""
 
     element: str
     state: np.ndarray
@@ -286,6 +287,7 @@ class Verdict:
     distance: float
     success: bool
     threshold: float
+    touched: tuple[str, ...] = ()
 
 
 @functools.lru_cache(maxsize=1)
@@ -360,13 +362,33 @@ def _verdict(task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: flo
     actions = np.asarray(actions, float)
     d.ctrl[:] = actions[0]
     mujoco.mj_forward(m, d)
+    touched: dict[str, None] = {}
     for a in actions:
         d.ctrl[:] = a
-        mujoco.mj_step(m, d, nstep=int(round(substeps)))
+        for _ in range(int(round(substeps))):
+            mujoco.mj_step(m, d)
+            touched.update(dict.fromkeys(_struck(task, m, d)))
     state = _element_state(m, d, task.benchmark)
     goal = np.asarray(goals[task.benchmark], float)
     distance = float(np.linalg.norm(state - goal))
-    return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold)
+    return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold, tuple(touched))
+
+
+def _struck(task: Task, m: mujoco.MjModel, d: mujoco.MjData) -> list[str]:
+    """The bodies, other than the robot's and the task's contact bodies, that the robot
+    penetrates now: where a replay's hand strikes a neighbour (a light switch above a knob)."""
+    mine = set(task.kitchen.contact) if task.kitchen else set()
+    out = []
+    for c in d.contact[: d.ncon]:
+        if c.dist >= 0:
+            continue
+        names = [m.body(int(m.geom_bodyid[g])).name or f"body {int(m.geom_bodyid[g])}" for g in (c.geom1, c.geom2)]
+        robot = [n.startswith("panda0_") for n in names]
+        if robot[0] != robot[1]:
+            other = names[1] if robot[0] else names[0]
+            if other not in mine:
+                out.append(other)
+    return out
 
 
 def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
@@ -404,9 +426,9 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     out = {}
     for stage, m in _chain_models(task).items():
         v = _verdict(task, _moved(m, task, delta), actions, control_dt, None)
-        out[stage] = {"success": v.success, "distance": v.distance}
+        out[stage] = {"success": v.success, "distance": v.distance, "touched": list(v.touched)}
     v = judge(task, actions, delta, control_dt)
-    out["benchmark"] = {"success": v.success, "distance": v.distance}
+    out["benchmark"] = {"success": v.success, "distance": v.distance, "touched": list(v.touched)}
     return out
 
 

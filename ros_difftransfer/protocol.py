@@ -33,6 +33,9 @@ from ros_difftransfer.tasks import Task, get_task, random_targets
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
 RUNS_FILE = RESULTS / "paper_runs.jsonl"
+#: Re-runs of kitchen runs recorded before their judge chain named the bodies the robot
+#: struck (`retrace`): the same job again, its chain with ``touched``.
+TRACES_FILE = RESULTS / "kitchen_traces.jsonl"
 N_TARGETS = 20
 TARGET_SEED = 0
 SEEDS = 5
@@ -248,6 +251,56 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
     return made
 
 
+def _untraced(r: dict[str, Any], decided_by: Sequence[str]) -> bool:
+    chain = r.get("judge_chain")
+    return bool(chain) and "touched" not in chain["benchmark"] and deciding(r) in decided_by
+
+
+def retrace(tasks: Sequence[str], methods: Sequence[str], *, out: Path = RUNS_FILE, traces: Path | None = None,
+            decided_by: Sequence[str] = ("every contact", "other joints"), echo: Any = None) -> int:
+    """Run again, one at a time, every recorded kitchen run of `tasks` and `methods` whose judges
+    part by one of `decided_by` and whose chain predates ``touched`` (the bodies the robot struck
+    in each replay), and append each re-run to `traces` with whether it reproduced the record
+    (same N and both verdicts); returns the re-runs made. `with_traces` folds the reproduced
+    ones into the records. `traces` defaults to `TRACES_FILE`'s name beside `out`."""
+    traces = traces or out.parent / TRACES_FILE.name
+    say = echo or (lambda text: print(text, flush=True))
+    done = {run_key(t) for t in read_runs(traces)}
+    todo = [r for r in read_runs(out) if r["task"] in tasks and r["method"] in methods
+            and run_key(r) not in done and _untraced(r, decided_by)]
+    say(f"{len(todo)} kitchen runs to trace into {traces}")
+    by_task = {name: {t.id: t for t in held_out_targets(get_task(name))} for name in tasks}
+    revision = commit()
+    traces.parent.mkdir(parents=True, exist_ok=True)
+    made = 0
+    with traces.open("a") as fh:
+        for r in todo:
+            target = by_task[r["task"]][r["target"]]
+            records, errors = run_job(Job(target, (r["method"],), int(r["seed"])), revision)
+            for e in errors:
+                say(f"NOT TRACED: {e}")
+            for t in records:
+                same = (t["iterations"], t["success"], t.get("benchmark_success")) == (
+                    r["iterations"], r["success"], r.get("benchmark_success"))
+                t["reproduced"] = same
+                t["of"] = {k: r.get(k) for k in ("iterations", "success", "benchmark_success", "commit", "date")}
+                fh.write(json.dumps(t) + "\n")
+                fh.flush()
+                made += 1
+                struck = t["judge_chain"]["benchmark"]["touched"]
+                say(f"{t['task']} {t['target']} {t['method']} seed {t['seed']}: "
+                    f"{'reproduced' if same else 'NOT reproduced'} (N {t['iterations']} against {r['iterations']}); "
+                    f"the benchmark's replay strikes {', '.join(struck) or 'nothing'}")
+    return made
+
+
+def with_traces(runs: list[dict[str, Any]], traces: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """`runs` with the judge chain of each reproduced trace (`retrace`) in place of its run's."""
+    chains = {run_key(t): t["judge_chain"] for t in traces if t.get("reproduced")}
+    return [{**r, "judge_chain": chains[run_key(r)]} if run_key(r) in chains and r.get("judge_chain") else r
+            for r in runs]
+
+
 def iter_targets(tasks: Iterable[str], n_targets: int = N_TARGETS) -> Iterator[Target]:
     for name in tasks:
         yield from held_out_targets(get_task(name), n_targets)
@@ -269,7 +322,7 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
     if out == RUNS_FILE:
         n_targets, seeds = N_TARGETS, SEEDS
     page = out.parent / "README.md"
-    runs = read_runs(out)
+    runs = with_traces(read_runs(out), read_runs(out.parent / TRACES_FILE.name))
     page.write_text(report.render(runs, n_targets=n_targets, seeds=seeds))
     if out == RUNS_FILE:
         for doc in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:

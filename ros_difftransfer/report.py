@@ -437,8 +437,9 @@ def judges_section(r: Runs) -> list[str]:
 
 
 def benchmark_failures(runs: Runs) -> list[str]:
-    """Every kitchen run the benchmark's judge fails, named: its target, both judges' distances
-    and the change that decides it."""
+    """Every kitchen run the benchmark's judge fails, named: its target, both judges' distances,
+    the change that decides it and, where its chain records them, the bodies other than its
+    element that the robot strikes in the benchmark's replay."""
     from ros_difftransfer.protocol import deciding
 
     failed = [r for r in runs.all if r.get("benchmark") is not None and not r.get("benchmark_success")]
@@ -449,9 +450,12 @@ def benchmark_failures(runs: Runs) -> list[str]:
         for r in (x for x in failed if x["task"] == task):
             own = f"own {'✓' if r['success'] else '×'} d {r['distance']:.3g} {r['distance_unit']}"
             cause = deciding(r)
+            struck = (r.get("judge_chain") or {}).get("benchmark", {}).get("touched")
             lines.append(f"- {task} {r['target']} {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {own}, "
                          f"benchmark's distance {r['benchmark_distance']:.3g}"
-                         + (f", decided by {cause}" if cause else ""))
+                         + (f", decided by {cause}" if cause else "")
+                         + ("" if struck is None else f"; in the benchmark's replay the robot strikes "
+                            f"{', '.join(f'`{b}`' for b in struck) or 'nothing but its element'}"))
     return [*lines, ""]
 
 

@@ -101,6 +101,19 @@ def test_the_benchmark_judge_fails_a_robot_that_does_nothing() -> None:
     assert kitchen.benchmark_model(task, np.zeros(6)).nq == 30  # the unmodified model: every element
 
 
+def test_the_benchmark_judge_names_the_bodies_the_robot_strikes() -> None:
+    """A posture with the third joint 0.6 rad past the knob's home puts the forearm into the
+    kettle: the verdict names it; the home posture strikes nothing."""
+    task = get_task("kitchen_knob")
+    dt = scene_facts(task.name).control_dt
+    leaning = np.array(task.home, float)
+    leaning[2] += 0.6
+    hit = kitchen.judge(task, np.tile(leaning, (3, 1)), np.zeros(6), dt, robot_q0=leaning)
+    assert hit.touched == ("kettleroot",)
+    still = kitchen.judge(task, np.tile(task.home, (3, 1)), np.zeros(6), dt)
+    assert still.touched == ()
+
+
 def test_the_benchmark_judge_moves_the_element_by_the_delta() -> None:
     task = get_task("kitchen_microwave")
     m0, m1 = kitchen.benchmark_model(task, np.zeros(6)), kitchen.benchmark_model(task, [0.02, -0.01, 0, 0, 0, 0.1])
@@ -169,6 +182,7 @@ def test_the_judge_chain_ends_where_the_benchmark_is(name: str) -> None:
     chain = kitchen.judge_chain(task, load_source(task).actuator_targets, np.zeros(6), scene_facts(name).control_dt)
     assert list(chain) == list(kitchen.CHAIN)
     assert all(stage["success"] for stage in chain.values())
+    assert all(stage["touched"] == [] for stage in chain.values())  # the demonstration strikes no neighbour
     assert chain["every contact"]["distance"] == pytest.approx(chain["benchmark"]["distance"], abs=0.01)
 
 

@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from ros_difftransfer import protocol
+from ros_difftransfer import kitchen, protocol
 from ros_difftransfer.tasks import TASK_NAMES, get_task
 
 
@@ -97,3 +97,40 @@ def test_a_method_that_cannot_run_is_reported_and_not_recorded(monkeypatch, tmp_
     records, errors = protocol.run_job(protocol.Job(target, ("maml",), 0), "abc1234")
     assert records == [] and len(errors) == 1
     assert errors[0].startswith("open_door t99 maml seed 0: ValueError:") and "another version" in errors[0]
+
+
+def _kitchen_record(target: str, *, benchmark_success: bool, touched: list[str] | None = None) -> dict:
+    """A recorded knob run whose scene replay passes and whose benchmark verdict comes with
+    every contact (or, when it passes, agrees), as a run recorded before `touched` existed."""
+    chain = {stage: {"success": True, "distance": 0.1} for stage in kitchen.CHAIN}
+    chain["every contact"]["success"] = chain["benchmark"]["success"] = benchmark_success
+    if touched is not None:
+        for stage in chain.values():
+            stage["touched"] = touched
+    return {"task": "kitchen_knob", "target": target, "method": "diff-transfer", "seed": 0, "iterations": 4,
+            "success": True, "benchmark_success": benchmark_success, "judge_chain": chain, "commit": "abc1234"}
+
+
+def test_retrace_reruns_the_untraced_parting_runs_once_and_folds_in_what_reproduced(monkeypatch, tmp_path) -> None:
+    runs = tmp_path / "paper_runs.jsonl"
+    recorded = [_kitchen_record("t03", benchmark_success=False), _kitchen_record("t04", benchmark_success=True),
+                _kitchen_record("t05", benchmark_success=False)]
+    runs.write_text("".join(json.dumps(r) + "\n" for r in recorded))
+    ran: list[str] = []
+
+    def rerun(job, revision):
+        ran.append(job.target.id)
+        same = job.target.id == "t03"  # t05's re-run ends otherwise: not folded in
+        r = _kitchen_record(job.target.id, benchmark_success=not same, touched=["lightswitchroot"])
+        return [r], []
+
+    monkeypatch.setattr(protocol, "run_job", rerun)
+    assert protocol.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 2
+    assert ran == ["t03", "t05"]
+    traces = protocol.read_runs(tmp_path / "kitchen_traces.jsonl")
+    assert [t["reproduced"] for t in traces] == [True, False]
+    assert protocol.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 0
+    merged = {r["target"]: r for r in protocol.with_traces(protocol.read_runs(runs), traces)}
+    assert merged["t03"]["judge_chain"]["benchmark"]["touched"] == ["lightswitchroot"]
+    assert "touched" not in merged["t05"]["judge_chain"]["benchmark"]
+    assert merged["t04"] == recorded[1]

@@ -66,6 +66,10 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     named = report.benchmark_failures(r)
     assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
     assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
+    runs[2]["judge_chain"]["benchmark"]["touched"] = ["lightswitchroot", "knob 3"]
+    named = report.benchmark_failures(report.Runs(runs))
+    assert named[2].endswith("by hand meshes")  # recorded before the struck bodies: nothing claimed
+    assert named[3].endswith("by hand meshes; in the benchmark's replay the robot strikes `lightswitchroot`, `knob 3`")
 
 
 def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_plan(monkeypatch, tmp_path) -> None:

@@ -19,6 +19,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from ros_difftransfer import protocol
         from ros_difftransfer.methods import method_names
 
+        if args.retrace:
+            protocol.retrace(names or list(KITCHEN_TASKS), args.methods or ["diff-transfer"],
+                             out=Path(args.out) if args.out else protocol.RUNS_FILE)
+            return 0
         if args.landscapes:
             for png in protocol.landscapes(names or list(TASK_NAMES), Path(args.out) if args.out else protocol.RESULTS):
                 print(f"wrote {png}")
@@ -82,6 +86,10 @@ def add_bench(sub: Any) -> None:
                         "default 2); targets per stream (library; default 100)")
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
+    s.add_argument("--retrace", action="store_true",
+                   help="instead, run again the recorded kitchen runs (default: the default method's) whose judges "
+                        "part by every contact or other joints and whose record predates the struck bodies, into "
+                        "results/kitchen_traces.jsonl (paper; render after with --render-only)")
     s.add_argument("--landscapes", action="store_true",
                    help="instead, the Q landscape per task: a diff-transfer-paper run to its hard target, "
                         "results/landscape_<task>.png (paper)")
