@@ -177,13 +177,13 @@ def _keep_bodies(spec: mujoco.MjSpec, task: Task) -> set[str]:
     return keep
 
 
-def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
+def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False, true_shapes: bool = False,
                every_contact: bool = False) -> mujoco.MjSpec:
     """The task's scene made from the benchmark's model (see the module's docstring); with
     `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits).
-    `hand_meshes` keeps the hand's collision meshes, and `every_contact` (with `visual`) every
-    collision of the benchmark, with its own geoms, instead of the pairs: changes undone, for
-    `judge_chain`."""
+    `hand_meshes` keeps the hand's collision meshes, `true_shapes` the pairs' cylinders (no
+    capsule or box for them), and `every_contact` (with `visual`) every collision of the
+    benchmark, with its own geoms, instead of the pairs: changes undone, for `judge_chain`."""
     scene = task.kitchen
     if scene is None:
         raise ValueError(f"task {task.name} has no franka_kitchen scene")
@@ -221,7 +221,7 @@ def build_spec(task: Task, visual: bool = False, *, hand_meshes: bool = False,
                     index[g.name] = count[body]
                 count[body] += 1
             elif body in contact:
-                if not every_contact:
+                if not (every_contact or true_shapes):
                     _primitive(g)
                 parts.append(g)
         g.contype, g.conaffinity = 0, 0
@@ -400,7 +400,7 @@ def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
 
 #: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the
 #: order that ends at the benchmark's own model.
-CHAIN = ("scene", "benchmark step", "hand meshes", "every contact", "benchmark")
+CHAIN = ("scene", "benchmark step", "hand meshes", "true shapes", "every contact", "benchmark")
 
 
 @functools.lru_cache(maxsize=8)
@@ -414,14 +414,15 @@ def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
     return {"scene": build_spec(task, visual=True).compile(),
             "benchmark step": build_spec(fine, visual=True).compile(),
             "hand meshes": build_spec(fine, visual=True, hand_meshes=True).compile(),
+            "true shapes": build_spec(fine, visual=True, hand_meshes=True, true_shapes=True).compile(),
             "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True).compile()}
 
 
 def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float) -> dict[str, dict[str, Any]]:
     """Why the two judges part, measured: the benchmark's rule applied to replays (C MuJoCo) of
     `actions` in the scene, in the scene at the benchmark's physics step and solver iterations,
-    with the hand's meshes for its boxes, with every collision of the benchmark for the pairs,
-    and in the benchmark's model. Between two stages exactly one change is undone, so the first
+    with the hand's meshes for its boxes, with the element's own cylinders in the pairs, with
+    every collision of the benchmark for the pairs, and in the benchmark's model. Between two stages exactly one change is undone, so the first
     stage whose verdict is the benchmark's names the change that decides it."""
     out = {}
     for stage, m in _chain_models(task).items():
@@ -435,16 +436,17 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
 #: What each stage of `CHAIN` undoes, as `deciding_change` names it ("rule": the scene's own
 #: replay already gives the benchmark's verdict under the benchmark's rule).
 CHANGES = {"scene": "rule", "benchmark step": "benchmark step", "hand meshes": "hand meshes",
-           "every contact": "every contact", "benchmark": "other joints"}
+           "true shapes": "true shapes", "every contact": "every contact", "benchmark": "other joints"}
 
 
 def deciding_change(chain: dict[str, dict[str, Any]], own_success: bool) -> str | None:
     """The change that makes the benchmark's verdict differ from the project's (None when they
-    agree): that of the first stage of `CHAIN` whose verdict is the benchmark's (`CHANGES`)."""
+    agree): that of the first stage of `CHAIN` whose verdict is the benchmark's (`CHANGES`). A
+    chain recorded before a stage existed skips it: its next stage names the changes of both."""
     final = chain["benchmark"]["success"]
     if final == own_success:
         return None
-    return CHANGES[next(stage for stage in CHAIN if chain[stage]["success"] == final)]
+    return CHANGES[next(stage for stage in CHAIN if stage in chain and chain[stage]["success"] == final)]
 
 
 # --------------------------------------------------------------------------- bounds by reachability

@@ -251,21 +251,27 @@ def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1,
     return made
 
 
+def _whole_chain(chain: dict[str, Any] | None) -> bool:
+    """Whether a recorded judge chain has every stage of today's and the struck bodies."""
+    from ros_difftransfer.kitchen import CHAIN
+
+    return bool(chain) and all(stage in chain for stage in CHAIN) and "touched" in chain["benchmark"]
+
+
 def _untraced(r: dict[str, Any], decided_by: Sequence[str]) -> bool:
-    chain = r.get("judge_chain")
-    return bool(chain) and "touched" not in chain["benchmark"] and deciding(r) in decided_by
+    return bool(r.get("judge_chain")) and not _whole_chain(r["judge_chain"]) and deciding(r) in decided_by
 
 
 def retrace(tasks: Sequence[str], methods: Sequence[str], *, out: Path = RUNS_FILE, traces: Path | None = None,
             decided_by: Sequence[str] = ("every contact", "other joints"), echo: Any = None) -> int:
     """Run again, one at a time, every recorded kitchen run of `tasks` and `methods` whose judges
-    part by one of `decided_by` and whose chain predates ``touched`` (the bodies the robot struck
-    in each replay), and append each re-run to `traces` with whether it reproduced the record
+    part by one of `decided_by` and whose chain predates today's (``touched``, the bodies the robot
+    struck in each replay, or a stage of `kitchen.CHAIN`), and append each re-run to `traces` with whether it reproduced the record
     (same N and both verdicts); returns the re-runs made. `with_traces` folds the reproduced
     ones into the records. `traces` defaults to `TRACES_FILE`'s name beside `out`."""
     traces = traces or out.parent / TRACES_FILE.name
     say = echo or (lambda text: print(text, flush=True))
-    done = {run_key(t) for t in read_runs(traces)}
+    done = {run_key(t) for t in read_runs(traces) if _whole_chain(t.get("judge_chain"))}
     todo = [r for r in read_runs(out) if r["task"] in tasks and r["method"] in methods
             and run_key(r) not in done and _untraced(r, decided_by)]
     say(f"{len(todo)} kitchen runs to trace into {traces}")

@@ -429,11 +429,13 @@ def judges_section(r: Runs) -> list[str]:
     return ["### Where the judges part, and why", "",
             "Each kitchen run's actions are also replayed (C MuJoCo) with the scene's changes undone one at a "
             "time: the benchmark's 2 ms physics step and 100 solver iterations (*benchmark step*), the hand's "
-            "collision meshes for their bounding boxes (*hand meshes*), every collision of the benchmark for the "
-            "gripper–element pairs (*every contact*), then the benchmark's own model (*benchmark*: the other "
+            "collision meshes for their bounding boxes (*hand meshes*), the element's own cylinders for the "
+            "capsules and boxes MJX needs (*true shapes*), every collision of the benchmark for the gripper–element "
+            "pairs (*every contact*: the arm, the other elements), then the benchmark's own model (*benchmark*: the other "
             "elements' joints, *other joints*). A disagreement is decided by the first of these whose verdict "
             "under the benchmark's rule is the benchmark's; *rule*: the scene's own replay already gives it "
-            "under the benchmark's threshold.", "", *table, *benchmark_failures(r)]
+            "under the benchmark's threshold. A run recorded before the *true shapes* stage counts under the "
+            "next stage that parts, *every contact* (named so in the list below).", "", *table, *benchmark_failures(r)]
 
 
 def benchmark_failures(runs: Runs) -> list[str]:
@@ -450,6 +452,8 @@ def benchmark_failures(runs: Runs) -> list[str]:
         for r in (x for x in failed if x["task"] == task):
             own = f"own {'✓' if r['success'] else '×'} d {r['distance']:.3g} {r['distance_unit']}"
             cause = deciding(r)
+            if cause == "every contact" and "true shapes" not in r["judge_chain"]:
+                cause += " (or true shapes: not measured then)"
             struck = (r.get("judge_chain") or {}).get("benchmark", {}).get("touched")
             lines.append(f"- {task} {r['target']} {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {own}, "
                          f"benchmark's distance {r['benchmark_distance']:.3g}"

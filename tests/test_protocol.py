@@ -101,8 +101,10 @@ def test_a_method_that_cannot_run_is_reported_and_not_recorded(monkeypatch, tmp_
 
 def _kitchen_record(target: str, *, benchmark_success: bool, touched: list[str] | None = None) -> dict:
     """A recorded knob run whose scene replay passes and whose benchmark verdict comes with
-    every contact (or, when it passes, agrees), as a run recorded before `touched` existed."""
-    chain = {stage: {"success": True, "distance": 0.1} for stage in kitchen.CHAIN}
+    every contact (or, when it passes, agrees), as a run recorded before `touched` and the true
+    shapes' stage existed; with `touched`, as one recorded today."""
+    stages = kitchen.CHAIN if touched is not None else [s for s in kitchen.CHAIN if s != "true shapes"]
+    chain = {stage: {"success": True, "distance": 0.1} for stage in stages}
     chain["every contact"]["success"] = chain["benchmark"]["success"] = benchmark_success
     if touched is not None:
         for stage in chain.values():

@@ -57,11 +57,11 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
                     benchmark="microwave", benchmark_success=chain[-1], benchmark_distance=0.1 if chain[-1] else 0.6,
                     judge_chain={stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, chain)})
 
-    runs = [run("t00", True, True, True, True, True, True), run("t01", True, True, True, False, False, False),
-            run("t02", True, True, True, False, False, False), run("t03", False, False, True, True, True, True)]
+    runs = [run("t00", True, True, True, True, True, True, True), run("t01", True, True, True, False, False, False, False),
+            run("t02", True, True, True, False, False, False, False), run("t03", False, False, True, True, True, True, True)]
     r = report.Runs(runs)
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(report.kitchen_table(r))
-    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
+    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
     assert report.judges_table(report.Runs(runs[:1])) == []
     named = report.benchmark_failures(r)
     assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
@@ -70,6 +70,9 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     named = report.benchmark_failures(report.Runs(runs))
     assert named[2].endswith("by hand meshes")  # recorded before the struck bodies: nothing claimed
     assert named[3].endswith("by hand meshes; in the benchmark's replay the robot strikes `lightswitchroot`, `knob 3`")
+    old = run("t04", True, True, True, True, True, False, False)
+    del old["judge_chain"]["true shapes"]
+    assert report.benchmark_failures(report.Runs([old]))[2].endswith("by every contact (or true shapes: not measured then)")
 
 
 def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_plan(monkeypatch, tmp_path) -> None:
