@@ -16,10 +16,21 @@ from ros_difftransfer.nodes.common import ros_env_hint
 from ros_difftransfer.nodes.spec import LAUNCHED
 
 
+#: The services every rclpy node has (its parameters' and its type description's): they are
+#: discovered first, before the node's own, so they do not show a node's services have arrived.
+_STANDARD_SERVICES = ("describe_parameters", "get_parameter_types", "get_parameters", "list_parameters",
+                      "set_parameters", "set_parameters_atomically", "get_type_description")
+
+
+def _own_services(services: Sequence[tuple[str, Any]]) -> bool:
+    return any(name.rpartition("/")[2] not in _STANDARD_SERVICES for name, _ in services)
+
+
 def graph_info(timeout: float = 5.0, expect: Sequence[str] = tuple(s.name for s in LAUNCHED),
                include_hidden: bool = False) -> dict[str, Any]:
     """The ROS graph as seen from this machine: nodes, topics, services, actions (with types and
-    the nodes that serve them). Waits up to ``timeout`` for the ``expect``ed nodes to be discovered."""
+    the nodes that serve them). Waits up to ``timeout`` for the ``expect``ed nodes and their own
+    services (not only the parameter services every node has) to be discovered."""
     from rclpy.action.graph import get_action_names_and_types, get_action_server_names_and_types_by_node
     from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
@@ -33,7 +44,8 @@ def graph_info(timeout: float = 5.0, expect: Sequence[str] = tuple(s.name for s 
             nodes = sorted(f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces())
             nodes = [n for n in nodes if n != own]
             found = all(f"/{e.strip('/')}" in nodes for e in expect)
-            if found and all(node.get_service_names_and_types_by_node(e.strip("/"), "/") for e in expect):
+            if found and all(_own_services(node.get_service_names_and_types_by_node(e.strip("/"), "/"))
+                             for e in expect):
                 break
             if time.monotonic() >= deadline:
                 break
