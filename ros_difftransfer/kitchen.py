@@ -362,33 +362,41 @@ def _verdict(task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: flo
     actions = np.asarray(actions, float)
     d.ctrl[:] = actions[0]
     mujoco.mj_forward(m, d)
-    touched: dict[str, None] = {}
+    robot, mine = _body_roles(task, m)
+    touched: dict[int, None] = {}
     for a in actions:
         d.ctrl[:] = a
         for _ in range(int(round(substeps))):
             mujoco.mj_step(m, d)
-            touched.update(dict.fromkeys(_struck(task, m, d)))
+            touched.update(dict.fromkeys(_struck(m, d, robot, mine)))
     state = _element_state(m, d, task.benchmark)
     goal = np.asarray(goals[task.benchmark], float)
     distance = float(np.linalg.norm(state - goal))
-    return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold, tuple(touched))
+    names = tuple(m.body(b).name or f"body {b}" for b in touched)
+    return Verdict(task.benchmark, state, goal, distance, distance < threshold, threshold, names)
 
 
-def _struck(task: Task, m: mujoco.MjModel, d: mujoco.MjData) -> list[str]:
-    """The bodies, other than the robot's and the task's contact bodies, that the robot
-    penetrates now: where a replay's hand strikes a neighbour (a light switch above a knob)."""
-    mine = set(task.kitchen.contact) if task.kitchen else set()
-    out = []
-    for c in d.contact[: d.ncon]:
-        if c.dist >= 0:
-            continue
-        names = [m.body(int(m.geom_bodyid[g])).name or f"body {int(m.geom_bodyid[g])}" for g in (c.geom1, c.geom2)]
-        robot = [n.startswith("panda0_") for n in names]
-        if robot[0] != robot[1]:
-            other = names[1] if robot[0] else names[0]
-            if other not in mine:
-                out.append(other)
-    return out
+def _body_roles(task: Task, m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per body of `m`: whether it is the robot's, and whether it is one of the task's contact
+    bodies (those the robot is meant to touch)."""
+    names = [m.body(b).name for b in range(m.nbody)]
+    contact = set(task.kitchen.contact) if task.kitchen else set()
+    return np.array([n.startswith("panda0_") for n in names]), np.array([n in contact for n in names])
+
+
+def _struck(m: mujoco.MjModel, d: mujoco.MjData, robot: np.ndarray, mine: np.ndarray) -> list[int]:
+    """The bodies, other than the robot's and the task's contact bodies (`_body_roles`), that
+    the robot penetrates now: where a replay's hand strikes a neighbour (a light switch above a
+    knob). Read from the contact arrays at once: the judge asks after every physics step."""
+    contact = d.contact
+    pen = contact.dist[: d.ncon] < 0
+    bodies = m.geom_bodyid[contact.geom[: d.ncon][pen]]  # (k, 2)
+    if not len(bodies):
+        return []
+    is_robot = robot[bodies]
+    one = is_robot[:, 0] != is_robot[:, 1]
+    other = np.where(is_robot[one, 0], bodies[one, 1], bodies[one, 0])
+    return [int(b) for b in other if not mine[b]]
 
 
 def judge(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float,
