@@ -429,9 +429,10 @@ def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
 def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float) -> dict[str, dict[str, Any]]:
     """Why the two judges part, measured: the benchmark's rule applied to replays (C MuJoCo) of
     `actions` in the scene, in the scene at the benchmark's physics step and solver iterations,
-    with the hand's meshes for its boxes, with the element's and neighbours' own cylinders in the pairs, with
-    every collision of the benchmark for the pairs, and in the benchmark's model. Between two stages exactly one change is undone, so the first
-    stage whose verdict is the benchmark's names the change that decides it."""
+    with the hand's meshes for its boxes, with the element's and neighbours' own cylinders in
+    the pairs, with every collision of the benchmark for the pairs, and in the benchmark's model.
+    Between two stages exactly one change is undone, so the first stage whose verdict is the
+    benchmark's names the change that decides it."""
     out = {}
     for stage, m in _chain_models(task).items():
         v = _verdict(task, _moved(m, task, delta), actions, control_dt, None)

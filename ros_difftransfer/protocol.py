@@ -266,8 +266,8 @@ def retrace(tasks: Sequence[str], methods: Sequence[str], *, out: Path = RUNS_FI
             decided_by: Sequence[str] = ("every contact", "other joints"), echo: Any = None) -> int:
     """Run again, one at a time, every recorded kitchen run of `tasks` and `methods` whose judges
     part by one of `decided_by` and whose chain predates today's (``touched``, the bodies the robot
-    struck in each replay, or a stage of `kitchen.CHAIN`), and append each re-run to `traces` with whether it reproduced the record
-    (same N and both verdicts); returns the re-runs made. `with_traces` folds the reproduced
+    struck in each replay, or a stage of `kitchen.CHAIN`), and append each re-run to `traces` with
+    whether it reproduced the record (same N and both verdicts); returns the re-runs made. `with_traces` folds the reproduced
     ones into the records. `traces` defaults to `TRACES_FILE`'s name beside `out`."""
     traces = traces or out.parent / TRACES_FILE.name
     say = echo or (lambda text: print(text, flush=True))
