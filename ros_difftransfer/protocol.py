@@ -75,9 +75,12 @@ class Job:
 
 
 def plan(tasks: Sequence[str], methods: Sequence[str], done: set[tuple[str, str, str, int]],
-         n_targets: int = N_TARGETS, seeds: int = SEEDS) -> list[Job]:
+         n_targets: int = N_TARGETS, seeds: int = SEEDS, first_seed: int = 0) -> list[Job]:
     """The jobs still to run, most important first: group by group (GROUPS), seed by seed, each
-    seed over every task's targets, so a partial protocol covers every target evenly."""
+    seed over every task's targets, so a partial protocol covers every target evenly. Seeds
+    `first_seed` ... `seeds` - 1, so that two machines can share the seeds of one protocol."""
+    if not 0 <= first_seed < seeds:
+        raise ValueError(f"the first seed must be in 0 ... {seeds - 1} (--seeds {seeds}), got {first_seed}")
     from ros_difftransfer.methods import get_method
 
     known = [m for group in GROUPS for m in group]
@@ -86,7 +89,7 @@ def plan(tasks: Sequence[str], methods: Sequence[str], done: set[tuple[str, str,
     targets = {name: held_out_targets(get_task(name), n_targets) for name in tasks}
     jobs = []
     for group in filter(None, groups):
-        for seed in range(seeds):
+        for seed in range(first_seed, seeds):
             for i in range(n_targets + 1):
                 for name in tasks:
                     target = targets[name][i]
@@ -172,9 +175,21 @@ def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
             continue
         r.pop("params", None)
         r.pop("bag", None)
+        r["path"] = compact_path(r.get("path", []))
         out.append({"target": job.target.id, **r, "machine": info, "commit": revision,
                     "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
     return out, errors
+
+
+def compact_path(path: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A run's hop-by-hop path with its floats to 6 significant digits: no table reads it, and at
+    full precision it was most of the committed file's size."""
+    def short(v: Any) -> Any:
+        if isinstance(v, float):
+            return float(f"{v:.6g}")
+        return [short(x) for x in v] if isinstance(v, list) else v
+
+    return [{k: short(v) for k, v in hop.items()} for hop in path]
 
 
 def judges(result: Any) -> dict[str, Any]:
@@ -215,14 +230,14 @@ def run_key(r: dict[str, Any]) -> tuple[str, str, str, int]:
 
 def run_protocol(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, out: Path = RUNS_FILE,
                  n_targets: int = N_TARGETS, seeds: int = SEEDS, limit: int | None = None,
-                 echo: Any = None) -> int:
+                 echo: Any = None, first_seed: int = 0) -> int:
     """Run what the results file lacks, `jobs` worker processes at a time; returns the runs made.
 
     Every record is appended (and flushed) as soon as its job ends, so a killed protocol loses at
     most the jobs in flight. A method that raises is reported and left out of the file, and the
     protocol goes on. `limit` caps the number of jobs (a time-boxed slice)."""
     done = {run_key(r) for r in read_runs(out)}
-    work = plan(tasks, methods, done, n_targets, seeds)[:limit]
+    work = plan(tasks, methods, done, n_targets, seeds, first_seed)[:limit]
     out.parent.mkdir(parents=True, exist_ok=True)
     revision = commit()
     say = echo or (lambda text: print(text, flush=True))
@@ -314,7 +329,7 @@ def iter_targets(tasks: Iterable[str], n_targets: int = N_TARGETS) -> Iterator[T
 
 def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, out: Path = RUNS_FILE,
                 n_targets: int = N_TARGETS, seeds: int = SEEDS, limit: int | None = None,
-                render_only: bool = False) -> Path:
+                render_only: bool = False, first_seed: int = 0) -> Path:
     """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
     (next to the runs file) from every run in the file, and for the committed runs file the
     protocol tables (between ``protocol:`` markers) of the project README and of docs/*.md;
@@ -324,7 +339,8 @@ def bench_paper(tasks: Sequence[str], methods: Sequence[str], *, jobs: int = 1, 
     from ros_difftransfer import report
 
     if not render_only:
-        run_protocol(tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit)
+        run_protocol(tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit,
+                     first_seed=first_seed)
     if out == RUNS_FILE:
         n_targets, seeds = N_TARGETS, SEEDS
     page = out.parent / "README.md"

@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from ros_difftransfer import kitchen, protocol
 from ros_difftransfer.tasks import TASK_NAMES, get_task
 
@@ -38,6 +39,22 @@ def test_the_plan_runs_groups_seed_by_seed_and_skips_what_is_done() -> None:
                                                for j in again)
 
 
+def test_the_plan_can_start_at_a_later_seed_for_a_second_machine() -> None:
+    jobs = protocol.plan(["open_door"], ["diff-transfer", "direct"], done=set(), n_targets=2, seeds=4, first_seed=2)
+    assert {j.seed for j in jobs} == {2, 3} and all(j.methods == ("diff-transfer",) for j in jobs)
+    assert len(jobs) == 3 * 2
+    for bad in (-1, 4):
+        with pytest.raises(ValueError, match="first seed must be in 0 ... 3"):
+            protocol.plan(["open_door"], ["cem"], done=set(), seeds=4, first_seed=bad)
+
+
+def test_a_record_keeps_its_path_to_six_significant_digits() -> None:
+    path = [{"hop": 0, "delta": [0.012, 0.041887902047863905], "iterations": 23, "loss": 20.973949238012274,
+             "distance": 4.579732441749442e-05, "accepted": True}]
+    assert protocol.compact_path(path) == [{"hop": 0, "delta": [0.012, 0.0418879], "iterations": 23,
+                                            "loss": 20.9739, "distance": 4.57973e-05, "accepted": True}]
+
+
 def test_read_runs_skips_a_torn_last_line(tmp_path: Path) -> None:
     path = tmp_path / "runs.jsonl"
     path.write_text(json.dumps({"task": "open_door"}) + '\n{"task": "open_do')
@@ -54,6 +71,7 @@ def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
     assert r["machine"]["backend"] == "cpu" and r["machine"]["cpus"] >= 1
     assert r["cost"]["forward_steps"] == r["cost"]["rollouts"] * get_task("open_door").steps
     assert "params" not in r and json.loads(json.dumps(r)) == r
+    assert r["path"] and all(h["loss"] == float(f"{h['loss']:.6g}") for h in r["path"])
 
 
 def test_every_method_of_the_protocol_is_registered() -> None:

@@ -32,7 +32,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                     jobs=args.jobs or max(1, (os.cpu_count() or 2) // 2),
                                     out=Path(args.out) if args.out else protocol.RUNS_FILE,
                                     n_targets=protocol.N_TARGETS if args.targets is None else args.targets,
-                                    seeds=args.seeds, limit=args.limit, render_only=args.render_only)
+                                    seeds=args.seeds, limit=args.limit, render_only=args.render_only,
+                                    first_seed=args.first_seed)
         print(f"wrote {page}")
         return 0
     if args.what == "physics":
@@ -79,6 +80,8 @@ def add_bench(sub: Any) -> None:
                         "transfers and without (default: the paper's tasks)")
     s.add_argument("--tasks", nargs="*", choices=TASK_NAMES)
     s.add_argument("--seeds", type=int, default=5, help="seeds of the stochastic methods (paper)")
+    s.add_argument("--first-seed", type=int, default=0,
+                   help="run seeds from this one up (paper; machines sharing a protocol take seed ranges)")
     s.add_argument("--methods", nargs="*", choices=method_names(), default=None, help="(paper; default: all) the method of the transfers (scale, library: one; default: the default)")
     s.add_argument("--jobs", type=int, default=None, help="parallel processes (paper; default: cores / 2)")
     s.add_argument("--targets", type=int, default=None,
