@@ -316,6 +316,25 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
     return _table(head, rows) if rows else []
 
 
+def kitchen_seed_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
+    """Per method and seed, over the kitchen tasks: the scene's judge / the benchmark's passes of
+    the seed's runs, so a seed's spread (and a seed still partial) shows. Empty without kitchen runs."""
+    kitchen = [r for r in runs.all if r["task"] in KITCHEN_ORDER]
+    seeds = sorted({int(r["seed"]) for r in kitchen})
+    rows = []
+    for m in methods:
+        rs = [r for r in kitchen if r["method"] == m]
+        if not rs:
+            continue
+        cells = []
+        for seed in seeds:
+            mine = [r for r in rs if int(r["seed"]) == seed]
+            cells.append(f"{sum(bool(r['success']) for r in mine)} / "
+                         f"{sum(bool(r.get('benchmark_success')) for r in mine)} of {len(mine)}" if mine else "–")
+        rows.append([LABEL.get(m, m), *cells])
+    return _table(["method", *(f"seed {s}" for s in seeds)], rows) if rows else []
+
+
 def summary_table(runs: Runs, methods: Sequence[str], n_targets: int, seeds: int) -> list[str]:
     """Successes / runs per method and task, and how many of the protocol's planned runs ran
     (a method's planned runs: (n_targets + 1) targets x seeds, one seed if deterministic)."""
@@ -418,7 +437,9 @@ def kitchen_section(r: Runs) -> list[str]:
             "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
             "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
             "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
-            "", *table, *judges_section(r)]
+            "", *table, "By seed, over the four tasks: the scene's judge / the benchmark's, of the seed's runs (a "
+            "seed runs target by target over every task, so one with fewer runs than the others is still partial).",
+            "", *kitchen_seed_table(r), *judges_section(r)]
 
 
 def judges_section(r: Runs) -> list[str]:

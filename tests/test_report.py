@@ -63,6 +63,11 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(report.kitchen_table(r))
     assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(report.judges_table(r))
     assert report.judges_table(report.Runs(runs[:1])) == []
+    seeded = [*runs, dict(runs[0], seed=1), dict(runs[1], seed=1, method="cem")]
+    by_seed = "\n".join(report.kitchen_seed_table(report.Runs(seeded)))
+    assert "| method | seed 0 | seed 1 |" in by_seed
+    assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed and "| CEM | – | 1 / 0 of 1 |" in by_seed
+    assert report.kitchen_seed_table(report.Runs([base])) == []
     named = report.benchmark_failures(r)
     assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
     assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
