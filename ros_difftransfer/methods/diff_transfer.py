@@ -83,12 +83,13 @@ def run(problem: Problem) -> RunResult:
                                      reason="reached target", actions=out.actions, path=[source, target],
                                      hops=probe, rollouts=out.rollouts, wall_s=time.perf_counter() - t0,
                                      config=cfg.to_dict(), final_hop=0)
-    left = dataclasses.replace(cfg, budget=cfg.budget - sum(h.iterations for h in probe))
-    if left.budget < 1 or problem.stopped:
+    budget_left = cfg.budget - sum(h.iterations for h in probe)
+    if budget_left < 1 or problem.stopped:
         return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=False,
                                  reason="stopped" if problem.stopped else "budget exhausted", actions=a0,
                                  path=[source], hops=probe, rollouts=probe_rollouts, wall_s=time.perf_counter() - t0,
                                  config=cfg.to_dict())
+    left = dataclasses.replace(cfg, budget=budget_left)
 
     def on_hop(hop: HopLog) -> None:
         problem.report(dataclasses.replace(hop, hop_index=hop.hop_index + len(probe)))

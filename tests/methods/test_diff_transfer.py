@@ -59,6 +59,12 @@ def test_a_probe_that_stalls_hands_over_to_the_path_search() -> None:
     assert [h.delta.tolist() for h in again.hops] == [h.delta.tolist() for h in r.hops]  # same seed, same run
 
 
+def test_a_probe_that_spends_the_whole_budget_ends_the_run_as_exhausted() -> None:
+    port = ReachPort(reach=0.05)  # a re-plan's budget can be what is left: here no more than the probe's
+    r = get_method("diff-transfer").run(problem(port, 0.12, budget=10))
+    assert not r.success and r.reason == "budget exhausted" and r.iterations == 10 and len(port.calls) == 1
+
+
 def test_the_probe_can_be_turned_off() -> None:
     port = ReachPort(reach=0.05)
     r = get_method("diff-transfer").run(problem(port, 0.04, probe_iterations=0))
