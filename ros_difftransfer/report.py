@@ -275,8 +275,9 @@ def failures(runs: Runs, method: str = "diff-transfer") -> list[str]:
     if not bad:
         return [f"Every run of {LABEL[method]} succeeded.", ""]
     lines = [f"Failed runs of {LABEL[method]} ({len(bad)}):", ""]
-    lines += [f"- {TASK_LABEL.get(r['task'], r['task'])} {r['target']} seed {r['seed']}: {r['reason']}, d {r['distance']:.3g} "
-              f"{r['distance_unit']}, N {r['iterations']}" for r in sorted(bad, key=lambda r: (r["task"], r["target"]))]
+    lines += [f"- {TASK_LABEL.get(r['task'], r['task'])} {r['target']} seed {r['seed']}: {r['reason']}, "
+              f"d {r['distance']:.3g} {r['distance_unit']}, N {r['iterations']}"
+              for r in sorted(bad, key=lambda r: (r["task"], r["target"]))]
     return lines + [""]
 
 

@@ -66,7 +66,8 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     seeded = [*runs, dict(runs[0], seed=1), dict(runs[1], seed=1, method="cem")]
     by_seed = "\n".join(report.kitchen_seed_table(report.Runs(seeded)))
     assert "| method | seed 0 | seed 1 |" in by_seed
-    assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed and "| CEM | – | 1 / 0 of 1 |" in by_seed
+    assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed
+    assert "| CEM | – | 1 / 0 of 1 |" in by_seed
     assert report.kitchen_seed_table(report.Runs([base])) == []
     missed = "\n".join(report.failures(report.Runs(runs)))  # a kitchen task has no paper label: its name
     assert "Failed runs of Diff-Transfer (default) (1):" in missed and "- kitchen_microwave t03 seed 0:" in missed
