@@ -295,12 +295,30 @@ def machines(runs: Runs) -> list[str]:
     return lines
 
 
+def machine_label(r: Run) -> str:
+    """The machine a run ran on, in a few words: its GPU, or its CPU's core count."""
+    m = r.get("machine", {})
+    if m.get("backend") == "gpu":
+        return f"{m.get('device', 'unknown')} GPU"
+    return f"{m.get('cpus', '?')}-core CPU"
+
+
+def _main_machine(runs: Iterable[Run]) -> str:
+    """The machine most of `runs` ran on: wall times are compared on it alone."""
+    counts: dict[str, int] = defaultdict(int)
+    for r in runs:
+        counts[machine_label(r)] += 1
+    return max(sorted(counts), key=counts.__getitem__) if counts else "–"
+
+
 def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
     """Per Franka Kitchen task and method: the runs, how many each judge passed (the project's C
     replay of its own scene; the benchmark's rule on its unmodified model), both, where they
-    disagree, and N̄ and wall time over the runs both passed. Empty without kitchen runs."""
+    disagree, N̄ over the runs both passed and their wall time on the machine most runs ran on
+    (other machines' times are in `kitchen_machine_table`). Empty without kitchen runs."""
+    main = _main_machine(r for r in runs.all if r["task"] in KITCHEN_ORDER)
     head = ["task", "method", "runs", "own judge", "benchmark's judge", "both", "own ✓ benchmark ×",
-            "own × benchmark ✓", "N̄ (both ✓)", "wall s (both ✓)"]
+            "own × benchmark ✓", "N̄ (both ✓)", f"wall s (both ✓, {main})"]
     rows = []
     for task in KITCHEN_ORDER:
         for m in methods:
@@ -313,8 +331,29 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
             rows.append([task, LABEL.get(m, m), str(len(rs)), f"{sum(own)}", f"{sum(bench)}", f"{len(both)}",
                          f"{sum(a and not b for a, b in zip(own, bench))}",
                          f"{sum(b and not a for a, b in zip(own, bench))}",
-                         _mean([r["iterations"] for r in both]), _mean([r["wall_s"] for r in both])])
+                         _mean([r["iterations"] for r in both]),
+                         _mean([r["wall_s"] for r in both if machine_label(r) == main])])
     return _table(head, rows) if rows else []
+
+
+def kitchen_machine_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
+    """Per kitchen task, method and machine: the runs, both judges' passes and their mean wall
+    time. Empty unless the kitchen runs come from more than one machine."""
+    kitchen = [r for r in runs.all if r["task"] in KITCHEN_ORDER]
+    machines_seen = sorted({machine_label(r) for r in kitchen})
+    if len(machines_seen) < 2:
+        return []
+    rows = []
+    for task in KITCHEN_ORDER:
+        for m in methods:
+            for machine in machines_seen:
+                rs = [r for r in kitchen if r["task"] == task and r["method"] == m and machine_label(r) == machine]
+                both = [r for r in rs if r["success"] and r.get("benchmark_success")]
+                if rs:
+                    rows.append([task, LABEL.get(m, m), machine, ", ".join(str(s) for s in sorted({int(r["seed"]) for r in rs})),
+                                 str(len(rs)), str(len(both)), _mean([r["wall_s"] for r in both]),
+                                 _mean([r["cost"].get("sim_s", math.nan) for r in both])])
+    return _table(["task", "method", "machine", "seeds", "runs", "both ✓", "wall s (both ✓)", "sim s (both ✓)"], rows)
 
 
 def kitchen_seed_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
@@ -440,7 +479,19 @@ def kitchen_section(r: Runs) -> list[str]:
             "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
             "", *table, "By seed, over the four tasks: the scene's judge / the benchmark's, of the seed's runs (a "
             "seed runs target by target over every task, so one with fewer runs than the others is still partial).",
-            "", *kitchen_seed_table(r), *judges_section(r)]
+            "", *kitchen_seed_table(r), *machines_section(r), *judges_section(r)]
+
+
+def machines_section(r: Runs) -> list[str]:
+    """The kitchen runs' wall time on each machine they ran on (nothing if on one)."""
+    table = kitchen_machine_table(r)
+    if not table:
+        return []
+    return ["### Wall time by machine", "",
+            "The kitchen rows' runs by the machine each ran on, at the seeds listed (the targets are the same on "
+            "every machine). *sim s* is the time in simulation calls (MJX and the C replays). A run on a GPU shared "
+            "its card and its host's 16 cores with up to seven other processes, the other tasks and seeds of "
+            "its call; the CPU runs ran one at a time.", "", *table]
 
 
 def judges_section(r: Runs) -> list[str]:
@@ -498,7 +549,7 @@ def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: i
     r = Runs(runs)
     every = ("diff-transfer", "diff-transfer-paper", "lambda0", "linear", "direct", "cem", "mppi", "dmp", "maml")
     tables = {"summary": summary_table(r, every, n_targets, seeds), "peers": peers_table(r),
-              "kitchen": [*kitchen_table(r), *judges_table(r)]}
+              "kitchen": [*kitchen_table(r), *kitchen_machine_table(r), *judges_table(r)]}
     for name in README_BLOCKS:
         start, end = f"<!-- protocol:{name} -->", f"<!-- /protocol:{name} -->"
         if start in text and end in text:

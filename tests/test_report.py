@@ -69,6 +69,14 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed
     assert "| CEM | – | 1 / 0 of 1 |" in by_seed
     assert report.kitchen_seed_table(report.Runs([base])) == []
+    gpu = dict(runs[0], seed=3, wall_s=1.0, machine={"backend": "gpu", "device": "NVIDIA H200", "cpus": 16})
+    mixed = report.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
+    table = report.kitchen_table(mixed)
+    assert table[0].endswith("| wall s (both ✓, 2-core CPU) |")
+    assert table[2].endswith("| 10.0 |")  # the GPU run's 1.0 s is not averaged in
+    by_machine = "\n".join(report.kitchen_machine_table(mixed))
+    assert "| kitchen_microwave | Diff-Transfer (default) | NVIDIA H200 GPU | 3 | 1 | 1 | 1.0 |" in by_machine
+    assert report.kitchen_machine_table(r) == []  # one machine: no table
     missed = "\n".join(report.failures(report.Runs(runs)))  # a kitchen task has no paper label: its name
     assert "Failed runs of Diff-Transfer (default) (1):" in missed and "- kitchen_microwave t03 seed 0:" in missed
     named = report.benchmark_failures(r)
