@@ -337,23 +337,22 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
 
 
 def kitchen_machine_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
-    """Per kitchen task, method and machine: the runs, both judges' passes and their mean wall
-    time. Empty unless the kitchen runs come from more than one machine."""
+    """Per kitchen task and method that ran on more than one machine, per machine: the seeds, the
+    runs, both judges' passes and their mean wall and MJX time. Empty if none did."""
     kitchen = [r for r in runs.all if r["task"] in KITCHEN_ORDER]
-    machines_seen = sorted({machine_label(r) for r in kitchen})
-    if len(machines_seen) < 2:
-        return []
     rows = []
     for task in KITCHEN_ORDER:
         for m in methods:
-            for machine in machines_seen:
-                rs = [r for r in kitchen if r["task"] == task and r["method"] == m and machine_label(r) == machine]
+            mine = [r for r in kitchen if r["task"] == task and r["method"] == m]
+            on = sorted({machine_label(r) for r in mine})
+            for machine in on if len(on) > 1 else []:
+                rs = [r for r in mine if machine_label(r) == machine]
                 both = [r for r in rs if r["success"] and r.get("benchmark_success")]
-                if rs:
-                    rows.append([task, LABEL.get(m, m), machine, ", ".join(str(s) for s in sorted({int(r["seed"]) for r in rs})),
+                rows.append([task, LABEL.get(m, m), machine, ", ".join(str(s) for s in sorted({int(r["seed"]) for r in rs})),
                                  str(len(rs)), str(len(both)), _mean([r["wall_s"] for r in both]),
                                  _mean([r["cost"].get("sim_s", math.nan) for r in both])])
-    return _table(["task", "method", "machine", "seeds", "runs", "both ✓", "wall s (both ✓)", "sim s (both ✓)"], rows)
+    head = ["task", "method", "machine", "seeds", "runs", "both ✓", "wall s (both ✓)", "MJX s (both ✓)"]
+    return _table(head, rows) if rows else []
 
 
 def kitchen_seed_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
@@ -483,15 +482,16 @@ def kitchen_section(r: Runs) -> list[str]:
 
 
 def machines_section(r: Runs) -> list[str]:
-    """The kitchen runs' wall time on each machine they ran on (nothing if on one)."""
+    """The kitchen runs' times on each machine they ran on (nothing if all ran on one)."""
     table = kitchen_machine_table(r)
     if not table:
         return []
     return ["### Wall time by machine", "",
-            "The kitchen rows' runs by the machine each ran on, at the seeds listed (the targets are the same on "
-            "every machine). *sim s* is the time in simulation calls (MJX and the C replays). A run on a GPU shared "
-            "its card and its host's 16 cores with up to seven other processes, the other tasks and seeds of "
-            "its call; the CPU runs ran one at a time.", "", *table]
+            "The kitchen rows that ran on more than one machine, by machine, at the seeds listed (the targets "
+            "are the same on every machine). *MJX s* is the time inside the method's MJX calls; the wall time "
+            "also holds the project's C-engine replays and the rest of the run (not the judge chain's replays). "
+            "A run on a GPU shared its card and its host's 16 cores with up to seven other processes, the other "
+            "tasks and seeds of its call; the CPU runs ran one at a time.", "", *table]
 
 
 def judges_section(r: Runs) -> list[str]:
