@@ -322,7 +322,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
     rows = []
     for task in KITCHEN_ORDER:
         for m in methods:
-            rs = [r for r in runs.all if r["task"] == task and r["method"] == m]
+            rs = runs.get(task, m)
             if not rs:
                 continue
             bench = [bool(r.get("benchmark_success")) for r in rs]
@@ -339,18 +339,17 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
 def kitchen_machine_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
     """Per kitchen task and method that ran on more than one machine, per machine: the seeds, the
     runs, both judges' passes and their mean wall and MJX time. Empty if none did."""
-    kitchen = [r for r in runs.all if r["task"] in KITCHEN_ORDER]
     rows = []
     for task in KITCHEN_ORDER:
         for m in methods:
-            mine = [r for r in kitchen if r["task"] == task and r["method"] == m]
+            mine = runs.get(task, m)
             on = sorted({machine_label(r) for r in mine})
             for machine in on if len(on) > 1 else []:
                 rs = [r for r in mine if machine_label(r) == machine]
                 both = [r for r in rs if r["success"] and r.get("benchmark_success")]
-                rows.append([task, LABEL.get(m, m), machine, ", ".join(str(s) for s in sorted({int(r["seed"]) for r in rs})),
-                                 str(len(rs)), str(len(both)), _mean([r["wall_s"] for r in both]),
-                                 _mean([r["cost"].get("sim_s", math.nan) for r in both])])
+                seeds = ", ".join(str(s) for s in sorted({int(r["seed"]) for r in rs}))
+                rows.append([task, LABEL.get(m, m), machine, seeds, str(len(rs)), str(len(both)),
+                             _mean([r["wall_s"] for r in both]), _mean([r["cost"].get("sim_s", math.nan) for r in both])])
     head = ["task", "method", "machine", "seeds", "runs", "both ✓", "wall s (both ✓)", "MJX s (both ✓)"]
     return _table(head, rows) if rows else []
 
@@ -490,8 +489,8 @@ def machines_section(r: Runs) -> list[str]:
             "The kitchen rows that ran on more than one machine, by machine, at the seeds listed (the targets "
             "are the same on every machine). *MJX s* is the time inside the method's MJX calls; the wall time "
             "also holds the project's C-engine replays and the rest of the run (not the judge chain's replays). "
-            "A run on a GPU shared its card and its host's 16 cores with up to seven other processes, the other "
-            "tasks and seeds of its call; the CPU runs ran one at a time.", "", *table]
+            "How many runs shared each machine is in [docs/scale.md](../docs/scale.md#franka-kitchen-on-a-gpu).",
+            "", *table]
 
 
 def judges_section(r: Runs) -> list[str]:
