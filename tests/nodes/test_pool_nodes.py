@@ -8,9 +8,11 @@ answer is the one the pool gives without the kill.
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,14 +70,22 @@ def _steps_request() -> TransferSteps.Request:
     return TransferSteps.Request(hops=hops, batch_width=2)
 
 
+def _cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) process ``pid`` has used: its progress through a call, which
+    a loaded machine stretches in wall time but not in CPU time."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 @pytest.fixture(scope="module")
-def reference(ros):
-    """The batched call of two hops through the pool, nothing killed, and its wall when warm (the
-    first call also loads the batched shapes on the sim nodes, so its wall would time a kill late)."""
+def reference(pool, ros):
+    """The batched call of two hops through the pool, nothing killed, and the CPU seconds the
+    second sim node spent on it when warm (the first call also loads the batched shapes)."""
     ros.call(TransferSteps, f"{TRANSFER}/transfer_steps", _steps_request(), timeout=900.0)
-    t0 = time.monotonic()
+    pid = pool.procs["sim_1"].pid
+    cpu0 = _cpu_s(pid)
     response = ros.call(TransferSteps, f"{TRANSFER}/transfer_steps", _steps_request(), timeout=900.0)
-    return response, time.monotonic() - t0
+    return response, _cpu_s(pid) - cpu0
 
 
 def _actions(result) -> np.ndarray:
@@ -156,16 +166,22 @@ def test_transfer_many_is_canceled_as_a_whole(ros) -> None:
 
 def test_a_sim_node_killed_during_a_batched_call_costs_a_retry_not_the_transfer(pool, ros, reference) -> None:
     """Must run last in this module: the pool is one sim node short afterwards."""
-    reference, wall = reference
+    reference, cpu = reference
     answer: dict = {}
 
     def call() -> None:
         answer["response"] = ros.call(TransferSteps, f"{TRANSFER}/transfer_steps", _steps_request(), timeout=900.0)
 
+    victim = pool.procs["sim_1"]
+    cpu0 = _cpu_s(victim.pid)
     worker = threading.Thread(target=call)
     worker.start()
-    time.sleep(0.4 * wall)  # every iteration keeps both sim nodes busy: this lands inside a call
-    pool.procs["sim_1"].send_signal(signal.SIGKILL)
+    # Kill once the node has done 40% of the CPU work the same call cost it unkilled: inside the
+    # call on any machine (load stretches a call's wall, not its CPU seconds).
+    while worker.is_alive() and _cpu_s(victim.pid) - cpu0 < 0.4 * cpu:
+        time.sleep(0.01)
+    assert worker.is_alive(), "the batched call ended before the sim node had done 40% of its work"
+    victim.send_signal(signal.SIGKILL)
     worker.join(timeout=900.0)
     response = answer["response"]
     assert pool.procs["sim_1"].wait(timeout=10) == -signal.SIGKILL
