@@ -8,8 +8,8 @@ is appended as one JSON line to a results file that is committed; a run already 
 not run again, so an interrupted protocol resumes where it stopped. ``ros_difftransfer.report``
 renders the tables from that file.
 
-Each line records what its numbers depend on: the commit, the machine (host, cores, JAX backend
-and device) and the XLA CPU thread count. MJX on the CPU sums in an order that depends on the
+Each line records what its numbers depend on: the commit, the machine (host, CPU model, cores,
+JAX backend and device) and the XLA CPU thread count. MJX on the CPU sums in an order that depends on the
 thread count, so a seed reproduces its run exactly only on a machine with the same count.
 """
 
@@ -100,12 +100,23 @@ def plan(tasks: Sequence[str], methods: Sequence[str], done: set[tuple[str, str,
     return jobs
 
 
+def cpu_model() -> str:
+    """The host CPU's model name (a VM's host name says nothing of its CPU, which may change)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def machine() -> dict[str, Any]:
-    """What a run's numbers depend on besides its seed: host, cores, JAX backend and device."""
+    """What a run's numbers depend on besides its seed: host, CPU, cores, JAX backend and device."""
     import jax
 
     device = jax.devices()[0]
-    return {"host": platform.node(), "cpus": os.cpu_count(), "backend": jax.default_backend(),
+    return {"host": platform.node(), "cpu": cpu_model(), "cpus": os.cpu_count(), "backend": jax.default_backend(),
             "device": getattr(device, "device_kind", str(device)), "jax": jax.__version__,
             "xla_flags": os.environ.get("XLA_FLAGS", "")}
 

@@ -285,11 +285,13 @@ def machines(runs: Runs) -> list[str]:
     seen: dict[tuple[Any, ...], int] = defaultdict(int)
     for r in runs.all:
         m = r.get("machine", {})
-        seen[m.get("host"), m.get("cpus"), m.get("backend"), m.get("device"), m.get("jax")] += 1
+        seen[m.get("host"), m.get("cpu", "CPU not recorded"), m.get("cpus"), m.get("backend"), m.get("device"),
+             m.get("jax")] += 1
     commits = sorted({r.get("commit", "unknown") for r in runs.all})
     dates = sorted(r.get("date", "") for r in runs.all)
-    lines = ["Machines (host, cores, JAX backend, device, jax; runs):", ""]
-    lines += [f"- {h}, {c} cores, {b}, {d}, jax {j}: {n} runs" for (h, c, b, d, j), n in sorted(seen.items(), key=str)]
+    lines = ["Machines (host, CPU, cores, JAX backend, device, jax; runs):", ""]
+    lines += [f"- {h}, {cpu}, {c} cores, {b}, {d}, jax {j}: {n} runs"
+              for (h, cpu, c, b, d, j), n in sorted(seen.items(), key=str)]
     lines += ["", f"Commits: {', '.join(commits)}. Runs from {dates[0] if dates else '–'} to "
                   f"{dates[-1] if dates else '–'}; {sum(r['wall_s'] for r in runs.all) / 3600:.1f} h of runs in all.", ""]
     return lines

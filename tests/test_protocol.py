@@ -69,6 +69,7 @@ def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
     assert r["target"] == "t99" and r["method"] == "cem" and r["commit"] == "abc1234"
     assert r["success"] and r["distance"] <= get_task("open_door").success_threshold
     assert r["machine"]["backend"] == "cpu" and r["machine"]["cpus"] >= 1
+    assert r["machine"]["cpu"] == protocol.cpu_model() and r["machine"]["cpu"] != "unknown"
     assert r["cost"]["forward_steps"] == r["cost"]["rollouts"] * get_task("open_door").steps
     assert "params" not in r and json.loads(json.dumps(r)) == r
     assert r["path"] and all(h["loss"] == float(f"{h['loss']:.6g}") for h in r["path"])
