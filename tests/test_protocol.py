@@ -62,6 +62,30 @@ def test_read_runs_skips_a_torn_last_line(tmp_path: Path) -> None:
     assert protocol.read_runs(tmp_path / "missing.jsonl") == []
 
 
+def test_the_commit_is_dirty_for_changed_code_not_for_rendered_results_or_docs(tmp_path: Path,
+                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    import subprocess
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       check=True, capture_output=True)
+
+    for name in ("code.py", "docs/tables.md", "results/runs.jsonl"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("a\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-q", "-m", "first")
+    monkeypatch.setattr(protocol, "REPO", tmp_path)
+    clean = protocol.commit()
+    assert len(clean) >= 7 and not clean.endswith("+dirty")
+    (tmp_path / "docs/tables.md").write_text("rendered\n")
+    (tmp_path / "results/runs.jsonl").write_text("a\nb\n")
+    assert protocol.commit() == clean
+    (tmp_path / "code.py").write_text("b\n")
+    assert protocol.commit() == clean + "+dirty"
+
+
 def test_a_job_records_its_run_judged_and_what_it_depends_on() -> None:
     target = protocol.Target("open_door", "t99", (0.03, -0.03, 0.0, 0.0, 0.0, 0.1745))
     (r,), errors = protocol.run_job(protocol.Job(target, ("cem",), 0), "abc1234")
