@@ -54,15 +54,23 @@ def _configure_xla() -> None:
         if given:
             # XLA would abort at its first computation ("Unknown flag in XLA_FLAGS").
             os.environ["XLA_FLAGS"] = " ".join(f for f in flags if f.split("=")[0] != name)
-            warnings.warn(f"ros_difftransfer: removed {' '.join(given)} from XLA_FLAGS: jaxlib {version} does not "
-                          "know it and would abort", RuntimeWarning, stacklevel=3)
+            warnings.warn(
+                f"ros_difftransfer: removed {' '.join(given)} from XLA_FLAGS: jaxlib {version} does not "
+                "know it and would abort",
+                RuntimeWarning,
+                stacklevel=3,
+            )
         return
     if given:
         return
     if _jax_backend_started():
-        warnings.warn(f"ros_difftransfer: JAX computed before ros_difftransfer was imported, without "
-                      f"XLA_FLAGS={FUSION_FLAG}: MJX now runs 10-100x slower on the CPU. Import ros_difftransfer "
-                      f"before any JAX computation, or export XLA_FLAGS={FUSION_FLAG}", RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            f"ros_difftransfer: JAX computed before ros_difftransfer was imported, without "
+            f"XLA_FLAGS={FUSION_FLAG}: MJX now runs 10-100x slower on the CPU. Import ros_difftransfer "
+            f"before any JAX computation, or export XLA_FLAGS={FUSION_FLAG}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
         return
     os.environ["XLA_FLAGS"] = " ".join([*flags, FUSION_FLAG])
 

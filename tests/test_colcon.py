@@ -52,10 +52,22 @@ def build(tmp_path: Path) -> tuple[Path, str]:
         elif path.exists():
             shutil.copy2(path, src / name)
     ws = tmp_path / "ws"
-    cmd = [sys.executable, "-m", "colcon", "--log-base", str(ws / "log"), "build", "--paths", str(src),
-           "--build-base", str(ws / "build"), "--install-base", str(ws / "install")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "colcon",
+        "--log-base",
+        str(ws / "log"),
+        "build",
+        "--paths",
+        str(src),
+        "--build-base",
+        str(ws / "build"),
+        "--install-base",
+        str(ws / "install"),
+    ]
     done = subprocess.run(cmd, cwd=ws, capture_output=True, text=True, timeout=600)
-    log = (ws / "log" / "latest_build" / "logger_all.log")
+    log = ws / "log" / "latest_build" / "logger_all.log"
     text = log.read_text() if log.exists() else ""
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return ws / "install" / PACKAGE, text
@@ -69,11 +81,16 @@ def check_layout(prefix: Path) -> None:
         assert f"'{exe}'" in path.read_text()  # the console-script wrapper of that entry point
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
     assert (prefix / "share" / PACKAGE / "package.xml").is_file()
-    assert (prefix / "share" / PACKAGE / "config" / "params.yaml").read_text() == (REPO / "config" / "params.yaml").read_text()
+    assert (prefix / "share" / PACKAGE / "config" / "params.yaml").read_text() == (
+        REPO / "config" / "params.yaml"
+    ).read_text()
 
 
-@pytest.mark.skipif(not _colcon_ros(), reason="colcon's ament_python support (colcon-ros) is not installed: "
-                                              "pip install colcon-ros==0.5.0 to build the package as ROS does")
+@pytest.mark.skipif(
+    not _colcon_ros(),
+    reason="colcon's ament_python support (colcon-ros) is not installed: "
+    "pip install colcon-ros==0.5.0 to build the package as ROS does",
+)
 def test_colcon_builds_the_ament_python_package(tmp_path):
     prefix, log = build(tmp_path)
     assert f"with type 'ros.ament_python' and name '{PACKAGE}'" in log
@@ -89,15 +106,30 @@ def test_colcon_core_build_installs_runnable_executables_where_ros2_run_looks(tm
     assert f"'{PACKAGE}'" in log
     check_layout(prefix)
     site = next((prefix / "lib").glob("python3*/site-packages"))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    where = subprocess.run([sys.executable, "-c", "import ros_difftransfer.nodes.transfer_node as m; print(m.__file__)"],
-                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    }
+    where = subprocess.run(
+        [sys.executable, "-c", "import ros_difftransfer.nodes.transfer_node as m; print(m.__file__)"],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert where.stdout.strip().startswith(str(site)), where.stdout + where.stderr
     # `ros2 run ros_difftransfer transfer_node` executes exactly this file.
     exe = prefix / "lib" / PACKAGE / "transfer_node"
-    proc = subprocess.Popen([str(exe), "--ros-args", "-r", f"__node:=colcon_probe_{os.getpid()}"], env=env, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(exe), "--ros-args", "-r", f"__node:=colcon_probe_{os.getpid()}"],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines = []
     try:
         for line in proc.stdout:

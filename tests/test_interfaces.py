@@ -102,7 +102,7 @@ def test_generated_fields_match_sources(kind, name):
     sections = _sections(SRC / kind / f"{name}{_EXT[kind]}")
     parts = _message_classes(kind, name)
     assert len(sections) == len(parts), f"{name}: {len(sections)} sections in the source"
-    for (fields, constants), (part_name, cls) in zip(sections, parts):
+    for (fields, constants), (part_name, cls) in zip(sections, parts, strict=True):
         assert list(cls.get_fields_and_field_types()) == fields, f"{name}.{part_name}"
         for const, value in constants.items():
             assert getattr(cls, const) == int(value), f"{name}.{part_name}.{const}"

@@ -54,8 +54,18 @@ def test_every_command_of_the_readme_parses() -> None:
             pytest.fail(f"README: `difftransfer {' '.join(argv)}` does not parse: {exc}")
     lines = [" ".join(a) for a in commands]
     # The walk-through shows each thing a robot user does.
-    for words in ("transfer --task", "--pose", "--via-ros", "up", "demos import", "--source", "--remap",
-                  "render", "transfer-many", "--task-file"):
+    for words in (
+        "transfer --task",
+        "--pose",
+        "--via-ros",
+        "up",
+        "demos import",
+        "--source",
+        "--remap",
+        "render",
+        "transfer-many",
+        "--task-file",
+    ):
         assert any(words in line for line in lines), f"the README's walk-through has no `{words}` command"
 
 
@@ -81,8 +91,12 @@ def _bag_of(out: str) -> str | None:
 
 @pytest.mark.slow
 def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-           "ROS_DOMAIN_ID": str(1 + (os.getpid() * 11 + 5) % 98), "PYTHONUNBUFFERED": "1"}
+    env = {
+        **os.environ,
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "ROS_DOMAIN_ID": str(1 + (os.getpid() * 11 + 5) % 98),
+        "PYTHONUNBUFFERED": "1",
+    }
     (tmp_path / "bags").mkdir()
     for demo in (REPO / "bags").glob("*_source"):
         (tmp_path / "bags" / demo.name).symlink_to(demo)
@@ -95,8 +109,9 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
 
     nodes: subprocess.Popen | None = None
     bag = ""
-    made = [d for d in (REPO / "bags" / f"{f.stem}_source" for f in (REPO / "examples").glob("*.yaml"))
-            if not d.exists()]  # a task file's demonstration goes into the package's bags/: removed after
+    made = [
+        d for d in (REPO / "bags" / f"{f.stem}_source" for f in (REPO / "examples").glob("*.yaml")) if not d.exists()
+    ]  # a task file's demonstration goes into the package's bags/: removed after
 
     def stop_nodes() -> None:
         if nodes is not None and nodes.poll() is None:
@@ -110,8 +125,14 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
                 stop_nodes()
                 log = tmp_path / f"up_{time.monotonic_ns()}.log"
                 with log.open("w") as fh:
-                    nodes = subprocess.Popen([*cli, *argv], cwd=tmp_path, env=env, stdout=fh, stderr=subprocess.STDOUT,
-                                             preexec_fn=interruptible)
+                    nodes = subprocess.Popen(
+                        [*cli, *argv],
+                        cwd=tmp_path,
+                        env=env,
+                        stdout=fh,
+                        stderr=subprocess.STDOUT,
+                        preexec_fn=interruptible,
+                    )
                 deadline = time.monotonic() + 1200
                 while "ready in" not in log.read_text():
                     assert nodes.poll() is None and time.monotonic() < deadline, f"{line}: {log.read_text()[-2000:]}"
@@ -121,15 +142,24 @@ def test_every_command_of_the_readme_runs(tmp_path: Path) -> None:
             if argv[0] == "demos" and "import" not in argv:
                 argv.append("--force")  # an earlier run of this test (or the user) made it already
             if "--loop" in argv:  # plays until Ctrl-C, as a user would stop it
-                proc = subprocess.Popen([*cli, *argv], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                        stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
+                proc = subprocess.Popen(
+                    [*cli, *argv],
+                    cwd=tmp_path,
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                    preexec_fn=interruptible,
+                )
                 time.sleep(15)
                 proc.send_signal(signal.SIGINT)
                 out, err = proc.communicate(timeout=60)
                 assert proc.returncode in (0, 130), f"{line}: {err}"
                 continue
             done = subprocess.run([*cli, *argv], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=3600)
-            assert done.returncode == 0, f"{line} exited {done.returncode}:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
+            assert done.returncode == 0, (
+                f"{line} exited {done.returncode}:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
+            )
             if argv[0] in ("transfer", "transfer-many"):
                 bag = _bag_of(done.stdout) or bag
     finally:

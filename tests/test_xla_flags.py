@@ -10,8 +10,10 @@ import pytest
 from ros_difftransfer import FUSION_FLAG, xla_knows_fusion_flag
 
 
-@pytest.mark.parametrize(("version", "known"), [("0.10.2", True), ("0.10.0", True), ("0.11.2", False),
-                                                ("0.12.0.1", False), ("1.0.0rc1", False), (None, False)])
+@pytest.mark.parametrize(
+    ("version", "known"),
+    [("0.10.2", True), ("0.10.0", True), ("0.11.2", False), ("0.12.0.1", False), ("1.0.0rc1", False), (None, False)],
+)
 def test_the_flag_is_known_by_version(version, known) -> None:
     assert xla_knows_fusion_flag(version) is known
 
@@ -20,15 +22,17 @@ def _python(code: str, xla_flags: str | None = None) -> subprocess.CompletedProc
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     if xla_flags is not None:
         env["XLA_FLAGS"] = xla_flags
-    return subprocess.run([sys.executable, "-W", "always", "-c", code], env=env, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-W", "always", "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_jax_imported_first_still_gets_the_flag_and_no_warning() -> None:
     from importlib import metadata
 
-    out = _python("import os, jax, ros_difftransfer, jax.numpy as jnp; jnp.ones(1) + 1; "
-                  "print(os.environ.get('XLA_FLAGS', ''))")
+    out = _python(
+        "import os, jax, ros_difftransfer, jax.numpy as jnp; jnp.ones(1) + 1; print(os.environ.get('XLA_FLAGS', ''))"
+    )
     assert out.returncode == 0, out.stderr
     assert (FUSION_FLAG in out.stdout) is xla_knows_fusion_flag(metadata.version("jaxlib"))
     assert "RuntimeWarning" not in out.stderr

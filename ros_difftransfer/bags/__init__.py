@@ -21,8 +21,8 @@ from ros_difftransfer.bags.reader import (
     iter_raw_messages,
     read_actions,
     read_hops,
-    read_joint_trajectory,
     read_joint_states,
+    read_joint_trajectory,
     read_summary,
     topic_qos,
 )

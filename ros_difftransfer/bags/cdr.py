@@ -19,11 +19,26 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_JOINT_TRAJECTORY,
-                                           TYPE_MARKER_ARRAY, TYPE_PATH_HOP, TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH,
-                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, Record,
-                                           SceneFrame, SceneShape, SummaryRecord, TrajectoryRecord, message_fields,
-                                           record_from_fields)
+from ros_difftransfer.bags.records import (
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_JOINT_TRAJECTORY,
+    TYPE_MARKER_ARRAY,
+    TYPE_PATH_HOP,
+    TYPE_TF_MESSAGE,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    Record,
+    SceneFrame,
+    SceneShape,
+    SummaryRecord,
+    TrajectoryRecord,
+    message_fields,
+    record_from_fields,
+)
 
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
@@ -55,7 +70,7 @@ def typestore() -> Typestore:
             types.update(get_types_from_msg(msg_file.read_text(encoding="utf-8"), name))
         except Exception as exc:  # rosbags' parser raises several error types
             raise BagError(f"{msg_file}: cannot parse the message definition: {exc}") from exc
-    legacy = (MSG_DIR / "TransferSummary.msg")
+    legacy = MSG_DIR / "TransferSummary.msg"
     if legacy.is_file():  # summaries recorded before the benchmark fields: decoded by `deserialize`
         text = "\n".join(line for line in legacy.read_text(encoding="utf-8").splitlines() if "benchmark" not in line)
         types.update(get_types_from_msg(text, LEGACY_SUMMARY))
@@ -92,8 +107,7 @@ def type_definition(msgtype: str, msgdefs: Mapping[str, str] | None = None) -> t
     """
     if not _MSGTYPE_RE.match(msgtype):
         raise ValueError(
-            f"message type {msgtype!r} is not in ROS 2 form 'package/msg/Name' "
-            "(e.g. 'sensor_msgs/msg/JointState')"
+            f"message type {msgtype!r} is not in ROS 2 form 'package/msg/Name' (e.g. 'sensor_msgs/msg/JointState')"
         )
     store = store_for(msgtype)
     if msgdefs and msgtype in msgdefs and msgtype not in store.fielddefs:
@@ -134,30 +148,49 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
     store = typestore()
     if isinstance(record, ActionRecord):
         return TYPE_ACTION_SEQUENCE, store.types[TYPE_ACTION_SEQUENCE](
-            header=_header(store, stamp_ns), task=record.task, scene_file=record.scene_file,
-            scene_sha256=record.scene_sha256, delta=record.delta, control_dt=record.control_dt,
-            joint_names=list(record.joint_names), steps=record.steps,
+            header=_header(store, stamp_ns),
+            task=record.task,
+            scene_file=record.scene_file,
+            scene_sha256=record.scene_sha256,
+            delta=record.delta,
+            control_dt=record.control_dt,
+            joint_names=list(record.joint_names),
+            steps=record.steps,
             actuator_targets=np.ascontiguousarray(record.actuator_targets).reshape(-1),
-            initial_qpos=record.initial_qpos, initial_qvel=record.initial_qvel)
+            initial_qpos=record.initial_qpos,
+            initial_qvel=record.initial_qvel,
+        )
     if isinstance(record, HopRecord):
         return TYPE_PATH_HOP, store.types[TYPE_PATH_HOP](**message_fields(record))
     if isinstance(record, SummaryRecord):
         return TYPE_TRANSFER_SUMMARY, store.types[TYPE_TRANSFER_SUMMARY](
-            header=_header(store, stamp_ns), **message_fields(record))
+            header=_header(store, stamp_ns), **message_fields(record)
+        )
     if isinstance(record, JointStateFrame):
         return TYPE_JOINT_STATE, store.types[TYPE_JOINT_STATE](
-            header=_header(store, stamp_ns), name=list(record.names),
-            position=record.position, velocity=record.velocity, effort=np.zeros(0))
+            header=_header(store, stamp_ns),
+            name=list(record.names),
+            position=record.position,
+            velocity=record.velocity,
+            effort=np.zeros(0),
+        )
     if isinstance(record, TrajectoryRecord):
         t, empty = store.types, np.zeros(0)
         points = []
-        for q, s in zip(record.positions, record.times):
+        for q, s in zip(record.positions, record.times, strict=True):
             sec, nanosec = divmod(int(round(float(s) * 1e9)), 1_000_000_000)
-            points.append(t["trajectory_msgs/msg/JointTrajectoryPoint"](
-                positions=np.ascontiguousarray(q), velocities=empty, accelerations=empty, effort=empty,
-                time_from_start=t["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec)))
+            points.append(
+                t["trajectory_msgs/msg/JointTrajectoryPoint"](
+                    positions=np.ascontiguousarray(q),
+                    velocities=empty,
+                    accelerations=empty,
+                    effort=empty,
+                    time_from_start=t["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec),
+                )
+            )
         return TYPE_JOINT_TRAJECTORY, t[TYPE_JOINT_TRAJECTORY](
-            header=_header(store, 0), joint_names=list(record.joint_names), points=points)
+            header=_header(store, 0), joint_names=list(record.joint_names), points=points
+        )
     raise TypeError(f"cannot encode {type(record).__name__}; expected one of the *Record types")
 
 
@@ -177,14 +210,19 @@ def encode_record(record: Record, stamp_ns: int = 0) -> tuple[str, bytes]:
     return msgtype, _serialize(msg, msgtype)
 
 
-def encode_transfer_path(task: str, method: str, delta_target: np.ndarray,
-                         hops: Sequence[HopRecord], stamp_ns: int) -> bytes:
+def encode_transfer_path(
+    task: str, method: str, delta_target: np.ndarray, hops: Sequence[HopRecord], stamp_ns: int
+) -> bytes:
     """The CDR bytes of a TransferPath: every hop of one run, in order."""
     store = typestore()
     hop_cls = store.types[TYPE_PATH_HOP]
     msg = store.types[TYPE_TRANSFER_PATH](
-        header=_header(store, stamp_ns), task=task, method=method,
-        delta_target=delta_target, hops=[hop_cls(**message_fields(h)) for h in hops])
+        header=_header(store, stamp_ns),
+        task=task,
+        method=method,
+        delta_target=delta_target,
+        hops=[hop_cls(**message_fields(h)) for h in hops],
+    )
     return _serialize(msg, TYPE_TRANSFER_PATH)
 
 
@@ -194,11 +232,15 @@ def encode_tf(frame: SceneFrame, stamp_ns: int) -> bytes:
     t = store.types
     transforms = [
         t["geometry_msgs/msg/TransformStamped"](
-            header=_header(store, stamp_ns, parent), child_frame_id=child,
+            header=_header(store, stamp_ns, parent),
+            child_frame_id=child,
             transform=t["geometry_msgs/msg/Transform"](
                 translation=t["geometry_msgs/msg/Vector3"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                rotation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
-        for parent, child, p, q in zip(frame.parents, frame.children, frame.translations, frame.rotations)]
+                rotation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+            ),
+        )
+        for parent, child, p, q in zip(frame.parents, frame.children, frame.translations, frame.rotations, strict=True)
+    ]
     return _serialize(t[TYPE_TF_MESSAGE](transforms=transforms), TYPE_TF_MESSAGE)
 
 
@@ -213,17 +255,34 @@ def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
     markers = []
     for s in shapes:
         p, q, k, c = s.position, s.orientation, s.scale, s.color
-        markers.append(t["visualization_msgs/msg/Marker"](
-            header=_header(store, stamp_ns, s.frame_id), ns=s.ns, id=s.id, type=s.shape, action=0,
-            pose=t["geometry_msgs/msg/Pose"](
-                position=t["geometry_msgs/msg/Point"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                orientation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]),
-                                                               w=float(q[3]))),
-            scale=t["geometry_msgs/msg/Vector3"](x=float(k[0]), y=float(k[1]), z=float(k[2])),
-            color=t["std_msgs/msg/ColorRGBA"](r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3])),
-            lifetime=duration(sec=0, nanosec=0), frame_locked=True, points=[], colors=[], texture_resource="",
-            texture=empty_image, uv_coordinates=[], text="", mesh_resource="", mesh_file=no_mesh,
-            mesh_use_embedded_materials=False))
+        markers.append(
+            t["visualization_msgs/msg/Marker"](
+                header=_header(store, stamp_ns, s.frame_id),
+                ns=s.ns,
+                id=s.id,
+                type=s.shape,
+                action=0,
+                pose=t["geometry_msgs/msg/Pose"](
+                    position=t["geometry_msgs/msg/Point"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                    orientation=t["geometry_msgs/msg/Quaternion"](
+                        x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])
+                    ),
+                ),
+                scale=t["geometry_msgs/msg/Vector3"](x=float(k[0]), y=float(k[1]), z=float(k[2])),
+                color=t["std_msgs/msg/ColorRGBA"](r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3])),
+                lifetime=duration(sec=0, nanosec=0),
+                frame_locked=True,
+                points=[],
+                colors=[],
+                texture_resource="",
+                texture=empty_image,
+                uv_coordinates=[],
+                text="",
+                mesh_resource="",
+                mesh_file=no_mesh,
+                mesh_use_embedded_materials=False,
+            )
+        )
     return _serialize(t[TYPE_MARKER_ARRAY](markers=markers), TYPE_MARKER_ARRAY)
 
 
@@ -237,13 +296,19 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
         flat = np.asarray(msg.actuator_targets, dtype=np.float64)
         if flat.size != int(msg.steps) * m:
             raise ValueError(
-                f"actuator_targets holds {flat.size} values but steps*joints = "
-                f"{msg.steps}*{m} = {int(msg.steps) * m}")
+                f"actuator_targets holds {flat.size} values but steps*joints = {msg.steps}*{m} = {int(msg.steps) * m}"
+            )
         return ActionRecord(
-            task=msg.task, scene_file=msg.scene_file, scene_sha256=msg.scene_sha256,
-            delta=msg.delta, control_dt=msg.control_dt, joint_names=list(msg.joint_names),
+            task=msg.task,
+            scene_file=msg.scene_file,
+            scene_sha256=msg.scene_sha256,
+            delta=msg.delta,
+            control_dt=msg.control_dt,
+            joint_names=list(msg.joint_names),
             actuator_targets=flat.reshape(int(msg.steps), m),
-            initial_qpos=msg.initial_qpos, initial_qvel=msg.initial_qvel)
+            initial_qpos=msg.initial_qpos,
+            initial_qvel=msg.initial_qvel,
+        )
     if msgtype == TYPE_PATH_HOP:
         return record_from_fields(HopRecord, msg)
     if msgtype == TYPE_TRANSFER_PATH:
@@ -251,13 +316,14 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
     if msgtype == TYPE_TRANSFER_SUMMARY:
         return record_from_fields(SummaryRecord, msg)
     if msgtype == TYPE_JOINT_STATE:
-        return JointStateFrame(t=t, names=list(msg.name), position=msg.position,
-                               velocity=msg.velocity)
+        return JointStateFrame(t=t, names=list(msg.name), position=msg.position, velocity=msg.velocity)
     if msgtype == TYPE_JOINT_TRAJECTORY:
         m = len(msg.joint_names)
-        return TrajectoryRecord(list(msg.joint_names),
-                                np.array([p.positions for p in msg.points], float).reshape(len(msg.points), m),
-                                [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
+        return TrajectoryRecord(
+            list(msg.joint_names),
+            np.array([p.positions for p in msg.points], float).reshape(len(msg.points), m),
+            [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points],
+        )
     raise ValueError(f"no record type for {msgtype}")
 
 

@@ -79,8 +79,11 @@ def format_bag_info(info: Mapping[str, Any]) -> str:
         f"{'End:':<{pad}}{stamp('end')}",
         f"{'Messages:':<{pad}}{info['message_count']}",
     ]
-    topics = [f"Topic: {t['name']} | Type: {t['type']} | Count: {t['count']} | "
-              f"Serialization Format: {t['serialization_format']}" for t in info["topics"]]
+    topics = [
+        f"Topic: {t['name']} | Type: {t['type']} | Count: {t['count']} | "
+        f"Serialization Format: {t['serialization_format']}"
+        for t in info["topics"]
+    ]
     lines.append(f"{'Topic information:':<{pad}}" + ("\n" + " " * pad).join(topics))
     if info.get("problems"):
         lines.append(f"{'Problems:':<{pad}}" + ("\n" + " " * pad).join(info["problems"]))

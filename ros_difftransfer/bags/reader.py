@@ -22,17 +22,36 @@ from pathlib import Path, PurePath
 from typing import Any
 
 import yaml
+from mcap.exceptions import EndOfFile
+from mcap.records import Channel as McapChannel
+from mcap.records import Message as McapMessage
+from mcap.records import Schema as McapSchema
+from mcap.stream_reader import StreamReader
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import parse_qos
 
 from ros_difftransfer.bags.cdr import deserialize, record_from_msg
 from ros_difftransfer.bags.errors import BagError, BagNotFoundError, BagTruncatedWarning
-from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_PATH,
-                                           TOPIC_PROGRESS, TOPIC_SUMMARY, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE,
-                                           TYPE_JOINT_TRAJECTORY, TYPE_PATH_HOP, TYPE_TRANSFER_PATH,
-                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame,
-                                           SummaryRecord, TrajectoryRecord)
+from ros_difftransfer.bags.records import (
+    TOPIC_ACTIONS,
+    TOPIC_JOINT_STATES,
+    TOPIC_JOINT_TRAJECTORY,
+    TOPIC_PATH,
+    TOPIC_PROGRESS,
+    TOPIC_SUMMARY,
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_JOINT_TRAJECTORY,
+    TYPE_PATH_HOP,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    SummaryRecord,
+    TrajectoryRecord,
+)
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_FOOTER = 0x02
@@ -73,10 +92,15 @@ class _RosbagsSource(_Source):
         self.label = target
         with Reader(target) as reader:
             self.conns = [
-                _Conn(c.topic, c.msgtype, c.msgcount,
-                      getattr(c.ext, "serialization_format", "cdr"),
-                      list(getattr(c.ext, "offered_qos_profiles", [])))
-                for c in reader.connections]
+                _Conn(
+                    c.topic,
+                    c.msgtype,
+                    c.msgcount,
+                    getattr(c.ext, "serialization_format", "cdr"),
+                    list(getattr(c.ext, "offered_qos_profiles", [])),
+                )
+                for c in reader.connections
+            ]
             self.message_count = reader.message_count
             has = reader.message_count > 0
             self.start_ns = reader.start_time if has else None
@@ -143,18 +167,14 @@ def scan_mcap(target: Path) -> McapScan:
     """Read every complete record of an .mcap file, with or without its footer (a killed writer).
 
     Raises BagError when the file is empty or is not MCAP."""
-    from mcap.exceptions import EndOfFile
-    from mcap.records import Channel as McapChannel
-    from mcap.records import Message as McapMessage
-    from mcap.records import Schema as McapSchema
-    from mcap.stream_reader import StreamReader
 
     size = target.stat().st_size
     with target.open("rb") as fh:
         magic = fh.read(8)
         if len(magic) == 0:
-            raise BagError(f"{target}: the file is empty (the writer stopped before "
-                           "writing anything); there is nothing to read")
+            raise BagError(
+                f"{target}: the file is empty (the writer stopped before writing anything); there is nothing to read"
+            )
         if magic != _MCAP_MAGIC[: len(magic)] or len(magic) < 8:
             raise BagError(f"{target}: not an MCAP file (bad magic {magic[:8]!r})")
         end, complete, pos = 8, False, 8
@@ -206,13 +226,19 @@ class _RecoveredSource(_Source):
         scan = scan_mcap(target)
         if scan.complete:  # the file is whole, so its problem is not truncation
             raise BagError(f"{target}: cannot read this MCAP file: {cause}") from cause
-        channels = {cid: (ch.topic, scan.schemas[ch.schema_id].name if ch.schema_id in scan.schemas else "",
-                          ch.message_encoding, channel_qos(ch)) for cid, ch in scan.channels.items()}
+        channels = {
+            cid: (
+                ch.topic,
+                scan.schemas[ch.schema_id].name if ch.schema_id in scan.schemas else "",
+                ch.message_encoding,
+                channel_qos(ch),
+            )
+            for cid, ch in scan.channels.items()
+        }
         counts: dict[int, int] = {}
         for _, _, cid, _ in scan.messages:
             counts[cid] = counts.get(cid, 0) + 1
-        self.conns = [_Conn(t, ty, counts.get(cid, 0), enc, q)
-                      for cid, (t, ty, enc, q) in channels.items()]
+        self.conns = [_Conn(t, ty, counts.get(cid, 0), enc, q) for cid, (t, ty, enc, q) in channels.items()]
         self._channels = channels
         self._found = scan.messages
         self.message_count = len(scan.messages)
@@ -223,7 +249,8 @@ class _RecoveredSource(_Source):
             f"{target} is truncated: no MCAP footer, {scan.size - scan.end} of {scan.size} bytes at the end "
             f"are an incomplete record (the writer was probably killed); recovered "
             f"{len(scan.messages)} messages from the complete records before that"
-            f"{'; ' + scan.stop if scan.stop else ''}; `difftransfer bag reindex` makes it whole")
+            f"{'; ' + scan.stop if scan.stop else ''}; `difftransfer bag reindex` makes it whole"
+        )
 
     def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
         for ts, _, cid, data in self._found:
@@ -260,12 +287,12 @@ class BagReader:
         self.metadata: dict[str, Any] | None = None
         self.storage = "mcap"
         if not self.path.exists():
-            raise BagNotFoundError(
-                f"{self.path}: no such bag (expected a rosbag2 directory or an .mcap file)")
+            raise BagNotFoundError(f"{self.path}: no such bag (expected a rosbag2 directory or an .mcap file)")
         if self.path.is_file():
             if self.path.suffix != ".mcap":
-                raise BagError(f"{self.path}: not an .mcap file; pass the bag directory "
-                               "(with metadata.yaml) or its .mcap file")
+                raise BagError(
+                    f"{self.path}: not an .mcap file; pass the bag directory (with metadata.yaml) or its .mcap file"
+                )
             self.files = [self.path]
             self._sources = [_open_mcap(self.path)]
         else:
@@ -287,20 +314,19 @@ class BagReader:
                     raise TypeError("rosbag2_bagfile_information is not a mapping")
                 self.metadata = info
             except Exception as exc:
-                self.problems.append(f"{metapath} is unreadable ({exc}); reading the "
-                                     ".mcap files directly")
+                self.problems.append(f"{metapath} is unreadable ({exc}); reading the .mcap files directly")
         else:
-            self.problems.append(f"{metapath} is missing (the writer was probably killed "
-                                 "before closing the bag); reading the .mcap files directly")
+            self.problems.append(
+                f"{metapath} is missing (the writer was probably killed "
+                "before closing the bag); reading the .mcap files directly"
+            )
         if self.metadata is not None:
             meta = self.metadata
             self.storage = str(meta.get("storage_identifier", "mcap"))
-            files = [self.path / PurePath(str(x)).name
-                     for x in meta.get("relative_file_paths") or []]
+            files = [self.path / PurePath(str(x)).name for x in meta.get("relative_file_paths") or []]
             missing = [f.name for f in files if not f.exists()]
             if missing:
-                raise BagError(f"{self.path}: metadata.yaml lists {missing} but they are not "
-                               "in the bag directory")
+                raise BagError(f"{self.path}: metadata.yaml lists {missing} but they are not in the bag directory")
             compression = str(meta.get("compression_mode") or "").lower()
             if self.storage != "mcap" or compression in ("file", "message"):
                 try:  # rosbags' directory reader handles sqlite3 and file/message compression
@@ -311,8 +337,7 @@ class BagReader:
                 return files, [_open_mcap(f) for f in files]
         files = sorted(self.path.glob("*.mcap"), key=_file_index)
         if not files:
-            raise BagError(f"{self.path}: no metadata.yaml storage files and no .mcap file: "
-                           "not a rosbag2 MCAP bag")
+            raise BagError(f"{self.path}: no metadata.yaml storage files and no .mcap file: not a rosbag2 MCAP bag")
         return files, [_open_mcap(f) for f in files]
 
     def _check_metadata(self) -> None:
@@ -320,16 +345,17 @@ class BagReader:
         if self.metadata is None or self.storage != "mcap":
             return
         try:
-            listed = {t["topic_metadata"]["name"]: t for t in
-                      self.metadata.get("topics_with_message_count") or []}
+            listed = {t["topic_metadata"]["name"]: t for t in self.metadata.get("topics_with_message_count") or []}
         except (TypeError, KeyError):
             self.problems.append(f"{self.path}/metadata.yaml: malformed topic list")
             return
         stored = self.topics()
         for topic, entry in listed.items():
             if topic not in stored:
-                self.problems.append(f"metadata.yaml lists {entry.get('message_count')} "
-                                     f"messages on {topic}, which the storage does not hold")
+                self.problems.append(
+                    f"metadata.yaml lists {entry.get('message_count')} "
+                    f"messages on {topic}, which the storage does not hold"
+                )
         for topic, info in stored.items():
             entry = listed.get(topic)
             if entry is None:
@@ -338,7 +364,8 @@ class BagReader:
             if int(entry.get("message_count", -1)) != info["count"]:
                 self.problems.append(
                     f"metadata.yaml lists {entry.get('message_count')} messages on {topic} "
-                    f"but the storage holds {info['count']}")
+                    f"but the storage holds {info['count']}"
+                )
             try:
                 qos = parse_qos(entry["topic_metadata"].get("offered_qos_profiles", []))
             except Exception:
@@ -346,15 +373,18 @@ class BagReader:
             if any(c.topic == topic and c.qos != qos for s in self._sources for c in s.conns):
                 self.problems.append(
                     f"offered_qos_profiles of {topic} differ between metadata.yaml and the "
-                    "MCAP channel; rosbags' directory reader silently reads 0 messages then")
+                    "MCAP channel; rosbags' directory reader silently reads 0 messages then"
+                )
 
     def topics(self) -> dict[str, dict[str, Any]]:
         """Topic name -> {name, type, count, serialization_format}, counted in the storage."""
         out: dict[str, dict[str, Any]] = {}
         for src in self._sources:
             for c in src.conns:
-                t = out.setdefault(c.topic, {"name": c.topic, "type": c.msgtype, "count": 0,
-                                             "serialization_format": c.serialization_format})
+                t = out.setdefault(
+                    c.topic,
+                    {"name": c.topic, "type": c.msgtype, "count": 0, "serialization_format": c.serialization_format},
+                )
                 t["count"] += c.count
                 if t["type"] != c.msgtype:
                     t["type"] = f"{t['type']}|{c.msgtype}"
@@ -418,8 +448,7 @@ def _decode_on(bag: BagReader, topic: str, expected: Sequence[str]) -> Iterator[
     """Yield (timestamp, msgtype, rosbags message) on ``topic``, checking the type."""
     info = bag.topics().get(topic)
     if info is not None and info["type"] not in expected:
-        raise BagError(f"{bag.path}: {topic} has type {info['type']}, expected "
-                       f"{' or '.join(expected)}")
+        raise BagError(f"{bag.path}: {topic} has type {info['type']}, expected {' or '.join(expected)}")
     for _, msgtype, ts, raw in bag.messages([topic]):
         try:
             yield ts, msgtype, deserialize(raw, msgtype)
@@ -483,22 +512,21 @@ def read_joint_trajectory(path: str | os.PathLike[str], topic: str = TOPIC_JOINT
     return records[-1]
 
 
-def read_joint_states(
-    path: str | os.PathLike[str], topic: str = TOPIC_JOINT_STATES
-) -> list[JointStateFrame]:
+def read_joint_states(path: str | os.PathLike[str], topic: str = TOPIC_JOINT_STATES) -> list[JointStateFrame]:
     """All JointState messages, with t = receive time - the bag's first message time."""
     bag = BagReader(path)
     start = bag.start_ns or 0
     frames = []
     for ts, _, msg in _decode_on(bag, topic, (TYPE_JOINT_STATE,)):
         try:
-            frames.append(JointStateFrame(t=(ts - start) / 1e9, names=list(msg.name),
-                                          position=msg.position, velocity=msg.velocity))
+            frames.append(
+                JointStateFrame(
+                    t=(ts - start) / 1e9, names=list(msg.name), position=msg.position, velocity=msg.velocity
+                )
+            )
         except ValueError as exc:
-            raise BagError(f"{bag.path}: inconsistent JointState on {topic} at t={ts} ns: "
-                           f"{exc}") from exc
+            raise BagError(f"{bag.path}: inconsistent JointState on {topic} at t={ts} ns: {exc}") from exc
     return frames
-
 
 
 def topic_qos(path: str | os.PathLike[str]) -> dict[str, list[Qos]]:

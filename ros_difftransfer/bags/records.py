@@ -43,7 +43,7 @@ def as_f64(value: Any, name: str, shape: tuple[int | None, ...] | None = None) -
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be numeric, got {value!r}") from exc
     if shape is not None:
-        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape, strict=True))
         if not ok:
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
@@ -88,8 +88,7 @@ class ActionRecord(_ArrayEq):
     initial_qvel: np.ndarray
 
     def __post_init__(self) -> None:
-        self.task, self.scene_file, self.scene_sha256 = (
-            str(self.task), str(self.scene_file), str(self.scene_sha256))
+        self.task, self.scene_file, self.scene_sha256 = (str(self.task), str(self.scene_file), str(self.scene_sha256))
         self.joint_names = [str(n) for n in self.joint_names]
         m = len(self.joint_names)
         self.delta = as_f64(self.delta, "ActionRecord.delta", (6,))
@@ -97,7 +96,8 @@ class ActionRecord(_ArrayEq):
         if not (math.isfinite(self.control_dt) and self.control_dt > 0):
             raise ValueError(f"ActionRecord.control_dt must be > 0 seconds, got {self.control_dt}")
         self.actuator_targets = as_f64(
-            self.actuator_targets, f"ActionRecord.actuator_targets (T, m={m} joints)", (None, m))
+            self.actuator_targets, f"ActionRecord.actuator_targets (T, m={m} joints)", (None, m)
+        )
         self.initial_qpos = as_f64(self.initial_qpos, "ActionRecord.initial_qpos", (m,))
         self.initial_qvel = as_f64(self.initial_qvel, "ActionRecord.initial_qvel", (m,))
 
@@ -123,8 +123,7 @@ class HopRecord(_ArrayEq):
         self.hop_index = int(self.hop_index)
         self.delta = as_f64(self.delta, "HopRecord.delta", (6,))
         self.iterations = int(self.iterations)
-        self.loss, self.distance, self.q_value = (
-            float(self.loss), float(self.distance), float(self.q_value))
+        self.loss, self.distance, self.q_value = (float(self.loss), float(self.distance), float(self.q_value))
         self.accepted = bool(self.accepted)
 
 
@@ -207,8 +206,8 @@ class JointStateFrame(_ArrayEq):
             arr = as_f64(getattr(self, attr), f"JointStateFrame.{attr}", (None,))
             if arr.size not in (0, n):
                 raise ValueError(
-                    f"JointStateFrame.{attr} has {arr.size} values for {n} names "
-                    "(must be empty or one per name)")
+                    f"JointStateFrame.{attr} has {arr.size} values for {n} names (must be empty or one per name)"
+                )
             setattr(self, attr, arr)
 
 
@@ -238,8 +237,10 @@ class TrajectoryRecord(_ArrayEq):
         under the robot's `joint_names` (default: the model's, ``actions.joint_names``)."""
         names = list(actions.joint_names if not joint_names else joint_names)
         if len(names) != len(actions.joint_names):
-            raise ValueError(f"{len(names)} joint names for {len(actions.joint_names)} actuated joints "
-                             f"({', '.join(actions.joint_names)}): give one robot name per joint, in their order")
+            raise ValueError(
+                f"{len(names)} joint names for {len(actions.joint_names)} actuated joints "
+                f"({', '.join(actions.joint_names)}): give one robot name per joint, in their order"
+            )
         return cls(names, actions.actuator_targets, actions.control_dt * np.arange(1, actions.steps + 1))
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from rosbags.rosbag2 import Reader
 
 from ros_difftransfer.bags.errors import BagError, BagNotFoundError
 from ros_difftransfer.bags.reader import BagReader, channel_qos, scan_mcap
@@ -46,9 +47,11 @@ class ReindexResult:
         topics = ", ".join(f"{t} {n}" for t, n in self.counts.items()) or "no topics"
         if not self.changed:
             return f"{self.path}: already whole ({self.message_count} messages: {topics}); nothing to do"
-        return (f"{self.path}: reindexed, {self.message_count} messages ({topics}); metadata.yaml rebuilt, "
-                f"{self.dropped_bytes} bytes of an incomplete last record dropped; the old file is kept as "
-                f"{self.backup.name if self.backup else '-'}")
+        return (
+            f"{self.path}: reindexed, {self.message_count} messages ({topics}); metadata.yaml rebuilt, "
+            f"{self.dropped_bytes} bytes of an incomplete last record dropped; the old file is kept as "
+            f"{self.backup.name if self.backup else '-'}"
+        )
 
 
 def _bag_dir(path: Path) -> Path:
@@ -63,7 +66,6 @@ def _bag_dir(path: Path) -> Path:
 
 def _is_whole(bag: Path) -> tuple[bool, dict[str, int]]:
     """Whether rosbags' own reader reads the bag and it agrees with metadata.yaml."""
-    from rosbags.rosbag2 import Reader
 
     try:
         reader = BagReader(bag, warn=False)
@@ -110,8 +112,9 @@ def reindex(path: str | os.PathLike[str]) -> ReindexResult:
     if not files:
         raise BagError(f"{bag}: no .mcap file in the bag directory: nothing to reindex")
     if len(files) > 1:
-        raise BagError(f"{bag}: {len(files)} .mcap files ({', '.join(p.name for p in files)}); "
-                       "reindex handles bags of one file")
+        raise BagError(
+            f"{bag}: {len(files)} .mcap files ({', '.join(p.name for p in files)}); reindex handles bags of one file"
+        )
     scan = scan_mcap(files[0])
     work = bag / WORK_DIR
     if os.path.lexists(work):

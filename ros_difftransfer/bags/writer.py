@@ -21,6 +21,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import yaml
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -31,19 +32,39 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
 from ros_difftransfer.bags.cdr import encode_markers, encode_record, encode_tf, encode_transfer_path, type_definition
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (TOPIC_ACTIONS, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_PATH,
-                                           TOPIC_PROGRESS, TOPIC_SCENE_MARKERS, TOPIC_SOURCE_ACTIONS, TOPIC_SUMMARY,
-                                           TOPIC_TF, TYPE_ACTION_SEQUENCE, TYPE_JOINT_STATE, TYPE_JOINT_TRAJECTORY,
-                                           TYPE_MARKER_ARRAY, TYPE_PATH_HOP, TYPE_TF_MESSAGE, TYPE_TRANSFER_PATH,
-                                           TYPE_TRANSFER_SUMMARY, ActionRecord, HopRecord, JointStateFrame, SceneFrame,
-                                           SceneShape, SummaryRecord, TrajectoryRecord, as_f64)
+from ros_difftransfer.bags.records import (
+    TOPIC_ACTIONS,
+    TOPIC_JOINT_STATES,
+    TOPIC_JOINT_TRAJECTORY,
+    TOPIC_PATH,
+    TOPIC_PROGRESS,
+    TOPIC_SCENE_MARKERS,
+    TOPIC_SOURCE_ACTIONS,
+    TOPIC_SUMMARY,
+    TOPIC_TF,
+    TYPE_ACTION_SEQUENCE,
+    TYPE_JOINT_STATE,
+    TYPE_JOINT_TRAJECTORY,
+    TYPE_MARKER_ARRAY,
+    TYPE_PATH_HOP,
+    TYPE_TF_MESSAGE,
+    TYPE_TRANSFER_PATH,
+    TYPE_TRANSFER_SUMMARY,
+    ActionRecord,
+    HopRecord,
+    JointStateFrame,
+    SceneFrame,
+    SceneShape,
+    SummaryRecord,
+    TrajectoryRecord,
+    as_f64,
+)
 
 ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 # rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.
@@ -57,10 +78,16 @@ def make_qos(*, reliable: bool = True, transient_local: bool = False, depth: int
     republishes latched.
     """
     return Qos(
-        QosHistory.KEEP_LAST, int(depth),
+        QosHistory.KEEP_LAST,
+        int(depth),
         QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
         QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-        _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+        _INFINITE,
+        _INFINITE,
+        QosLiveliness.AUTOMATIC,
+        _INFINITE,
+        False,
+    )
 
 
 class _McapStorage(McapWriter):
@@ -88,8 +115,9 @@ class _McapStorage(McapWriter):
             write_string(metadata, connection.digest)
         ext = connection.ext
         assert isinstance(ext, ConnectionExtRosbag2)
-        self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
-                                     ext.serialization_format, metadata.getvalue()))
+        self.channels.append(
+            Channel(connection.id, connection.msgtype, connection.topic, ext.serialization_format, metadata.getvalue())
+        )
         self.channel_stats[connection.id] = 0
         write_channel(self.chunk.bio, self.channels[-1], self.schemas)
 
@@ -121,16 +149,29 @@ class _Writer(Writer):
             "starting_time": {"nanoseconds_since_epoch": start},
             "message_count": count,
             "topics_with_message_count": [
-                {"topic_metadata": {"name": c.topic, "type": c.msgtype,
-                                    "serialization_format": c.ext.serialization_format,
-                                    "offered_qos_profiles": dump_qos_v9(c.ext.offered_qos_profiles),
-                                    "type_description_hash": c.digest},
-                 "message_count": self.counts[c.id]}
-                for c in self.connections if isinstance(c.ext, ConnectionExtRosbag2)],
+                {
+                    "topic_metadata": {
+                        "name": c.topic,
+                        "type": c.msgtype,
+                        "serialization_format": c.ext.serialization_format,
+                        "offered_qos_profiles": dump_qos_v9(c.ext.offered_qos_profiles),
+                        "type_description_hash": c.digest,
+                    },
+                    "message_count": self.counts[c.id],
+                }
+                for c in self.connections
+                if isinstance(c.ext, ConnectionExtRosbag2)
+            ],
             "compression_format": "",
             "compression_mode": "",
-            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "files": [
+                {
+                    "path": name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": count,
+                }
+            ],
             "custom_data": self.custom_data or None,
             "ros_distro": ROS_DISTRO,
         }
@@ -155,8 +196,8 @@ class _Writer(Writer):
 def _refuse_existing(path: Path) -> None:
     if os.path.lexists(path):
         raise FileExistsError(
-            f"{path} already exists; refusing to overwrite a bag. "
-            "Choose a new path or remove the old bag first.")
+            f"{path} already exists; refusing to overwrite a bag. Choose a new path or remove the old bag first."
+        )
 
 
 class RawBagWriter:
@@ -202,9 +243,16 @@ class RawBagWriter:
         for topic, msgtype in (topics or {}).items():
             self.add_topic(topic, msgtype)
 
-    def add_topic(self, topic: str, msgtype: str, *, latched: bool | None = None,
-                  qos: Qos | Sequence[Qos] | None = None, msgdef: str | None = None,
-                  rihs01: str | None = None) -> None:
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        *,
+        latched: bool | None = None,
+        qos: Qos | Sequence[Qos] | None = None,
+        msgdef: str | None = None,
+        rihs01: str | None = None,
+    ) -> None:
         """Declare a topic (before or after opening); its type must be resolvable.
 
         ``qos`` gives the topic's offered profiles (as the constructor's ``qos`` does) and
@@ -239,7 +287,8 @@ class RawBagWriter:
         assert self._writer is not None
         msgtype, msgdef, rihs01, profiles = self._pending.pop(topic)
         self._conns[topic] = self._writer.add_connection(
-            topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=profiles)
+            topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=profiles
+        )
         self._writer.write_metadata()
 
     def open(self) -> RawBagWriter:
@@ -268,16 +317,19 @@ class RawBagWriter:
         if conn is None:
             raise KeyError(
                 f"topic {topic!r} was not declared for {self.path}; declared: "
-                f"{sorted(self._conns)} (use add_topic first)")
+                f"{sorted(self._conns)} (use add_topic first)"
+            )
         if not isinstance(raw_cdr, (bytes, bytearray, memoryview)):
             raise TypeError(
                 f"raw_cdr for {topic} must be bytes, got {type(raw_cdr).__name__} "
-                "(subscribe with raw=True, or serialize the message first)")
+                "(subscribe with raw=True, or serialize the message first)"
+            )
         data = bytes(raw_cdr)
         if len(data) < 4 or data[0] != 0 or data[1] > 0x0B:
             raise ValueError(
                 f"message for {topic} is not serialized CDR (no 4-byte encapsulation "
-                f"header, starts {data[:4].hex() or 'empty'}); record with raw=True")
+                f"header, starts {data[:4].hex() or 'empty'}); record with raw=True"
+            )
         ts = int(timestamp_ns)
         if ts < 0:
             raise ValueError(f"timestamp_ns must be >= 0, got {ts}")
@@ -323,8 +375,9 @@ class RawBagWriter:
     def __enter__(self) -> RawBagWriter:
         return self.open()
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if self._writer is not None:
             if exc_type is None:
                 self.close()
@@ -338,8 +391,9 @@ class RawBagWriter:
 _LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY)
 
 
-def _write_bag(path: Path, topics: dict[str, str],
-               messages: list[tuple[str, int, bytes]], custom: dict[str, str]) -> Path:
+def _write_bag(
+    path: Path, topics: dict[str, str], messages: list[tuple[str, int, bytes]], custom: dict[str, str]
+) -> Path:
     """Write pre-encoded messages; on failure remove the directory this call created."""
     _refuse_existing(path)
     writer = RawBagWriter(path, topics, latched=_LATCHED_TOPICS, custom_data=custom)
@@ -373,8 +427,9 @@ def _joint_messages(frames: Iterable[JointStateFrame], start: int) -> list[tuple
     return out
 
 
-def _scene_messages(shapes: Sequence[SceneShape], frames: Sequence[SceneFrame],
-                    start: int) -> list[tuple[str, int, bytes]]:
+def _scene_messages(
+    shapes: Sequence[SceneShape], frames: Sequence[SceneFrame], start: int
+) -> list[tuple[str, int, bytes]]:
     """Per scene frame, its TFMessage on TOPIC_TF and (with shapes) a MarkerArray of every shape."""
     for shape in shapes:
         if not isinstance(shape, SceneShape):
@@ -448,8 +503,7 @@ def write_result_bag(
     add(TOPIC_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
     trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
     add(TOPIC_JOINT_TRAJECTORY, TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
-    add(TOPIC_PATH, TYPE_TRANSFER_PATH,
-        encode_transfer_path(actions.task, str(method), target, hops, start))
+    add(TOPIC_PATH, TYPE_TRANSFER_PATH, encode_transfer_path(actions.task, str(method), target, hops, start))
     for hop in hops:
         add(TOPIC_PROGRESS, TYPE_PATH_HOP, encode_record(hop, start)[1])
     if summary is not None:
@@ -464,8 +518,11 @@ def write_result_bag(
         if scene_shapes:
             topics[TOPIC_SCENE_MARKERS] = TYPE_MARKER_ARRAY
         msgs.extend(scene)
-    custom = {"ros_difftransfer.kind": "result", "ros_difftransfer.task": actions.task,
-              "ros_difftransfer.method": str(method)}
+    custom = {
+        "ros_difftransfer.kind": "result",
+        "ros_difftransfer.task": actions.task,
+        "ros_difftransfer.method": str(method),
+    }
     return _write_bag(path, topics, msgs, custom)
 
 
@@ -490,4 +547,3 @@ def write_demo_bag(
         msgs.extend(joint)
     custom = {"ros_difftransfer.kind": "demo", "ros_difftransfer.task": actions.task}
     return _write_bag(path, topics, msgs, custom)
-

@@ -16,9 +16,22 @@ from ros_difftransfer.cli.common import Parser, UserError
 __all__ = ["UserError", "build_parser", "main", "parse_args"]
 
 #: The commands in the order `difftransfer --help` lists them, each with its group's parser.
-COMMANDS = (transfer.add_demo, transfer.add_transfer, transfer.add_transfer_many, bags.add_verify, tasks.add_tasks,
-            tasks.add_demos, nodes.add_up, nodes.add_graph, nodes.add_run, bags.add_bag, bench.add_bench,
-            transfer.add_maml_train, bags.add_render, library.add_library)
+COMMANDS = (
+    transfer.add_demo,
+    transfer.add_transfer,
+    transfer.add_transfer_many,
+    bags.add_verify,
+    tasks.add_tasks,
+    tasks.add_demos,
+    nodes.add_up,
+    nodes.add_graph,
+    nodes.add_run,
+    bags.add_bag,
+    bench.add_bench,
+    transfer.add_maml_train,
+    bags.add_render,
+    library.add_library,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,8 +48,15 @@ def parse_args(argv: list[str] | None, parser: argparse.ArgumentParser | None = 
     plots (a subparser of `plot`) beside it."""
     parser = parser or build_parser()
     words = list(sys.argv[1:] if argv is None else argv)
-    if words and words[0] == "plot" and (len(words) == 1 or words[1] not in parser.plot_kinds.choices  # type: ignore[attr-defined]
-                                         and words[1] not in ("-h", "--help")):
+    if (
+        words
+        and words[0] == "plot"
+        and (
+            len(words) == 1
+            or words[1] not in parser.plot_kinds.choices  # type: ignore[attr-defined]
+            and words[1] not in ("-h", "--help")
+        )
+    ):
         words.insert(1, bags.PLOT_DEFAULT)
     return parser.parse_args(words)
 
@@ -44,7 +64,7 @@ def parse_args(argv: list[str] | None, parser: argparse.ArgumentParser | None = 
 def main(argv: list[str] | None = None) -> int:
     try:
         args = parse_args(argv)
-        from ros_difftransfer.tasks import register_task_files
+        from ros_difftransfer.engine.task_files import register_task_files
 
         args.loaded_tasks = register_task_files(getattr(args, "task_files", None) or [])
         return int(args.fn(args))

@@ -8,28 +8,42 @@ from typing import Any
 
 from ros_difftransfer.cli.common import Parser, print_json, task_files_option
 
-
 #: The plot that `plot BAG` makes (`plot bag BAG`); other plots are other words after `plot`.
 PLOT_DEFAULT = "bag"
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.bags import read_actions
-    from ros_difftransfer.scene import scene_facts
+    from ros_difftransfer.engine.replay import replay
+    from ros_difftransfer.engine.scene import scene_facts
     from ros_difftransfer.tasks import get_task
-    from ros_difftransfer.verify import replay
 
     rec = read_actions(args.bag)
     task = get_task(rec.task)
-    rep = replay(task, rec.actuator_targets, rec.delta, rec.initial_qpos, rec.initial_qvel,
-                 solver_iterations=args.solver_iterations)
-    out = {"bag": str(args.bag), "task": rec.task, "delta": rec.delta.tolist(), "distance": rep.distance,
-           "distance_unit": task.unit, "success": rep.success, "scene_matches": rec.scene_sha256 == scene_facts(task.name).sha256}
+    rep = replay(
+        task,
+        rec.actuator_targets,
+        rec.delta,
+        rec.initial_qpos,
+        rec.initial_qvel,
+        solver_iterations=args.solver_iterations,
+    )
+    out = {
+        "bag": str(args.bag),
+        "task": rec.task,
+        "delta": rec.delta.tolist(),
+        "distance": rep.distance,
+        "distance_unit": task.unit,
+        "success": rep.success,
+        "scene_matches": rec.scene_sha256 == scene_facts(task).sha256,
+    }
     if args.json:
         print_json(out)
     else:
-        print(f"{rec.task}: d = {rep.distance:.4g} {task.unit}, success {rep.success}"
-              + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)"))
+        print(
+            f"{rec.task}: d = {rep.distance:.4g} {task.unit}, success {rep.success}"
+            + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)")
+        )
     return 0 if rep.success else 1
 
 
@@ -46,9 +60,16 @@ def cmd_bag_reindex(args: argparse.Namespace) -> int:
 
     result = reindex(args.bag)
     if args.json:
-        print_json({"bag": str(result.path), "changed": result.changed, "message_count": result.message_count,
-                     "counts": result.counts, "dropped_bytes": result.dropped_bytes,
-                     "backup": str(result.backup) if result.backup else None})
+        print_json(
+            {
+                "bag": str(result.path),
+                "changed": result.changed,
+                "message_count": result.message_count,
+                "counts": result.counts,
+                "dropped_bytes": result.dropped_bytes,
+                "backup": str(result.backup) if result.backup else None,
+            }
+        )
     else:
         print(result.describe())
     return 0
@@ -57,30 +78,44 @@ def cmd_bag_reindex(args: argparse.Namespace) -> int:
 def cmd_bag_play(args: argparse.Namespace) -> int:
     from ros_difftransfer.nodes.player_node import format_result, play
 
-    out = play(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, execute=args.execute, timeout=args.timeout,
-               remap=args.remap, wait_for_subscribers=args.wait_subscribers)
+    out = play(
+        args.bag,
+        rate=args.rate,
+        loop=args.loop,
+        topics=args.topics,
+        execute=args.execute,
+        timeout=args.timeout,
+        remap=args.remap,
+        wait_for_subscribers=args.wait_subscribers,
+    )
     print_json(out) if args.json else print(format_result(out))
     return 0 if out.get("success", True) else 1
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from ros_difftransfer.render import default_render_path, render_bag
+    from ros_difftransfer.views.render import default_render_path, render_bag
 
-    out = render_bag(args.bag, args.out or default_render_path(args.bag), width=args.width, height=args.height,
-                     fps=args.fps, frame=args.frame)
+    out = render_bag(
+        args.bag,
+        args.out or default_render_path(args.bag),
+        width=args.width,
+        height=args.height,
+        fps=args.fps,
+        frame=args.frame,
+    )
     print(out)
     return 0
 
 
 def cmd_plot_bag(args: argparse.Namespace) -> int:
-    from ros_difftransfer.plot import plot_bag
+    from ros_difftransfer.views.plot import plot_bag
 
     print(plot_bag(args.bag, args.out))
     return 0
 
 
 def cmd_plot_landscape(args: argparse.Namespace) -> int:
-    from ros_difftransfer.landscape import plot_landscape
+    from ros_difftransfer.experiments.landscape import plot_landscape
 
     print(plot_landscape(args.bag, args.out, resolution=args.resolution))
     return 0
@@ -102,8 +137,9 @@ def add_bag(sub: Any) -> None:
     b.add_argument("bag", type=Path)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=cmd_bag_info)
-    b = bag.add_parser("reindex", help="rebuild a bag whose writer died (its .mcap and metadata.yaml), "
-                                       "like `ros2 bag reindex`")
+    b = bag.add_parser(
+        "reindex", help="rebuild a bag whose writer died (its .mcap and metadata.yaml), like `ros2 bag reindex`"
+    )
     b.add_argument("bag", type=Path)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=cmd_bag_reindex)
@@ -112,10 +148,20 @@ def add_bag(sub: Any) -> None:
     b.add_argument("--rate", type=float, default=1.0)
     b.add_argument("--loop", action="store_true")
     b.add_argument("--topics", nargs="*", default=None)
-    b.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
-                   help="publish bag topic FROM as TO, e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory")
-    b.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                   help="first wait (up to --timeout) until every played topic has N subscribers, e.g. a controller")
+    b.add_argument(
+        "--remap",
+        nargs="+",
+        default=[],
+        metavar="FROM:=TO",
+        help="publish bag topic FROM as TO, e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory",
+    )
+    b.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="first wait (up to --timeout) until every played topic has N subscribers, e.g. a controller",
+    )
     b.add_argument("--execute", action="store_true", help="send the recorded actions to the sim node, report d")
     b.add_argument("--timeout", type=float, default=120.0)
     b.add_argument("--json", action="store_true")
@@ -138,15 +184,20 @@ def add_plot(sub: Any) -> Any:
     """The `plot` command's parser; its subparsers of plot kinds (`parse_args` reads them)."""
     s = sub.add_parser("plot", help="plots of a result bag (PNG): `plot BAG`, or `plot KIND ...`")
     kinds = s.add_subparsers(dest="plot_kind", required=True, parser_class=Parser, metavar="KIND")
-    b = kinds.add_parser(PLOT_DEFAULT, help="object joint over time, the path of sub-tasks, per-hop loss and "
-                                            "iterations (what `plot BAG` does)")
+    b = kinds.add_parser(
+        PLOT_DEFAULT,
+        help="object joint over time, the path of sub-tasks, per-hop loss and iterations (what `plot BAG` does)",
+    )
     b.add_argument("bag", type=Path)
     b.add_argument("--out", type=Path, default=None, help="FILE.png (default: <bag>_plot.png)")
     task_files_option(b)
     b.set_defaults(fn=cmd_plot_bag)
-    b = kinds.add_parser("landscape", help="the run's fine-tuned Q over translation x orientation between source "
-                                           "and target, with its path (runs of diff-transfer, diff-transfer-paper, "
-                                           "lambda0)")
+    b = kinds.add_parser(
+        "landscape",
+        help="the run's fine-tuned Q over translation x orientation between source "
+        "and target, with its path (runs of diff-transfer, diff-transfer-paper, "
+        "lambda0)",
+    )
     b.add_argument("bag", type=Path)
     b.add_argument("--out", type=Path, default=None, help="FILE.png (default: <bag>_landscape.png)")
     b.add_argument("--resolution", type=int, default=61, help="grid points per axis")

@@ -50,5 +50,11 @@ def task_choice(s: argparse.ArgumentParser, verb: str) -> None:
 
     which = s.add_mutually_exclusive_group(required=True)
     which.add_argument("--task", choices=TASK_NAMES)
-    which.add_argument("--task-file", dest="task_files", action="append", type=Path, default=[],
-                       help=f"a task YAML file (README: Your own task): {verb} that task")
+    which.add_argument(
+        "--task-file",
+        dest="task_files",
+        action="append",
+        type=Path,
+        default=[],
+        help=f"a task YAML file (README: Your own task): {verb} that task",
+    )

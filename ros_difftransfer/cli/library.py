@@ -1,5 +1,5 @@
 """`difftransfer library list|info|prune`, and the `--library PATH` / `--no-library` options of
-`transfer` and `transfer-many`: the library of solved transfers (:mod:`ros_difftransfer.library`)."""
+`transfer` and `transfer-many`: the library of solved transfers (:mod:`ros_difftransfer.transfer.library`)."""
 
 from __future__ import annotations
 
@@ -17,41 +17,50 @@ _WHERE = "$DIFFTRANSFER_LIBRARY, else $XDG_DATA_HOME/ros_difftransfer/library.sq
 def add_library_options(s: argparse.ArgumentParser) -> None:
     """`--library PATH` and `--no-library` of a command that runs transfers."""
     which = s.add_mutually_exclusive_group()
-    which.add_argument("--library", type=Path, default=None, metavar="PATH",
-                       help=f"the library of solved transfers to start from and add to (default: {_WHERE})")
-    which.add_argument("--no-library", action="store_true",
-                       help="start from the source demonstration and add nothing to a library")
+    which.add_argument(
+        "--library",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help=f"the library of solved transfers to start from and add to (default: {_WHERE})",
+    )
+    which.add_argument(
+        "--no-library", action="store_true", help="start from the source demonstration and add nothing to a library"
+    )
 
 
 def run_library(args: argparse.Namespace, command: str) -> Path | None:
     """The library a transfer in this process uses (None: none); refused with --via-ros, where the
     planner's `library_path` and `use_library` parameters decide."""
-    from ros_difftransfer.library import default_path
+    from ros_difftransfer.transfer.library import library_for
 
     given, off = getattr(args, "library", None), bool(getattr(args, "no_library", False))
     if getattr(args, "via_ros", False):
         if given is not None or off:
-            raise UserError(f"difftransfer {command}: --library and --no-library apply in this process; with "
-                            "--via-ros set the planner's library_path and use_library parameters")
+            raise UserError(
+                f"difftransfer {command}: --library and --no-library apply in this process; with "
+                "--via-ros set the planner's library_path and use_library parameters"
+            )
         return None
-    return None if off else (given or default_path())
+    return library_for(given, use=not off)
 
 
 def _path(args: argparse.Namespace) -> Path:
     """The library file a `library` command reads: --library, else the default; it must exist."""
-    from ros_difftransfer.library import ENV_VAR, default_path
+    from ros_difftransfer.transfer.library import ENV_VAR, default_path
 
     path = args.library or default_path()
     if path is None:
-        raise UserError(f"difftransfer library: the default library is turned off ({ENV_VAR}=off); "
-                        "give one with --library PATH")
+        raise UserError(
+            f"difftransfer library: the default library is turned off ({ENV_VAR}=off); give one with --library PATH"
+        )
     if not Path(path).expanduser().is_file():
         raise UserError(f"difftransfer library: no library at {path} yet (the first successful transfer makes it)")
     return Path(path).expanduser()
 
 
 def cmd_library(args: argparse.Namespace) -> int:
-    from ros_difftransfer.library import open_library
+    from ros_difftransfer.transfer.library import open_library
 
     with open_library(_path(args)) as lib:
         if args.library_command == "list":
@@ -72,8 +81,10 @@ def cmd_library(args: argparse.Namespace) -> int:
                     print(f"  {task:<24} {n}")
         else:
             if args.task is None and args.older_than is None and args.keep is None:
-                raise UserError("difftransfer library prune: give --task, --older-than or --keep (to empty the "
-                                f"library, delete {lib.path})")
+                raise UserError(
+                    "difftransfer library prune: give --task, --older-than or --keep (to empty the "
+                    f"library, delete {lib.path})"
+                )
             deleted = lib.prune(task=args.task, older_than_days=args.older_than, keep=args.keep)
             print(f"deleted {deleted} entr{'y' if deleted == 1 else 'ies'}; {lib.count()} left in {lib.path}")
     return 0
@@ -83,12 +94,16 @@ def _print_entries(entries: list[Any]) -> None:
     if not entries:
         print("no entries", file=sys.stderr)
         return
-    print(f"{'id':>5}  {'task':<20} {'created (UTC)':<20} {'dx':>7} {'dy':>7} {'dz':>7} {'yaw°':>6} "
-          f"{'N':>5} {'d':>8}  method")
+    print(
+        f"{'id':>5}  {'task':<20} {'created (UTC)':<20} {'dx':>7} {'dy':>7} {'dz':>7} {'yaw°':>6} "
+        f"{'N':>5} {'d':>8}  method"
+    )
     for e in entries:
         d = e.delta
-        print(f"{e.id:>5}  {e.key.task:<20} {e.created[:19]:<20} {d[0]:+7.3f} {d[1]:+7.3f} {d[2]:+7.3f} "
-              f"{d[5] / DEG:+6.1f} {e.iterations:>5} {e.distance:>8.3g}  {e.method}")
+        print(
+            f"{e.id:>5}  {e.key.task:<20} {e.created[:19]:<20} {d[0]:+7.3f} {d[1]:+7.3f} {d[2]:+7.3f} "
+            f"{d[5] / DEG:+6.1f} {e.iterations:>5} {e.distance:>8.3g}  {e.method}"
+        )
 
 
 def add_library(sub: Any) -> None:
@@ -96,8 +111,9 @@ def add_library(sub: Any) -> None:
     which = s.add_subparsers(dest="library_command", required=True, parser_class=Parser)
 
     def common(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--library", type=Path, default=None, metavar="PATH",
-                       help=f"the library file (default: {_WHERE})")
+        p.add_argument(
+            "--library", type=Path, default=None, metavar="PATH", help=f"the library file (default: {_WHERE})"
+        )
         p.set_defaults(fn=cmd_library)
 
     listing = which.add_parser("list", help="every entry, oldest first: task, when, Δs, N, d, method")

@@ -16,8 +16,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     ros_args = ["-p", "task_files:=[" + ", ".join(repr(f) for f in files) + "]"] if files else []
     if args.sims < 1:
         raise UserError(f"difftransfer up: --sims must be >= 1, got {args.sims}")
-    return up(args.nodes or None, args.params_file, ros_args=ros_args, respawn=None if args.no_respawn else Respawn(),
-              log_dir=args.log_dir, sims=args.sims)
+    return up(
+        args.nodes or None,
+        args.params_file,
+        ros_args=ros_args,
+        respawn=None if args.no_respawn else Respawn(),
+        log_dir=args.log_dir,
+        sims=args.sims,
+    )
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -40,11 +46,19 @@ def add_up(sub: Any) -> None:
     s = sub.add_parser("up", help=f"start the {node_keys()} nodes; Ctrl-C stops them")
     s.add_argument("--nodes", nargs="*", choices=[n.key for n in LAUNCHED])
     s.add_argument("--params-file", type=Path, default=None, help="ROS parameter YAML (default: config/params.yaml)")
-    s.add_argument("--sims", type=int, default=1, help="sim nodes to start (difftransfer_sim, difftransfer_sim_1, ...); "
-                                                       "the transfer node spreads its batched calls over them")
+    s.add_argument(
+        "--sims",
+        type=int,
+        default=1,
+        help="sim nodes to start (difftransfer_sim, difftransfer_sim_1, ...); "
+        "the transfer node spreads its batched calls over them",
+    )
     task_files_option(s, "a task YAML file for the nodes to load (their task_files parameter)")
-    s.add_argument("--no-respawn", action="store_true",
-                   help="stop every node when one dies (default: start the dead one again, with a back-off)")
+    s.add_argument(
+        "--no-respawn",
+        action="store_true",
+        help="stop every node when one dies (default: start the dead one again, with a back-off)",
+    )
     s.add_argument("--log-dir", type=Path, default=None, help="write each node's output to LOG_DIR/<node>.log")
     s.set_defaults(fn=cmd_up)
 

@@ -15,23 +15,33 @@ from ros_difftransfer.tasks import DEG
 def _print_result(r: dict[str, Any]) -> None:
     d = r["delta_target"]
     print(f"task {r['task']}  method {r['method']}  seed {r['seed']}")
-    print(f"  Δs_target  x {d[0]:+.3f} m  y {d[1]:+.3f} m  z {d[2]:+.3f} m  "
-          f"roll {d[3] / DEG:+.1f}°  pitch {d[4] / DEG:+.1f}°  yaw {d[5] / DEG:+.1f}°")
+    print(
+        f"  Δs_target  x {d[0]:+.3f} m  y {d[1]:+.3f} m  z {d[2]:+.3f} m  "
+        f"roll {d[3] / DEG:+.1f}°  pitch {d[4] / DEG:+.1f}°  yaw {d[5] / DEG:+.1f}°"
+    )
     print(f"  success    {r['success']}   ({r.get('reason', '')})")
     print(f"  d          {r['distance']:.4g} {r['distance_unit']} (C MuJoCo replay)")
-    print(f"  N          {r['iterations']} iterations (gradient steps and sampling generations) over {len(r.get('path', []))} attempts, "
-          f"{r.get('subtasks', 0)} sub-tasks")
+    print(
+        f"  N          {r['iterations']} iterations (gradient steps and sampling generations) over "
+        f"{len(r.get('path', []))} attempts, "
+        f"{r.get('subtasks', 0)} sub-tasks"
+    )
     print(f"  wall       {r['wall_s']:.1f} s")
     start, library = r.get("start") or {"from": "source"}, r.get("library")
     if start["from"] == "library":
         answer = ", its actions the answer" if start.get("answered") else ""
-        print(f"  start      library entry {start['entry']} at scaled distance {start['distance']:.3g} from the target"
-              + answer)
+        print(
+            f"  start      library entry {start['entry']} at scaled distance {start['distance']:.3g} from the target"
+            + answer
+        )
     else:
         print(f"  start      {start['from']}")
     if library:
         added = f" (added as entry {library['added']})" if library.get("added") is not None else ""
-        print(f"  library    {library['path']}{added}" + (f"  unusable: {library['error']}" if library.get("error") else ""))
+        print(
+            f"  library    {library['path']}{added}"
+            + (f"  unusable: {library['error']}" if library.get("error") else "")
+        )
     print(f"  bag        {r['bag']}")
 
 
@@ -43,8 +53,15 @@ def _planner_budget(timeout: float = 3.0) -> int | None:
     from ros_difftransfer.nodes.spec import PLANNER
 
     with ros_node("difftransfer_cli") as (node, executor):
-        response = call_service(node, executor, GetParameters, f"/{PLANNER.name}/get_parameters",
-                                GetParameters.Request(names=["budget"]), timeout, timeout)
+        response = call_service(
+            node,
+            executor,
+            GetParameters,
+            f"/{PLANNER.name}/get_parameters",
+            GetParameters.Request(names=["budget"]),
+            timeout,
+            timeout,
+        )
     if response is None or not response.values:
         return None
     return int(response.values[0].integer_value) or None
@@ -58,14 +75,14 @@ def cmd_transfer(args: argparse.Namespace) -> int:
 
 def _transfer(args: argparse.Namespace) -> dict[str, Any]:
     """Run `transfer` (in this process or through the nodes), its progress on stderr; its JSON."""
-    from ros_difftransfer.path_search import PathSearchConfig
-    from ros_difftransfer.progress import HopProgress
+    from ros_difftransfer.search.config import PathSearchConfig
     from ros_difftransfer.tasks import get_task, validate_delta
+    from ros_difftransfer.views.progress import HopProgress
 
     task = get_task(task_of(args))
     pose = _pose_of(args, task)
     if pose is not None:
-        from ros_difftransfer.pose import task_delta_of_pose
+        from ros_difftransfer.tasks.pose import task_delta_of_pose
 
         delta = task_delta_of_pose(task, *pose, fields=("--frame", "--pose X Y Z", "--pose QX QY QZ QW"))
     else:
@@ -79,17 +96,34 @@ def _transfer(args: argparse.Namespace) -> dict[str, Any]:
 
         budget = args.budget or (None if args.json else _planner_budget())
         with HopProgress(task, delta, budget, enabled=not args.json) as progress:
-            out = transfer_via_ros(task.name, delta.tolist(), args.method, args.seed, args.budget or 0,
-                                   str(args.source.resolve()) if args.source else "", timeout=args.timeout, use_action=True,
-                                   on_hop=progress.on_feedback, pose=pose)
+            out = transfer_via_ros(
+                task.name,
+                delta.tolist(),
+                args.method,
+                args.seed,
+                args.budget or 0,
+                str(args.source.resolve()) if args.source else "",
+                timeout=args.timeout,
+                use_action=True,
+                on_hop=progress.on_feedback,
+                pose=pose,
+            )
     else:
-        from ros_difftransfer.run import run_transfer
+        from ros_difftransfer.transfer.run import run_transfer
 
         config = PathSearchConfig(**overrides)
         with HopProgress(task, delta, config.budget, enabled=not args.json) as progress:
-            result = run_transfer(task.name, delta, method=args.method, seed=args.seed, config=config,
-                                  source_bag=args.source, out_dir=args.out, on_hop=progress.on_hop,
-                                  library=library)
+            result = run_transfer(
+                task,
+                delta,
+                method=args.method,
+                seed=args.seed,
+                config=config,
+                source_bag=args.source,
+                out_dir=args.out,
+                on_hop=progress.on_hop,
+                library=library,
+            )
         out = result.to_json()
     if pose is not None:
         out["target_pose"] = {"frame": pose[0], "position": pose[1], "orientation": pose[2]}
@@ -107,8 +141,8 @@ def _pose_of(args: argparse.Namespace, task: Any) -> tuple[str, list[float], lis
 
 def _many_targets(args: argparse.Namespace, task: Any) -> tuple[list[Any], list[str], list[str]]:
     """transfer-many's targets (--targets FILE or --random N), a label per target, and the bad rows."""
-    from ros_difftransfer.many import read_targets
     from ros_difftransfer.tasks import random_targets
+    from ros_difftransfer.transfer.targets import read_targets
 
     if args.targets is not None:
         rows = read_targets(args.targets, task)
@@ -120,9 +154,9 @@ def _many_targets(args: argparse.Namespace, task: Any) -> tuple[list[Any], list[
 def cmd_transfer_many(args: argparse.Namespace) -> int:
     """Many targets at once: one JSON line per target (``transfer --json``'s object) with --json,
     else a line per finished target under a bar; bad rows of --targets reported by line, skipped."""
-    from ros_difftransfer.path_search import PathSearchConfig
-    from ros_difftransfer.progress import RunsProgress
+    from ros_difftransfer.search.config import PathSearchConfig
     from ros_difftransfer.tasks import get_task
+    from ros_difftransfer.views.progress import RunsProgress
 
     task = get_task(task_of(args))
     targets, labels, problems = _many_targets(args, task)
@@ -139,12 +173,16 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
     failed = 0
 
     with RunsProgress(len(targets), f"{task.name} x {len(targets)}", enabled=not args.json) as progress:
+
         def done(index: int, out: dict[str, Any] | None, error: str | None) -> None:
             nonlocal failed
             failed += not (out is not None and out["success"])
             if args.json:
-                print_json(out if out is not None else {"task": task.name, "delta_target": list(targets[index]),
-                                                         "success": False, "error": error})
+                print_json(
+                    out
+                    if out is not None
+                    else {"task": task.name, "delta_target": list(targets[index]), "success": False, "error": error}
+                )
                 sys.stdout.flush()
             else:
                 progress.write(_many_line(index, len(targets), labels[index], out, error))
@@ -153,25 +191,50 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
         if args.via_ros:
             from ros_difftransfer.nodes.client import transfer_many_via_ros
 
-            summary = transfer_many_via_ros(task.name, [list(t) for t in targets], args.method, args.seed,
-                                            args.budget or 0, args.parallel_candidates or 0, timeout=args.timeout,
-                                            on_done=done, source_bag=str(args.source.resolve()) if args.source else "")
+            summary = transfer_many_via_ros(
+                task.name,
+                [list(t) for t in targets],
+                args.method,
+                args.seed,
+                args.budget or 0,
+                args.parallel_candidates or 0,
+                timeout=args.timeout,
+                on_done=done,
+                source_bag=str(args.source.resolve()) if args.source else "",
+            )
         else:
-            from ros_difftransfer.many import run_transfer_many
+            from ros_difftransfer.transfer.many import run_transfer_many
 
             def local_done(o: Any) -> None:
                 done(o.index, o.result.to_json() if o.result is not None else None, o.error)
 
-            many = run_transfer_many(task.name, targets, method=args.method, seed=args.seed,
-                                     config=PathSearchConfig(**overrides), source_bag=args.source,
-                                     schedule=args.schedule, on_done=local_done, out_dir=args.out,
-                                     library=library)
-            summary = {"targets": len(many.outcomes), "successes": many.successes, "wall_s": many.wall_s,
-                       "calls": many.calls, "targets_per_minute": many.targets_per_minute}
+            many = run_transfer_many(
+                task,
+                targets,
+                method=args.method,
+                seed=args.seed,
+                config=PathSearchConfig(**overrides),
+                source_bag=args.source,
+                schedule=args.schedule,
+                on_done=local_done,
+                out_dir=args.out,
+                library=library,
+            )
+            summary = {
+                "targets": len(many.outcomes),
+                "successes": many.successes,
+                "wall_s": many.wall_s,
+                "calls": many.calls,
+                "targets_per_minute": many.targets_per_minute,
+            }
     if not args.json:
-        print(f"{task.name}: {summary['successes']}/{summary['targets']} targets reached in {summary['wall_s']:.1f} s "
-              f"({summary['targets_per_minute']:.2f} targets/min, {summary['calls']} batched simulator calls)"
-              + (f"; {len(problems)} bad rows skipped" if problems else ""), file=sys.stderr, flush=True)
+        print(
+            f"{task.name}: {summary['successes']}/{summary['targets']} targets reached in {summary['wall_s']:.1f} s "
+            f"({summary['targets_per_minute']:.2f} targets/min, {summary['calls']} batched simulator calls)"
+            + (f"; {len(problems)} bad rows skipped" if problems else ""),
+            file=sys.stderr,
+            flush=True,
+        )
     return 1 if failed or problems else 0
 
 
@@ -180,8 +243,10 @@ def _many_line(index: int, total: int, label: str, out: dict[str, Any] | None, e
     if out is None:
         return f"target {index + 1}/{total} ({label})  error: {error}"
     unit = "°" if out["distance_unit"] == "deg" else " m"
-    return (f"target {index + 1}/{total} ({label})  {'reached' if out['success'] else 'failed '}  "
-            f"N {out['iterations']}  d {out['distance']:.3g}{unit}  {out['wall_s']:.1f} s  ({out['reason']})")
+    return (
+        f"target {index + 1}/{total} ({label})  {'reached' if out['success'] else 'failed '}  "
+        f"N {out['iterations']}  d {out['distance']:.3g}{unit}  {out['wall_s']:.1f} s  ({out['reason']})"
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -191,16 +256,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     task = get_task("close_grill")
     print(f"Diff-Transfer on {task.name} to its default target: {task.description}", flush=True)
-    ns = argparse.Namespace(task=task.name, delta=list(task.hard_target), method="diff-transfer", seed=0, budget=0,
-                            source=None, out=args.out, json=False, via_ros=not args.in_process, timeout=1800.0)
+    ns = argparse.Namespace(
+        task=task.name,
+        delta=list(task.hard_target),
+        method="diff-transfer",
+        seed=0,
+        budget=0,
+        source=None,
+        out=args.out,
+        json=False,
+        via_ros=not args.in_process,
+        timeout=1800.0,
+    )
     if args.in_process:
         out = _transfer(ns)
     else:
         from ros_difftransfer.nodes.supervisor import start
 
         with start(ready_timeout=None) as nodes:
-            print(f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by the Transfer action",
-                  flush=True)
+            print(
+                f"nodes ready in {nodes.wait_ready(900.0):.1f} s; requesting the transfer by the Transfer action",
+                flush=True,
+            )
             out = _transfer(ns)
     _print_result(out)
     if out.get("bag"):
@@ -211,8 +288,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def _pictures(bag: Path) -> None:
     """A video (MP4: a GIF of a whole replay is 20 times larger) and a plot of a result bag next to
     it, their paths printed; a one-line note instead of the video where this machine cannot render."""
-    from ros_difftransfer.plot import plot_bag
-    from ros_difftransfer.render import RenderError, render_bag
+    from ros_difftransfer.views.plot import plot_bag
+    from ros_difftransfer.views.render import RenderError, render_bag
 
     try:
         print(f"  video      {render_bag(bag, bag.with_name(bag.name + '.mp4'))}", flush=True)
@@ -225,15 +302,17 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     """Meta-train the MAML baseline's policy of one task and save its checkpoint."""
     import time
 
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
     from ros_difftransfer.methods.maml import MAMLConfig, checkpoint_path, meta_train, write_readme
-    from ros_difftransfer.solver import LocalSolver
+    from ros_difftransfer.search.local_solver import LocalSolver
     from ros_difftransfer.tasks import get_task
 
     task = get_task(task_of(args))
     if args.epochs < 1 or args.max_minutes < 0 or args.every < 1:
-        raise UserError(f"difftransfer maml-train: --epochs and --every must be >= 1 and --max-minutes >= 0, got "
-                        f"{args.epochs}, {args.every} and {args.max_minutes}")
+        raise UserError(
+            f"difftransfer maml-train: --epochs and --every must be >= 1 and --max-minutes >= 0, got "
+            f"{args.epochs}, {args.every} and {args.max_minutes}"
+        )
     config = MAMLConfig(epochs=args.epochs)
     out = args.out or checkpoint_path(task.name)
     clock: dict[str, float] = {}
@@ -243,22 +322,40 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
         clock.setdefault("first", now)
         per_epoch = (now - clock["first"]) / (epoch - 1) if epoch > 1 else now - clock["start"]
         if epoch == 1 or epoch % args.every == 0 or epoch == config.epochs:
-            print(f"{task.name} epoch {epoch}/{config.epochs}  meta-loss {meta:.4g}  before adaptation {inner:.4g}  "
-                  f"{per_epoch:.2f} s/epoch{' (with compiling)' if epoch == 1 else ''}", flush=True)
+            print(
+                f"{task.name} epoch {epoch}/{config.epochs}  meta-loss {meta:.4g}  before adaptation {inner:.4g}  "
+                f"{per_epoch:.2f} s/epoch{' (with compiling)' if epoch == 1 else ''}",
+                flush=True,
+            )
 
     def out_of_time() -> bool:
-        return args.max_minutes > 0 and "first" in clock and time.perf_counter() - clock["first"] > 60 * args.max_minutes
+        return (
+            args.max_minutes > 0 and "first" in clock and time.perf_counter() - clock["first"] > 60 * args.max_minutes
+        )
 
-    print(f"{task.name}: meta-training for {config.epochs} epochs"
-          + (f" or {args.max_minutes:g} minutes after the first (compiling) epoch" if args.max_minutes else "")
-          + f", checkpoint {out}", flush=True)
+    print(
+        f"{task.name}: meta-training for {config.epochs} epochs"
+        + (f" or {args.max_minutes:g} minutes after the first (compiling) epoch" if args.max_minutes else "")
+        + f", checkpoint {out}",
+        flush=True,
+    )
     clock["start"] = time.perf_counter()
-    ckpt = meta_train(task, load_source(task), LocalSolver(task.name, knots=config.knots), config, save_to=out,
-                      on_epoch=on_epoch, should_stop=out_of_time,
-                      stop_reason=f"time limit: {args.max_minutes:g} minutes after the first epoch")
-    print(f"{task.name}: {ckpt.epochs} epochs in {ckpt.wall_s:.0f} s{f' ({ckpt.stopped})' if ckpt.stopped else ''}, "
-          f"meta-loss {ckpt.meta_loss[0] if ckpt.meta_loss else float('nan'):.4g} -> "
-          f"{ckpt.meta_loss[-1] if ckpt.meta_loss else float('nan'):.4g}; {out}", flush=True)
+    ckpt = meta_train(
+        task,
+        load_source(task),
+        LocalSolver(task.name, knots=config.knots),
+        config,
+        save_to=out,
+        on_epoch=on_epoch,
+        should_stop=out_of_time,
+        stop_reason=f"time limit: {args.max_minutes:g} minutes after the first epoch",
+    )
+    print(
+        f"{task.name}: {ckpt.epochs} epochs in {ckpt.wall_s:.0f} s{f' ({ckpt.stopped})' if ckpt.stopped else ''}, "
+        f"meta-loss {ckpt.meta_loss[0] if ckpt.meta_loss else float('nan'):.4g} -> "
+        f"{ckpt.meta_loss[-1] if ckpt.meta_loss else float('nan'):.4g}; {out}",
+        flush=True,
+    )
     print(f"wrote {write_readme(Path(out).parent)}")
     return 0
 
@@ -276,11 +373,21 @@ def add_transfer(sub: Any) -> None:
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
     task_choice(s, "transfer")
     target = s.add_mutually_exclusive_group()
-    target.add_argument("--delta", nargs=6, type=float, metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
-                        help="object base pose change: metres and radians (default: the task's hard target)")
-    target.add_argument("--pose", nargs=7, type=float, metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
-                        help="instead of --delta, the object base's target pose: position [m] and unit quaternion, "
-                             "in the task's frame (its task file's ros.frame; `world` by default)")
+    target.add_argument(
+        "--delta",
+        nargs=6,
+        type=float,
+        metavar=("DX", "DY", "DZ", "DROLL", "DPITCH", "DYAW"),
+        help="object base pose change: metres and radians (default: the task's hard target)",
+    )
+    target.add_argument(
+        "--pose",
+        nargs=7,
+        type=float,
+        metavar=("X", "Y", "Z", "QX", "QY", "QZ", "QW"),
+        help="instead of --delta, the object base's target pose: position [m] and unit quaternion, "
+        "in the task's frame (its task file's ros.frame; `world` by default)",
+    )
     s.add_argument("--frame", default=None, help="the frame --pose is given in; it must be the task's")
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0)
@@ -300,19 +407,36 @@ def add_transfer_many(sub: Any) -> None:
     s = sub.add_parser("transfer-many", help="transfer to many targets at once, their hops batched")
     task_choice(s, "transfer")
     whence = s.add_mutually_exclusive_group(required=True)
-    whence.add_argument("--targets", type=Path, default=None,
-                        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
-                             "commas or spaces, # comments; bad rows are reported by line and skipped")
-    whence.add_argument("--random", type=int, default=None, metavar="N",
-                        help="N targets uniform over the task's bounds in its vary dimensions, drawn from --seed")
+    whence.add_argument(
+        "--targets",
+        type=Path,
+        default=None,
+        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
+        "commas or spaces, # comments; bad rows are reported by line and skipped",
+    )
+    whence.add_argument(
+        "--random",
+        type=int,
+        default=None,
+        metavar="N",
+        help="N targets uniform over the task's bounds in its vary dimensions, drawn from --seed",
+    )
     s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
     s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
     s.add_argument("--budget", type=int, default=0, help="iterations over all hops per target (0: default)")
-    s.add_argument("--parallel-candidates", type=int, default=0,
-                   help="hops to the k best-ranked candidates as one batch (0: the default, 1)")
-    s.add_argument("--schedule", choices=("lockstep", "hops"), default="lockstep",
-                   help="lockstep: every hop of every target one iteration a step (default); hops: a round "
-                        "of one hop per target at a time")
+    s.add_argument(
+        "--parallel-candidates",
+        type=int,
+        default=0,
+        help="hops to the k best-ranked candidates as one batch (0: the default, 1)",
+    )
+    s.add_argument(
+        "--schedule",
+        choices=("lockstep", "hops"),
+        default="lockstep",
+        help="lockstep: every hop of every target one iteration a step (default); hops: a round "
+        "of one hop per target at a time",
+    )
     s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
     s.add_argument("--out", type=Path, default=None, help="directory for the result bags (one per target)")
     s.add_argument("--json", action="store_true", help="one JSON object a line per target (and no progress)")
@@ -326,10 +450,18 @@ def add_maml_train(sub: Any) -> None:
     s = sub.add_parser("maml-train", help="meta-train the MAML baseline's policy of a task (results/maml/<task>.pt)")
     task_choice(s, "meta-train")
     s.add_argument("--epochs", type=int, default=1000, help="meta-training epochs (the paper's 1000)")
-    s.add_argument("--max-minutes", type=float, default=0.0,
-                   help="stop after this many minutes of training, not counting the first (compiling) epoch, "
-                        "and save the epochs run (0: no limit)")
+    s.add_argument(
+        "--max-minutes",
+        type=float,
+        default=0.0,
+        help="stop after this many minutes of training, not counting the first (compiling) epoch, "
+        "and save the epochs run (0: no limit)",
+    )
     s.add_argument("--every", type=int, default=10, help="print a line every this many epochs")
-    s.add_argument("--out", type=Path, default=None,
-                   help="checkpoint file (default: results/maml/<task>.pt, or $DIFFTRANSFER_MAML_DIR/<task>.pt)")
+    s.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="checkpoint file (default: results/maml/<task>.pt, or $DIFFTRANSFER_MAML_DIR/<task>.pt)",
+    )
     s.set_defaults(fn=cmd_maml_train)

@@ -21,19 +21,20 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ros_difftransfer.methods.registry import Method, Problem, register
-from ros_difftransfer.path_search import Hop, HopOutcome, path_search, subtask_bounds
-from ros_difftransfer.result import HopLog, RunResult
-from ros_difftransfer.solver import StepRequest
-from ros_difftransfer.transfer_step import Sampling
+from ros_difftransfer.methods.registry import Problem
+from ros_difftransfer.search.path_search import Hop, HopOutcome, path_search, subtask_bounds
+from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.solver import StepRequest
+from ros_difftransfer.sim.transfer_step import Sampling
 
 
 def sampling_of(problem: Problem, hop_index: int) -> Sampling:
     """The sampling settings of hop `hop_index` of this run: its config, a seed of its own."""
     cfg = problem.config
     seed = int(np.random.SeedSequence([problem.seed, hop_index]).generate_state(1)[0])
-    return Sampling(population=cfg.hop_population, elites=cfg.elites, sigma=cfg.sigma, line_steps=cfg.line_steps,
-                    seed=seed)
+    return Sampling(
+        population=cfg.hop_population, elites=cfg.elites, sigma=cfg.sigma, line_steps=cfg.line_steps, seed=seed
+    )
 
 
 class SamplingHops:
@@ -44,15 +45,37 @@ class SamplingHops:
         self.problem = problem
         self.counter = itertools.count(first_index)
 
-    def __call__(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
-                 eps_t: float | None = None) -> HopOutcome:
-        return self.problem.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t,
-                                               sampling=sampling_of(self.problem, next(self.counter)))
+    def __call__(
+        self,
+        actions: np.ndarray,
+        delta_start: np.ndarray,
+        delta_next: np.ndarray,
+        max_iterations: int,
+        eps_t: float | None = None,
+    ) -> HopOutcome:
+        return self.problem.port.transfer_step(
+            actions,
+            delta_start,
+            delta_next,
+            max_iterations,
+            eps_t,
+            sampling=sampling_of(self.problem, next(self.counter)),
+        )
 
     def batch(self, hops: Sequence[Hop]) -> list[HopOutcome]:
         return self.problem.port.transfer_steps(
-            [StepRequest(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t,
-                         sampling_of(self.problem, next(self.counter))) for h in hops])
+            [
+                StepRequest(
+                    h.actions,
+                    h.delta_start,
+                    h.delta_next,
+                    h.max_iterations,
+                    h.eps_t,
+                    sampling_of(self.problem, next(self.counter)),
+                )
+                for h in hops
+            ]
+        )
 
 
 def sampling_hops(problem: Problem, first_index: int = 0) -> SamplingHops:
@@ -74,37 +97,75 @@ def run(problem: Problem) -> RunResult:
         refine_to = cfg.eps_final if 0 < cfg.eps_final < cfg.eps_t else None
         out = sampling_hops(problem)(a0, source, target, probe_budget, refine_to)
         reached = bool(out.success) or (refine_to is not None and out.loss <= cfg.eps_t)
-        hop = HopLog(hop_index=0, delta=target, iterations=out.iterations, loss=out.loss, distance=out.distance,
-                     accepted=reached, q_value=float("nan"), depth=1)
+        hop = HopLog(
+            hop_index=0,
+            delta=target,
+            iterations=out.iterations,
+            loss=out.loss,
+            distance=out.distance,
+            accepted=reached,
+            q_value=float("nan"),
+            depth=1,
+        )
         problem.report(hop)
         probe, probe_rollouts = [hop], int(out.rollouts)
         if reached:
-            return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=True,
-                                     reason="reached target", actions=out.actions, path=[source, target],
-                                     hops=probe, rollouts=out.rollouts, wall_s=time.perf_counter() - t0,
-                                     config=cfg.to_dict(), final_hop=0)
+            return RunResult.of_hops(
+                method="diff-transfer",
+                seed=problem.seed,
+                delta_target=target,
+                success=True,
+                reason="reached target",
+                actions=out.actions,
+                path=[source, target],
+                hops=probe,
+                rollouts=out.rollouts,
+                wall_s=time.perf_counter() - t0,
+                config=cfg.to_dict(),
+                final_hop=0,
+            )
     budget_left = cfg.budget - sum(h.iterations for h in probe)
     if budget_left < 1 or problem.stopped:
-        return RunResult.of_hops(method="diff-transfer", seed=problem.seed, delta_target=target, success=False,
-                                 reason="stopped" if problem.stopped else "budget exhausted", actions=a0,
-                                 path=[source], hops=probe, rollouts=probe_rollouts, wall_s=time.perf_counter() - t0,
-                                 config=cfg.to_dict())
+        return RunResult.of_hops(
+            method="diff-transfer",
+            seed=problem.seed,
+            delta_target=target,
+            success=False,
+            reason="stopped" if problem.stopped else "budget exhausted",
+            actions=a0,
+            path=[source],
+            hops=probe,
+            rollouts=probe_rollouts,
+            wall_s=time.perf_counter() - t0,
+            config=cfg.to_dict(),
+        )
     left = dataclasses.replace(cfg, budget=budget_left)
 
     def on_hop(hop: HopLog) -> None:
         problem.report(dataclasses.replace(hop, hop_index=hop.hop_index + len(probe)))
 
     hops = sampling_hops(problem, first_index=len(probe))
-    res = path_search(source, target, a0, hops, bounds=subtask_bounds(problem.task, source, target), config=left,
-                      seed=problem.seed, on_hop=on_hop, should_stop=problem.should_stop, hops_fn=hops.batch)
+    res = path_search(
+        source,
+        target,
+        a0,
+        hops,
+        bounds=subtask_bounds(problem.task, source, target),
+        config=left,
+        seed=problem.seed,
+        on_hop=on_hop,
+        should_stop=problem.should_stop,
+        hops_fn=hops.batch,
+    )
     hops = probe + [dataclasses.replace(h, hop_index=h.hop_index + len(probe)) for h in res.hops]
-    return dataclasses.replace(res, hops=hops, iterations=sum(h.iterations for h in hops),
-                               rollouts=res.rollouts + probe_rollouts,
-                               rejected=sum(not h.accepted for h in hops), subtasks=sum(h.accepted for h in hops),
-                               config=cfg.to_dict(), wall_s=time.perf_counter() - t0,
-                               final_hop=None if res.final_hop is None else res.final_hop + len(probe))
-
-
-register(Method("diff-transfer", run, "the default: the target first, then a Q-guided path of sub-tasks, every step "
-                "sampling where the gradient is zero", stochastic=True, label="Diff-Transfer (default)",
-                sampling_hops=True))
+    return dataclasses.replace(
+        res,
+        hops=hops,
+        iterations=sum(h.iterations for h in hops),
+        rollouts=res.rollouts + probe_rollouts,
+        rejected=sum(not h.accepted for h in hops),
+        subtasks=sum(h.accepted for h in hops),
+        config=cfg.to_dict(),
+        wall_s=time.perf_counter() - t0,
+        final_hop=None if res.final_hop is None else res.final_hop + len(probe),
+    )

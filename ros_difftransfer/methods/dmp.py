@@ -27,17 +27,17 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-
-from ros_difftransfer.bags.records import ActionRecord
+from movement_primitives.dmp import DMP
 from scipy.spatial.transform import Rotation
 
-from ros_difftransfer.demos import gravity_targets, solve_ik, solve_pose_ik
-from ros_difftransfer.methods.registry import Method, Problem, register
-from ros_difftransfer.pose import base_rotation
-from ros_difftransfer.result import HopLog, RunResult
-from ros_difftransfer.scene import SceneInfo, initial_qpos, load_model, scene_info
+from ros_difftransfer.bags.records import ActionRecord
+from ros_difftransfer.engine.ik import gravity_targets, solve_ik, solve_pose_ik
+from ros_difftransfer.engine.replay import replay
+from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, move_base, scene_info
+from ros_difftransfer.methods.registry import Problem
+from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.tasks import Task
-from ros_difftransfer.verify import replay
+from ros_difftransfer.tasks.pose import base_rotation
 
 #: Gaussian basis functions per dimension of the DMP's forcing term: enough to follow the
 #: source's 150-step path within about a centimetre (measured at Δs = 0: 5 to 11 mm at worst).
@@ -54,14 +54,16 @@ class DMPTransfer:
     source_path: np.ndarray
 
 
-def fingertip_positions(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray,
-                        site: str = "fingertip") -> np.ndarray:
+def fingertip_positions(
+    m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray, site: str = "fingertip"
+) -> np.ndarray:
     """World fingertip positions (n, 3) of arm joint configurations (n, m), by forward kinematics."""
     return tip_poses(m, d, info, qpos, site)[0]
 
 
-def tip_poses(m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray,
-              site: str) -> tuple[np.ndarray, Rotation]:
+def tip_poses(
+    m: mujoco.MjModel, d: mujoco.MjData, info: SceneInfo, qpos: np.ndarray, site: str
+) -> tuple[np.ndarray, Rotation]:
     """World positions (n, 3) and orientations of the tip site at joint configurations (n, m)."""
     sid = m.site(site).id
     out, mats = np.empty((len(qpos), 3)), np.empty((len(qpos), 3, 3))
@@ -85,7 +87,6 @@ def to_world_frame(info: SceneInfo, delta: np.ndarray, points: np.ndarray) -> np
 
 def reproduce(path: np.ndarray, start: np.ndarray, dt: float, n_weights: int = N_WEIGHTS_PER_DIM) -> np.ndarray:
     """Fit a DMP to `path` (n, 3), one point per `dt`, and reproduce it from `start` to the same goal."""
-    from movement_primitives.dmp import DMP  # imported when a DMP runs: no other method needs it
 
     t = np.arange(len(path)) * dt
     dmp = DMP(n_dims=path.shape[1], execution_time=float(t[-1]), dt=dt, n_weights_per_dim=n_weights)
@@ -97,8 +98,9 @@ def reproduce(path: np.ndarray, start: np.ndarray, dt: float, n_weights: int = N
     return y
 
 
-def dmp_transfer(task: Task, source: ActionRecord, target: np.ndarray,
-                 n_weights: int = N_WEIGHTS_PER_DIM) -> DMPTransfer:
+def dmp_transfer(
+    task: Task, source: ActionRecord, target: np.ndarray, n_weights: int = N_WEIGHTS_PER_DIM
+) -> DMPTransfer:
     """The DMP baseline's joint targets for `task` at Δs `target`, from the source record."""
     m = load_model(task)
     info = scene_info(task, m)
@@ -119,9 +121,8 @@ def dmp_transfer(task: Task, source: ActionRecord, target: np.ndarray,
             actions[k] = q
         return DMPTransfer(actions=actions, path=path, source_path=world)
     turn = base_rotation(info.base_quat0, target) * base_rotation(info.base_quat0, source.delta).inv()
-    from ros_difftransfer.demos import move_base_of
 
-    move_base_of(m, info, target)
+    move_base(m, info.base_body, info.base_pos0, info.base_quat0, target)
     arm, arm_dof, sid = info.arm_qpos[:-2], info.arm_dof[:-2], m.site(site).id
     for k, point in enumerate(path[1:]):
         q_arm, _ = solve_pose_ik(m, d, arm_dof, arm, sid, point, turn * turns[k + 1], q[:-2], q[:-2])
@@ -136,19 +137,38 @@ def run(problem: Problem) -> RunResult:
     task, source, target = problem.task, problem.source, problem.target
     out = dmp_transfer(task, source, target)
     rep = replay(task, out.actions, target)
-    hop = HopLog(hop_index=0, delta=target, iterations=0, loss=rep.distance ** 2, distance=rep.distance,
-                 accepted=bool(rep.success), q_value=float("nan"), depth=1)
+    hop = HopLog(
+        hop_index=0,
+        delta=target,
+        iterations=0,
+        loss=rep.distance**2,
+        distance=rep.distance,
+        accepted=bool(rep.success),
+        q_value=float("nan"),
+        depth=1,
+    )
     problem.report(hop)
-    config = {**problem.config.to_dict(),
-              "dmp": {"n_weights_per_dim": N_WEIGHTS_PER_DIM, "c_engine_replays": 2,
-                      "c_engine_steps": 2 * source.steps, "ik_solves": source.steps,
-                      "port_simulation": "none: the cost account is zero"}}
-    return RunResult.of_hops(method="dmp", seed=problem.seed, delta_target=target, success=bool(rep.success),
-                             reason="reached target" if rep.success else "DMP reproduction missed the goal",
-                             actions=out.actions, path=[source.delta, target] if rep.success else [source.delta],
-                             hops=[hop], rollouts=0, wall_s=time.perf_counter() - t0, config=config,
-                             final_hop=0 if rep.success else None)
-
-
-register(Method("dmp", run, "the source's fingertip path as a DMP in the object's new frame, joint targets by IK "
-                "(the paper's DMG baseline; no gradient)", stochastic=False, refine=False, label="DMP", paper="DMG"))
+    config = {
+        **problem.config.to_dict(),
+        "dmp": {
+            "n_weights_per_dim": N_WEIGHTS_PER_DIM,
+            "c_engine_replays": 2,
+            "c_engine_steps": 2 * source.steps,
+            "ik_solves": source.steps,
+            "port_simulation": "none: the cost account is zero",
+        },
+    }
+    return RunResult.of_hops(
+        method="dmp",
+        seed=problem.seed,
+        delta_target=target,
+        success=bool(rep.success),
+        reason="reached target" if rep.success else "DMP reproduction missed the goal",
+        actions=out.actions,
+        path=[source.delta, target] if rep.success else [source.delta],
+        hops=[hop],
+        rollouts=0,
+        wall_s=time.perf_counter() - t0,
+        config=config,
+        final_hop=0 if rep.success else None,
+    )

@@ -37,7 +37,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import platform
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -51,13 +50,14 @@ from torch import nn
 from torch.func import functional_call, grad, vmap
 
 from ros_difftransfer.bags.records import ActionRecord
-from ros_difftransfer.knots import KnotSpace
-from ros_difftransfer.methods.registry import Method, Problem, register
-from ros_difftransfer.path_search import sample_candidates
-from ros_difftransfer.q_network import DEFAULT_SCALE
-from ros_difftransfer.result import HopLog, RunResult
-from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.solver import SolverPort
+from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.methods.registry import Problem
+from ros_difftransfer.search.path_search import sample_candidates
+from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.solver import SolverPort
+from ros_difftransfer.search.task_space import DEFAULT_SCALE
+from ros_difftransfer.sim.knots import KnotSpace
+from ros_difftransfer.sim.machine import in_words, machine
 from ros_difftransfer.tasks import Task
 
 #: Where the checkpoints live: results/maml/ of the repository, or $DIFFTRANSFER_MAML_DIR.
@@ -101,8 +101,14 @@ class MAMLConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        for name in ("knots", "source_tasks", "inner_trajectories", "meta_trajectories", "finetune_trajectories",
-                     "save_every"):
+        for name in (
+            "knots",
+            "source_tasks",
+            "inner_trajectories",
+            "meta_trajectories",
+            "finetune_trajectories",
+            "save_every",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"MAMLConfig.{name} must be >= 1, got {getattr(self, name)}")
         for name in ("epochs", "finetune_epochs", "frequencies"):
@@ -115,10 +121,14 @@ class MAMLConfig:
             raise ValueError(f"MAMLConfig.sigma must be >= 0, got {self.sigma}")
         if not self.hidden or min(self.hidden) < 1:
             raise ValueError(f"MAMLConfig.hidden must be non-empty positive layer sizes, got {self.hidden}")
-        if self.source_tasks * min(self.inner_trajectories, self.meta_trajectories) < 2 or \
-                self.finetune_trajectories < 2:
-            raise ValueError("MAMLConfig: every batched call needs at least 2 trajectories (a batch of one "
-                             "would compile another simulator function)")
+        if (
+            self.source_tasks * min(self.inner_trajectories, self.meta_trajectories) < 2
+            or self.finetune_trajectories < 2
+        ):
+            raise ValueError(
+                "MAMLConfig: every batched call needs at least 2 trajectories (a batch of one "
+                "would compile another simulator function)"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
@@ -155,8 +165,9 @@ class KnotPolicy(nn.Module):
 
     Its last layer starts at zero, so the untrained policy's actions are A_source."""
 
-    def __init__(self, knots: int, m: int, hidden: tuple[int, ...], frequencies: int, output_scale: float,
-                 seed: int) -> None:
+    def __init__(
+        self, knots: int, m: int, hidden: tuple[int, ...], frequencies: int, output_scale: float, seed: int
+    ) -> None:
         super().__init__()
         feats = time_features(knots, frequencies)
         self.register_buffer("features", torch.as_tensor(feats, dtype=torch.float32))
@@ -164,7 +175,7 @@ class KnotPolicy(nn.Module):
         layers: list[nn.Module] = []
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
                 layers += [nn.Linear(n_in, n_out), nn.Tanh()]
             last = nn.Linear(sizes[-1], m)
         nn.init.zeros_(last.weight)
@@ -183,8 +194,10 @@ class PortLoss(torch.autograd.Function):
     @staticmethod
     def forward(actions: torch.Tensor, deltas: torch.Tensor, port: SolverPort) -> tuple[torch.Tensor, torch.Tensor]:
         losses, grads = port.value_and_grad_batch(actions.detach().cpu().numpy(), deltas.detach().cpu().numpy())
-        return (torch.tensor(np.asarray(losses, float), dtype=torch.float64),
-                torch.tensor(np.asarray(grads, float), dtype=torch.float64))
+        return (
+            torch.tensor(np.asarray(losses, float), dtype=torch.float64),
+            torch.tensor(np.asarray(grads, float), dtype=torch.float64),
+        )
 
     @staticmethod
     def setup_context(ctx: Any, inputs: tuple, output: tuple[torch.Tensor, torch.Tensor]) -> None:
@@ -230,8 +243,7 @@ def source_deltas(task: Task, source: np.ndarray, config: MAMLConfig) -> np.ndar
     source = np.asarray(source, float)
     bounds = (np.where(VARIED, low, source), np.where(VARIED, high, source))
     rng = np.random.default_rng(np.random.SeedSequence([config.source_seed, 0]))
-    return sample_candidates(source, config.source_tasks, config.source_radius, np.asarray(DEFAULT_SCALE), bounds,
-                             rng)
+    return sample_candidates(source, config.source_tasks, config.source_radius, np.asarray(DEFAULT_SCALE), bounds, rng)
 
 
 @dataclass
@@ -266,19 +278,36 @@ class Checkpoint:
 
     def policy(self, m: int) -> KnotPolicy:
         """The policy with this checkpoint's weights."""
-        net = KnotPolicy(self.config.knots, m, self.config.hidden, self.config.frequencies, self.output_scale,
-                         self.config.source_seed)
+        net = KnotPolicy(
+            self.config.knots,
+            m,
+            self.config.hidden,
+            self.config.frequencies,
+            self.output_scale,
+            self.config.source_seed,
+        )
         net.load_state_dict(self.state)
         return net
 
     def info(self) -> dict[str, Any]:
         """Everything but the weights, as JSON-friendly values (the checkpoint's .json)."""
-        return {"format": CHECKPOINT_FORMAT, "task": self.task, "config": self.config.to_dict(),
-                "source_deltas": self.source_deltas.tolist(), "source_sha256": self.source_sha256,
-                "scene_sha256": self.scene_sha256, "output_scale": self.output_scale, "epochs": self.epochs,
-                "iterations_offline": self.iterations_offline, "meta_loss": self.meta_loss,
-                "inner_loss": self.inner_loss, "wall_s": self.wall_s, "cost": self.cost, "machine": self.machine,
-                "stopped": self.stopped}
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "task": self.task,
+            "config": self.config.to_dict(),
+            "source_deltas": self.source_deltas.tolist(),
+            "source_sha256": self.source_sha256,
+            "scene_sha256": self.scene_sha256,
+            "output_scale": self.output_scale,
+            "epochs": self.epochs,
+            "iterations_offline": self.iterations_offline,
+            "meta_loss": self.meta_loss,
+            "inner_loss": self.inner_loss,
+            "wall_s": self.wall_s,
+            "cost": self.cost,
+            "machine": self.machine,
+            "stopped": self.stopped,
+        }
 
     def save(self, path: str | Path) -> Path:
         """Write the checkpoint (`path`, a .pt) and its curves (the same name, .json)."""
@@ -295,24 +324,37 @@ class Checkpoint:
         try:
             raw = torch.load(path, map_location="cpu", weights_only=True)
         except (OSError, RuntimeError, EOFError) as exc:
-            raise ValueError(f"{path} is not a readable MAML checkpoint ({exc}); remake it with "
-                             "`difftransfer maml-train`") from None
+            raise ValueError(
+                f"{path} is not a readable MAML checkpoint ({exc}); remake it with `difftransfer maml-train`"
+            ) from None
         if not isinstance(raw, dict) or raw.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a MAML checkpoint of format {CHECKPOINT_FORMAT}; remake it with "
-                             "`difftransfer maml-train`")
-        return cls(task=raw["task"], config=MAMLConfig.from_dict(raw["config"]), state=dict(raw["state"]),
-                   source_deltas=np.asarray(raw["source_deltas"], float), source_sha256=raw["source_sha256"],
-                   scene_sha256=raw["scene_sha256"], output_scale=float(raw["output_scale"]),
-                   epochs=int(raw["epochs"]), meta_loss=list(raw["meta_loss"]), inner_loss=list(raw["inner_loss"]),
-                   wall_s=float(raw["wall_s"]), cost=dict(raw["cost"]), machine=str(raw["machine"]),
-                   stopped=str(raw["stopped"]))
+            raise ValueError(
+                f"{path} is not a MAML checkpoint of format {CHECKPOINT_FORMAT}; remake it with "
+                "`difftransfer maml-train`"
+            )
+        return cls(
+            task=raw["task"],
+            config=MAMLConfig.from_dict(raw["config"]),
+            state=dict(raw["state"]),
+            source_deltas=np.asarray(raw["source_deltas"], float),
+            source_sha256=raw["source_sha256"],
+            scene_sha256=raw["scene_sha256"],
+            output_scale=float(raw["output_scale"]),
+            epochs=int(raw["epochs"]),
+            meta_loss=list(raw["meta_loss"]),
+            inner_loss=list(raw["inner_loss"]),
+            wall_s=float(raw["wall_s"]),
+            cost=dict(raw["cost"]),
+            machine=str(raw["machine"]),
+            stopped=str(raw["stopped"]),
+        )
 
     def check_fits(self, task: Task, source: ActionRecord, path: Path) -> None:
         """A ValueError naming the fix when this checkpoint was trained for another task, scene or source."""
         retrain = f"retrain it with `difftransfer maml-train --task {task.name}`"
         if self.task != task.name:
             raise ValueError(f"{path} was meta-trained for task {self.task!r}, not {task.name!r}")
-        if self.scene_sha256 != scene_facts(task.name).sha256:
+        if self.scene_sha256 != scene_facts(task).sha256:
             raise ValueError(f"{path} was meta-trained on another version of {task.scene}: {retrain}")
         if self.source_sha256 != source_sha256(source):
             raise ValueError(f"{path} was meta-trained from another source demonstration of {task.name}: {retrain}")
@@ -328,31 +370,28 @@ def write_readme(directory: str | Path) -> Path:
     """``directory``/README.md: how each checkpoint there was made, from its .json (epochs run of
     those asked, why it stopped, wall time, machine, meta-loss at the first and last epochs)."""
     directory = Path(directory)
-    lines = ["# MAML checkpoints", "",
-             "Written by `difftransfer maml-train` after each training, from the .json beside each .pt; do not edit.",
-             "Each .pt is a first-order MAML meta-training of the two-layer MLP knot policy (MAMLConfig in",
-             "`ros_difftransfer/methods/maml.py`) on 4 source tasks near Δs_source; `difftransfer maml-train --task T",
-             "--max-minutes M` made it. The paper meta-trains 1000 epochs; these ran what the time limit allowed.",
-             "", "| task | epochs (of asked) | stopped | wall s | meta-loss first → last (mean of last 10) | machine |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "# MAML checkpoints",
+        "",
+        "Written by `difftransfer maml-train` after each training, from the .json beside each .pt; do not edit.",
+        "Each .pt is a first-order MAML meta-training of the two-layer MLP knot policy (MAMLConfig in",
+        "`ros_difftransfer/methods/maml.py`) on 4 source tasks near Δs_source; `difftransfer maml-train --task T",
+        "--max-minutes M` made it. The paper meta-trains 1000 epochs; these ran what the time limit allowed.",
+        "",
+        "| task | epochs (of asked) | stopped | wall s | meta-loss first → last (mean of last 10) | machine |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for path in sorted(directory.glob("*.json")):
         info = json.loads(path.read_text())
         meta = info.get("meta_loss") or [float("nan")]
         tail = float(np.mean(meta[-10:]))
-        lines.append(f"| {info['task']} | {info['epochs']} ({info['config']['epochs']}) | {info.get('stopped') or 'done'} "
-                     f"| {info['wall_s']:.0f} | {meta[0]:.3g} → {meta[-1]:.3g} ({tail:.3g}) | {info.get('machine', '?')} |")
+        lines.append(
+            f"| {info['task']} | {info['epochs']} ({info['config']['epochs']}) | {info.get('stopped') or 'done'} "
+            f"| {info['wall_s']:.0f} | {meta[0]:.3g} → {meta[-1]:.3g} ({tail:.3g}) | {info.get('machine', '?')} |"
+        )
     out = directory / "README.md"
     out.write_text("\n".join(lines) + "\n")
     return out
-
-
-def machine() -> str:
-    """The machine a checkpoint was trained on, in words: host and the JAX device of its gradients."""
-    import jax
-
-    device = jax.devices()[0]
-    return (f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, JAX on "
-            f"{jax.default_backend()} ({getattr(device, 'device_kind', str(device))})")
 
 
 def _noise(rng: np.random.Generator, shape: tuple[int, ...], sigma: float) -> torch.Tensor:
@@ -366,9 +405,17 @@ def _clip_norm(grads: Params, max_norm: float) -> Params:
     return {k: g * factor.view(-1, *([1] * (g.dim() - 1))) for k, g in grads.items()}
 
 
-def meta_train(task: Task, source: ActionRecord, port: SolverPort, config: MAMLConfig, *,
-               save_to: str | Path | None = None, on_epoch: Callable[[int, float, float], None] | None = None,
-               should_stop: Callable[[], bool] | None = None, stop_reason: str = "stopped") -> Checkpoint:
+def meta_train(
+    task: Task,
+    source: ActionRecord,
+    port: SolverPort,
+    config: MAMLConfig,
+    *,
+    save_to: str | Path | None = None,
+    on_epoch: Callable[[int, float, float], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    stop_reason: str = "stopped",
+) -> Checkpoint:
     """First-order MAML of the knot policy on the source tasks near Δs_source (module docstring).
 
     Writes the checkpoint to `save_to` every `save_every` epochs and at the end; `on_epoch`
@@ -377,16 +424,25 @@ def meta_train(task: Task, source: ActionRecord, port: SolverPort, config: MAMLC
     t0 = time.perf_counter()
     cost0 = port.cost.copy()
     scale = float((task.goal - task.initial) ** 2) or 1.0
-    space = _Space(KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high, task.robot.scale))
+    space = _Space(
+        KnotSpace.around(source.actuator_targets, config.knots, port.ctrl_low, port.ctrl_high, task.robot.scale)
+    )
     k, m = space.basis.shape[1], space.base.shape[1]
     net = KnotPolicy(k, m, config.hidden, config.frequencies, output_scale(task), config.source_seed)
     deltas = source_deltas(task, source.delta, config)
     n = config.source_tasks
     rng = np.random.default_rng(np.random.SeedSequence([config.source_seed, 1]))
     optimizer = torch.optim.Adam(net.parameters(), lr=config.meta_lr)
-    ckpt = Checkpoint(task=task.name, config=config, state={}, source_deltas=deltas,
-                      source_sha256=source_sha256(source), scene_sha256=scene_facts(task.name).sha256,
-                      output_scale=output_scale(task), machine=machine())
+    ckpt = Checkpoint(
+        task=task.name,
+        config=config,
+        state={},
+        source_deltas=deltas,
+        source_sha256=source_sha256(source),
+        scene_sha256=scene_facts(task).sha256,
+        output_scale=output_scale(task),
+        machine=in_words(machine()),
+    )
 
     def theta_of(params: Params) -> torch.Tensor:
         return functional_call(net, params, ())
@@ -439,9 +495,17 @@ def meta_train(task: Task, source: ActionRecord, port: SolverPort, config: MAMLC
     return ckpt
 
 
-def finetune(net: KnotPolicy, space: KnotSpace, target: np.ndarray, port: SolverPort, config: MAMLConfig,
-             epochs: int, scale: float, rng: np.random.Generator,
-             should_stop: Callable[[], bool] | None = None) -> list[float]:
+def finetune(
+    net: KnotPolicy,
+    space: KnotSpace,
+    target: np.ndarray,
+    port: SolverPort,
+    config: MAMLConfig,
+    epochs: int,
+    scale: float,
+    rng: np.random.Generator,
+    should_stop: Callable[[], bool] | None = None,
+) -> list[float]:
     """`epochs` Adam steps of the policy on Δs_target, each on `finetune_trajectories` noisy
     trajectories (one batched call); returns each step's mean normalised loss."""
     tensors = _Space(space)
@@ -469,21 +533,35 @@ def policy_actions(net: KnotPolicy, space: KnotSpace) -> np.ndarray:
         return _Space(space).actions(net()).numpy()
 
 
-def load_or_train(task: Task, source: ActionRecord, port: SolverPort, *, directory: str | Path | None = None,
-                  config: MAMLConfig | None = None, should_stop: Callable[[], bool] | None = None
-                  ) -> tuple[Checkpoint, Path, bool]:
+def load_or_train(
+    task: Task,
+    source: ActionRecord,
+    port: SolverPort,
+    *,
+    directory: str | Path | None = None,
+    config: MAMLConfig | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> tuple[Checkpoint, Path, bool]:
     """The task's checkpoint (loaded, checked against the task and source) and whether this call
     trained it: absent, it is meta-trained with `config` (default MAMLConfig()) and saved."""
     path = checkpoint_path(task.name, directory)
     if path.exists():
         ckpt = Checkpoint.load(path)
         ckpt.check_fits(task, source, path)
-        print(f"maml: loaded the meta-trained policy of {task.name} from {path} ({ckpt.epochs} epochs"
-              f"{', ' + ckpt.stopped if ckpt.stopped else ''})", file=sys.stderr, flush=True)
+        print(
+            f"maml: loaded the meta-trained policy of {task.name} from {path} ({ckpt.epochs} epochs"
+            f"{', ' + ckpt.stopped if ckpt.stopped else ''})",
+            file=sys.stderr,
+            flush=True,
+        )
         return ckpt, path, False
     config = config or MAMLConfig()
-    print(f"maml: no checkpoint at {path}: meta-training {task.name} for {config.epochs} epochs first "
-          f"(`difftransfer maml-train --task {task.name}` makes one ahead of the runs)", file=sys.stderr, flush=True)
+    print(
+        f"maml: no checkpoint at {path}: meta-training {task.name} for {config.epochs} epochs first "
+        f"(`difftransfer maml-train --task {task.name}` makes one ahead of the runs)",
+        file=sys.stderr,
+        flush=True,
+    )
     ckpt = meta_train(task, source, port, config, save_to=path, should_stop=should_stop)
     return ckpt, path, True
 
@@ -503,21 +581,41 @@ def run(problem: Problem) -> RunResult:
     actions = policy_actions(net, space)
     losses, q_final = port.rollout_batch(actions[None], np.asarray(target, float)[None])
     reached = task.succeeded(float(q_final[0]))
-    hop = HopLog(hop_index=0, delta=target, iterations=len(curve), loss=float(losses[0]),
-                 distance=task.distance(float(q_final[0])), accepted=bool(reached), q_value=float("nan"), depth=1)
+    hop = HopLog(
+        hop_index=0,
+        delta=target,
+        iterations=len(curve),
+        loss=float(losses[0]),
+        distance=task.distance(float(q_final[0])),
+        accepted=bool(reached),
+        q_value=float("nan"),
+        depth=1,
+    )
     problem.report(hop)
     reason = "reached target" if reached else ("stopped" if problem.stopped else "fine-tuning missed the goal")
-    run_config = {**problem.config.to_dict(),
-                  "maml": {**config.to_dict(), "checkpoint": str(path), "trained_in_this_run": trained,
-                           "meta_epochs": ckpt.epochs, "source_deltas": ckpt.source_deltas.tolist(),
-                           "finetune_loss": curve}}
-    res = RunResult.of_hops(method="maml", seed=problem.seed, delta_target=target, success=bool(reached),
-                            reason=reason, actions=actions, path=[source.delta, target] if reached else [source.delta],
-                            hops=[hop], rollouts=0, wall_s=time.perf_counter() - t0, config=run_config,
-                            final_hop=0 if reached else None)
+    run_config = {
+        **problem.config.to_dict(),
+        "maml": {
+            **config.to_dict(),
+            "checkpoint": str(path),
+            "trained_in_this_run": trained,
+            "meta_epochs": ckpt.epochs,
+            "source_deltas": ckpt.source_deltas.tolist(),
+            "finetune_loss": curve,
+        },
+    }
+    res = RunResult.of_hops(
+        method="maml",
+        seed=problem.seed,
+        delta_target=target,
+        success=bool(reached),
+        reason=reason,
+        actions=actions,
+        path=[source.delta, target] if reached else [source.delta],
+        hops=[hop],
+        rollouts=0,
+        wall_s=time.perf_counter() - t0,
+        config=run_config,
+        final_hop=0 if reached else None,
+    )
     return dataclasses.replace(res, iterations_offline=ckpt.iterations_offline)
-
-
-register(Method("maml", run, "first-order MAML of a two-layer MLP knot policy on 4 source tasks, fine-tuned 20 "
-                "epochs on the target (the paper's baseline)", stochastic=True, refine=False, label="MAML",
-                paper="MAML", from_library=False))

@@ -6,12 +6,12 @@ Three processes talk over DDS; every computation stays in the library:
   ``~/rollout`` (Rollout) and ``~/rollout_grad`` (RolloutGrad, batched); publishes
   ``sensor_msgs/JointState`` of C-engine replays on ``joint_states`` when asked.
 - ``difftransfer_transfer`` (:mod:`.transfer_node`): ``~/transfer_step`` (TransferStep) runs
-  :func:`ros_difftransfer.transfer_step.transfer_step` with a proxy simulator whose every
+  :func:`ros_difftransfer.sim.transfer_step.transfer_step` with a proxy simulator whose every
   rollout and gradient is a call to the sim node; ``~/cancel`` (std_srvs/Trigger) stops the
   running step after its current gradient.
 - ``difftransfer_planner`` (:mod:`.planner_node`): ``~/transfer_to_delta`` (TransferToDelta)
   and the action ``~/transfer`` (Transfer, per-hop feedback, cancel) run
-  :func:`ros_difftransfer.run.run_transfer` with a hop function that calls the transfer node;
+  :func:`ros_difftransfer.transfer.run.run_transfer` with a hop function that calls the transfer node;
   publishes ``~/path`` (TransferPath) and ``~/progress`` (PathHop).
 
 Besides them, the bag recorder (:mod:`.recorder_node`) and player (:mod:`.player_node`). The

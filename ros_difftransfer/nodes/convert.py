@@ -18,11 +18,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
+from difftransfer_interfaces.msg import ActionSequence, PathHop, TransferPath, TransferSummary
 
-from ros_difftransfer.bags import ActionRecord, HopRecord, SummaryRecord
+from ros_difftransfer.bags import ActionRecord, BagError, HopRecord, SummaryRecord
 from ros_difftransfer.bags.records import message_fields, record_from_fields
-from ros_difftransfer.scene import scene_facts
+from ros_difftransfer.engine.demos import action_record, load_source
+from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.tasks import TASK_NAMES, Task, get_task, validate_delta
+from ros_difftransfer.tasks.pose import POSE_FIELDS, task_delta_of_pose
 
 # Status codes, identical in every response of the interface package (checked in the tests).
 STATUS_OK = 0
@@ -30,8 +34,13 @@ STATUS_FAILED = 1
 STATUS_INVALID = 2
 STATUS_BUSY = 3
 STATUS_CANCELED = 4
-STATUS_NAMES = {STATUS_OK: "OK", STATUS_FAILED: "FAILED", STATUS_INVALID: "INVALID",
-                STATUS_BUSY: "BUSY", STATUS_CANCELED: "CANCELED"}
+STATUS_NAMES = {
+    STATUS_OK: "OK",
+    STATUS_FAILED: "FAILED",
+    STATUS_INVALID: "INVALID",
+    STATUS_BUSY: "BUSY",
+    STATUS_CANCELED: "CANCELED",
+}
 
 #: Longest echo of a request's value in a message (:func:`short`).
 ECHO_LIMIT = 200
@@ -71,7 +80,6 @@ def interface_class(type_name: str) -> Any:
 
 def stamp_msg(t_ns: int | None = None) -> Any:
     """A builtin_interfaces/Time for ``t_ns`` (default: the wall clock now)."""
-    from builtin_interfaces.msg import Time
 
     t_ns = time.time_ns() if t_ns is None else int(t_ns)
     sec, nsec = divmod(t_ns, 1_000_000_000)
@@ -83,7 +91,6 @@ def stamp_msg(t_ns: int | None = None) -> Any:
 
 def record_to_msg(record: ActionRecord, stamp: Any = None) -> Any:
     """An ActionSequence message holding ``record`` (actuator targets flattened row-major)."""
-    from difftransfer_interfaces.msg import ActionSequence
 
     msg = ActionSequence()
     if stamp is not None:
@@ -103,7 +110,6 @@ def record_to_msg(record: ActionRecord, stamp: Any = None) -> Any:
 
 def actions_msg(task: Task | str, actions: np.ndarray, delta: np.ndarray, stamp: Any = None) -> Any:
     """The ActionSequence of ``actions`` (T, m) solving ``task`` at Δs ``delta``."""
-    from ros_difftransfer.demos import action_record
 
     task = get_task(task) if isinstance(task, str) else task
     return record_to_msg(action_record(task, np.asarray(actions, float), np.asarray(delta, float)), stamp)
@@ -115,12 +121,21 @@ def msg_to_record(msg: Any) -> ActionRecord:
     values = from_f64(msg.actuator_targets)
     steps = int(msg.steps)
     if m == 0 or steps == 0 or values.size != steps * m:
-        raise ValueError(f"ActionSequence has steps={steps}, {m} joint names and {values.size} actuator "
-                         f"targets; expected steps x joints = {steps * m} values")
-    return ActionRecord(task=msg.task, scene_file=msg.scene_file, scene_sha256=msg.scene_sha256,
-                        delta=from_f64(msg.delta), control_dt=msg.control_dt, joint_names=list(msg.joint_names),
-                        actuator_targets=values.reshape(steps, m), initial_qpos=from_f64(msg.initial_qpos),
-                        initial_qvel=from_f64(msg.initial_qvel))
+        raise ValueError(
+            f"ActionSequence has steps={steps}, {m} joint names and {values.size} actuator "
+            f"targets; expected steps x joints = {steps * m} values"
+        )
+    return ActionRecord(
+        task=msg.task,
+        scene_file=msg.scene_file,
+        scene_sha256=msg.scene_sha256,
+        delta=from_f64(msg.delta),
+        control_dt=msg.control_dt,
+        joint_names=list(msg.joint_names),
+        actuator_targets=values.reshape(steps, m),
+        initial_qpos=from_f64(msg.initial_qpos),
+        initial_qvel=from_f64(msg.initial_qvel),
+    )
 
 
 def check_task(name: str, field: str = "task") -> Task:
@@ -140,21 +155,27 @@ def check_delta(task: Task, values: Any, field: str) -> np.ndarray:
         raise ValueError(f"{field}: {exc}") from None
 
 
-def check_target(task: Task, delta_target: Any, target_pose: Any, field: str = "delta_target",
-                 pose_field: str = "target_pose") -> np.ndarray:
+def check_target(
+    task: Task, delta_target: Any, target_pose: Any, field: str = "delta_target", pose_field: str = "target_pose"
+) -> np.ndarray:
     """The Δs a request asks for: its ``delta_target``, or, left empty, its ``target_pose`` (a
     geometry_msgs/PoseStamped, given when its header.frame_id is set) turned into Δs through the
     task's frame and source pose (pose.task_delta_of_pose); ValueError naming the field."""
-    from ros_difftransfer.pose import POSE_FIELDS, task_delta_of_pose
 
     if not target_pose.header.frame_id:
         return check_delta(task, delta_target, field)
     if len(delta_target):
-        raise ValueError(f"{field} and {pose_field}: give one target, not both ({pose_field} is set by its "
-                         "header.frame_id)")
+        raise ValueError(
+            f"{field} and {pose_field}: give one target, not both ({pose_field} is set by its header.frame_id)"
+        )
     p, q = target_pose.pose.position, target_pose.pose.orientation
-    return task_delta_of_pose(task, target_pose.header.frame_id, [p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
-                              tuple(f"{pose_field}.{f}" for f in POSE_FIELDS))  # type: ignore[arg-type]
+    return task_delta_of_pose(
+        task,
+        target_pose.header.frame_id,
+        [p.x, p.y, p.z],
+        [q.x, q.y, q.z, q.w],
+        tuple(f"{pose_field}.{f}" for f in POSE_FIELDS),
+    )  # type: ignore[arg-type]
 
 
 def check_scene(task: Task, msg: Any, what: str) -> None:
@@ -163,20 +184,28 @@ def check_scene(task: Task, msg: Any, what: str) -> None:
     Empty strings and a control_dt of 0 mean "not given" (the task's); any other value must be
     the task's, so that actions made for another scene, another version of it or another control
     step are refused rather than simulated as if they fitted."""
-    facts = scene_facts(task.name)
+    facts = scene_facts(task)
     if msg.scene_file and msg.scene_file != task.scene:
-        raise ValueError(f"{what}.scene_file: task {task.name} is simulated in {task.scene!r}, "
-                         f"not {short(msg.scene_file)} (leave it empty or send the task's)")
+        raise ValueError(
+            f"{what}.scene_file: task {task.name} is simulated in {task.scene!r}, "
+            f"not {short(msg.scene_file)} (leave it empty or send the task's)"
+        )
     if msg.scene_sha256 and msg.scene_sha256 != facts.sha256:
-        raise ValueError(f"{what}.scene_sha256: {short(msg.scene_sha256)} is not the hash of the {task.scene} this "
-                         f"node simulates ({facts.sha256}): the actions were made for another version of it")
+        raise ValueError(
+            f"{what}.scene_sha256: {short(msg.scene_sha256)} is not the hash of the {task.scene} this "
+            f"node simulates ({facts.sha256}): the actions were made for another version of it"
+        )
     dt = float(msg.control_dt)
     if dt != 0.0 and not math.isclose(dt, facts.control_dt, rel_tol=1e-9, abs_tol=0.0):
-        raise ValueError(f"{what}.control_dt: task {task.name} steps at {facts.control_dt:g} s, the actions say "
-                         f"{dt!r} s (0: the task's)")
+        raise ValueError(
+            f"{what}.control_dt: task {task.name} steps at {facts.control_dt:g} s, the actions say "
+            f"{dt!r} s (0: the task's)"
+        )
 
 
-def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions") -> tuple[Task, np.ndarray, np.ndarray]:
+def actions_from_msg(
+    msg: Any, *, steps: int | None = None, what: str = "actions"
+) -> tuple[Task, np.ndarray, np.ndarray]:
     """(task, actions (T, m), Δs) of an ActionSequence, validated; ValueError naming the field.
 
     Checks the task, its scene (:func:`check_scene`), Δs (6 values inside the task's bounds), the
@@ -190,21 +219,26 @@ def actions_from_msg(msg: Any, *, steps: int | None = None, what: str = "actions
     m = len(task.robot.joints)
     names = list(msg.joint_names)
     if names and names != task.joint_names:
-        raise ValueError(f"{what}.joint_names must be the robot's joints in order {task.joint_names}, "
-                         f"got {short(names)}")
+        raise ValueError(
+            f"{what}.joint_names must be the robot's joints in order {task.joint_names}, got {short(names)}"
+        )
     values = from_f64(msg.actuator_targets)
     t_expected = task.steps if steps is None else int(steps)
     if values.size == 0:
         raise ValueError(f"{what}.actuator_targets is empty; expected T x m = {t_expected} x {m} values")
     if int(msg.steps) != t_expected or values.size != t_expected * m:
-        raise ValueError(f"{what}.actuator_targets: task {task.name} needs T x m = {t_expected} x {m} actuator "
-                         f"targets (steps={t_expected}); got steps={int(msg.steps)} and {values.size} values")
+        raise ValueError(
+            f"{what}.actuator_targets: task {task.name} needs T x m = {t_expected} x {m} actuator "
+            f"targets (steps={t_expected}); got steps={int(msg.steps)} and {values.size} values"
+        )
     if not np.all(np.isfinite(values)):
         raise ValueError(f"{what}.actuator_targets must be finite (found NaN or Inf)")
     q0 = from_f64(msg.initial_qpos)
     if q0.size and (q0.size != m or not np.allclose(q0, task.home, atol=1e-9)):
-        raise ValueError(f"{what}.initial_qpos must be empty or the home posture {task.home.tolist()}; "
-                         f"the simulator starts every rollout there")
+        raise ValueError(
+            f"{what}.initial_qpos must be empty or the home posture {task.home.tolist()}; "
+            f"the simulator starts every rollout there"
+        )
     qd0 = from_f64(msg.initial_qvel)
     if qd0.size and (qd0.size != m or np.any(qd0 != 0)):
         raise ValueError(f"{what}.initial_qvel must be empty or {m} zeros; the simulator starts at rest")
@@ -215,24 +249,24 @@ def check_source_bag(task: Task, path: str | None, field: str = "source_bag") ->
     """The source demonstration a request names (None when ``path`` is empty): a readable bag of
     the task's actions on its current scene; ValueError naming ``field`` otherwise (a path the OS
     refuses, such as a name over 255 bytes, a missing path, anything that is not such a bag)."""
-    from ros_difftransfer.bags import BagError
-    from ros_difftransfer.demos import load_source
 
     if not path:
         return None
     try:
         exists = Path(path).exists()
     except (OSError, ValueError) as exc:  # ENAMETOOLONG, an embedded NUL, ...
-        raise ValueError(f"{field}: cannot use the path {short(path)}: "
-                         f"{getattr(exc, 'strerror', None) or exc}") from None
+        raise ValueError(
+            f"{field}: cannot use the path {short(path)}: {getattr(exc, 'strerror', None) or exc}"
+        ) from None
     if not exists:
         raise ValueError(f"{field}: {short(path)} does not exist (on the planner's machine)")
     try:
         return load_source(task, path)
     except (OSError, BagError, ValueError) as exc:
         reason = str(exc).removeprefix(f"{path}: ").replace(path, "the bag")
-        raise ValueError(f"{field}: {short(path)} is not a source demonstration of task {task.name}: "
-                         f"{reason}") from None
+        raise ValueError(
+            f"{field}: {short(path)} is not a source demonstration of task {task.name}: {reason}"
+        ) from None
 
 
 def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np.ndarray:
@@ -249,13 +283,16 @@ def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np
 
 def _fields_msg(msg_cls: Any, record: HopRecord | SummaryRecord) -> Any:
     """A message of ``msg_cls`` holding a record's fields (arrays as ``float64[]``)."""
-    return msg_cls(**{name: f64(value) if isinstance(value, np.ndarray) else value
-                      for name, value in message_fields(record).items()})
+    return msg_cls(
+        **{
+            name: f64(value) if isinstance(value, np.ndarray) else value
+            for name, value in message_fields(record).items()
+        }
+    )
 
 
 def hop_to_msg(hop: HopRecord) -> Any:
     """A PathHop message of a hop (a bags.HopRecord, or its subclass result.HopLog)."""
-    from difftransfer_interfaces.msg import PathHop
 
     return _fields_msg(PathHop, hop)
 
@@ -267,7 +304,6 @@ def hop_from_msg(msg: Any) -> HopRecord:
 
 def summary_to_msg(summary: SummaryRecord, stamp: Any = None) -> Any:
     """A TransferSummary message of a run's summary record (as its bag holds it)."""
-    from difftransfer_interfaces.msg import TransferSummary
 
     msg = _fields_msg(TransferSummary, summary)
     if stamp is not None:
@@ -282,7 +318,6 @@ def summary_from_msg(msg: Any) -> SummaryRecord:
 
 def path_msg(task: str, method: str, delta_target: Sequence[float], hops: Iterable[Any], stamp: Any = None) -> Any:
     """A TransferPath message: every attempt of one run, in order."""
-    from difftransfer_interfaces.msg import TransferPath
 
     msg = TransferPath(task=task, method=method, delta_target=f64(delta_target), hops=[hop_to_msg(h) for h in hops])
     if stamp is not None:

@@ -5,7 +5,7 @@ time raises KeyboardInterrupt at whatever line runs, and where that line is a gc
 registers one) or a library's ``except BaseException``, the interrupt is swallowed or turned
 into another error: the node then started and served on, deaf to the signal it was sent. So
 every console script and ROS executable enters here (standard library only): :func:`catch`
-runs first, the node module is imported after, and its loop (``common.spin``) stops when it
+runs first, the node module is imported after, and its loop (``lifetime.spin``) stops when it
 finds :data:`STOP` set, before it builds the node or between two waits.
 
 ``python -m ros_difftransfer.nodes.entry NODE [args...]`` does the same for one launched node,
@@ -97,8 +97,9 @@ player_node = _entry(PLAYER)
 
 if __name__ == "__main__":
     if len(sys.argv) < 2:
-        sys.exit(f"usage: python -m {__spec__.name} NODE [args...] "
-                 f"(one of {', '.join(n.executable for n in LAUNCHED)})")
-    from ros_difftransfer.nodes import entry  # the imported module, whose STOP common.spin reads
+        sys.exit(
+            f"usage: python -m {__spec__.name} NODE [args...] (one of {', '.join(n.executable for n in LAUNCHED)})"
+        )
+    from ros_difftransfer.nodes import entry  # the imported module, whose STOP lifetime.spin reads
 
     entry.end_process(entry.launch(node_spec(sys.argv.pop(1))))

@@ -2,11 +2,11 @@
 
 - ``~/transfer_to_delta`` (difftransfer_interfaces/TransferToDelta) and the action
   ``~/transfer`` (Transfer: per-hop feedback, cancel) run the library's
-  :func:`ros_difftransfer.run.run_transfer` in a worker thread with the request's method
+  :func:`ros_difftransfer.transfer.run.run_transfer` in a worker thread with the request's method
   (``ros_difftransfer.methods``; empty: the default) and a solver port through the nodes
   (:mod:`.ros_port`): every transfer step is computed by the transfer node, every batched
   rollout and gradient by the sim node.
-- The action ``~/transfer_many`` (TransferMany) runs :func:`ros_difftransfer.many.run_transfer_many`
+- The action ``~/transfer_many`` (TransferMany) runs :func:`ros_difftransfer.transfer.many.run_transfer_many`
   over the same port, in rounds: one hop of every target per round as one TransferSteps call on
   the transfer node (which spreads its batched gradients over its sim nodes); feedback per hop
   and per finished target (with its summary), cancel stops every target's run, the result holds
@@ -22,7 +22,7 @@
   field (a ``source_bag`` that is not a readable demonstration of the task included); a run that
   ends without reaching Δs_target STATUS_FAILED (with its actions, path and bag); a missing
   peer STATUS_FAILED with a message naming it, after ``peer_wait_s``; a peer that dies during
-  the run STATUS_FAILED naming it within seconds (:func:`common.call_peer`). Every callback is
+  the run STATUS_FAILED naming it within seconds (:func:`.peers.call_peer`). Every callback is
   guarded: whatever a request does, it gets an answer and the node keeps serving.
 - Canceling a goal stops the search: the running hop is asked to stop before its next gradient
   (transfer node ``~/cancel``), then the goal ends CANCELED with what was reached so far. A goal
@@ -30,11 +30,11 @@
 - Every accepted attempt is checkpointed (``checkpoint_dir``): a run that a lost peer cuts short
   keeps its checkpoint, and the same request sent again goes on from its last accepted sub-task
   (its answer says "resumed after k attempts"; N and the cost count what came before).
-- Parameters: every field of :class:`ros_difftransfer.path_search.PathSearchConfig` (checked as a
+- Parameters: every field of :class:`ros_difftransfer.search.path_search.PathSearchConfig` (checked as a
   whole when set), plus ``transfer_node``, ``sim_node`` (its ``rollout_batch`` also gives the final
   actions' MJX d, so the planner compiles no MJX), ``transfer_timeout_s``, ``peer_wait_s``, ``out_dir``,
   ``write_bag``, ``checkpoint_dir``, ``joint_names``, ``use_library`` and ``library_path`` (the
-  library of solved transfers, :mod:`ros_difftransfer.library`: a run starts from the entry,
+  library of solved transfers, :mod:`ros_difftransfer.transfer.library`: a run starts from the entry,
   of those nearer than the source, that leaves the lowest task loss at the target, and every
   success is added; the answer's summary
   says which start it used in its params' ``library``).
@@ -44,117 +44,92 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 import sys
 import threading
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from difftransfer_interfaces.action import Transfer, TransferMany
+from difftransfer_interfaces.msg import PathHop, TransferPath
+from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferSteps, TransferToDelta
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
-from ros_difftransfer.nodes.common import (
-    TASK_FILES_PARAMETER,
-    PeerError,
-    add_heartbeat,
-    clip,
-    declare,
-    failure,
-    guarded,
-    load_task_files,
-    param,
-    refuse,
-    run_in_thread,
-    spin,
-)
+from ros_difftransfer.bags import TrajectoryRecord, encode_record
+from ros_difftransfer.engine.demos import action_record
+from ros_difftransfer.nodes.answers import clip, failure, finish_goal, guarded, refuse
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_INVALID,
     STATUS_OK,
-    actions_msg,
-    check_source_bag,
-    check_target,
-    check_task,
     f64,
-    from_f64,
     hop_to_msg,
     path_msg,
-    short,
     stamp_msg,
     summary_to_msg,
 )
-from ros_difftransfer.methods import DEFAULT_METHOD, method_names
+from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
+from ros_difftransfer.nodes.peers import PeerError, add_heartbeat, run_in_thread
+from ros_difftransfer.nodes.planner_jobs import (
+    CANCELED_LATE,
+    Job,
+    ManyJob,
+    Outcome,
+    fill_answer,
+    fill_many_answer,
+    parse_many,
+    parse_transfer,
+)
 from ros_difftransfer.nodes.ros_port import Clients, RosSolver
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
-from ros_difftransfer.path_search import PathSearchConfig
-from ros_difftransfer.result import RunResult
-from ros_difftransfer.run import RESULTS_DIR, Checkpoint, resolve_config, run_transfer
-from ros_difftransfer.tasks import Task, validate_delta
-
-#: How the message of a goal starts when its cancel was accepted but the run reached its end anyway.
-CANCELED_LATE = "canceled (the cancel was accepted before the run ended): "
-
-#: What each PathSearchConfig field means, for its parameter (a new field gets a generic text).
-CONFIG_NOTES = {
-    "n_candidates": "candidates sampled per sub-task",
-    "eps_sample": "sampling radius, scaled norm (10 cm = 30 deg = 1)",
-    "eps_pose": "a candidate this close to the target is the target",
-    "lambda_t": "reward weight of the iterations a hop costs",
-    "lambda_d": "reward weight of the distance left to the target",
-    "c_t": "L_task assumed for every x in the Q-network's pretraining set D_pre",
-    "loss_scale": "L_task divisor in the reward; <= 0: the task's (goal - initial)^2",
-    "hidden": "Q-network hidden layer sizes",
-    "lr_pretrain": "Q-network pretraining learning rate",
-    "lr_finetune": "Q-network fine-tuning learning rate",
-    "pretrain_samples": "size of D_pre",
-    "pretrain_epochs": "pretraining epochs over D_pre",
-    "pretrain_batch": "pretraining batch size",
-    "finetune_steps": "Q-network updates after each hop",
-    "max_depth": "most sub-tasks on one path",
-    "budget": "gradient iterations over all hops (a request's budget > 0 overrides it)",
-    "n_epoch": "most iterations per hop",
-    "scale": "dx dy dz [m] droll dpitch dyaw [rad] per unit of the scaled norm",
-    "learning_rate": "transferStep's Adam learning rate; <= 0: the task's default",
-    "eps_t": "transferStep's L_task threshold; <= 0: the task's default",
-    "eps_final": "L_task a reached target is refined to (one more transferStep); <= 0: the task's default",
-    "knots": "transferStep's piecewise-linear action basis",
-    "target_first": "try the target before the Q-ranked candidates when it is within reach",
-    "population": "sampling peers (cem, mppi): rollouts per generation",
-    "elites": "CEM elites (the sampling peers and the sampling transfer step)",
-    "sigma": "sampling perturbation, joint-target rad per knot",
-    "generations": "sampling peers: most generations",
-    "temperature": "MPPI temperature, as a fraction of the population's loss spread",
-    "hop_population": "sampling transfer step (the default method): rollouts per batched call",
-    "line_steps": "sampling transfer step: step sizes tried on the gradient's line",
-    "probe_iterations": "the default method: iterations of its first attempt straight at the target",
-    "parallel_candidates": "path search: hops to the k best-ranked candidates tried as one batch (1: one at a time)",
-    "replans": "runs a stochastic method starts again with another seed when its MJX success fails the C replay",
-}
-
+from ros_difftransfer.search.config import NOTES, PathSearchConfig
+from ros_difftransfer.search.result import RunResult
+from ros_difftransfer.tasks import Task
+from ros_difftransfer.transfer.checkpoint import Checkpoint
+from ros_difftransfer.transfer.library import library_for
+from ros_difftransfer.transfer.many import run_transfer_many
+from ros_difftransfer.transfer.run import RESULTS_DIR, run_transfer
 
 #: Parameters besides the PathSearchConfig fields.
 NODE_PARAMETERS = {
     "transfer_node": ("/" + TRANSFER.name, "the transfer node whose transfer_step service computes each hop"),
     "sim_node": ("/" + SIM.name, "the sim node whose rollout service gives the final actions' MJX d"),
-    "transfer_timeout_s": (3600.0, "longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its compile"),
+    "transfer_timeout_s": (
+        3600.0,
+        "longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its "
+        "compile",
+    ),
     "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
     "out_dir": ("", "where result bags go (empty: the library's default)"),
     "write_bag": (True, "write a result bag of every run"),
-    "checkpoint_dir": ("", "where a transfer's last accepted sub-task is kept while it runs, so that the same "
-                           "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)"),
-    "joint_names": ([], "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
-                        "every task with that many joints (empty: each task's own, its task file's ros.joint_names)"),
-    "use_library": (True, "start each run from the nearest solved transfer of the library when it is nearer than "
-                          "the source, and add every success to it (false: always from the source, nothing added)"),
-    "library_path": ("", "the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else "
-                         "$XDG_DATA_HOME/ros_difftransfer/library.sqlite3)"),
+    "checkpoint_dir": (
+        "",
+        "where a transfer's last accepted sub-task is kept while it runs, so that the same "
+        "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)",
+    ),
+    "joint_names": (
+        [],
+        "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
+        "every task with that many joints (empty: each task's own, its task file's ros.joint_names)",
+    ),
+    "use_library": (
+        True,
+        "start each run from the nearest solved transfer of the library when it is nearer than "
+        "the source, and add every success to it (false: always from the source, nothing added)",
+    ),
+    "library_path": (
+        "",
+        "the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else "
+        "$XDG_DATA_HOME/ros_difftransfer/library.sqlite3)",
+    ),
     **TASK_FILES_PARAMETER,
 }
 
@@ -165,65 +140,10 @@ def config_defaults() -> dict[str, Any]:
 
 
 #: Every parameter the planner declares: {name: (default, description)}.
-PARAMETERS = {**{name: (default, CONFIG_NOTES.get(name, f"PathSearchConfig.{name}"))
-                 for name, default in config_defaults().items()}, **NODE_PARAMETERS}
-
-
-@dataclass
-class Job:
-    """One transfer request being served."""
-
-    task: Task
-    delta: np.ndarray
-    method: str
-    seed: int
-    config: PathSearchConfig
-    source_bag: str | None
-    goal_handle: Any = None
-    stop: threading.Event = field(default_factory=threading.Event)
-    started: float = field(default_factory=time.monotonic)
-    hops: list[Any] = field(default_factory=list)
-    iterations: int = 0
-    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
-
-    def key(self) -> str:
-        """The request's identity (task, Δs_target, method, seed, source and config): the name of
-        its checkpoint, so only the same request goes on from it."""
-        what = {"task": self.task.name, "delta": np.round(self.delta, 9).tolist(), "method": self.method,
-                "seed": self.seed, "source_bag": self.source_bag or "", "config": self.config.to_dict()}
-        return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
-
-    def describe(self) -> str:
-        return (f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
-                f"{len(self.hops)} hops so far, running {time.monotonic() - self.started:.1f} s")
-
-
-@dataclass
-class ManyJob:
-    """One TransferMany goal being served."""
-
-    task: Task
-    targets: list[np.ndarray]
-    method: str
-    seed: int
-    config: PathSearchConfig
-    source_bag: str | None
-    goal_handle: Any = None
-    stop: threading.Event = field(default_factory=threading.Event)
-    started: float = field(default_factory=time.monotonic)
-    done: int = 0
-    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
-
-    def describe(self) -> str:
-        return (f"{self.method} of {self.task.name} to {len(self.targets)} targets, seed {self.seed}, {self.done} done, "
-                f"running {time.monotonic() - self.started:.1f} s")
-
-
-@dataclass
-class Outcome:
-    status: int
-    message: str
-    result: RunResult | None = None
+PARAMETERS = {
+    **{name: (default, NOTES.get(name, f"PathSearchConfig.{name}")) for name, default in config_defaults().items()},
+    **NODE_PARAMETERS,
+}
 
 
 class PlannerNode(Node):
@@ -231,11 +151,6 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(PLANNER.name, **kwargs)
-        from difftransfer_interfaces.action import Transfer, TransferMany
-        from difftransfer_interfaces.msg import PathHop, TransferPath
-        from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferSteps, TransferToDelta
-        from rclpy.action import ActionServer, CancelResponse, GoalResponse
-        from std_srvs.srv import Trigger
 
         self._Transfer = Transfer
         self._TransferMany = TransferMany
@@ -247,28 +162,43 @@ class PlannerNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         peer = str(param(self, "transfer_node")).rstrip("/") or "/" + TRANSFER.name
         sim = str(param(self, "sim_node")).rstrip("/") or "/" + SIM.name
-        self._peers = Clients(transfer_step=self.create_client(TransferStep, f"{peer}/transfer_step"),
-                              transfer_steps=self.create_client(TransferSteps, f"{peer}/transfer_steps"),
-                              cancel=self.create_client(Trigger, f"{peer}/cancel"),
-                              rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
-                              rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"))
+        self._peers = Clients(
+            transfer_step=self.create_client(TransferStep, f"{peer}/transfer_step"),
+            transfer_steps=self.create_client(TransferSteps, f"{peer}/transfer_steps"),
+            cancel=self.create_client(Trigger, f"{peer}/cancel"),
+            rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
+            rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"),
+        )
         self._lock = threading.Lock()
         self._job: Job | None = None
         self._closing = threading.Event()
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self.progress_pub = self.create_publisher(PathHop, "~/progress", 100)
         self.path_pub = self.create_publisher(TransferPath, "~/path", latched)
-        from trajectory_msgs.msg import JointTrajectory
 
         self.trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", latched)
         group = ReentrantCallbackGroup()
         self.create_service(TransferToDelta, "~/transfer_to_delta", self._on_transfer_to_delta, callback_group=group)
-        self._action = ActionServer(self, Transfer, "~/transfer", execute_callback=self._execute_goal,
-                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                    cancel_callback=self._on_cancel_goal, callback_group=group)
-        self._many_action = ActionServer(self, TransferMany, "~/transfer_many", execute_callback=self._execute_many_goal,
-                                         goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                         cancel_callback=self._on_cancel_goal, callback_group=group)
+        self._action = ActionServer(
+            self,
+            Transfer,
+            "~/transfer",
+            execute_callback=self._execute_goal,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=self._on_cancel_goal,
+            callback_group=group,
+        )
+        self._many_action = ActionServer(
+            self,
+            TransferMany,
+            "~/transfer_many",
+            execute_callback=self._execute_many_goal,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=self._on_cancel_goal,
+            callback_group=group,
+        )
         add_heartbeat(self)
         self.get_logger().info(f"ready: hops by {peer}/transfer_step")
 
@@ -297,11 +227,13 @@ class PlannerNode(Node):
             raise ValueError(f"planner parameters do not make a PathSearchConfig: {exc}") from None
 
     def _check_parameters(self, params):
-        from rcl_interfaces.msg import SetParametersResult
 
         fields = config_defaults()
-        changes = {p.name: (list(p.value) if hasattr(p.value, "tolist") or isinstance(p.value, tuple) else p.value)
-                   for p in params if p.name in fields}
+        changes = {
+            p.name: (list(p.value) if hasattr(p.value, "tolist") or isinstance(p.value, tuple) else p.value)
+            for p in params
+            if p.name in fields
+        }
         if not changes:
             return SetParametersResult(successful=True)
         try:
@@ -312,38 +244,19 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ requests
 
-    def _parse(self, request, goal_handle) -> Job:
-        """The job a request asks for; ValueError naming the first bad field."""
-        task = check_task(request.task)
-        delta = check_target(task, request.delta_target, request.target_pose)
-        overrides = {"budget": int(request.budget)} if request.budget else {}
-        return Job(task, delta, *self._run_fields(request, task, overrides), goal_handle)
-
-    def _run_fields(self, request, task: Task, overrides: dict[str, Any]) -> tuple[str, int, PathSearchConfig, str | None]:
-        """The fields a Transfer and a TransferMany request share, checked: method, seed, the run's
-        config (``overrides`` on the node's, resolved for the task) and source bag."""
-        method = request.method or DEFAULT_METHOD
-        if method not in method_names():
-            raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(method_names())}")
-        seed = int(request.seed)
-        if seed < 0:
-            raise ValueError(f"seed must be >= 0, got {seed}")
-        # What the run will use (the task's ε_t, step size, loss scale): the hops need it.
-        config = resolve_config(task, self.config(overrides))
-        source_bag = request.source_bag or None
-        check_source_bag(task, source_bag)
-        return method, seed, config, source_bag
-
     def _begin(self, request, goal_handle=None, parse=None) -> tuple[Any, Outcome | None]:
-        parse = parse or self._parse
+        parse = parse or parse_transfer
         with self._lock:
             if self._closing.is_set():
                 return None, Outcome(STATUS_FAILED, "the planner is shutting down")
             if self._job is not None:
-                return None, Outcome(STATUS_BUSY, f"busy: one transfer at a time and one is running "
-                                                  f"({self._job.describe()}); retry when it is done or cancel it")
+                return None, Outcome(
+                    STATUS_BUSY,
+                    f"busy: one transfer at a time and one is running "
+                    f"({self._job.describe()}); retry when it is done or cancel it",
+                )
             try:
-                job = parse(request, goal_handle)
+                job = parse(request, goal_handle, self.config)
             except Exception as exc:  # noqa: BLE001 - ValueError: INVALID; anything else: FAILED
                 return None, Outcome(*failure(exc, "transfer"))
             self._job = job
@@ -369,7 +282,7 @@ class PlannerNode(Node):
     @guarded("transfer")
     async def _on_transfer_to_delta(self, request, response):
         job, outcome = await self._run(request)
-        self._fill(response, job, outcome)
+        fill_answer(response, job, outcome)
         return response
 
     async def _execute_goal(self, goal_handle):
@@ -380,41 +293,28 @@ class PlannerNode(Node):
             job, outcome = await self._run(goal_handle.request, goal_handle)
             if job is not None and job.canceled and outcome.status != STATUS_CANCELED:
                 outcome = Outcome(STATUS_CANCELED, f"{CANCELED_LATE}{outcome.message}", outcome.result)
-            self._fill(result, job, outcome)
+            fill_answer(result, job, outcome)
         except Exception as exc:  # noqa: BLE001 - the goal still gets a result
             status, message = failure(exc, "transfer")
             self.get_logger().error(message)
             refuse(result, status, message)
-        self._finish_goal(goal_handle, result.status == STATUS_CANCELED, result.status == STATUS_OK)
+        finish_goal(goal_handle, result.status, self.get_logger())
         return result
-
-    def _finish_goal(self, goal_handle, canceled: bool, succeeded: bool) -> None:
-        """Move the goal to its terminal state. A cancel accepted by :meth:`_on_cancel_goal` puts the
-        goal in CANCELING just after that callback returns: wait for it, so that it ends CANCELED."""
-        try:
-            if canceled:
-                deadline = time.monotonic() + 2.0
-                while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
-                    time.sleep(0.005)
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-            elif succeeded:
-                goal_handle.succeed()
-            else:
-                goal_handle.abort()
-        except Exception as exc:  # noqa: BLE001 - the client then sees the goal aborted
-            self.get_logger().error(f"could not end the goal: {type(exc).__name__}: {exc}")
 
     def _on_cancel_goal(self, goal_handle):
         try:
             with self._lock:
                 job = self._job
-                if job is not None and job.goal_handle is not None and bytes(job.goal_handle.goal_id.uuid) == bytes(
-                        goal_handle.goal_id.uuid):
+                if (
+                    job is not None
+                    and job.goal_handle is not None
+                    and bytes(job.goal_handle.goal_id.uuid) == bytes(goal_handle.goal_id.uuid)
+                ):
                     job.canceled = True
                     job.stop.set()
-                    self.get_logger().info("cancel requested: stopping the search after the running hop's "
-                                           "current gradient")
+                    self.get_logger().info(
+                        "cancel requested: stopping the search after the running hop's current gradient"
+                    )
                     return self._CancelResponse.ACCEPT
         except Exception as exc:  # noqa: BLE001 - refused, never a dead node
             self.get_logger().error(f"cancel refused: {type(exc).__name__}: {exc}")
@@ -440,12 +340,23 @@ class PlannerNode(Node):
             except Exception as exc:  # noqa: BLE001 - a torn checkpoint: start over
                 self.get_logger().warning(f"checkpoint {saved} is unreadable ({exc}); starting over")
         try:
-            result = run_transfer(job.task.name, job.delta, method=job.method, seed=job.seed, config=job.config,
-                                  source_bag=job.source_bag, port=self._port(job),
-                                  on_hop=lambda hop: self._on_hop(job, hop),
-                                  should_stop=job.stop.is_set, out_dir=out_dir, write_bag=bool(param(self, "write_bag")),
-                                  resume=resume, checkpoint=lambda point: point.save(saved),
-                                  joint_names=self._joint_names(job.task), library=self._library())
+            result = run_transfer(
+                job.task,
+                job.delta,
+                method=job.method,
+                seed=job.seed,
+                config=job.config,
+                source_bag=job.source_bag,
+                port=self._port(job),
+                on_hop=lambda hop: self._on_hop(job, hop),
+                should_stop=job.stop.is_set,
+                out_dir=out_dir,
+                write_bag=bool(param(self, "write_bag")),
+                resume=resume,
+                checkpoint=lambda point: point.save(saved),
+                joint_names=self._joint_names(job.task),
+                library=self._library(),
+            )
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             status, message = failure(exc, "transfer")
             if not isinstance(exc, PeerError):
@@ -456,11 +367,7 @@ class PlannerNode(Node):
                 self.get_logger().error(clip(message))
             return Outcome(status, message)
         saved.unlink(missing_ok=True)
-        summary = (f"{result.reason}; d = {result.distance:.3g} {result.distance_unit} (MJX {result.distance_mjx:.3g}), "
-                   f"{result.iterations} iterations, "
-                   f"{result.subtasks} sub-tasks, {result.rejected} rejected, {result.wall_s:.1f} s"
-                   + (f", resumed after {result.resumed} attempts" if result.resumed else "")
-                   + (f", bag {result.bag}" if result.bag else ""))
+        summary = result.line()
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
         if result.success:
             self._publish_trajectory(job.task, result)
@@ -476,14 +383,8 @@ class PlannerNode(Node):
         return Outcome(status, summary, result)
 
     def _library(self) -> Path | None:
-        """The library file runs use: ``library_path``, else the default one; None with ``use_library`` off
-        (or the default turned off by DIFFTRANSFER_LIBRARY=off)."""
-        from ros_difftransfer.library import default_path
-
-        if not bool(param(self, "use_library")):
-            return None
-        where = str(param(self, "library_path") or "")
-        return Path(where).expanduser() if where else default_path()
+        """The library file runs use: ``library_path``, else the default one (``use_library``)."""
+        return library_for(str(param(self, "library_path") or "") or None, bool(param(self, "use_library")))
 
     def _joint_names(self, task: Task) -> list[str]:
         """The robot's names of the task's actuated joints: the ``joint_names`` parameter where it
@@ -493,85 +394,81 @@ class PlannerNode(Node):
 
     def _publish_trajectory(self, task: Task, result: RunResult) -> None:
         """The final actions on ``~/joint_trajectory``: the very CDR bytes of the bag's copy."""
-        from ros_difftransfer.bags import TrajectoryRecord, encode_record
-        from ros_difftransfer.demos import action_record
 
-        record = TrajectoryRecord.of_actions(action_record(task, result.actions, result.delta_target),
-                                             self._joint_names(task))
+        record = TrajectoryRecord.of_actions(
+            action_record(task, result.actions, result.delta_target), self._joint_names(task)
+        )
         self.trajectory_pub.publish(encode_record(record)[1])
 
     def _port(self, job: Job | ManyJob) -> RosSolver:
         """The run's solver port: its transfer steps on the transfer node, rollouts on the sim node."""
-        return RosSolver(job.task, self._peers, learning_rate=job.config.learning_rate, eps_t=job.config.eps_t,
-                         knots=job.config.knots, timeout_s=float(param(self, "transfer_timeout_s")),
-                         wait_s=float(param(self, "peer_wait_s")), should_stop=job.stop.is_set)
+        return RosSolver(
+            job.task,
+            self._peers,
+            learning_rate=job.config.learning_rate,
+            eps_t=job.config.eps_t,
+            knots=job.config.knots,
+            timeout_s=float(param(self, "transfer_timeout_s")),
+            wait_s=float(param(self, "peer_wait_s")),
+            should_stop=job.stop.is_set,
+        )
 
     def _on_hop(self, job: Job, hop: Any) -> None:
         job.hops.append(hop)
         job.iterations += int(hop.iterations)
         self.progress_pub.publish(hop_to_msg(hop))
         if job.goal_handle is not None:
-            feedback = self._Transfer.Feedback(hop_index=int(hop.hop_index), hop_delta=f64(hop.delta),
-                                               loss=float(hop.loss), distance=float(hop.distance),
-                                               iterations_so_far=int(job.iterations), accepted=bool(hop.accepted))
+            feedback = self._Transfer.Feedback(
+                hop_index=int(hop.hop_index),
+                hop_delta=f64(hop.delta),
+                loss=float(hop.loss),
+                distance=float(hop.distance),
+                iterations_so_far=int(job.iterations),
+                accepted=bool(hop.accepted),
+            )
             job.goal_handle.publish_feedback(feedback)
 
     # ------------------------------------------------------------------ many targets
 
-    def _parse_many(self, request, goal_handle) -> ManyJob:
-        task = check_task(request.task)
-        flat = from_f64(request.targets)
-        if len(request.target_poses):
-            if flat.size:
-                raise ValueError("targets and target_poses: give the targets one way, not both")
-            targets = []
-            for i, pose in enumerate(request.target_poses):
-                if not pose.header.frame_id:
-                    raise ValueError(f"target_poses[{i}].header.frame_id: empty; a pose names its frame "
-                                     f"({task.ros.frame!r} for task {task.name})")
-                targets.append(check_target(task, [], pose, pose_field=f"target_poses[{i}]"))
-        elif flat.size == 0 or flat.size % 6:
-            raise ValueError(f"targets must hold 6 values per target (at least one), got {flat.size} values")
-        else:
-            targets = []
-            for i, delta in enumerate(flat.reshape(-1, 6)):
-                try:
-                    targets.append(validate_delta(task, delta))
-                except ValueError as exc:
-                    raise ValueError(f"target {i}: {exc}") from None
-        overrides: dict[str, Any] = {}
-        if request.budget:
-            overrides["budget"] = int(request.budget)
-        if request.parallel_candidates:
-            overrides["parallel_candidates"] = int(request.parallel_candidates)
-        return ManyJob(task, targets, *self._run_fields(request, task, overrides), goal_handle)
-
     def _execute_many(self, job: ManyJob) -> Outcome:
         """run_transfer_many over the nodes (a round of hops a TransferSteps call), feedback per target."""
-        from ros_difftransfer.many import run_transfer_many
 
         out_dir = str(param(self, "out_dir") or "") or None
         port = self._port(job)
 
         def on_hop(index: int, hop: Any) -> None:
             self.progress_pub.publish(hop_to_msg(hop))
-            job.goal_handle.publish_feedback(self._TransferMany.Feedback(
-                target_index=index, target_done=False, hop=hop_to_msg(hop), targets_done=job.done))
+            job.goal_handle.publish_feedback(
+                self._TransferMany.Feedback(
+                    target_index=index, target_done=False, hop=hop_to_msg(hop), targets_done=job.done
+                )
+            )
 
         def on_done(outcome: Any) -> None:
             job.done += 1
-            feedback = self._TransferMany.Feedback(target_index=outcome.index, target_done=True,
-                                                   targets_done=job.done)
+            feedback = self._TransferMany.Feedback(target_index=outcome.index, target_done=True, targets_done=job.done)
             if outcome.result is not None:
                 feedback.summary = summary_to_msg(outcome.result.summary(), stamp_msg())
             job.goal_handle.publish_feedback(feedback)
 
         try:
-            many = run_transfer_many(job.task.name, job.targets, method=job.method, seed=job.seed, config=job.config,
-                                     source_bag=job.source_bag, port=port, schedule="hops", on_hop=on_hop,
-                                     on_done=on_done, should_stop=job.stop.is_set, out_dir=out_dir,
-                                     write_bag=bool(param(self, "write_bag")), joint_names=self._joint_names(job.task),
-                                     library=self._library())
+            many = run_transfer_many(
+                job.task,
+                job.targets,
+                method=job.method,
+                seed=job.seed,
+                config=job.config,
+                source_bag=job.source_bag,
+                port=port,
+                schedule="hops",
+                on_hop=on_hop,
+                on_done=on_done,
+                should_stop=job.stop.is_set,
+                out_dir=out_dir,
+                write_bag=bool(param(self, "write_bag")),
+                joint_names=self._joint_names(job.task),
+                library=self._library(),
+            )
         except FileNotFoundError as exc:
             return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
@@ -579,8 +476,10 @@ class PlannerNode(Node):
             if status == STATUS_FAILED:
                 self.get_logger().error(message)
             return Outcome(status, message)
-        summary = (f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
-                   f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)")
+        summary = (
+            f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
+            f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)"
+        )
         self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
         if many.successes == len(many.outcomes):
             status = STATUS_OK
@@ -593,51 +492,14 @@ class PlannerNode(Node):
     async def _execute_many_goal(self, goal_handle):
         result = self._TransferMany.Result()
         try:
-            job, outcome = await self._run(goal_handle.request, goal_handle, self._parse_many, self._execute_many)
-            self._fill_many(result, job, outcome)
+            job, outcome = await self._run(goal_handle.request, goal_handle, parse_many, self._execute_many)
+            fill_many_answer(result, job, outcome)
         except Exception as exc:  # noqa: BLE001 - the goal still gets a result
             status, message = failure(exc, "transfer_many")
             self.get_logger().error(message)
             result.status, result.message = int(status), message
-        self._finish_goal(goal_handle, result.status == STATUS_CANCELED, result.status == STATUS_OK)
+        finish_goal(goal_handle, result.status, self.get_logger())
         return result
-
-    @staticmethod
-    def _fill_many(result, job: ManyJob | None, outcome: Outcome) -> None:
-        """A TransferMany result: every target's summary, path, bag and error."""
-        from difftransfer_interfaces.msg import TransferSummary
-
-        result.status, result.message = int(outcome.status), outcome.message
-        many = outcome.result
-        if many is not None and job is not None:
-            stamp = stamp_msg()
-            result.reached = many.successes
-            result.success = many.successes == len(many.outcomes)
-            result.wall_s = float(many.wall_s)
-            result.batched_calls = int(many.calls)
-            for o in many.outcomes:
-                r = o.result
-                result.summaries.append(summary_to_msg(r.summary(), stamp) if r is not None else
-                                        TransferSummary())
-                result.paths.append(path_msg(job.task.name, job.method, o.target, r.hops if r else [], stamp))
-                result.bag_paths.append(str(r.bag) if r is not None and r.bag else "")
-                result.errors.append(o.error or "")
-
-    # ------------------------------------------------------------------ responses
-
-    def _fill(self, out, job: Job | None, outcome: Outcome) -> None:
-        """Fill a TransferToDelta response or a Transfer result (same fields): the run's summary as its
-        bag holds it, its final actions labelled with the Δs they solve, its path, its bag."""
-        out.status, out.message = int(outcome.status), outcome.message
-        result: RunResult | None = outcome.result
-        out.success = bool(result is not None and result.success and outcome.status == STATUS_OK)
-        if result is None or job is None:
-            return
-        stamp = stamp_msg()
-        out.summary = summary_to_msg(result.summary(), stamp)
-        out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp)
-        out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp)
-        out.bag_path = str(result.bag) if result.bag else ""
 
 
 def main(args: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ console script ``difftransfer-player``):
 - playback (default): every recorded message is republished as the raw CDR it was recorded as
   (``publisher.publish(bytes)``) on its topic, at its recorded offset from the bag's start
   divided by ``rate``; ``loop`` repeats the bag; ``topics`` selects topics by name. Timing,
-  selection and QoS come from :mod:`ros_difftransfer.playback` (latched topics are republished
+  selection and QoS come from :mod:`ros_difftransfer.views.playback` (latched topics are republished
   transient_local, best-effort ones best effort). Before it exits the player waits (bounded) until
   reliable subscribers acknowledged what it sent.
 - ``execute``: the bag's action sequence (its final actions for a result bag, the demonstration
@@ -33,12 +33,20 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
+import numpy as np
+from difftransfer_interfaces.srv import Rollout
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
+
+from ros_difftransfer.bags import TOPIC_ACTIONS, BagError, read_actions
 from ros_difftransfer.nodes.client import ros_node, spin_until
-from ros_difftransfer.nodes.common import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.convert import STATUS_NAMES, interface_class, record_to_msg
+from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.spec import PLAYER, SIM
-from ros_difftransfer.playback import Playback, PlaybackError, PlaybackQos, execute_report
+from ros_difftransfer.tasks import get_task
+from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos, execute_report
 
 DEFAULT_SIM = "/" + SIM.name
 #: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
@@ -56,19 +64,21 @@ def message_class(msgtype: str) -> type:
     try:
         return interface_class(msgtype)
     except (ValueError, ImportError) as exc:
-        raise PlaybackError(f"cannot publish {msgtype}: {exc}; build/install the {msgtype.split('/')[0]} package, "
-                            "or leave the topic out with --topics") from None
+        raise PlaybackError(
+            f"cannot publish {msgtype}: {exc}; build/install the {msgtype.split('/')[0]} package, "
+            "or leave the topic out with --topics"
+        ) from None
 
 
 def qos_profile(qos: PlaybackQos) -> Any:
-    """The rclpy QoSProfile of a :class:`~ros_difftransfer.playback.PlaybackQos`."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    """The rclpy QoSProfile of a :class:`~ros_difftransfer.views.playback.PlaybackQos`."""
 
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if qos.keep_all else HistoryPolicy.KEEP_LAST,
         depth=qos.publisher_depth,
         reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE,
+    )
 
 
 def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> contextlib.AbstractContextManager:
@@ -96,21 +106,33 @@ def parse_remaps(values: Iterable[str]) -> dict[str, str]:
     for value in values:
         src, sep, dst = str(value).partition(":=")
         if not sep or not src.startswith("/") or not dst.startswith("/") or " " in dst:
-            raise PlaybackError(f"--remap {value!r}: give FROM:=TO with absolute topic names, e.g. "
-                                "/difftransfer/joint_trajectory:=/arm_controller/joint_trajectory")
+            raise PlaybackError(
+                f"--remap {value!r}: give FROM:=TO with absolute topic names, e.g. "
+                "/difftransfer/joint_trajectory:=/arm_controller/joint_trajectory"
+            )
         out[src] = dst
     return out
 
 
-def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscribers: int, start_delay_s: float,
-              ros_args: Sequence[str] | None, domain_id: int | None, should_stop: Callable[[], bool] | None,
-              on_message: Callable[[Any], None] | None, remap: Mapping[str, str]) -> dict[str, Any]:
-    from rclpy.duration import Duration
+def _playback(
+    pb: Playback,
+    *,
+    explicit: bool,
+    timeout: float,
+    wait_for_subscribers: int,
+    start_delay_s: float,
+    ros_args: Sequence[str] | None,
+    domain_id: int | None,
+    should_stop: Callable[[], bool] | None,
+    on_message: Callable[[Any], None] | None,
+    remap: Mapping[str, str],
+) -> dict[str, Any]:
 
     unknown = sorted(set(remap) - set(pb.topics))
     if unknown:
-        raise PlaybackError(f"--remap: {', '.join(unknown)} is not a played topic of {pb.info['path']} "
-                            f"(played: {', '.join(pb.topics)})")
+        raise PlaybackError(
+            f"--remap: {', '.join(unknown)} is not a played topic of {pb.info['path']} (played: {', '.join(pb.topics)})"
+        )
 
     classes: dict[str, type] = {}
     skipped: dict[str, str] = {}
@@ -122,8 +144,9 @@ def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscrib
                 raise
             skipped[name] = str(exc)
     if not classes:
-        raise PlaybackError(f"{pb.info['path']}: none of its topics can be published here: "
-                            + "; ".join(skipped.values()))
+        raise PlaybackError(
+            f"{pb.info['path']}: none of its topics can be published here: " + "; ".join(skipped.values())
+        )
     published = {name: 0 for name in classes}
     scheduled = 0
     interrupted = False
@@ -132,22 +155,28 @@ def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscrib
         log = node.get_logger()
         for name, reason in skipped.items():
             log.warning(f"skipping {name}: {reason}")
-        pubs = {name: node.create_publisher(classes[name], remap.get(name, name), qos_profile(pb.topics[name].qos))
-                for name in classes}
+        pubs = {
+            name: node.create_publisher(classes[name], remap.get(name, name), qos_profile(pb.topics[name].qos))
+            for name in classes
+        }
         t_start = time.monotonic()
         try:
             if wait_for_subscribers > 0:
                 deadline = t_start + timeout
                 while True:
-                    short = {n: p.get_subscription_count() for n, p in pubs.items()
-                             if p.get_subscription_count() < wait_for_subscribers}
+                    short = {
+                        n: p.get_subscription_count()
+                        for n, p in pubs.items()
+                        if p.get_subscription_count() < wait_for_subscribers
+                    }
                     if not short:
                         break
                     if time.monotonic() >= deadline:
                         raise PeerTimeout(
                             f"fewer than {wait_for_subscribers} subscriber(s) on "
                             + ", ".join(f"{n} ({c})" for n, c in short.items())
-                            + f" after {timeout:g} s ({ros_env_hint()})")
+                            + f" after {timeout:g} s ({ros_env_hint()})"
+                        )
                     if not _sleep_until(time.monotonic() + 0.02, should_stop):
                         raise KeyboardInterrupt
             if start_delay_s > 0 and not _sleep_until(time.monotonic() + start_delay_s, should_stop):
@@ -184,9 +213,16 @@ def _playback(pb: Playback, *, explicit: bool, timeout: float, wait_for_subscrib
         "loop": pb.loop,
         "loops": scheduled // per_pass if per_pass else 0,
         "published": sum(published.values()),
-        "topics": {name: {"type": pb.topics[name].msgtype, "published": published[name], "as": remap.get(name, name),
-                          "reliable": pb.topics[name].qos.reliable,
-                          "transient_local": pb.topics[name].qos.transient_local} for name in classes},
+        "topics": {
+            name: {
+                "type": pb.topics[name].msgtype,
+                "published": published[name],
+                "as": remap.get(name, name),
+                "reliable": pb.topics[name].qos.reliable,
+                "transient_local": pb.topics[name].qos.transient_local,
+            }
+            for name in classes
+        },
         "skipped": skipped,
         "wall_s": round(wall, 3),
         "max_lag_s": round(lag, 4),
@@ -202,9 +238,16 @@ def _sim_topic(sim: str, relative: str) -> str:
     return f"{ns}/{relative}" if ns else f"/{relative}"
 
 
-def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer_wait: float = 10.0,
-                    sim: str = DEFAULT_SIM, actions_topic: str = TOPIC_ACTIONS,
-                    ros_args: Sequence[str] | None = None, domain_id: int | None = None) -> dict[str, Any]:
+def execute_via_ros(
+    bag: str | os.PathLike[str],
+    *,
+    timeout: float = 120.0,
+    peer_wait: float = 10.0,
+    sim: str = DEFAULT_SIM,
+    actions_topic: str = TOPIC_ACTIONS,
+    ros_args: Sequence[str] | None = None,
+    domain_id: int | None = None,
+) -> dict[str, Any]:
     """Send the bag's action sequence to the sim node's ``~/rollout`` (publish_joint_states) and
     report the replay's d and success; see the module docstring.
 
@@ -213,14 +256,6 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
     node is missing or does not answer, PeerError when it refuses the sequence or its JointState
     replay does not arrive, BagError when the bag holds no action sequence.
     """
-    import numpy as np
-    from difftransfer_interfaces.srv import Rollout
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-
-    from ros_difftransfer.bags import read_actions
-    from ros_difftransfer.nodes.convert import STATUS_NAMES, record_to_msg
-    from ros_difftransfer.tasks import get_task
 
     rec = read_actions(bag, actions_topic)
     task = get_task(rec.task)
@@ -240,18 +275,25 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
             except Exception as exc:  # noqa: BLE001 - a bad message is skipped, the count then tells
                 node.get_logger().warning(f"skipped a JointState on {topic}: {type(exc).__name__}: {exc}")
 
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1000, 2 * rec.steps),
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=max(1000, 2 * rec.steps),
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         sub = node.create_subscription(JointState, topic, on_state, qos)
         client = node.create_client(Rollout, service)
 
         deadline = time.monotonic() + peer_wait
         if not spin_until(executor, client.service_is_ready, deadline):
-            raise PeerTimeout(f"service {service} is not available after {peer_wait:g} s: is the sim node running "
-                              f"({ros_env_hint()})? Start it with `difftransfer up` or `difftransfer run sim`")
+            raise PeerTimeout(
+                f"service {service} is not available after {peer_wait:g} s: is the sim node running "
+                f"({ros_env_hint()})? Start it with `difftransfer up` or `difftransfer run sim`"
+            )
         if not spin_until(executor, lambda: sub.get_publisher_count() > 0, deadline + 5.0):
-            raise PeerTimeout(f"the sim node's {topic} publisher did not appear within {peer_wait + 5.0:g} s "
-                              f"({ros_env_hint()})")
+            raise PeerTimeout(
+                f"the sim node's {topic} publisher did not appear within {peer_wait + 5.0:g} s ({ros_env_hint()})"
+            )
         response = None
         for attempt in (1, 2):  # a second try if the replay was lost to a discovery race
             frames.clear()
@@ -259,20 +301,26 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
             future = client.call_async(request)
             if not spin_until(executor, future.done, time.monotonic() + timeout):
                 client.remove_pending_request(future)
-                raise PeerTimeout(f"the sim node did not answer {service} within {timeout:g} s (raise the "
-                                  "timeout if it is compiling the task on a busy machine)")
+                raise PeerTimeout(
+                    f"the sim node did not answer {service} within {timeout:g} s (raise the "
+                    "timeout if it is compiling the task on a busy machine)"
+                )
             if future.exception() is not None:
                 raise PeerError(f"call to {service} failed: {future.exception()}")
             response = future.result()
             if not response.success:
-                raise PeerError(f"the sim node refused the bag's actions "
-                                f"({STATUS_NAMES.get(response.status, response.status)}): {response.message}",
-                                int(response.status))
+                raise PeerError(
+                    f"the sim node refused the bag's actions "
+                    f"({STATUS_NAMES.get(response.status, response.status)}): {response.message}",
+                    int(response.status),
+                )
             if spin_until(executor, lambda: len(frames) >= rec.steps, time.monotonic() + JOINT_STATES_WAIT_S):
                 break
             if attempt == 2:
-                raise PeerError(f"the sim node answered, but only {len(frames)} of its {rec.steps} JointState "
-                                f"messages arrived on {topic} within {JOINT_STATES_WAIT_S:g} s")
+                raise PeerError(
+                    f"the sim node answered, but only {len(frames)} of its {rec.steps} JointState "
+                    f"messages arrived on {topic} within {JOINT_STATES_WAIT_S:g} s"
+                )
         listening[0] = False
     assert response is not None
     q_final = float(frames[rec.steps - 1][1][-1])
@@ -290,12 +338,26 @@ def execute_via_ros(bag: str | os.PathLike[str], *, timeout: float = 120.0, peer
 # --------------------------------------------------------------------------- entry points
 
 
-def play(bag: str | os.PathLike[str], rate: float = 1.0, loop: bool = False, topics: Iterable[str] | None = None,
-         execute: bool = False, timeout: float = 120.0, *, max_loops: int | None = None,
-         wait_for_subscribers: int = 0, start_delay_s: float = 0.0, peer_wait: float = 10.0,
-         sim: str = DEFAULT_SIM, actions_topic: str = TOPIC_ACTIONS, ros_args: Sequence[str] | None = None,
-         domain_id: int | None = None, should_stop: Callable[[], bool] | None = None,
-         on_message: Callable[[Any], None] | None = None, remap: Iterable[str] = ()) -> dict[str, Any]:
+def play(
+    bag: str | os.PathLike[str],
+    rate: float = 1.0,
+    loop: bool = False,
+    topics: Iterable[str] | None = None,
+    execute: bool = False,
+    timeout: float = 120.0,
+    *,
+    max_loops: int | None = None,
+    wait_for_subscribers: int = 0,
+    start_delay_s: float = 0.0,
+    peer_wait: float = 10.0,
+    sim: str = DEFAULT_SIM,
+    actions_topic: str = TOPIC_ACTIONS,
+    ros_args: Sequence[str] | None = None,
+    domain_id: int | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    on_message: Callable[[Any], None] | None = None,
+    remap: Iterable[str] = (),
+) -> dict[str, Any]:
     """``difftransfer bag play``: republish ``bag`` (or, with ``execute``, run its actions in the sim node).
 
     Playback: ``rate`` (> 0) scales the recorded timing (2 = twice as fast), ``loop`` repeats
@@ -316,20 +378,37 @@ def play(bag: str | os.PathLike[str], rate: float = 1.0, loop: bool = False, top
     """
     if execute:
         if loop or topics is not None or float(rate) != 1.0 or list(remap):
-            raise PlaybackError("--execute sends the bag's action sequence to the sim node; "
-                                "--rate, --loop, --topics and --remap apply to playback only")
-        return execute_via_ros(bag, timeout=timeout, peer_wait=peer_wait, sim=sim, actions_topic=actions_topic,
-                               ros_args=ros_args, domain_id=domain_id)
+            raise PlaybackError(
+                "--execute sends the bag's action sequence to the sim node; "
+                "--rate, --loop, --topics and --remap apply to playback only"
+            )
+        return execute_via_ros(
+            bag,
+            timeout=timeout,
+            peer_wait=peer_wait,
+            sim=sim,
+            actions_topic=actions_topic,
+            ros_args=ros_args,
+            domain_id=domain_id,
+        )
     if not (math.isfinite(float(timeout)) and timeout > 0):
         raise PlaybackError(f"timeout must be > 0 seconds, got {timeout!r}")
     if int(wait_for_subscribers) < 0 or float(start_delay_s) < 0:
         raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
     remaps = parse_remaps(remap)
     pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
-    return _playback(pb, explicit=topics is not None, timeout=float(timeout),
-                     wait_for_subscribers=int(wait_for_subscribers), start_delay_s=float(start_delay_s),
-                     ros_args=ros_args, domain_id=domain_id, should_stop=should_stop, on_message=on_message,
-                     remap=remaps)
+    return _playback(
+        pb,
+        explicit=topics is not None,
+        timeout=float(timeout),
+        wait_for_subscribers=int(wait_for_subscribers),
+        start_delay_s=float(start_delay_s),
+        ros_args=ros_args,
+        domain_id=domain_id,
+        should_stop=should_stop,
+        on_message=on_message,
+        remap=remaps,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -339,16 +418,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop", action="store_true", help="repeat the bag until interrupted")
     p.add_argument("--max-loops", type=int, default=None, help="with --loop: stop after this many passes")
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="play only these topics")
-    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
-                   help="publish bag topic FROM as TO (e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory)")
-    p.add_argument("--execute", action="store_true",
-                   help="send the bag's action sequence to the sim node and report d and success")
-    p.add_argument("--timeout", type=float, default=120.0,
-                   help="seconds to wait for the sim node's answer (--execute) or for subscribers")
+    p.add_argument(
+        "--remap",
+        nargs="+",
+        default=[],
+        metavar="FROM:=TO",
+        help="publish bag topic FROM as TO (e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory)",
+    )
+    p.add_argument(
+        "--execute", action="store_true", help="send the bag's action sequence to the sim node and report d and success"
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        help="seconds to wait for the sim node's answer (--execute) or for subscribers",
+    )
     p.add_argument("--peer-wait", type=float, default=10.0, help="seconds for the sim node to appear (--execute)")
     p.add_argument("--sim", default=DEFAULT_SIM, help="the sim node's name (--execute)")
-    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                   help="wait until every played topic has N subscribers before starting")
+    p.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="wait until every played topic has N subscribers before starting",
+    )
     p.add_argument("--start-delay", type=float, default=0.0, help="seconds to wait before the first message")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     return p
@@ -356,15 +450,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def format_result(out: dict[str, Any]) -> str:
     if out["mode"] == "execute":
-        return (f"{out['task']}: d = {out['distance']:.4g} {out['distance_unit']} (C-engine replay by the sim node), "
-                f"success {out['success']}; MJX d = {out['distance_mjx']:.4g} {out['distance_unit']}; "
-                f"{out['joint_states']} joint states published"
-                + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)"))
-    lines = [f"played {out['published']} messages from {out['bag']} at rate {out['rate']:g}"
-             + (f", {out['loops']} loop(s)" if out["loop"] else "") + f" in {out['wall_s']:.2f} s"
-             + (" (interrupted)" if out["interrupted"] else "")]
-    lines += [f"  {name}{'' if t.get('as', name) == name else ' as ' + t['as']}  {t['type']}  {t['published']}"
-              for name, t in out["topics"].items()]
+        return (
+            f"{out['task']}: d = {out['distance']:.4g} {out['distance_unit']} (C-engine replay by the sim node), "
+            f"success {out['success']}; MJX d = {out['distance_mjx']:.4g} {out['distance_unit']}; "
+            f"{out['joint_states']} joint states published"
+            + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)")
+        )
+    lines = [
+        f"played {out['published']} messages from {out['bag']} at rate {out['rate']:g}"
+        + (f", {out['loops']} loop(s)" if out["loop"] else "")
+        + f" in {out['wall_s']:.2f} s"
+        + (" (interrupted)" if out["interrupted"] else "")
+    ]
+    lines += [
+        f"  {name}{'' if t.get('as', name) == name else ' as ' + t['as']}  {t['type']}  {t['published']}"
+        for name, t in out["topics"].items()
+    ]
     lines += [f"  skipped {name}: {why}" for name, why in out["skipped"].items()]
     return "\n".join(lines)
 
@@ -379,7 +480,6 @@ def main(args: list[str] | None = None) -> int:
     ``args`` is a full argv (program name first), as ``sys.argv``. Exit status: 0 when played
     (or executed with success), 1 when the executed actions fail the task, 2 for a user error,
     3 when a peer is missing or fails."""
-    from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if args is None else args)
     ros_args: list[str] = []
@@ -390,9 +490,21 @@ def main(args: list[str] | None = None) -> int:
     ns = parser.parse_args(remove_ros_args(argv)[1:])
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        out = play(ns.bag, ns.rate, ns.loop, ns.topics, ns.execute, ns.timeout, max_loops=ns.max_loops,
-                   wait_for_subscribers=ns.wait_subscribers, start_delay_s=ns.start_delay, peer_wait=ns.peer_wait,
-                   sim=ns.sim, ros_args=ros_args or None, remap=ns.remap)
+        out = play(
+            ns.bag,
+            ns.rate,
+            ns.loop,
+            ns.topics,
+            ns.execute,
+            ns.timeout,
+            max_loops=ns.max_loops,
+            wait_for_subscribers=ns.wait_subscribers,
+            start_delay_s=ns.start_delay,
+            peer_wait=ns.peer_wait,
+            sim=ns.sim,
+            ros_args=ros_args or None,
+            remap=ns.remap,
+        )
     except (PlaybackError, ValueError, FileNotFoundError) as exc:
         print(f"difftransfer-player: error: {exc}", file=sys.stderr)
         return 2

@@ -34,12 +34,20 @@ import time
 from pathlib import Path
 from typing import Any
 
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from ros_difftransfer.bags import BagError, RawBagWriter
-from ros_difftransfer.nodes.common import declare
+from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.lifetime import die_with_parent
+from ros_difftransfer.nodes.parameters import declare
 from ros_difftransfer.nodes.spec import RECORDER
 
 #: Subscription history: enough for bursts (a whole replay) and for latched publishers' history.
@@ -49,15 +57,17 @@ PARAMETERS = {
     "topics": ([], "topic names to record (relative names resolve in this node's namespace)"),
     "output": ("", "the bag directory to create (refused if it exists)"),
     "poll_period_s": (0.5, "seconds between looks at the graph for topics not yet subscribed"),
-    "flush_period_s": (0.5, "longest time, s, a received message waits in memory before it is flushed to the disk "
-                            "(what a killed recorder can lose)"),
+    "flush_period_s": (
+        0.5,
+        "longest time, s, a received message waits in memory before it is flushed to the disk "
+        "(what a killed recorder can lose)",
+    ),
 }
 
 __all__ = ["RecorderNode", "main", "offered_qos", "subscription_qos"]
 
 
 def _qos_time(duration: Any) -> Any:
-    from rosbags.interfaces import QosTime
 
     sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
     return QosTime(sec, nsec)
@@ -67,7 +77,6 @@ def offered_qos(profile: Any) -> Any:
     """A publisher's rclpy QoSProfile (from the graph) as a rosbags ``Qos`` for the bag's metadata.
 
     Recorded as the graph reports it, as ``ros2 bag record`` does."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 
     def enum(cls: Any, value: Any) -> Any:
         try:
@@ -75,21 +84,30 @@ def offered_qos(profile: Any) -> Any:
         except ValueError:
             return cls.UNKNOWN
 
-    return Qos(enum(QosHistory, profile.history), int(profile.depth), enum(QosReliability, profile.reliability),
-               enum(QosDurability, profile.durability), _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               enum(QosLiveliness, profile.liveliness), _qos_time(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        enum(QosHistory, profile.history),
+        int(profile.depth),
+        enum(QosReliability, profile.reliability),
+        enum(QosDurability, profile.durability),
+        _qos_time(profile.deadline),
+        _qos_time(profile.lifespan),
+        enum(QosLiveliness, profile.liveliness),
+        _qos_time(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def subscription_qos(profiles: list[Any]) -> Any:
     """The recorder's QoS for a topic whose publishers offer ``profiles`` (rclpy QoSProfiles)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
     latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def _find_msg_file(msgtype: str) -> Path | None:
@@ -123,8 +141,10 @@ class RecorderNode(Node):
         values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
         wanted = [t for t in (str(v).strip() for v in values["topics"]) if t]
         if not wanted:
-            raise ValueError("no topics to record: pass topic names (difftransfer-recorder TOPIC ... -o BAG) "
-                             "or set the parameter `topics`")
+            raise ValueError(
+                "no topics to record: pass topic names (difftransfer-recorder TOPIC ... -o BAG) "
+                "or set the parameter `topics`"
+            )
         self.wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in wanted))
         output = str(values["output"] or "").strip()
         if not output:
@@ -144,7 +164,8 @@ class RecorderNode(Node):
         self.dropped = 0  # messages that could not be written
         self._timer: Any = None
         self.writer: RawBagWriter | None = RawBagWriter(
-            self.output, custom_data={"ros_difftransfer.kind": "recording"}, flush_period_s=flush_period)
+            self.output, custom_data={"ros_difftransfer.kind": "recording"}, flush_period_s=flush_period
+        )
         self.writer.open()  # claims the path now (FileExistsError for an existing one), writes metadata.yaml
         try:
             self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.output}")
@@ -192,15 +213,17 @@ class RecorderNode(Node):
                     _add_topic(self.writer, topic, msgtype, [offered_qos(p) for p in profiles])
                 qos = subscription_qos(profiles)
                 self._subs[topic] = self.create_subscription(
-                    cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
+                    cls, topic, functools.partial(self._on_message, topic), qos, raw=True
+                )
             except (ValueError, BagError) as exc:
                 if self._failed.get(topic) != str(exc):
                     self._failed[topic] = str(exc)
                     self.get_logger().error(f"cannot record {topic}: {exc}")
                 continue
             self._failed.pop(topic, None)
-            self.get_logger().info(f"subscribed to {topic} [{msgtype}] "
-                                   f"({qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+            self.get_logger().info(
+                f"subscribed to {topic} [{msgtype}] ({qos.reliability.name.lower()}, {qos.durability.name.lower()})"
+            )
 
     # ------------------------------------------------------------------ recording
 
@@ -216,8 +239,9 @@ class RecorderNode(Node):
         except Exception as exc:  # noqa: BLE001 - one lost message, not the recording
             self.dropped += 1
             if self.dropped in (1, 10, 100) or self.dropped % 1000 == 0:
-                self.get_logger().error(f"{self.dropped} message(s) could not be written; the last on {topic}: "
-                                        f"{type(exc).__name__}: {exc}")
+                self.get_logger().error(
+                    f"{self.dropped} message(s) could not be written; the last on {topic}: {type(exc).__name__}: {exc}"
+                )
 
     def _flush(self) -> None:
         """Put what was received on disk once it has waited half a flush period (timer)."""
@@ -247,7 +271,7 @@ class RecorderNode(Node):
         return dict(self.writer.counts) if self.writer is not None else dict(self._final_counts)
 
     def close(self) -> Path | None:
-        """Finalize the bag (idempotent); called by :func:`run` (or common.spin) after the executor stopped."""
+        """Finalize the bag (idempotent); called by :func:`run` (or lifetime.spin) after the executor stopped."""
         with self._lock:
             writer, self.writer = self.writer, None
         if writer is None:
@@ -255,8 +279,7 @@ class RecorderNode(Node):
         self._final_counts = dict(writer.counts)
         path = writer.close()
         total = sum(self._final_counts.values())
-        text = (f"closed {path}: {total} messages ("
-                + ", ".join(f"{t} {n}" for t, n in self._final_counts.items()) + ")")
+        text = f"closed {path}: {total} messages (" + ", ".join(f"{t} {n}" for t, n in self._final_counts.items()) + ")"
         missing = [t for t in self.wanted if t not in self._final_counts]
         if missing:
             text += f"; never published: {', '.join(missing)}"
@@ -274,19 +297,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
-        stop: threading.Event | None = None) -> int:
+def run(
+    overrides: list[Parameter] | None = None, args: list[str] | None = None, stop: threading.Event | None = None
+) -> int:
     """Run a RecorderNode until SIGINT/SIGTERM (or ``stop``), then drain and close its bag.
 
-    The signals set a flag (:func:`entry.catch`), as for common.spin; then the executor takes
+    The signals set a flag (:func:`entry.catch`), as for lifetime.spin; then the executor takes
     what the subscriptions already hold (messages the publishers saw acknowledged) before the
     bag is closed and the context shut down. Returns 0, or 1 when the node could not start."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from ros_difftransfer.nodes import entry
-    from ros_difftransfer.nodes.common import die_with_parent
 
     if not die_with_parent():
         return 1
@@ -308,7 +326,8 @@ def run(overrides: list[Parameter] | None = None, args: list[str] | None = None,
             executor.shutdown(timeout_sec=1.0)
     except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
         (node.get_logger() if node is not None else rclpy.logging.get_logger(RECORDER.name)).fatal(
-            f"{type(exc).__name__}: {exc}")
+            f"{type(exc).__name__}: {exc}"
+        )
         code = 1
     finally:
         if node is not None:
@@ -323,7 +342,6 @@ def main(args: list[str] | None = None) -> int:
 
     Exit status 0 after SIGINT/SIGTERM with the bag closed, 1 when it could not start
     (existing output, no topics)."""
-    from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if args is None else args)
     ns = build_parser().parse_args(remove_ros_args(argv)[1:])

@@ -1,12 +1,12 @@
 """The solver port through the nodes: what the planner's methods ask of the simulator, as services.
 
-:class:`RosSolver` satisfies :class:`ros_difftransfer.solver.SolverPort`, so the planner runs
+:class:`RosSolver` satisfies :class:`ros_difftransfer.search.solver.SolverPort`, so the planner runs
 every registered method unchanged: a transfer step is one TransferStep call on the transfer
 node (which takes each gradient and batched rollout from the sim nodes), several as one
 TransferSteps call (one batched gradient per iteration for all), a batched rollout one
 RolloutBatch call and a batched gradient one RolloutGrad call on the sim node. Its cost
 account adds what each answer says it simulated. Call it only from a worker thread
-(:func:`common.call_peer`).
+(:func:`.peers.call_peer`).
 """
 
 from __future__ import annotations
@@ -17,14 +17,17 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from difftransfer_interfaces.msg import HopRequest
+from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep, TransferSteps
+from std_srvs.srv import Trigger
 
-from ros_difftransfer.nodes.common import PeerError, call_peer
+from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, f64, from_f64
-from ros_difftransfer.result import Cost
-from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.solver import StepRequest
+from ros_difftransfer.nodes.peers import PeerError, call_peer
+from ros_difftransfer.search.result import Cost
+from ros_difftransfer.search.solver import StepRequest
+from ros_difftransfer.sim.transfer_step import Sampling
 from ros_difftransfer.tasks import Task
-from ros_difftransfer.transfer_step import Sampling
 
 #: Wait between retries while another client's step runs on the transfer node.
 BUSY_RETRY_S = 0.2
@@ -64,11 +67,21 @@ class RosSolver:
     `learning_rate`, `eps_t` and `knots` are the run's; `should_stop()` cancels a running
     transfer step on the transfer node (its ``~/cancel``)."""
 
-    def __init__(self, task: Task, clients: Clients, *, learning_rate: float, eps_t: float, knots: int,
-                 timeout_s: float, wait_s: float, should_stop: Callable[[], bool] | None = None) -> None:
+    def __init__(
+        self,
+        task: Task,
+        clients: Clients,
+        *,
+        learning_rate: float,
+        eps_t: float,
+        knots: int,
+        timeout_s: float,
+        wait_s: float,
+        should_stop: Callable[[], bool] | None = None,
+    ) -> None:
         self.task = task
         self.T, self.m = task.steps, len(task.robot.joints)
-        facts = scene_facts(task.name)
+        facts = scene_facts(task)
         self.ctrl_low, self.ctrl_high = facts.ctrl_low, facts.ctrl_high
         self.clients = clients
         self.learning_rate, self.eps_t, self.knots = float(learning_rate), float(eps_t), int(knots)
@@ -78,23 +91,38 @@ class RosSolver:
         self.batch_width: int | None = None  # transfer_steps' padded width (None: the transfer node's sizes)
 
     def _cancel(self) -> None:
-        from std_srvs.srv import Trigger
 
         if self.clients.cancel.service_is_ready():
             self.clients.cancel.call_async(Trigger.Request())
 
-    def _hop_fields(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray, max_iterations: int,
-                    eps_t: float | None, sampling: Sampling | None) -> dict[str, Any]:
+    def _hop_fields(
+        self,
+        actions: np.ndarray,
+        delta_start: np.ndarray,
+        delta_next: np.ndarray,
+        max_iterations: int,
+        eps_t: float | None,
+        sampling: Sampling | None,
+    ) -> dict[str, Any]:
         """The fields that TransferStep's request and a TransferSteps HopRequest share."""
         eps_t = float(self.eps_t if eps_t is None else eps_t)
         fields: dict[str, Any] = dict(
-            initial=actions_msg(self.task, np.asarray(actions, dtype=float), delta_start), delta_next=f64(delta_next),
-            n_epoch=int(max_iterations), learning_rate=self.learning_rate,
+            initial=actions_msg(self.task, np.asarray(actions, dtype=float), delta_start),
+            delta_next=f64(delta_next),
+            n_epoch=int(max_iterations),
+            learning_rate=self.learning_rate,
             eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
-            knots=self.knots)
+            knots=self.knots,
+        )
         if sampling is not None:
-            fields.update(sampling=True, population=int(sampling.population), elites=int(sampling.elites),
-                          sigma=float(sampling.sigma), line_steps=int(sampling.line_steps), seed=int(sampling.seed))
+            fields.update(
+                sampling=True,
+                population=int(sampling.population),
+                elites=int(sampling.elites),
+                sigma=float(sampling.sigma),
+                line_steps=int(sampling.line_steps),
+                seed=int(sampling.seed),
+            )
         return fields
 
     def _call_transfer(self, client: Any, request: Any, what: str) -> Any:
@@ -102,8 +130,15 @@ class RosSolver:
         deadline = time.monotonic() + self.timeout_s
         stop = self.should_stop
         while True:
-            response = call_peer(client, request, timeout_s=max(0.1, deadline - time.monotonic()),
-                                 wait_s=self.wait_s, peer="transfer node", should_stop=stop, on_stop=self._cancel)
+            response = call_peer(
+                client,
+                request,
+                timeout_s=max(0.1, deadline - time.monotonic()),
+                wait_s=self.wait_s,
+                peer="transfer node",
+                should_stop=stop,
+                on_stop=self._cancel,
+            )
             if response.status != STATUS_BUSY or (stop is not None and stop()) or time.monotonic() > deadline:
                 break
             time.sleep(BUSY_RETRY_S)
@@ -112,24 +147,38 @@ class RosSolver:
         return response
 
     def _outcome(self, r: Any, reason: str) -> HopResult:
-        return HopResult(loss=float(r.loss), success=bool(r.success),
-                         actions=from_f64(r.actions.actuator_targets).reshape(-1, self.m).copy(),
-                         iterations=int(r.iterations), distance=float(r.distance),
-                         nonfinite_gradients=int(r.nonfinite_gradients), rollouts=int(r.rollouts),
-                         gradient_evals=int(r.gradient_evals), batched_calls=int(r.batched_calls), reason=reason)
+        return HopResult(
+            loss=float(r.loss),
+            success=bool(r.success),
+            actions=from_f64(r.actions.actuator_targets).reshape(-1, self.m).copy(),
+            iterations=int(r.iterations),
+            distance=float(r.distance),
+            nonfinite_gradients=int(r.nonfinite_gradients),
+            rollouts=int(r.rollouts),
+            gradient_evals=int(r.gradient_evals),
+            batched_calls=int(r.batched_calls),
+            reason=reason,
+        )
 
-    def transfer_step(self, actions: np.ndarray, delta_start: np.ndarray, delta_next: np.ndarray,
-                      max_iterations: int, eps_t: float | None = None,
-                      sampling: Sampling | None = None) -> HopResult:
+    def transfer_step(
+        self,
+        actions: np.ndarray,
+        delta_start: np.ndarray,
+        delta_next: np.ndarray,
+        max_iterations: int,
+        eps_t: float | None = None,
+        sampling: Sampling | None = None,
+    ) -> HopResult:
         """One hop from `actions` (solving `delta_start`) to `delta_next` on the transfer node;
         `eps_t` overrides the run's (the target's refinement)."""
-        from difftransfer_interfaces.srv import TransferStep
 
         t0 = time.perf_counter()
-        request = TransferStep.Request(**self._hop_fields(actions, delta_start, delta_next, max_iterations, eps_t,
-                                                          sampling))
-        response = self._call_transfer(self.clients.transfer_step, request,
-                                       f"the hop to Δs={np.round(delta_next, 5).tolist()}")
+        request = TransferStep.Request(
+            **self._hop_fields(actions, delta_start, delta_next, max_iterations, eps_t, sampling)
+        )
+        response = self._call_transfer(
+            self.clients.transfer_step, request, f"the hop to Δs={np.round(delta_next, 5).tolist()}"
+        )
         out = self._outcome(response, response.message)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
         return out
@@ -137,8 +186,6 @@ class RosSolver:
     def transfer_steps(self, requests: Sequence[StepRequest]) -> list[HopResult]:
         """The steps as one TransferSteps call on the transfer node (one alone: a TransferStep),
         padded to `batch_width` rows when it is set."""
-        from difftransfer_interfaces.msg import HopRequest
-        from difftransfer_interfaces.srv import TransferSteps
 
         if len(requests) == 1:
             r = requests[0]
@@ -147,9 +194,14 @@ class RosSolver:
             return []
         t0 = time.perf_counter()
         request = TransferSteps.Request(
-            hops=[HopRequest(**self._hop_fields(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t,
-                                                r.sampling)) for r in requests],
-            batch_width=int(self.batch_width or 0))
+            hops=[
+                HopRequest(
+                    **self._hop_fields(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)
+                )
+                for r in requests
+            ],
+            batch_width=int(self.batch_width or 0),
+        )
         response = self._call_transfer(self.clients.transfer_steps, request, f"{len(requests)} hops")
         out = [self._outcome(r, r.reason) for r in response.results]
         self.cost.add_steps(out, self.T, int(response.batched_calls), time.perf_counter() - t0)
@@ -157,8 +209,9 @@ class RosSolver:
 
     def _batch_request(self, srv_type: Any, actions: np.ndarray, deltas: np.ndarray) -> Any:
         actions = np.asarray(actions, float)
-        return srv_type.Request(task=self.task.name, batch=len(actions), steps=self.T, actuator_targets=f64(actions),
-                                deltas=f64(deltas))
+        return srv_type.Request(
+            task=self.task.name, batch=len(actions), steps=self.T, actuator_targets=f64(actions), deltas=f64(deltas)
+        )
 
     def _call_sim(self, client: Any, request: Any) -> Any:
         response = call_peer(client, request, timeout_s=self.timeout_s, wait_s=self.wait_s, peer="sim node")
@@ -167,7 +220,6 @@ class RosSolver:
         return response
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from difftransfer_interfaces.srv import RolloutBatch
 
         t0 = time.perf_counter()
         response = self._call_sim(self.clients.rollout_batch, self._batch_request(RolloutBatch, actions, deltas))
@@ -176,7 +228,6 @@ class RosSolver:
         return losses, from_f64(response.final_object_joint).copy()
 
     def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from difftransfer_interfaces.srv import RolloutGrad
 
         t0 = time.perf_counter()
         response = self._call_sim(self.clients.rollout_grad, self._batch_request(RolloutGrad, actions, deltas))

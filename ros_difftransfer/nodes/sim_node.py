@@ -28,11 +28,15 @@ import sys
 import time
 
 import numpy as np
+from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
-from ros_difftransfer.demos import joint_state_frames
-from ros_difftransfer.nodes.common import TASK_FILES_PARAMETER, declare, guarded, load_task_files, spin
+from ros_difftransfer.engine.demos import joint_state_frames
+from ros_difftransfer.engine.replay import replay
+from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.nodes.answers import guarded
 from ros_difftransfer.nodes.convert import (
     STATUS_OK,
     actions_from_msg,
@@ -42,15 +46,19 @@ from ros_difftransfer.nodes.convert import (
     from_f64,
     stamp_msg,
 )
+from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files
 from ros_difftransfer.nodes.spec import SIM
-from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.sim import get_simulator
-from ros_difftransfer.verify import replay
+from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.sim.simulator import get_simulator
+from ros_difftransfer.tasks import Task
 
 PARAMETERS = {
     "tasks": ([], "tasks to compile at start (empty: each task compiles on its first request)"),
-    "warmup": (True, "compile the rollout, the gradient and the default's batch of every task in `tasks` "
-                     "before serving"),
+    "warmup": (
+        True,
+        "compile the rollout, the gradient and the default's batch of every task in `tasks` before serving",
+    ),
     **TASK_FILES_PARAMETER,
 }
 
@@ -60,47 +68,38 @@ class SimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(SIM.name, **kwargs)
-        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad
-        from sensor_msgs.msg import JointState
 
         self._JointState = JointState
         values = {name: declare(self, name, default, text) for name, (default, text) in PARAMETERS.items()}
         load_task_files(self)
-        tasks = [t for t in values["tasks"] if t]
-        for name in tasks:
-            check_task(name)
-        for name in tasks:
-            self._prepare(name, bool(values["warmup"]))
+        tasks = [check_task(name) for name in values["tasks"] if name]
+        for task in tasks:
+            self._prepare(task, bool(values["warmup"]))
         self.joint_states = self.create_publisher(JointState, "joint_states", 1000)  # a whole replay
         group = MutuallyExclusiveCallbackGroup()
         self.create_service(Rollout, "~/rollout", self._on_rollout, callback_group=group)
         self.create_service(RolloutBatch, "~/rollout_batch", self._on_rollout_batch, callback_group=group)
         self.create_service(RolloutGrad, "~/rollout_grad", self._on_rollout_grad, callback_group=group)
-        self.get_logger().info(f"ready: tasks compiled {tasks or 'lazily'}")
+        self.get_logger().info(f"ready: tasks compiled {[t.name for t in tasks] or 'lazily'}")
 
     # ------------------------------------------------------------------ simulators
 
-    def simulator(self, name: str):
-        return get_simulator(name)
-
-    def _prepare(self, name: str, warm: bool) -> None:
-        sim = self.simulator(name)
+    def _prepare(self, task: Task, warm: bool) -> None:
+        sim = get_simulator(task)
         if not warm:
             return
-        from ros_difftransfer.path_search import PathSearchConfig  # torch: imported only to warm
-
         t0 = time.perf_counter()
         batch = PathSearchConfig().hop_population  # the default method's batch of hop candidates
-        self.get_logger().info(f"compiling {name} (rollout, gradient, batch of {batch})...")
+        self.get_logger().info(f"compiling {task.name} (rollout, gradient, batch of {batch})...")
         sim.warm(rollout_batches=(batch,))
-        self.get_logger().info(f"{name} compiled in {time.perf_counter() - t0:.1f} s")
+        self.get_logger().info(f"{task.name} compiled in {time.perf_counter() - t0:.1f} s")
 
     # ------------------------------------------------------------------ services
 
     @guarded("rollout")
     def _on_rollout(self, request, response):
         task, actions, delta = actions_from_msg(request.actions)
-        traj = self.simulator(task.name).rollout(actions, delta)
+        traj = get_simulator(task).rollout(actions, delta)
         q_final = float(traj.object_joint[-1])
         response.loss = float(traj.loss)
         response.distance = float(task.distance(q_final)) if np.isfinite(q_final) else float("nan")
@@ -129,8 +128,10 @@ class SimNode(Node):
             raise ValueError(f"steps: task {task.name} has T = {task.steps} steps, the request says steps={steps}")
         values = from_f64(request.actuator_targets)
         if values.size != batch * steps * m:
-            raise ValueError(f"actuator_targets must hold B x T x m (batch x steps x joints) = {batch} x {steps} x "
-                             f"{m} = {batch * steps * m} values, got {values.size}")
+            raise ValueError(
+                f"actuator_targets must hold B x T x m (batch x steps x joints) = {batch} x {steps} x "
+                f"{m} = {batch * steps * m} values, got {values.size}"
+            )
         actions = values.reshape(batch, steps, m)
         if not np.all(np.isfinite(actions)):
             raise ValueError("actuator_targets must be finite (found NaN or Inf)")
@@ -139,7 +140,7 @@ class SimNode(Node):
     @guarded("rollout_batch")
     def _on_rollout_batch(self, request, response):
         task, actions, deltas = self._batch(request)
-        sim = self.simulator(task.name)
+        sim = get_simulator(task)
         if len(actions) == 1:
             traj = sim.rollout(actions[0], deltas[0])
             losses, q_final = np.array([traj.loss]), traj.object_joint[-1:]
@@ -156,7 +157,7 @@ class SimNode(Node):
     def _on_rollout_grad(self, request, response):
         task, actions, deltas = self._batch(request)
         batch = len(actions)
-        sim = self.simulator(task.name)
+        sim = get_simulator(task)
         if batch == 1:
             loss, grad, _ = sim.value_and_grad(actions[0], deltas[0])
             losses, grads = np.array([loss]), np.asarray(grad)[None]
@@ -177,7 +178,7 @@ class SimNode(Node):
     def publish_replay(self, task, actions: np.ndarray, delta: np.ndarray) -> int:
         """Replay in the C engine and publish one JointState per control step; returns the count."""
         rep = replay(task, actions, delta)
-        frames = joint_state_frames(task, rep, scene_facts(task.name).control_dt)
+        frames = joint_state_frames(task, rep, scene_facts(task).control_dt)
         start = time.time_ns()
         for frame in frames:
             msg = self._JointState()

@@ -14,7 +14,7 @@ is gone within seconds of its death) is sent again at once, and when no other no
 call fails with PeerLost naming the node. A request the sim node refuses as invalid is not retried.
 
 Members may run on other hosts: DDS finds them (same ROS_DOMAIN_ID, discovery range SUBNET).
-Call only from a worker thread (the executor spins elsewhere, see :func:`common.call_peer`).
+Call only from a worker thread (the executor spins elsewhere, see :func:`.peers.call_peer`).
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.nodes.common import PeerError, PeerLost, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_OK, f64, from_f64
+from ros_difftransfer.nodes.peers import PeerError, PeerLost, PeerTimeout, ros_env_hint
 
 RETRY_MIN_S = 5.0
 RETRY_FACTOR = 3.0
@@ -67,8 +67,9 @@ class SimPool:
     """The sim nodes `names` as one pool (see the module docstring). `make_client(kind, name)`
     creates the client of service `<name>/<kind>`."""
 
-    def __init__(self, names: Sequence[str], make_client: Callable[[str, str], Any], *, timeout_s: float,
-                 wait_s: float) -> None:
+    def __init__(
+        self, names: Sequence[str], make_client: Callable[[str, str], Any], *, timeout_s: float, wait_s: float
+    ) -> None:
         if not names:
             raise ValueError("a sim pool needs at least one sim node")
         self.members = [Member(n, {k: make_client(k, n) for k in KINDS}) for n in names]
@@ -116,8 +117,10 @@ class SimPool:
             left = deadline - time.monotonic()
             if left <= 0:
                 names = ", ".join(m.name for m in self.members)
-                raise PeerTimeout(f"no sim node of the pool ({names}) offers {kind} after {self.wait_s:g} s: "
-                                  f"are they running ({ros_env_hint()})?")
+                raise PeerTimeout(
+                    f"no sim node of the pool ({names}) offers {kind} after {self.wait_s:g} s: "
+                    f"are they running ({ros_env_hint()})?"
+                )
             self.members[0].clients[kind].wait_for_service(timeout_sec=min(0.25, left))
 
     def _typical(self, kind: str, rows: int) -> float | None:
@@ -184,8 +187,9 @@ class SimPool:
                             t.member.suspect = False
                             continue
                         if response is not None and response.status == STATUS_INVALID:
-                            raise PeerError(f"the sim node {t.member.name} refused {kind}: {response.message}",
-                                            STATUS_INVALID)
+                            raise PeerError(
+                                f"the sim node {t.member.name} refused {kind}: {response.message}", STATUS_INVALID
+                            )
                         why = response.message if response is not None else str(t.future.exception())
                         t.member.suspect = True
                         if not resend(i) and all(a.handled for a in attempts):
@@ -199,9 +203,11 @@ class SimPool:
                         _forget(t.member, kind, t.future)
                         t.member.suspect = True
                         if not resend(i) and all(a.handled for a in attempts):
-                            raise PeerLost(f"the sim node went away while answering {t.member.name}/{kind} "
-                                           f"({now - t.sent:.1f} s into the call): no node serves it any more, so it "
-                                           f"died or was stopped; the request is lost")
+                            raise PeerLost(
+                                f"the sim node went away while answering {t.member.name}/{kind} "
+                                f"({now - t.sent:.1f} s into the call): no node serves it any more, so it "
+                                f"died or was stopped; the request is lost"
+                            )
                 # Stragglers: a chunk's latest attempt out much longer than its peers (or past calls) took.
                 limit = self._limit(kind, rows, finished)
                 for i, attempts in tries.items():
@@ -213,8 +219,10 @@ class SimPool:
                         latest.member.late.append((latest.future, latest.sent))
                 if now > deadline:
                     waiting = sorted({a[-1].member.name for i, a in tries.items() if i not in results})
-                    raise PeerTimeout(f"the sim node(s) {', '.join(waiting)} did not answer {kind} within "
-                                      f"{self.timeout_s:g} s (raise sim_timeout_s if they are busy compiling)")
+                    raise PeerTimeout(
+                        f"the sim node(s) {', '.join(waiting)} did not answer {kind} within "
+                        f"{self.timeout_s:g} s (raise sim_timeout_s if they are busy compiling)"
+                    )
         finally:
             for attempts in tries.values():
                 for t in attempts:
@@ -233,23 +241,23 @@ class SimPool:
     def chunk_rows(self, batch: int) -> int:
         return max(1, math.ceil(batch / len(self.members)))
 
-    def batched(self, kind: str, srv_type: Any, task: str, steps: int, actions: np.ndarray,
-                deltas: np.ndarray) -> list[tuple[Any, int]]:
+    def batched(
+        self, kind: str, srv_type: Any, task: str, steps: int, actions: np.ndarray, deltas: np.ndarray
+    ) -> list[tuple[Any, int]]:
         """A RolloutGrad or RolloutBatch of B rows over the pool: (response, rows used) per chunk."""
         actions, deltas = np.asarray(actions, float), np.asarray(deltas, float)
         batch = len(actions)
         c = self.chunk_rows(batch)
         requests, used = [], []
         for start in range(0, batch, c):
-            a, d = actions[start:start + c], deltas[start:start + c]
+            a, d = actions[start : start + c], deltas[start : start + c]
             n = len(a)
             if n < c:
                 a = np.concatenate([a, np.repeat(a[:1], c - n, axis=0)])
                 d = np.concatenate([d, np.repeat(d[:1], c - n, axis=0)])
-            requests.append(srv_type.Request(task=task, batch=c, steps=steps, actuator_targets=f64(a),
-                                             deltas=f64(d)))
+            requests.append(srv_type.Request(task=task, batch=c, steps=steps, actuator_targets=f64(a), deltas=f64(d)))
             used.append(n)
-        return list(zip(self.call(kind, requests, c), used))
+        return list(zip(self.call(kind, requests, c), used, strict=True))
 
 
 def _forget(member: Member, kind: str, future: Any) -> None:
@@ -276,5 +284,7 @@ def merge_grad(parts: list[tuple[Any, int]], m: int, steps: int) -> tuple[np.nda
 
 def merge_rollouts(parts: list[tuple[Any, int]]) -> tuple[np.ndarray, np.ndarray]:
     """L_task (B,) and the final object joint (B,) of a pooled RolloutBatch."""
-    return (np.concatenate([from_f64(r.losses)[:n] for r, n in parts]),
-            np.concatenate([from_f64(r.final_object_joint)[:n] for r, n in parts]))
+    return (
+        np.concatenate([from_f64(r.losses)[:n] for r, n in parts]),
+        np.concatenate([from_f64(r.final_object_joint)[:n] for r, n in parts]),
+    )

@@ -65,23 +65,43 @@ class NodeSpec:
 
 
 SIM = NodeSpec(
-    "sim", "difftransfer_sim", f"{PACKAGE}.nodes.sim_node", "difftransfer-sim-node",
-    (Endpoint("service", "rollout", "difftransfer_interfaces/srv/Rollout"),
-     Endpoint("service", "rollout_batch", "difftransfer_interfaces/srv/RolloutBatch"),
-     Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad")))
+    "sim",
+    "difftransfer_sim",
+    f"{PACKAGE}.nodes.sim_node",
+    "difftransfer-sim-node",
+    (
+        Endpoint("service", "rollout", "difftransfer_interfaces/srv/Rollout"),
+        Endpoint("service", "rollout_batch", "difftransfer_interfaces/srv/RolloutBatch"),
+        Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad"),
+    ),
+)
 TRANSFER = NodeSpec(
-    "transfer", "difftransfer_transfer", f"{PACKAGE}.nodes.transfer_node", "difftransfer-transfer-node",
-    (Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),
-     Endpoint("service", "transfer_steps", "difftransfer_interfaces/srv/TransferSteps")))
+    "transfer",
+    "difftransfer_transfer",
+    f"{PACKAGE}.nodes.transfer_node",
+    "difftransfer-transfer-node",
+    (
+        Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),
+        Endpoint("service", "transfer_steps", "difftransfer_interfaces/srv/TransferSteps"),
+    ),
+)
 PLANNER = NodeSpec(
-    "planner", "difftransfer_planner", f"{PACKAGE}.nodes.planner_node", "difftransfer-planner-node",
-    (Endpoint("service", "transfer_to_delta", "difftransfer_interfaces/srv/TransferToDelta"),
-     Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer"),
-     Endpoint("action", "transfer_many", "difftransfer_interfaces/action/TransferMany")))
-RECORDER = NodeSpec("recorder", "difftransfer_recorder", f"{PACKAGE}.nodes.recorder_node", "difftransfer-recorder",
-                    launched=False)
-PLAYER = NodeSpec("player", "difftransfer_player", f"{PACKAGE}.nodes.player_node", "difftransfer-player",
-                  launched=False)
+    "planner",
+    "difftransfer_planner",
+    f"{PACKAGE}.nodes.planner_node",
+    "difftransfer-planner-node",
+    (
+        Endpoint("service", "transfer_to_delta", "difftransfer_interfaces/srv/TransferToDelta"),
+        Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer"),
+        Endpoint("action", "transfer_many", "difftransfer_interfaces/action/TransferMany"),
+    ),
+)
+RECORDER = NodeSpec(
+    "recorder", "difftransfer_recorder", f"{PACKAGE}.nodes.recorder_node", "difftransfer-recorder", launched=False
+)
+PLAYER = NodeSpec(
+    "player", "difftransfer_player", f"{PACKAGE}.nodes.player_node", "difftransfer-player", launched=False
+)
 
 NODES: tuple[NodeSpec, ...] = (SIM, TRANSFER, PLANNER, RECORDER, PLAYER)
 #: The nodes ``difftransfer up`` starts, in start order.

@@ -30,10 +30,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+import yaml
+from rclpy.action import ActionClient
+
 from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.client import ros_node
-from ros_difftransfer.nodes.common import PARENT_PID_ENV, PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.lifetime import PARENT_PID_ENV
+from ros_difftransfer.nodes.params import params_yaml
+from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.spec import PACKAGE, SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool
 
 
@@ -52,7 +57,7 @@ class Respawn:
     """When :func:`up` starts a dead node again: ``delay_s`` after its death, doubled for each
     death in a row that came less than ``stable_s`` after its start, at most ``max_delay_s``;
     never before its old endpoints left the graph (a peer waiting on the dead node must see it
-    gone: :func:`common.call_peer`), unless that takes more than ``gone_wait_s``."""
+    gone: :func:`.peers.call_peer`), unless that takes more than ``gone_wait_s``."""
 
     delay_s: float = 1.0
     max_delay_s: float = 30.0
@@ -67,9 +72,14 @@ class Respawn:
 class NodeProcesses:
     """Node processes started by :func:`start`; a context manager that stops them on exit."""
 
-    def __init__(self, commands: dict[str, list[str]], logs: dict[str, Path | None],
-                 domain_id: int | None = None, env: dict[str, str] | None = None,
-                 specs: dict[str, NodeSpec] | None = None) -> None:
+    def __init__(
+        self,
+        commands: dict[str, list[str]],
+        logs: dict[str, Path | None],
+        domain_id: int | None = None,
+        env: dict[str, str] | None = None,
+        specs: dict[str, NodeSpec] | None = None,
+    ) -> None:
         self.commands = commands
         self.logs = logs
         self.specs = specs or {k: node_spec(k) for k in commands}
@@ -88,12 +98,17 @@ class NodeProcesses:
             path.parent.mkdir(parents=True, exist_ok=True)
             out = open(path, "ab")  # noqa: SIM115 - the child keeps it
         # Own session: a terminal's Ctrl-C reaches only this process, which stops the nodes in
-        # order. PARENT_PID_ENV makes each node die with this process (common.spin), with no
+        # order. PARENT_PID_ENV makes each node die with this process (lifetime.spin), with no
         # preexec_fn (unsafe after JAX or rclpy started threads).
         child_env = {**os.environ, **self.env, PARENT_PID_ENV: str(os.getpid())}
         try:
-            proc = subprocess.Popen(self.commands[key], stdout=out, stderr=subprocess.STDOUT if out else None,
-                                    env=child_env, start_new_session=True)
+            proc = subprocess.Popen(
+                self.commands[key],
+                stdout=out,
+                stderr=subprocess.STDOUT if out else None,
+                env=child_env,
+                start_new_session=True,
+            )
         finally:
             if out is not None:
                 out.close()
@@ -128,14 +143,15 @@ class NodeProcesses:
         if dead:
             key, code = next(iter(dead.items()))
             tail = self.log_tail(key)
-            raise PeerError(f"node {self.specs[key].name} exited with code {code} before it was ready"
-                                   + (f"; its log ends:\n{tail}" if tail else ""))
+            raise PeerError(
+                f"node {self.specs[key].name} exited with code {code} before it was ready"
+                + (f"; its log ends:\n{tail}" if tail else "")
+            )
 
     def wait_ready(self, timeout: float = 600.0, should_stop: Callable[[], bool] | None = None) -> float:
         """Wait (wait_for_service / wait_for_server) until every node answers; returns the seconds taken.
 
         Raises PeerError when a node exits first, PeerTimeout when the timeout passes."""
-        from rclpy.action import ActionClient
 
         t0 = time.monotonic()
         deadline = t0 + timeout
@@ -151,10 +167,15 @@ class NodeProcesses:
                                 raise KeyboardInterrupt
                             left = deadline - time.monotonic()
                             if left <= 0:
-                                raise PeerTimeout(f"{self.specs[key].name}: {kind} {name} not ready after "
-                                                  f"{timeout:g} s ({ros_env_hint()})")
-                            ok = (client.wait_for_server(timeout_sec=min(1.0, left)) if kind == "action"
-                                  else client.wait_for_service(timeout_sec=min(1.0, left)))
+                                raise PeerTimeout(
+                                    f"{self.specs[key].name}: {kind} {name} not ready after "
+                                    f"{timeout:g} s ({ros_env_hint()})"
+                                )
+                            ok = (
+                                client.wait_for_server(timeout_sec=min(1.0, left))
+                                if kind == "action"
+                                else client.wait_for_service(timeout_sec=min(1.0, left))
+                            )
                             if ok:
                                 break
                     finally:
@@ -182,9 +203,6 @@ def pool_params(params: Path | None, sims: int, out: Path) -> Path:
     """A parameter file for a pool of `sims` sim nodes: `params` (None: the nodes' defaults) with the
     sim node's section copied to each of the pool's names, and the transfer node's ``sim_nodes``
     naming them all; written to `out`."""
-    import yaml
-
-    from ros_difftransfer.nodes.params import params_yaml
 
     data = yaml.safe_load(params.read_text() if params is not None else params_yaml()) or {}
     pool = sim_pool(sims)
@@ -197,10 +215,18 @@ def pool_params(params: Path | None, sims: int, out: Path) -> Path:
     return out
 
 
-def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
-          ros_args: Sequence[str] = (), env: dict[str, str] | None = None, log_dir: str | Path | None = None,
-          ready_timeout: float | None = 600.0, sims: int = 1) -> NodeProcesses:
-    """Start nodes (default: every launched node of the table) as subprocesses; wait until ready unless ``ready_timeout`` is None.
+def start(
+    nodes: Sequence[str] | None = None,
+    params_file: str | Path | None = None,
+    *,
+    ros_args: Sequence[str] = (),
+    env: dict[str, str] | None = None,
+    log_dir: str | Path | None = None,
+    ready_timeout: float | None = 600.0,
+    sims: int = 1,
+) -> NodeProcesses:
+    """Start nodes (default: every launched node of the table) as subprocesses; wait until they are
+    ready unless ``ready_timeout`` is None.
 
     ``params_file`` defaults to the package's config/params.yaml. With ``log_dir`` each node's
     output goes to ``<log_dir>/<node>.log``, else to this process's stdout/stderr. ``env`` adds
@@ -232,8 +258,9 @@ def start(nodes: Sequence[str] | None = None, params_file: str | Path | None = N
         commands[spec.key] = cmd + list(ros_args)
         logs[spec.key] = Path(log_dir) / f"{spec.name}.log" if log_dir is not None else None
     domain = (env or {}).get("ROS_DOMAIN_ID")
-    group = NodeProcesses(commands, logs, int(domain) if domain not in (None, "") else None, env,
-                          {spec.key: spec for spec in specs})
+    group = NodeProcesses(
+        commands, logs, int(domain) if domain not in (None, "") else None, env, {spec.key: spec for spec in specs}
+    )
     for key in commands:
         group.spawn(key)
     if ready_timeout is not None:
@@ -249,7 +276,6 @@ class _Endpoints:
     """Clients of every node's ready endpoints, to read from the graph whether a node serves."""
 
     def __init__(self, node: Any, specs: dict[str, NodeSpec]) -> None:
-        from rclpy.action import ActionClient
 
         self.clients: dict[str, list[Any]] = {}
         for key, spec in specs.items():
@@ -291,9 +317,11 @@ class _Supervision:
             self.dead[key] = (now, now + delay)
             self.waiting.pop(key, None)
             tail = self.group.log_tail(key, 5)
-            self.say(f"{self.group.specs[key].name} (pid {self.group.procs[key].pid}) exited with code {code} after "
-                     f"{ran:.1f} s; starting it again in {delay:g} s (restart {self.group.restarts[key] + 1}); "
-                     f"the other nodes keep running" + (f"; its log ends:\n{tail}" if tail else ""))
+            self.say(
+                f"{self.group.specs[key].name} (pid {self.group.procs[key].pid}) exited with code {code} after "
+                f"{ran:.1f} s; starting it again in {delay:g} s (restart {self.group.restarts[key] + 1}); "
+                f"the other nodes keep running" + (f"; its log ends:\n{tail}" if tail else "")
+            )
         for key, (died, due) in list(self.dead.items()):
             if now < due or not (endpoints.gone(key) or now - died > self.policy.gone_wait_s):
                 continue
@@ -307,9 +335,17 @@ class _Supervision:
                 self.say(f"{self.group.specs[key].name} serves again, {now - since:.1f} s after its restart")
 
 
-def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None, *,
-       ros_args: Sequence[str] = (), ready_timeout: float = 600.0, out: IO[str] | None = None,
-       respawn: Respawn | None = Respawn(), log_dir: str | Path | None = None, sims: int = 1) -> int:
+def up(
+    nodes: Sequence[str] | None = None,
+    params_file: str | Path | None = None,
+    *,
+    ros_args: Sequence[str] = (),
+    ready_timeout: float = 600.0,
+    out: IO[str] | None = None,
+    respawn: Respawn | None = Respawn(),
+    log_dir: str | Path | None = None,
+    sims: int = 1,
+) -> int:
     """``difftransfer up``: start the nodes, wait until ready, keep them running (a node that dies is
     started again as ``respawn`` says; None: stop them all instead) until Ctrl-C/SIGTERM, stop them all.
     The nodes' output goes to ``<log_dir>/<node>.log`` (None: to this process's), this
@@ -345,8 +381,10 @@ def up(nodes: Sequence[str] | None = None, params_file: str | Path | None = None
                     continue
                 dead = group.exited()
                 if dead:
-                    say(f"{', '.join(f'{group.specs[k].name} exited with code {c}' for k, c in dead.items())};"
-                        " stopping the others")
+                    say(
+                        f"{', '.join(f'{group.specs[k].name} exited with code {c}' for k, c in dead.items())};"
+                        " stopping the others"
+                    )
                     code = 1
                     break
         return code

@@ -1,11 +1,11 @@
 """The transfer node ``difftransfer_transfer``: Algorithm 1 (transferStep) as a service.
 
 ``~/transfer_step`` (difftransfer_interfaces/TransferStep) runs the library's
-:func:`~ros_difftransfer.transfer_step.transfer_step` in a worker thread on a
+:func:`~ros_difftransfer.sim.transfer_step.transfer_step` in a worker thread on a
 :class:`RemoteSimulator`, whose ``value_and_grad`` and ``rollout`` call the sim node's
 ``rollout_grad`` and ``rollout`` services: every gradient comes from the sim nodes.
 ``~/transfer_steps`` (TransferSteps) runs several hops as one
-:func:`~ros_difftransfer.transfer_step.transfer_step_batch`: one batched RolloutGrad (and one
+:func:`~ros_difftransfer.sim.transfer_step.transfer_step_batch`: one batched RolloutGrad (and one
 RolloutBatch) per iteration for all of them. The sim nodes are a pool (:mod:`.sim_pool`,
 parameter ``sim_nodes``): each batched call is split over the ones that answer, and a share
 lost with a node is sent again to the others. The service callbacks are coroutines awaiting
@@ -16,7 +16,7 @@ gradient and answer with what it has.
 A step that ran answers STATUS_OK, with ``success`` telling whether the sub-task was reached
 (L_task <= ε_t on the judging rollout); malformed requests get STATUS_INVALID naming the field,
 a missing, failing or lost sim node STATUS_FAILED with a message that names it. The callbacks
-are guarded (:func:`common.guarded`): nothing a request does stops the node.
+are guarded (:func:`.answers.guarded`): nothing a request does stops the node.
 
 Parameters: ``n_epoch``, ``learning_rate``, ``eps_t`` (used when the request's field is 0;
 ``eps_t`` 0 means the task's default), ``knots`` (transfer_step's action basis, likewise),
@@ -33,22 +33,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from difftransfer_interfaces.msg import ActionSequence, HopResult
+from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep, TransferSteps
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
-from ros_difftransfer.lockstep import BatchShapes, LockstepStats
-from ros_difftransfer.nodes.common import (
-    TASK_FILES_PARAMETER,
-    add_heartbeat,
-    declare,
-    failure,
-    guarded,
-    load_task_files,
-    param,
-    refuse,
-    run_in_thread,
-    spin,
-)
+from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.nodes.answers import failure, guarded, refuse
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_FAILED,
@@ -59,43 +51,66 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
 )
-from ros_difftransfer.nodes.spec import SIM, TRANSFER
-from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.sim import Trajectory, check_actions
+from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
+from ros_difftransfer.nodes.peers import add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
+from ros_difftransfer.nodes.spec import SIM, TRANSFER
+from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats
+from ros_difftransfer.sim.simulator import Trajectory, check_actions
+from ros_difftransfer.sim.transfer_step import (
+    DEFAULT_KNOTS,
+    DEFAULT_N_EPOCH,
+    Sampling,
+    sampling_transfer_step,
+    transfer_step,
+    transfer_step_batch,
+)
 from ros_difftransfer.tasks import Task
-from ros_difftransfer.transfer_step import (DEFAULT_KNOTS, DEFAULT_N_EPOCH, Sampling, sampling_transfer_step,
-                                            transfer_step, transfer_step_batch)
 
 PARAMETERS = {
     "n_epoch": (DEFAULT_N_EPOCH, "Adam steps per transferStep when the request's n_epoch is 0"),
     "learning_rate": (0.0, "Adam learning rate when the request's learning_rate is 0; 0: the task's default"),
     "knots": (DEFAULT_KNOTS, "knots of transfer_step's piecewise-linear action offset (T: plain T x m update)"),
-    "eps_t": (0.0, "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
-                   "0: the task's default (0.3 x success threshold)^2"),
-    "sim_timeout_s": (1200.0, "longest wait for one sim-node answer, s (a kitchen task's first batched gradient compiles for 4-6 minutes on a loaded 2-core CPU)"),
+    "eps_t": (
+        0.0,
+        "ε_t (L_task at which a sub-task counts as reached) when the request's is 0; "
+        "0: the task's default (0.3 x success threshold)^2",
+    ),
+    "sim_timeout_s": (
+        1200.0,
+        "longest wait for one sim-node answer, s (a kitchen task's first batched gradient compiles for 4-6 minutes "
+        "on a loaded 2-core CPU)",
+    ),
     "peer_wait_s": (10.0, "how long the sim node's services may take to appear, s"),
     "sim_node": ("/" + SIM.name, "the sim node whose services are called, when sim_nodes is empty"),
-    "sim_nodes": ([], "a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split "
-                      "over the ones that answer; empty: sim_node alone"),
+    "sim_nodes": (
+        [],
+        "a pool of sim nodes (e.g. [/difftransfer_sim, /difftransfer_sim_1]): batched calls are split "
+        "over the ones that answer; empty: sim_node alone",
+    ),
     "batch_ratio": (2, "transfer_steps pads its batches to powers of this (2 suits CPU sim nodes, 16 GPU ones)"),
     **TASK_FILES_PARAMETER,
 }
 
 
 class RemoteSimulator:
-    """The part of :class:`ros_difftransfer.sim.Simulator` that the transfer steps use, served by
+    """The part of :class:`ros_difftransfer.sim.simulator.Simulator` that the transfer steps use, served by
     the pool of sim nodes (:class:`.sim_pool.SimPool`): ``value_and_grad`` is a RolloutGrad of
     one row, ``value_and_grad_batch`` and ``rollout_batch`` RolloutGrad and RolloutBatch calls
     split over the pool, ``rollout`` one Rollout call. Call only from a worker thread (see
-    :func:`common.call_peer`)."""
+    :func:`.peers.call_peer`)."""
 
     def __init__(self, task: Task, pool: SimPool) -> None:
         self.task = task
         self.T = task.steps
         self.m = len(task.robot.joints)
-        self.facts = scene_facts(task.name)  # from the C engine: no JAX compile here
-        self.ctrl_low, self.ctrl_high, self.control_dt = self.facts.ctrl_low, self.facts.ctrl_high, self.facts.control_dt
+        self.facts = scene_facts(task)  # from the C engine: no JAX compile here
+        self.ctrl_low, self.ctrl_high, self.control_dt = (
+            self.facts.ctrl_low,
+            self.facts.ctrl_high,
+            self.facts.control_dt,
+        )
         self.pool = pool
         self.calls = 0
 
@@ -108,7 +123,6 @@ class RemoteSimulator:
 
     def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and dL/dA (B, T, m), NaN rows where a gradient was not finite."""
-        from difftransfer_interfaces.srv import RolloutGrad
 
         self.calls += 1
         parts = self.pool.batched("rollout_grad", RolloutGrad, self.task.name, self.T, actions, deltas)
@@ -117,26 +131,35 @@ class RemoteSimulator:
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and the final object joint (B, 1) of B sequences (the Simulator's second item
         is the whole object trajectory (B, T); the transfer steps read L_task and its last column)."""
-        from difftransfer_interfaces.srv import RolloutBatch
 
         self.calls += 1
-        losses, q = merge_rollouts(self.pool.batched("rollout_batch", RolloutBatch, self.task.name, self.T, actions,
-                                                     deltas))
+        losses, q = merge_rollouts(
+            self.pool.batched("rollout_batch", RolloutBatch, self.task.name, self.T, actions, deltas)
+        )
         return losses, q[:, None]
 
     def rollout(self, actions: np.ndarray, delta: np.ndarray):
-        from difftransfer_interfaces.msg import ActionSequence
-        from difftransfer_interfaces.srv import Rollout
 
         a = self.check_actions(actions)
-        msg = ActionSequence(task=self.task.name, scene_file=self.task.scene, scene_sha256=self.facts.sha256,
-                             delta=f64(delta), control_dt=self.control_dt, joint_names=self.task.joint_names,
-                             steps=self.T, actuator_targets=f64(a))
+        msg = ActionSequence(
+            task=self.task.name,
+            scene_file=self.task.scene,
+            scene_sha256=self.facts.sha256,
+            delta=f64(delta),
+            control_dt=self.control_dt,
+            joint_names=self.task.joint_names,
+            steps=self.T,
+            actuator_targets=f64(a),
+        )
         self.calls += 1
         response = self.pool.call("rollout", [Rollout.Request(actions=msg, publish_joint_states=False)], 1)[0]
         delta = np.asarray(delta, float)
-        return Trajectory(from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
-                          from_f64(response.object_joint).copy(), np.tile(delta, (self.T, 1)), float(response.loss))
+        return Trajectory(
+            from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
+            from_f64(response.object_joint).copy(),
+            np.tile(delta, (self.T, 1)),
+            float(response.loss),
+        )
 
 
 @dataclass
@@ -156,8 +179,6 @@ class TransferNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(TRANSFER.name, **kwargs)
-        from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep, TransferSteps
-        from std_srvs.srv import Trigger
 
         for name, (default, text) in PARAMETERS.items():
             declare(self, name, default, text)
@@ -165,9 +186,12 @@ class TransferNode(Node):
         names = sim_node_names(param(self, "sim_nodes", []), param(self, "sim_node"))
         types = {"rollout": Rollout, "rollout_batch": RolloutBatch, "rollout_grad": RolloutGrad}
         group = ReentrantCallbackGroup()
-        self.pool = SimPool(names, lambda kind, name: self.create_client(types[kind], f"{name}/{kind}",
-                                                                         callback_group=group),
-                            timeout_s=float(param(self, "sim_timeout_s")), wait_s=float(param(self, "peer_wait_s")))
+        self.pool = SimPool(
+            names,
+            lambda kind, name: self.create_client(types[kind], f"{name}/{kind}", callback_group=group),
+            timeout_s=float(param(self, "sim_timeout_s")),
+            wait_s=float(param(self, "peer_wait_s")),
+        )
         self._busy = threading.Lock()
         self._stop = threading.Event()
         self._closing = threading.Event()
@@ -204,19 +228,32 @@ class TransferNode(Node):
         sampling = None
         if request.sampling:
             default = Sampling()
-            sampling = Sampling(population=int(request.population) or default.population,
-                                elites=int(request.elites) or default.elites,
-                                sigma=float(request.sigma) or default.sigma,
-                                line_steps=int(request.line_steps) or default.line_steps, seed=int(request.seed))
-        return StepJob(task, actions, delta_next, n_epoch, lr if lr > 0 else None, eps if eps > 0 else None,
-                       min(knots, task.steps), sampling)
+            sampling = Sampling(
+                population=int(request.population) or default.population,
+                elites=int(request.elites) or default.elites,
+                sigma=float(request.sigma) or default.sigma,
+                line_steps=int(request.line_steps) or default.line_steps,
+                seed=int(request.seed),
+            )
+        return StepJob(
+            task,
+            actions,
+            delta_next,
+            n_epoch,
+            lr if lr > 0 else None,
+            eps if eps > 0 else None,
+            min(knots, task.steps),
+            sampling,
+        )
 
     async def _serve(self, what: str, parse, run, response):
         """One request at a time: refuse while busy, parse (STATUS_INVALID naming the field), run in a thread."""
         if not self._busy.acquire(blocking=False):
             response.success, response.status = False, STATUS_BUSY
-            response.message = (f"busy: a transfer step has been running for {time.monotonic() - self._started:.1f} s; "
-                                "retry when it is done (one request at a time)")
+            response.message = (
+                f"busy: a transfer step has been running for {time.monotonic() - self._started:.1f} s; "
+                "retry when it is done (one request at a time)"
+            )
             return response
         try:
             try:
@@ -239,7 +276,9 @@ class TransferNode(Node):
             run()
         except Exception as exc:  # noqa: BLE001 - answered, with the time the step ran
             status, message = failure(exc, what)
-            message += f" ({sum((self.pool.chunks_by_node - chunks).values())} sim calls, {time.perf_counter() - t0:.2f} s)"
+            message += (
+                f" ({sum((self.pool.chunks_by_node - chunks).values())} sim calls, {time.perf_counter() - t0:.2f} s)"
+            )
             if status == STATUS_FAILED:
                 self.get_logger().error(message)
             refuse(response, status, message)
@@ -257,12 +296,21 @@ class TransferNode(Node):
 
     @guarded("transfer_steps")
     async def _on_transfer_steps(self, request, response):
-        return await self._serve("transfer_steps", lambda: [self._job(h) for h in request.hops],
-                                 lambda jobs, resp: self._run_many(jobs, int(request.batch_width), resp), response)
+        return await self._serve(
+            "transfer_steps",
+            lambda: [self._job(h) for h in request.hops],
+            lambda jobs, resp: self._run_many(jobs, int(request.batch_width), resp),
+            response,
+        )
 
     def _kwargs(self, job: StepJob) -> dict:
-        return dict(n_epoch=job.n_epoch, learning_rate=job.learning_rate, eps_t=job.eps_t, knots=job.knots,
-                    should_stop=self._stop.is_set)
+        return dict(
+            n_epoch=job.n_epoch,
+            learning_rate=job.learning_rate,
+            eps_t=job.eps_t,
+            knots=job.knots,
+            should_stop=self._stop.is_set,
+        )
 
     def _run(self, job: StepJob, response) -> None:
         sim = RemoteSimulator(job.task, self.pool)
@@ -270,8 +318,9 @@ class TransferNode(Node):
         if job.sampling is None:
             result = transfer_step(sim, job.actions, job.delta_next, **self._kwargs(job))
         else:
-            result = sampling_transfer_step(sim, job.actions, job.delta_next, sampling=job.sampling,
-                                            **self._kwargs(job))
+            result = sampling_transfer_step(
+                sim, job.actions, job.delta_next, sampling=job.sampling, **self._kwargs(job)
+            )
         response.success, response.status = bool(result.success), STATUS_OK
         response.loss = float(result.loss)
         response.distance = float(result.distance)
@@ -281,13 +330,14 @@ class TransferNode(Node):
         response.rollouts = int(result.rollouts)
         response.batched_calls = int(result.batched_calls)
         response.actions = actions_msg(job.task, result.actions, job.delta_next)
-        response.message = (f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
-                            f"after {result.iterations} iterations ({sim.calls} sim calls, "
-                            f"{time.perf_counter() - t0:.2f} s)")
+        response.message = (
+            f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
+            f"after {result.iterations} iterations ({sim.calls} sim calls, "
+            f"{time.perf_counter() - t0:.2f} s)"
+        )
 
     def _run_many(self, jobs: list[StepJob], width: int, response) -> None:
         """The hops as one transfer_step_batch over the pool (one task, one step size and knot basis)."""
-        from difftransfer_interfaces.msg import HopResult
 
         if not jobs:
             response.success, response.status, response.message = True, STATUS_OK, "no hops"
@@ -302,20 +352,40 @@ class TransferNode(Node):
         ratio = int(param(self, "batch_ratio"))
         shapes = BatchShapes(max(width, len(jobs)), unit, ratio) if width else BatchShapes(None, unit, ratio)
         stats = LockstepStats()
-        results = transfer_step_batch(sim, [j.actions for j in jobs], [j.delta_next for j in jobs],
-                                      n_epoch=[j.n_epoch for j in jobs], eps_t=[j.eps_t for j in jobs],
-                                      sampling=[j.sampling for j in jobs], learning_rate=first.learning_rate,
-                                      knots=first.knots, should_stop=self._stop.is_set, shapes=shapes, stats=stats)
-        response.results = [HopResult(success=bool(r.success), loss=float(r.loss), distance=float(r.distance),
-                                      iterations=int(r.iterations), nonfinite_gradients=int(r.nonfinite_gradients),
-                                      gradient_evals=int(r.gradient_evals), rollouts=int(r.rollouts),
-                                      batched_calls=int(r.batched_calls), reason=r.reason,
-                                      actions=actions_msg(j.task, r.actions, j.delta_next))
-                            for r, j in zip(results, jobs)]
+        results = transfer_step_batch(
+            sim,
+            [j.actions for j in jobs],
+            [j.delta_next for j in jobs],
+            n_epoch=[j.n_epoch for j in jobs],
+            eps_t=[j.eps_t for j in jobs],
+            sampling=[j.sampling for j in jobs],
+            learning_rate=first.learning_rate,
+            knots=first.knots,
+            should_stop=self._stop.is_set,
+            shapes=shapes,
+            stats=stats,
+        )
+        response.results = [
+            HopResult(
+                success=bool(r.success),
+                loss=float(r.loss),
+                distance=float(r.distance),
+                iterations=int(r.iterations),
+                nonfinite_gradients=int(r.nonfinite_gradients),
+                gradient_evals=int(r.gradient_evals),
+                rollouts=int(r.rollouts),
+                batched_calls=int(r.batched_calls),
+                reason=r.reason,
+                actions=actions_msg(j.task, r.actions, j.delta_next),
+            )
+            for r, j in zip(results, jobs, strict=True)
+        ]
         response.batched_calls = int(stats.calls)
         response.success, response.status = True, STATUS_OK
-        response.message = (f"{len(jobs)} hops, {sum(r.success for r in results)} reached, {stats.calls} sim calls "
-                            f"({stats.padded_rows} padded rows), {time.perf_counter() - t0:.2f} s")
+        response.message = (
+            f"{len(jobs)} hops, {sum(r.success for r in results)} reached, {stats.calls} sim calls "
+            f"({stats.padded_rows} padded rows), {time.perf_counter() - t0:.2f} s"
+        )
 
     @guarded("cancel")
     def _on_cancel(self, request, response):

@@ -17,9 +17,8 @@ from ros_difftransfer.bags import HopRecord
 
 def test_encode_decode_every_record() -> None:
     records = [make_actions(), make_hops(1)[0], make_summary(), make_joints(1)[0]]
-    types = [bags.TYPE_ACTION_SEQUENCE, bags.TYPE_PATH_HOP, bags.TYPE_TRANSFER_SUMMARY,
-             bags.TYPE_JOINT_STATE]
-    for record, want_type in zip(records, types):
+    types = [bags.TYPE_ACTION_SEQUENCE, bags.TYPE_PATH_HOP, bags.TYPE_TRANSFER_SUMMARY, bags.TYPE_JOINT_STATE]
+    for record, want_type in zip(records, types, strict=True):
         msgtype, raw = bags.encode_record(record, stamp_ns=START)
         assert msgtype == want_type
         assert bags.decode_record(msgtype, raw) == record
@@ -42,23 +41,32 @@ def test_rihs01_matches_rosidl(result_bag: dict, tmp_path: Path) -> None:
     (idl_root / "msg").mkdir(parents=True)
     tuples = []
     for msg in sorted(bags.MSG_DIR.glob("*.msg")):
-        adapter.convert_msg_to_idl(pkg_dir, "difftransfer_interfaces", msg.relative_to(pkg_dir),
-                                   idl_root / "msg")
+        adapter.convert_msg_to_idl(pkg_dir, "difftransfer_interfaces", msg.relative_to(pkg_dir), idl_root / "msg")
         tuples.append(f"{idl_root}:msg/{msg.stem}.idl")
     args = tmp_path / "args.json"
-    args.write_text(json.dumps({
-        "package_name": "difftransfer_interfaces", "output_dir": str(tmp_path / "json"),
-        "idl_tuples": tuples,
-        "include_paths": [f"std_msgs:{share / 'std_msgs'}",
-                          f"builtin_interfaces:{share / 'builtin_interfaces'}"]}))
+    args.write_text(
+        json.dumps(
+            {
+                "package_name": "difftransfer_interfaces",
+                "output_dir": str(tmp_path / "json"),
+                "idl_tuples": tuples,
+                "include_paths": [
+                    f"std_msgs:{share / 'std_msgs'}",
+                    f"builtin_interfaces:{share / 'builtin_interfaces'}",
+                ],
+            }
+        )
+    )
     rosidl = {}
     for out in typedesc.generate_type_hash(str(args)):
         top = json.loads(Path(out).read_text())["type_hashes"][0]
         rosidl[top["type_name"]] = top["hash_string"]
     assert len(rosidl) == len(list(bags.MSG_DIR.glob("*.msg")))
     meta = yaml.safe_load((result_bag["path"] / "metadata.yaml").read_text())
-    in_bag = {t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"]
-              for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    in_bag = {
+        t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"]
+        for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]
+    }
     for msgtype, rihs in rosidl.items():
         assert bags.typestore().hash_rihs01(msgtype) == rihs
         if msgtype in in_bag:

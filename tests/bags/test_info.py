@@ -15,8 +15,9 @@ def test_info_of_a_bag_written_by_rosbags(tmp_path: Path) -> None:
     stamps, _ = write_foreign_bag(path)
     info = bags.bag_info(path)
     assert info["message_count"] == 5
-    assert info["topics"] == [{"name": "/robot/joint_states", "type": "sensor_msgs/msg/JointState",
-                               "count": 5, "serialization_format": "cdr"}]
+    assert info["topics"] == [
+        {"name": "/robot/joint_states", "type": "sensor_msgs/msg/JointState", "count": 5, "serialization_format": "cdr"}
+    ]
     assert info["start_ns"] == stamps[0] and info["end_ns"] == stamps[-1]
     assert info["duration_s"] == pytest.approx(0.2)
     assert info["storage"] == "mcap" and info["version"] == 9 and info["complete"] is True

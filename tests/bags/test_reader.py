@@ -48,8 +48,7 @@ def test_readers_return_the_last_message(tmp_path: Path) -> None:
     first, last = make_actions(1), make_actions(2)
     s1, s2 = make_summary(), SummaryRecord(**{**vars(make_summary()), "success": False})
     path = tmp_path / "two"
-    with RawBagWriter(path, {TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE,
-                             TOPIC_SUMMARY: bags.TYPE_TRANSFER_SUMMARY}) as w:
+    with RawBagWriter(path, {TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE, TOPIC_SUMMARY: bags.TYPE_TRANSFER_SUMMARY}) as w:
         w.write(TOPIC_ACTIONS, START, bags.encode_record(first)[1])
         w.write(TOPIC_ACTIONS, START, bags.encode_record(last)[1])  # same stamp: write order
         w.write(TOPIC_SUMMARY, START + 1, bags.encode_record(s1)[1])
@@ -71,8 +70,12 @@ def test_truncated_small_bag_gives_bag_error_or_data(result_bag: dict) -> None:
     info = bags.bag_info(path)
     assert info["complete"] is False
     assert any("truncated" in p and "run_0.mcap" in p for p in info["problems"])
-    for reader in (bags.read_hops, bags.read_summary, bags.read_joint_states,
-                   lambda p: list(bags.iter_raw_messages(p))):
+    for reader in (
+        bags.read_hops,
+        bags.read_summary,
+        bags.read_joint_states,
+        lambda p: list(bags.iter_raw_messages(p)),
+    ):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BagTruncatedWarning)
             try:
@@ -83,11 +86,13 @@ def test_truncated_small_bag_gives_bag_error_or_data(result_bag: dict) -> None:
 
 def test_truncated_large_bag_reads_complete_chunks(tmp_path: Path) -> None:
     # ~2 MiB of joint states: several 1 MiB chunks, so half the file holds whole chunks.
-    joints = [JointStateFrame(t=i * 1e-3, names=[f"j{k}" for k in range(7)],
-                              position=np.full(7, float(i)), velocity=np.full(7, -float(i)))
-              for i in range(12000)]
-    path = bags.write_result_bag(tmp_path / "big", actions=make_actions(), joint_states=joints,
-                                 start_ns=START)
+    joints = [
+        JointStateFrame(
+            t=i * 1e-3, names=[f"j{k}" for k in range(7)], position=np.full(7, float(i)), velocity=np.full(7, -float(i))
+        )
+        for i in range(12000)
+    ]
+    path = bags.write_result_bag(tmp_path / "big", actions=make_actions(), joint_states=joints, start_ns=START)
     truncate(path / "big_0.mcap")
     with pytest.warns(BagTruncatedWarning):
         got = bags.read_joint_states(path)
@@ -123,8 +128,9 @@ def test_missing_metadata_and_truncated(result_bag: dict) -> None:
             assert "run_0.mcap" in str(exc)
 
 
-@pytest.mark.parametrize("case", ["nonexistent", "empty_dir", "empty_mcap", "garbage_mcap",
-                                  "metadata_lists_missing_file"])
+@pytest.mark.parametrize(
+    "case", ["nonexistent", "empty_dir", "empty_mcap", "garbage_mcap", "metadata_lists_missing_file"]
+)
 def test_unreadable_bags_raise_bag_error(tmp_path: Path, case: str) -> None:
     target = tmp_path / "bag"
     if case == "empty_dir":
@@ -167,7 +173,8 @@ def test_bag_written_by_rosbags_with_standard_type(tmp_path: Path) -> None:
 
     got = list(bags.iter_raw_messages(path))
     assert [(t, ty, ts) for t, ty, ts, _ in got] == [
-        ("/robot/joint_states", "sensor_msgs/msg/JointState", ts) for ts in stamps]
+        ("/robot/joint_states", "sensor_msgs/msg/JointState", ts) for ts in stamps
+    ]
     assert [raw for *_, raw in got] == raws
     assert list(bags.iter_raw_messages(path, topics=["/other"])) == []
 
@@ -179,8 +186,12 @@ def test_bag_written_by_rosbags_with_standard_type(tmp_path: Path) -> None:
 def test_bag_reader_exposes_topics_qos_and_messages(result_bag: dict) -> None:
     reader = bags.BagReader(result_bag["path"])
     assert reader.complete and reader.problems == [] and reader.message_count == 12
-    assert reader.topics()[TOPIC_PROGRESS] == {"name": TOPIC_PROGRESS, "type": bags.TYPE_PATH_HOP, "count": 3,
-                                               "serialization_format": "cdr"}
+    assert reader.topics()[TOPIC_PROGRESS] == {
+        "name": TOPIC_PROGRESS,
+        "type": bags.TYPE_PATH_HOP,
+        "count": 3,
+        "serialization_format": "cdr",
+    }
     assert reader.start_ns == START and reader.end_ns == START + 30_000_000
     qos = reader.qos()
     assert set(qos) == set(reader.topics())

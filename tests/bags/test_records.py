@@ -40,8 +40,7 @@ class DeepHop(HopRecord):
 def test_hop_and_summary_fields_are_their_messages_fields() -> None:
     hop = make_hops(1)[0]
     deep = DeepHop(**vars(hop), depth=3)
-    assert list(message_fields(deep)) == ["hop_index", "delta", "iterations", "loss", "distance", "accepted",
-                                          "q_value"]
+    assert list(message_fields(deep)) == ["hop_index", "delta", "iterations", "loss", "distance", "accepted", "q_value"]
     assert record_from_fields(HopRecord, type("PathHop", (), message_fields(deep))) == hop
     summary = make_summary()
     assert record_from_fields(SummaryRecord, type("TransferSummary", (), message_fields(summary))) == summary
@@ -50,15 +49,24 @@ def test_hop_and_summary_fields_are_their_messages_fields() -> None:
 def test_scene_shapes_and_frames_are_checked_when_made() -> None:
     from ros_difftransfer.bags import SceneFrame, SceneShape
 
-    shape = dict(frame_id="link", ns="robot", id=0, shape=2, position=[0, 0, 0], orientation=[0, 0, 0, 1],
-                 scale=[1, 1, 1], color=[1, 0, 0, 1])
+    shape = dict(
+        frame_id="link",
+        ns="robot",
+        id=0,
+        shape=2,
+        position=[0, 0, 0],
+        orientation=[0, 0, 0, 1],
+        scale=[1, 1, 1],
+        color=[1, 0, 0, 1],
+    )
     assert SceneShape(**shape) == SceneShape(**shape)
     with pytest.raises(ValueError, match="CUBE, SPHERE or CYLINDER"):
         SceneShape(**{**shape, "shape": 10})
     with pytest.raises(ValueError, match=r"orientation \(x, y, z, w\)"):
         SceneShape(**{**shape, "orientation": [1, 0, 0]})
     with pytest.raises(ValueError, match="2 parents for 1 children"):
-        SceneFrame(t=0.0, parents=["world", "a"], children=["a"], translations=np.zeros((1, 3)),
-                   rotations=np.zeros((1, 4)))
+        SceneFrame(
+            t=0.0, parents=["world", "a"], children=["a"], translations=np.zeros((1, 3)), rotations=np.zeros((1, 4))
+        )
     with pytest.raises(ValueError, match=">= 0 seconds"):
         SceneFrame(t=-1.0, parents=[], children=[], translations=np.zeros((0, 3)), rotations=np.zeros((0, 4)))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from bag_support import START, make_actions, truncate
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, ReaderError
 
 from ros_difftransfer import bags
 from ros_difftransfer.bags import BagError, BagNotFoundError, JointStateFrame, reindex
@@ -43,8 +43,12 @@ os._exit(9)
 
 def killed_bag(path: Path, written: int, flushed_at: int) -> Path:
     """A bag whose writer wrote ``written`` messages, flushed after message ``flushed_at``, then died."""
-    proc = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(path), str(written), str(flushed_at)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", KILLED_WRITER, str(path), str(written), str(flushed_at)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 9, proc.stderr
     return path
 
@@ -57,7 +61,7 @@ def read_positions(path: Path) -> list[float]:
 def test_a_killed_writer_bag_is_rebuilt_for_rosbags(tmp_path: Path) -> None:
     bag = killed_bag(tmp_path / "killed", written=200, flushed_at=119)
     assert (bag / "metadata.yaml").is_file()  # written at open and at the flush
-    with pytest.raises(Exception):
+    with pytest.raises(ReaderError, match="end magic"):
         with Reader(bag) as reader:
             list(reader.messages())
     result = reindex(bag)
@@ -76,8 +80,12 @@ def test_a_killed_writer_bag_is_rebuilt_for_rosbags(tmp_path: Path) -> None:
 
 
 def test_a_file_cut_in_a_record_keeps_its_complete_chunks(tmp_path: Path) -> None:
-    joints = [JointStateFrame(t=i * 1e-3, names=[f"j{k}" for k in range(7)], position=np.full(7, float(i)),
-                              velocity=np.full(7, -float(i))) for i in range(12000)]
+    joints = [
+        JointStateFrame(
+            t=i * 1e-3, names=[f"j{k}" for k in range(7)], position=np.full(7, float(i)), velocity=np.full(7, -float(i))
+        )
+        for i in range(12000)
+    ]
     bag = bags.write_result_bag(tmp_path / "big", actions=make_actions(), joint_states=joints, start_ns=START)
     truncate(bag / "big_0.mcap")
     with pytest.warns(bags.BagTruncatedWarning):

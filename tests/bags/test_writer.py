@@ -72,8 +72,7 @@ def test_demo_bag(tmp_path: Path) -> None:
     act, joints = make_actions(3), make_joints(6, dt=0.25)
     path = bags.write_demo_bag(tmp_path / "demo", act, joints, start_ns=START)
     info = bags.bag_info(path)
-    assert {t["name"]: t["count"] for t in info["topics"]} == {TOPIC_ACTIONS: 1,
-                                                              TOPIC_JOINT_STATES: 6}
+    assert {t["name"]: t["count"] for t in info["topics"]} == {TOPIC_ACTIONS: 1, TOPIC_JOINT_STATES: 6}
     assert bags.read_actions(path) == act
     assert_frames_equal(bags.read_joint_states(path), joints)
     assert bags.read_hops(path) == []
@@ -92,21 +91,23 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
         summary = reader.get_summary()
         assert summary is not None
         topic_of = {cid: ch.topic for cid, ch in summary.channels.items()}
-        stat_counts = {topic_of[cid]: n for cid, n in
-                       summary.statistics.channel_message_counts.items()}
+        stat_counts = {topic_of[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
         decoded: dict[str, list] = {}
         for schema, channel, message, msg in reader.iter_decoded_messages():
             assert schema.encoding == "ros2msg"
             assert channel.message_encoding == "cdr"
-            assert schema.name == {
-                TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE,
-                TOPIC_SOURCE_ACTIONS: bags.TYPE_ACTION_SEQUENCE,
-                TOPIC_PATH: bags.TYPE_TRANSFER_PATH,
-                TOPIC_PROGRESS: bags.TYPE_PATH_HOP,
-                TOPIC_SUMMARY: bags.TYPE_TRANSFER_SUMMARY,
-                TOPIC_JOINT_STATES: bags.TYPE_JOINT_STATE,
-                TOPIC_JOINT_TRAJECTORY: bags.TYPE_JOINT_TRAJECTORY,
-            }[channel.topic]
+            assert (
+                schema.name
+                == {
+                    TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE,
+                    TOPIC_SOURCE_ACTIONS: bags.TYPE_ACTION_SEQUENCE,
+                    TOPIC_PATH: bags.TYPE_TRANSFER_PATH,
+                    TOPIC_PROGRESS: bags.TYPE_PATH_HOP,
+                    TOPIC_SUMMARY: bags.TYPE_TRANSFER_SUMMARY,
+                    TOPIC_JOINT_STATES: bags.TYPE_JOINT_STATE,
+                    TOPIC_JOINT_TRAJECTORY: bags.TYPE_JOINT_TRAJECTORY,
+                }[channel.topic]
+            )
             decoded.setdefault(channel.topic, []).append((message.log_time, msg))
         for ch in summary.channels.values():
             assert {"offered_qos_profiles", "topic_type_hash"} <= set(ch.metadata)
@@ -114,8 +115,15 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
             assert ch.metadata["topic_type_hash"] == bags.typestore().hash_rihs01(schema.name)
             assert yaml.safe_load(ch.metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
 
-    want_counts = {TOPIC_ACTIONS: 1, TOPIC_SOURCE_ACTIONS: 1, TOPIC_PATH: 1, TOPIC_PROGRESS: 3,
-                   TOPIC_SUMMARY: 1, TOPIC_JOINT_STATES: 4, TOPIC_JOINT_TRAJECTORY: 1}
+    want_counts = {
+        TOPIC_ACTIONS: 1,
+        TOPIC_SOURCE_ACTIONS: 1,
+        TOPIC_PATH: 1,
+        TOPIC_PROGRESS: 3,
+        TOPIC_SUMMARY: 1,
+        TOPIC_JOINT_STATES: 4,
+        TOPIC_JOINT_TRAJECTORY: 1,
+    }
     assert stat_counts == want_counts
     assert {k: len(v) for k, v in decoded.items()} == want_counts
 
@@ -134,12 +142,13 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
     assert (traj.header.stamp.sec, traj.header.stamp.nanosec) == (0, 0)  # a controller starts it on receipt
     for k, point in enumerate(traj.points):
         np.testing.assert_array_equal(np.array(point.positions), act.actuator_targets[k])
-        assert point.time_from_start.sec * 10**9 + point.time_from_start.nanosec == round((k + 1) * act.control_dt * 1e9)
+        assert point.time_from_start.sec * 10**9 + point.time_from_start.nanosec == round(
+            (k + 1) * act.control_dt * 1e9
+        )
 
     _, path_msg = decoded[TOPIC_PATH][0]
     assert path_msg.method == "diff_transfer" and path_msg.task == act.task
-    np.testing.assert_array_equal(np.array(path_msg.delta_target),
-                                  result_bag["summary"].delta_target)
+    np.testing.assert_array_equal(np.array(path_msg.delta_target), result_bag["summary"].delta_target)
     assert [h.hop_index for h in path_msg.hops] == [0, 1, 2]
     assert [h.accepted for h in path_msg.hops] == [True, False, True]
     assert [h.q_value for h in path_msg.hops] == [h.q_value for h in result_bag["hops"]]
@@ -147,12 +156,17 @@ def test_independent_mcap_reader(result_bag: dict) -> None:
 
     _, s = decoded[TOPIC_SUMMARY][0]
     assert (s.seed, s.success, s.rollouts, s.distance_unit, s.params_yaml) == (
-        -3, True, 456, "deg", "lr: 0.01\nhops: 4\n")
+        -3,
+        True,
+        456,
+        "deg",
+        "lr: 0.01\nhops: 4\n",
+    )
     assert (s.distance, s.distance_mjx, s.reason) == (1.5, 1.25, "reached target")
 
     joints = result_bag["joints"]
     assert [t for t, _ in decoded[TOPIC_JOINT_STATES]] == [START + round(f.t * 1e9) for f in joints]
-    for (_, m), f in zip(decoded[TOPIC_JOINT_STATES], joints):
+    for (_, m), f in zip(decoded[TOPIC_JOINT_STATES], joints, strict=True):
         assert list(m.name) == JOINTS
         np.testing.assert_array_equal(np.array(m.position), f.position)
 
@@ -167,16 +181,26 @@ def test_metadata_yaml_version9_with_qos(result_bag: dict) -> None:
     assert info["starting_time"]["nanoseconds_since_epoch"] == START
     assert info["duration"]["nanoseconds"] == 30_000_000
     by_topic = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
-    assert set(by_topic) == {TOPIC_ACTIONS, TOPIC_SOURCE_ACTIONS, TOPIC_PATH, TOPIC_PROGRESS,
-                             TOPIC_SUMMARY, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY}
+    assert set(by_topic) == {
+        TOPIC_ACTIONS,
+        TOPIC_SOURCE_ACTIONS,
+        TOPIC_PATH,
+        TOPIC_PROGRESS,
+        TOPIC_SUMMARY,
+        TOPIC_JOINT_STATES,
+        TOPIC_JOINT_TRAJECTORY,
+    }
     for name, t in by_topic.items():
         tm = t["topic_metadata"]
         assert tm["serialization_format"] == "cdr"
         assert tm["type_description_hash"].startswith("RIHS01_")
         (qos,) = tm["offered_qos_profiles"]
         assert qos["reliability"] == "reliable"
-        want = "transient_local" if name in (TOPIC_ACTIONS, TOPIC_SOURCE_ACTIONS, TOPIC_PATH,
-                                             TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY) else "volatile"
+        want = (
+            "transient_local"
+            if name in (TOPIC_ACTIONS, TOPIC_SOURCE_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY)
+            else "volatile"
+        )
         assert qos["durability"] == want
     # rosbags' directory reader matches channel QoS against metadata.yaml: it must see all.
     with Reader(result_bag["path"]) as reader:
@@ -229,11 +253,12 @@ def test_raw_bag_writer(tmp_path: Path) -> None:
     path = tmp_path / "rec"
     js_raw = [bags.encode_record(f, START + i)[1] for i, f in enumerate(make_joints(6))]
     act_raw = bags.encode_record(make_actions(), START)[1]
-    str_raw = bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="hi"),
-                                        "std_msgs/msg/String"))
-    with RawBagWriter(path, {TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
-                             TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE},
-                      latched=[TOPIC_ACTIONS]) as w:
+    str_raw = bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    with RawBagWriter(
+        path,
+        {TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState", TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE},
+        latched=[TOPIC_ACTIONS],
+    ) as w:
         w.write(TOPIC_ACTIONS, START, act_raw)
         for i, raw in enumerate(js_raw):
             w.write(TOPIC_JOINT_STATES, START + i * 1000, raw)
@@ -258,8 +283,7 @@ def test_raw_bag_writer(tmp_path: Path) -> None:
     assert bags.read_actions(path) == make_actions()
 
     meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    by_topic = {t["topic_metadata"]["name"]: t["topic_metadata"]
-                for t in meta["topics_with_message_count"]}
+    by_topic = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in meta["topics_with_message_count"]}
     assert by_topic[TOPIC_ACTIONS]["offered_qos_profiles"][0]["durability"] == "transient_local"
     assert by_topic[TOPIC_JOINT_STATES]["offered_qos_profiles"][0]["durability"] == "volatile"
     assert meta["ros_distro"] == "jazzy"
@@ -287,11 +311,10 @@ def test_raw_bag_writer_rejects_bad_types(tmp_path: Path) -> None:
 def test_raw_bag_writer_custom_msgdef(tmp_path: Path) -> None:
     defs = {"my_pkg/msg/Ping": "uint32 seq\nstring note\n"}
     with RawBagWriter(tmp_path / "p", {"/ping": "my_pkg/msg/Ping"}, msgdefs=defs) as w:
-        w.write("/ping", START, b"\x00\x01\x00\x00" + (7).to_bytes(4, "little")
-                + (3).to_bytes(4, "little") + b"hi\x00")
+        w.write("/ping", START, b"\x00\x01\x00\x00" + (7).to_bytes(4, "little") + (3).to_bytes(4, "little") + b"hi\x00")
     with (tmp_path / "p" / "p_0.mcap").open("rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        (_, ch, _, msg), = list(reader.iter_decoded_messages())
+        ((_, ch, _, msg),) = list(reader.iter_decoded_messages())
     assert (msg.seq, msg.note) == (7, "hi")
     assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
 
@@ -299,10 +322,10 @@ def test_raw_bag_writer_custom_msgdef(tmp_path: Path) -> None:
 def test_raw_bag_writer_add_topic_takes_qos_and_msgdef(tmp_path: Path) -> None:
     """A recorder meets topics one by one: each brings its offered QoS and maybe a new type."""
     with RawBagWriter(tmp_path / "late", {}) as w:
-        w.add_topic("/ping", "my_pkg/msg/Ping", qos=bags.make_qos(reliable=False, depth=3),
-                    msgdef="uint32 seq\nstring note\n")
-        w.write("/ping", START, b"\x00\x01\x00\x00" + (7).to_bytes(4, "little")
-                + (3).to_bytes(4, "little") + b"hi\x00")
+        w.add_topic(
+            "/ping", "my_pkg/msg/Ping", qos=bags.make_qos(reliable=False, depth=3), msgdef="uint32 seq\nstring note\n"
+        )
+        w.write("/ping", START, b"\x00\x01\x00\x00" + (7).to_bytes(4, "little") + (3).to_bytes(4, "little") + b"hi\x00")
     meta = yaml.safe_load((tmp_path / "late" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     (topic,) = meta["topics_with_message_count"]
     profile = topic["topic_metadata"]["offered_qos_profiles"][0]

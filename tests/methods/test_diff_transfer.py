@@ -6,8 +6,8 @@ import numpy as np
 
 from ros_difftransfer.bags.records import ActionRecord
 from ros_difftransfer.methods import Problem, get_method
-from ros_difftransfer.path_search import PathSearchConfig
-from ros_difftransfer.result import Cost
+from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.result import Cost
 from ros_difftransfer.tasks import ROBOT_JOINTS, get_task
 
 TASK = get_task("open_door")
@@ -23,16 +23,39 @@ class ReachPort:
         self.calls.append((np.array(delta_start), np.array(delta_next), max_iterations, sampling))
         ok = abs(delta_next[0] - delta_start[0]) <= self.reach
         n = min(4, max_iterations) if ok else max_iterations
-        return SimpleNamespace(actions=actions + 0.01, loss=0.0 if ok else 1.0, success=ok, iterations=n,
-                               distance=0.0 if ok else 30.0, rollouts=n + 1)
+        return SimpleNamespace(
+            actions=actions + 0.01,
+            loss=0.0 if ok else 1.0,
+            success=ok,
+            iterations=n,
+            distance=0.0 if ok else 30.0,
+            rollouts=n + 1,
+        )
 
 
 def problem(port: ReachPort, target: float, **config) -> Problem:
-    record = ActionRecord(task=TASK.name, scene_file=TASK.scene, scene_sha256="", delta=np.zeros(6), control_dt=0.01,
-                          joint_names=list(ROBOT_JOINTS), actuator_targets=np.zeros((TASK.steps, 7)),
-                          initial_qpos=np.zeros(7), initial_qvel=np.zeros(7))
-    cfg = PathSearchConfig(**{"pretrain_samples": 64, "pretrain_epochs": 5, "budget": 400, "n_epoch": 20,
-                              "probe_iterations": 10, "eps_t": 1e-4, **config})
+    record = ActionRecord(
+        task=TASK.name,
+        scene_file=TASK.scene,
+        scene_sha256="",
+        delta=np.zeros(6),
+        control_dt=0.01,
+        joint_names=list(ROBOT_JOINTS),
+        actuator_targets=np.zeros((TASK.steps, 7)),
+        initial_qpos=np.zeros(7),
+        initial_qvel=np.zeros(7),
+    )
+    cfg = PathSearchConfig(
+        **{
+            "pretrain_samples": 64,
+            "pretrain_epochs": 5,
+            "budget": 400,
+            "n_epoch": 20,
+            "probe_iterations": 10,
+            "eps_t": 1e-4,
+            **config,
+        }
+    )
     return Problem(task=TASK, source=record, target=np.array([target, 0, 0, 0, 0, 0.0]), port=port, config=cfg, seed=3)
 
 
@@ -50,8 +73,11 @@ def test_a_probe_that_stalls_hands_over_to_the_path_search() -> None:
     assert r.success and r.hops[0].delta[0] == 0.12 and not r.hops[0].accepted  # the probe failed ...
     assert r.hops[-1].accepted and r.hops[-1].delta[0] == 0.12  # ... the path reached the target
     assert [h.hop_index for h in r.hops] == list(range(len(r.hops)))
-    assert r.iterations == sum(h.iterations for h in r.hops) == sum(c[2] if not ok else 4 for c, ok in
-                                                                    zip(port.calls, [h.accepted for h in r.hops]))
+    assert (
+        r.iterations
+        == sum(h.iterations for h in r.hops)
+        == sum(c[2] if not ok else 4 for c, ok in zip(port.calls, [h.accepted for h in r.hops], strict=True))
+    )
     assert all(c[3] is not None for c in port.calls)  # every hop samples
     seeds = [c[3].seed for c in port.calls]
     assert len(set(seeds)) == len(seeds)  # each hop its own seed

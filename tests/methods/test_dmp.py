@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from ros_difftransfer.demos import load_source
+from ros_difftransfer.engine.demos import load_source
+from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.methods import get_method
 from ros_difftransfer.methods.dmp import dmp_transfer
-from ros_difftransfer.run import run_transfer
 from ros_difftransfer.tasks import DEG, get_task
-from ros_difftransfer.verify import replay
+from ros_difftransfer.transfer.run import run_transfer
 
 TASK = "open_door"
 NEAR = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)  # the source actions miss the goal by 5° here
@@ -33,8 +33,8 @@ def test_the_path_moves_with_the_object_but_starts_where_the_robot_is() -> None:
 
 def test_dmp_solves_a_small_target_with_no_gradient_iteration() -> None:
     method = get_method("dmp")
-    assert not method.stochastic and not method.refine and method.paper == "DMG"
-    r = run_transfer(TASK, NEAR, method="dmp", seed=0, write_bag=False)
+    assert not method.stochastic and not method.refine and method.label == "DMP"
+    r = run_transfer(get_task(TASK), NEAR, method="dmp", seed=0, write_bag=False)
     assert r.success, f"{r.reason}, d {r.distance}"
     assert r.iterations == 0 and r.iterations_offline == 0
     assert r.cost.rollouts == 0 and r.cost.gradient_evals == 0  # nothing through the port

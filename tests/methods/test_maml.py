@@ -6,22 +6,30 @@ import numpy as np
 import pytest
 import torch
 
-from ros_difftransfer.demos import load_source
-from ros_difftransfer.knots import KnotSpace
-from ros_difftransfer.methods import get_method
-from ros_difftransfer.methods import maml
-from ros_difftransfer.q_network import DEFAULT_SCALE, scaled_norm
-from ros_difftransfer.run import run_transfer
-from ros_difftransfer.scene import scene_facts
-from ros_difftransfer.solver import LocalSolver
+from ros_difftransfer.engine.demos import load_source
+from ros_difftransfer.engine.replay import replay
+from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.methods import get_method, maml
+from ros_difftransfer.search.local_solver import LocalSolver
+from ros_difftransfer.search.task_space import DEFAULT_SCALE, scaled_norm
+from ros_difftransfer.sim.knots import KnotSpace
+from ros_difftransfer.sim.machine import in_words, machine
+from ros_difftransfer.sim.simulator import get_simulator  # noqa: E402
 from ros_difftransfer.tasks import DEG, get_task
-from ros_difftransfer.verify import replay
+from ros_difftransfer.transfer.run import run_transfer
 
 TASK = "open_door"
 NEAR = (0.03, -0.03, 0.0, 0.0, 0.0, 10 * DEG)
 # Every batched call holds 2 trajectories: the batch size the simulator tests compile too.
-TINY = maml.MAMLConfig(source_tasks=2, inner_trajectories=1, meta_trajectories=1, epochs=2, finetune_epochs=3,
-                       finetune_trajectories=2, save_every=1)
+TINY = maml.MAMLConfig(
+    source_tasks=2,
+    inner_trajectories=1,
+    meta_trajectories=1,
+    epochs=2,
+    finetune_epochs=3,
+    finetune_trajectories=2,
+    save_every=1,
+)
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +37,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[maml.Checkpoint, 
     """A 2-epoch checkpoint of the tiny config, saved where the method looks for it."""
     path = tmp_path_factory.mktemp("maml") / f"{TASK}.pt"
     task = get_task(TASK)
-    port = LocalSolver(TASK)
+    port = LocalSolver(get_simulator(get_task(TASK)))
     ckpt = maml.meta_train(task, load_source(task), port, TINY, save_to=path)
     return ckpt, port, path
 
@@ -90,21 +98,21 @@ def test_the_method_fine_tunes_the_checkpoint_and_reports_n_in_two_parts(trained
     ckpt, _, path = trained
     monkeypatch.setenv("DIFFTRANSFER_MAML_DIR", str(path.parent))
     method = get_method("maml")
-    assert method.stochastic and not method.refine and method.paper == "MAML"
-    r = run_transfer(TASK, NEAR, method="maml", seed=0, write_bag=False)
+    assert method.stochastic and not method.refine and method.label == "MAML"
+    r = run_transfer(get_task(TASK), NEAR, method="maml", seed=0, write_bag=False)
     assert r.iterations == TINY.finetune_epochs and r.iterations_offline == ckpt.iterations_offline
     assert r.cost.gradient_evals == TINY.finetune_epochs * TINY.finetune_trajectories
     assert r.cost.rollouts == r.cost.gradient_evals + 1  # and one rollout of the final actions
     assert not r.config["maml"]["trained_in_this_run"] and len(r.config["maml"]["finetune_loss"]) == 3
     assert r.distance == pytest.approx(replay(get_task(TASK), r.actions, np.array(NEAR)).distance)
-    facts = scene_facts(TASK)
+    facts = scene_facts(get_task(TASK))
     space = KnotSpace.around(load_source(get_task(TASK)).actuator_targets, 16, facts.ctrl_low, facts.ctrl_high)
     assert not np.allclose(r.actions, maml.policy_actions(ckpt.policy(7), space))  # fine-tuning moved it
 
 
 def test_without_a_checkpoint_it_trains_saves_and_then_loads(tmp_path, capsys) -> None:
     task = get_task(TASK)
-    port = LocalSolver(TASK)
+    port = LocalSolver(get_simulator(get_task(TASK)))
     ckpt, path, trained_now = maml.load_or_train(task, load_source(task), port, directory=tmp_path, config=TINY)
     assert trained_now and path == tmp_path / f"{TASK}.pt" and path.exists() and ckpt.epochs == 2
     assert "no checkpoint" in capsys.readouterr().err
@@ -117,4 +125,4 @@ def test_the_checkpoints_readme_has_a_row_per_checkpoint(trained) -> None:
     ckpt, _, path = trained
     text = maml.write_readme(path.parent).read_text()
     row = next(line for line in text.splitlines() if line.startswith(f"| {TASK} |"))
-    assert f"| {ckpt.epochs} ({TINY.epochs}) | done |" in row and "JAX on" in row
+    assert f"| {ckpt.epochs} ({TINY.epochs}) | done |" in row and in_words(machine()) in row

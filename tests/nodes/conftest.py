@@ -12,14 +12,16 @@ import time
 import pytest
 from ros_support import SKIP_REASON, TASK, TEST_PLANNER, RosClient, write_params
 
+from ros_difftransfer.tasks import get_task  # noqa: E402
+
 
 def _warm_in_process() -> None:
     """Compile this process's MJX functions (for the in-process comparisons) while the nodes boot."""
     import numpy as np
 
-    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.sim.simulator import get_simulator
 
-    sim = get_simulator(TASK)
+    sim = get_simulator(get_task(TASK))
     actions = np.tile(sim.qpos0[sim.info.arm_qpos], (sim.T, 1))
     sim.rollout(actions, np.zeros(6))
     sim.value_and_grad(actions, np.zeros(6))
@@ -33,8 +35,11 @@ def ros_nodes(tmp_path_factory: pytest.TempPathFactory):
     from ros_difftransfer.nodes.supervisor import start
 
     base = tmp_path_factory.mktemp("ros_nodes")
-    params = write_params(base / "params.yaml", sim={"tasks": [TASK], "warmup": True},
-                          planner={**TEST_PLANNER, "out_dir": str(base / "bags"), "transfer_timeout_s": 300.0})
+    params = write_params(
+        base / "params.yaml",
+        sim={"tasks": [TASK], "warmup": True},
+        planner={**TEST_PLANNER, "out_dir": str(base / "bags"), "transfer_timeout_s": 300.0},
+    )
     t0 = time.monotonic()
     group = start(params_file=params, log_dir=base / "logs", ready_timeout=None)
     try:

@@ -45,14 +45,22 @@ LINE = [0.08, 0.0, 0.0, 0.0, 0.0, 0.0]
 FAR = [0.06, -0.05, 0.0, 0.0, 0.0, 0.3]
 
 
-def write_params(path: Path, *, planner: dict[str, Any] | None = None, sim: dict[str, Any] | None = None,
-                 transfer: dict[str, Any] | None = None) -> Path:
+def write_params(
+    path: Path,
+    *,
+    planner: dict[str, Any] | None = None,
+    sim: dict[str, Any] | None = None,
+    transfer: dict[str, Any] | None = None,
+) -> Path:
     """The nodes' declared parameters (what config/params.yaml holds) with some values replaced."""
     from ros_difftransfer.nodes.params import params_yaml
 
     params = yaml.safe_load(params_yaml())
-    for node, values in (("difftransfer_planner", planner), ("difftransfer_sim", sim),
-                         ("difftransfer_transfer", transfer)):
+    for node, values in (
+        ("difftransfer_planner", planner),
+        ("difftransfer_sim", sim),
+        ("difftransfer_transfer", transfer),
+    ):
         params[node]["ros__parameters"].update(values or {})
     path.write_text(yaml.safe_dump(params, sort_keys=False))
     return path

@@ -38,7 +38,7 @@ from rclpy.duration import Duration  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime  # noqa: E402
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 BAG_DOMAIN_ID = DOMAIN_ID + 2  # <= 100; DOMAIN_ID: the session's nodes, DOMAIN_ID + 1: test_up
@@ -51,9 +51,17 @@ INF = QosTime(9223372036, 854775807)
 
 
 def qos(reliable: bool = True, latched: bool = False, depth: int = 10) -> Qos:
-    return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE, INF, INF,
-               QosLiveliness.AUTOMATIC, INF, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+        INF,
+        INF,
+        QosLiveliness.AUTOMATIC,
+        INF,
+        False,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +72,9 @@ def ros() -> RosClient:
 
 
 def run_module(module: str, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", module, *args], env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
@@ -87,26 +96,38 @@ def rosbags_bag(path: Path) -> dict:
     T = store.types
     expected = {"js": [], "latched": "robot description v1"}
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        js = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store,
-                              offered_qos_profiles=[qos()])
-        latched = w.add_connection("/description", "std_msgs/msg/String", typestore=store,
-                                   offered_qos_profiles=[qos(latched=True, depth=1)])
+        js = w.add_connection(
+            "/joint_states", "sensor_msgs/msg/JointState", typestore=store, offered_qos_profiles=[qos()]
+        )
+        latched = w.add_connection(
+            "/description", "std_msgs/msg/String", typestore=store, offered_qos_profiles=[qos(latched=True, depth=1)]
+        )
         other = w.add_connection("/other", "std_msgs/msg/Float64", typestore=store, offered_qos_profiles=[qos()])
-        w.write(latched, START, bytes(store.serialize_cdr(T["std_msgs/msg/String"](data=expected["latched"]),
-                                                          "std_msgs/msg/String")))
+        w.write(
+            latched,
+            START,
+            bytes(store.serialize_cdr(T["std_msgs/msg/String"](data=expected["latched"]), "std_msgs/msg/String")),
+        )
         for i in range(N_JS):
             ts = START + i * JS_DT_MS * 1_000_000
             pos = np.array([0.1 * i, -0.2 * i, np.pi], dtype=float)
             msg = T["sensor_msgs/msg/JointState"](
-                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ts // 10**9,
-                                                                                       nanosec=ts % 10**9),
-                                                frame_id="base"),
-                name=["a", "b", "c"], position=pos, velocity=np.zeros(0), effort=np.zeros(0))
+                header=T["std_msgs/msg/Header"](
+                    stamp=T["builtin_interfaces/msg/Time"](sec=ts // 10**9, nanosec=ts % 10**9), frame_id="base"
+                ),
+                name=["a", "b", "c"],
+                position=pos,
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            )
             w.write(js, ts, bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState")))
             expected["js"].append((ts, pos))
             if i % 10 == 0:
-                w.write(other, ts, bytes(store.serialize_cdr(T["std_msgs/msg/Float64"](data=float(i)),
-                                                             "std_msgs/msg/Float64")))
+                w.write(
+                    other,
+                    ts,
+                    bytes(store.serialize_cdr(T["std_msgs/msg/Float64"](data=float(i)), "std_msgs/msg/Float64")),
+                )
     return expected
 
 
@@ -123,16 +144,34 @@ def test_player_republishes_a_rosbags_bag_with_its_timing(ros: RosClient, tmp_pa
         def callback(msg, info):
             with lock:
                 got[key].append((msg, info["received_timestamp"]))
+
         return callback
 
-    subs = [ros.node.create_subscription(JointState, "/joint_states", keep("js"), 500),
-            ros.node.create_subscription(String, "/description", keep("latched"),
-                                         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
-            ros.node.create_subscription(Float64, "/other", keep("other"), 10)]
+    subs = [
+        ros.node.create_subscription(JointState, "/joint_states", keep("js"), 500),
+        ros.node.create_subscription(
+            String, "/description", keep("latched"), QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        ),
+        ros.node.create_subscription(Float64, "/other", keep("other"), 10),
+    ]
     rate = 2.0
-    proc = run_module("ros_difftransfer.nodes.player_node", str(bag), "--rate", str(rate), "--loop",
-                      "--max-loops", "2", "--topics", "/joint_states", "description", "--wait-subscribers", "1",
-                      "--timeout", "60", "--json")
+    proc = run_module(
+        "ros_difftransfer.nodes.player_node",
+        str(bag),
+        "--rate",
+        str(rate),
+        "--loop",
+        "--max-loops",
+        "2",
+        "--topics",
+        "/joint_states",
+        "description",
+        "--wait-subscribers",
+        "1",
+        "--timeout",
+        "60",
+        "--json",
+    )
     offered = {}
     others = 0
     while proc.poll() is None:  # the player's publishers as the graph shows them, while it plays
@@ -144,8 +183,13 @@ def test_player_republishes_a_rosbags_bag_with_its_timing(ros: RosClient, tmp_pa
     assert code == 0, err
     result = json.loads(out.strip().splitlines()[-1])
     assert result["published"] == 2 * (N_JS + 1) and result["loops"] == 2 and not result["interrupted"]
-    assert result["topics"]["/description"] == {"type": "std_msgs/msg/String", "published": 2, "reliable": True,
-                                                "transient_local": True, "as": "/description"}
+    assert result["topics"]["/description"] == {
+        "type": "std_msgs/msg/String",
+        "published": 2,
+        "reliable": True,
+        "transient_local": True,
+        "as": "/description",
+    }
     ros.wait_for(lambda: len(got["js"]) >= 2 * N_JS and len(got["latched"]) >= 2, 10.0, "every message")
     for s in subs:
         ros.node.destroy_subscription(s)
@@ -153,7 +197,7 @@ def test_player_republishes_a_rosbags_bag_with_its_timing(ros: RosClient, tmp_pa
     # Count, order and values: the recorded CDR, header stamps included, twice (loop).
     msgs = [m for m, _ in got["js"]]
     assert len(msgs) == 2 * N_JS
-    for m, (ts, pos) in zip(msgs, expected["js"] * 2):
+    for m, (ts, pos) in zip(msgs, expected["js"] * 2, strict=True):
         assert list(m.name) == ["a", "b", "c"] and m.header.frame_id == "base"
         assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == ts
         assert np.array_equal(np.array(m.position), pos)
@@ -176,8 +220,11 @@ def test_player_republishes_a_rosbags_bag_with_its_timing(ros: RosClient, tmp_pa
 def test_player_reports_bad_arguments(tmp_path: Path) -> None:
     bag = tmp_path / "foreign"
     rosbags_bag(bag)
-    for args, fragment in ((["--rate", "0"], "rate must be"), (["--topics", "/nope"], "no topic /nope"),
-                           (["--execute"], "no message on /difftransfer/actions")):
+    for args, fragment in (
+        (["--rate", "0"], "rate must be"),
+        (["--topics", "/nope"], "no topic /nope"),
+        (["--execute"], "no message on /difftransfer/actions"),
+    ):
         code, _, err = finish(run_module("ros_difftransfer.nodes.player_node", str(bag), *args), 60)
         assert code == 2 and fragment in err and "Traceback" not in err, (args, err)
 
@@ -191,25 +238,39 @@ def test_recorder_records_what_rosbags_reads_back(ros: RosClient, tmp_path: Path
     from std_msgs.msg import Float64
 
     from ros_difftransfer.bags import bag_info
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
     from ros_difftransfer.nodes.convert import record_to_msg
     from ros_difftransfer.tasks import get_task
 
     source = load_source(get_task(TASK))
     node = ros.node
-    latched = node.create_publisher(ActionSequence, "/rec/actions",
-                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched = node.create_publisher(
+        ActionSequence, "/rec/actions", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    )
     latched.publish(record_to_msg(source))  # before the recorder exists: it must take the history
     states = node.create_publisher(JointState, "/rec/joint_states", 100)
-    fast = node.create_publisher(Float64, "/rec/best_effort", QoSProfile(depth=10,
-                                                                           reliability=ReliabilityPolicy.BEST_EFFORT))
+    fast = node.create_publisher(
+        Float64, "/rec/best_effort", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
     out = tmp_path / "recorded"
-    proc = run_module("ros_difftransfer.nodes.recorder_node", "/rec/joint_states", "rec/actions",
-                      "/rec/best_effort", "/rec/never", "-o", str(out), "--ros-args", "-p", "poll_period_s:=0.2")
+    proc = run_module(
+        "ros_difftransfer.nodes.recorder_node",
+        "/rec/joint_states",
+        "rec/actions",
+        "/rec/best_effort",
+        "/rec/never",
+        "-o",
+        str(out),
+        "--ros-args",
+        "-p",
+        "poll_period_s:=0.2",
+    )
     try:
-        ros.wait_for(lambda: proc.poll() is not None or all(p.get_subscription_count() >= 1
-                                                            for p in (latched, states, fast)),
-                     60.0, "the recorder subscribed to every published topic")
+        ros.wait_for(
+            lambda: proc.poll() is not None or all(p.get_subscription_count() >= 1 for p in (latched, states, fast)),
+            60.0,
+            "the recorder subscribed to every published topic",
+        )
         assert proc.poll() is None, finish(proc, 5)
         n = 25
         for i in range(n):
@@ -263,14 +324,16 @@ def test_recorder_closes_on_sigterm_and_refuses_an_existing_bag(ros: RosClient, 
 
     from ros_difftransfer.bags import bag_info
 
-    pub = ros.node.create_publisher(String, "/rec/status", QoSProfile(depth=1,
-                                                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    pub = ros.node.create_publisher(
+        String, "/rec/status", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    )
     pub.publish(String(data="ready"))
     out = tmp_path / "status"
     try:
         proc = run_module("ros_difftransfer.nodes.recorder_node", "/rec/status", "-o", str(out))
-        ros.wait_for(lambda: proc.poll() is not None or pub.get_subscription_count() >= 1, 60.0,
-                     "the recorder subscribed")
+        ros.wait_for(
+            lambda: proc.poll() is not None or pub.get_subscription_count() >= 1, 60.0, "the recorder subscribed"
+        )
         assert pub.wait_for_all_acked(Duration(seconds=10))
         proc.send_signal(signal.SIGTERM)
         code, _, err = finish(proc, 30)
@@ -301,12 +364,20 @@ def test_a_recorder_killed_mid_stream_keeps_what_it_had_a_second_before(ros: Ros
 
     pub = ros.node.create_publisher(JointState, "/crash/joint_states", 100)
     out = tmp_path / "killed"
-    proc = run_module("ros_difftransfer.nodes.recorder_node", "/crash/joint_states", "-o", str(out),
-                      "--ros-args", "-p", "poll_period_s:=0.2")
+    proc = run_module(
+        "ros_difftransfer.nodes.recorder_node",
+        "/crash/joint_states",
+        "-o",
+        str(out),
+        "--ros-args",
+        "-p",
+        "poll_period_s:=0.2",
+    )
     sent: list[float] = []  # time.monotonic() of message i
     try:
-        ros.wait_for(lambda: proc.poll() is not None or pub.get_subscription_count() >= 1, 60.0,
-                     "the recorder subscribed")
+        ros.wait_for(
+            lambda: proc.poll() is not None or pub.get_subscription_count() >= 1, 60.0, "the recorder subscribed"
+        )
         assert proc.poll() is None, finish(proc, 5)
         assert (out / "metadata.yaml").is_file()  # written when the recorder started
         t_end = time.monotonic() + 3.0
@@ -325,7 +396,7 @@ def test_a_recorder_killed_mid_stream_keeps_what_it_had_a_second_before(ros: Ros
         if proc.poll() is None:
             proc.kill()
         ros.node.destroy_publisher(pub)
-    with pytest.raises(Exception):  # rosbags cannot read an MCAP without its footer
+    with pytest.raises(ReaderError):  # rosbags cannot read an MCAP without its footer
         with Reader(out) as reader:
             list(reader.messages())
     result = reindex(out)
@@ -335,9 +406,11 @@ def test_a_recorder_killed_mid_stream_keeps_what_it_had_a_second_before(ros: Ros
     before = [i for i, t in enumerate(sent) if t <= killed - KILL_HORIZON_S]
     kept = sum(1 for i in before if i in got) / len(before)
     newest = max(got)
-    print(f"recorder SIGKILLed after {sum(1 for t in sent if t <= killed)} messages: {len(got)} read back after "
-          f"reindex; {100 * kept:.1f}% of the {len(before)} published up to {KILL_HORIZON_S:g} s before the kill; "
-          f"the newest one read back was published {killed - sent[newest]:.2f} s before the kill")
+    print(
+        f"recorder SIGKILLed after {sum(1 for t in sent if t <= killed)} messages: {len(got)} read back after "
+        f"reindex; {100 * kept:.1f}% of the {len(before)} published up to {KILL_HORIZON_S:g} s before the kill; "
+        f"the newest one read back was published {killed - sent[newest]:.2f} s before the kill"
+    )
     assert kept >= KILL_KEPT
     assert all(sent[i] <= killed + 0.05 for i in got)  # nothing after the kill (0.05 s: in flight)
 
@@ -346,12 +419,15 @@ def test_a_recorder_killed_mid_stream_keeps_what_it_had_a_second_before(ros: Ros
 
 
 def test_execute_without_a_sim_node_is_a_clear_timeout() -> None:
-    from ros_difftransfer.nodes.common import PeerTimeout
+    from ros_difftransfer.nodes.peers import PeerTimeout
     from ros_difftransfer.nodes.player_node import play
 
     t0 = time.monotonic()
-    with pytest.raises(PeerTimeout, match=r"service /difftransfer_sim_absent/rollout is not available after 1 s: "
-                                          r"is the sim node running \(ROS_DOMAIN_ID="):
+    with pytest.raises(
+        PeerTimeout,
+        match=r"service /difftransfer_sim_absent/rollout is not available after 1 s: "
+        r"is the sim node running \(ROS_DOMAIN_ID=",
+    ):
         play(DEMO_BAG, execute=True, peer_wait=1.0, sim="/difftransfer_sim_absent", domain_id=BAG_DOMAIN_ID)
     assert time.monotonic() - t0 < 15.0
 
@@ -365,8 +441,13 @@ def sim_node(ros: RosClient, tmp_path_factory: pytest.TempPathFactory):
 
     base = tmp_path_factory.mktemp("bag_sim")
     params = write_params(base / "params.yaml", sim={"tasks": [TASK], "warmup": False})
-    group = start(["sim"], params_file=params, env={"ROS_DOMAIN_ID": str(BAG_DOMAIN_ID)}, log_dir=base / "logs",
-                  ready_timeout=None)
+    group = start(
+        ["sim"],
+        params_file=params,
+        env={"ROS_DOMAIN_ID": str(BAG_DOMAIN_ID)},
+        log_dir=base / "logs",
+        ready_timeout=None,
+    )
     try:  # the supervisor's own wait looks in this process's domain: wait here, in the module's
         client = ros.node.create_client(Rollout, "/difftransfer_sim/rollout")
         deadline = time.monotonic() + 300.0
@@ -388,16 +469,24 @@ def test_execute_round_trip_reports_the_c_engine_d(ros: RosClient, sim_node) -> 
     from sensor_msgs.msg import JointState
 
     from ros_difftransfer.bags import read_actions
+    from ros_difftransfer.engine.replay import replay
     from ros_difftransfer.tasks import ROBOT_JOINTS, get_task
-    from ros_difftransfer.verify import replay
 
     task = get_task(TASK)
     rec = read_actions(DEMO_BAG)
     seen: list = []
     sub = ros.node.create_subscription(JointState, "/joint_states", seen.append, 1000)
     try:
-        proc = run_module("ros_difftransfer.nodes.player_node", str(DEMO_BAG), "--execute", "--json",
-                          "--timeout", "600", "--peer-wait", "60")
+        proc = run_module(
+            "ros_difftransfer.nodes.player_node",
+            str(DEMO_BAG),
+            "--execute",
+            "--json",
+            "--timeout",
+            "600",
+            "--peer-wait",
+            "60",
+        )
         code, out, err = finish(proc, 700)
         assert code == 0, err
         result = json.loads(out.strip().splitlines()[-1])

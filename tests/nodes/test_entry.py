@@ -36,7 +36,7 @@ INTERRUPTED_WHILE_BUILT = """
 import os, signal, sys, time
 from std_srvs.srv import Trigger
 from rclpy.node import Node
-from ros_difftransfer.nodes.common import spin
+from ros_difftransfer.nodes.lifetime import spin
 
 class Interrupted(Node):
     def __init__(self):
@@ -56,7 +56,7 @@ WORKING = """
 import sys, threading
 from std_srvs.srv import Trigger
 from rclpy.node import Node
-from ros_difftransfer.nodes.common import spin
+from ros_difftransfer.nodes.lifetime import spin
 
 class Working(Node):
     def __init__(self):
@@ -78,7 +78,8 @@ sys.exit(spin(Working))
 
 
 def _started(cmd: list[str], marker: str) -> tuple[subprocess.Popen, list[str], threading.Event, threading.Thread]:
-    """Start ``cmd`` (stderr into stdout); a thread collects its lines, setting the event at the first with ``marker``."""
+    """Start ``cmd`` (stderr into stdout); a thread collects its lines, setting the event at the
+    first with ``marker``."""
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     seen = threading.Event()
@@ -111,18 +112,24 @@ def test_every_console_script_enters_through_entry() -> None:
 
 
 def test_end_process_flushes_and_skips_the_interpreters_finalization() -> None:
-    code = ("import atexit, logging, sys; from ros_difftransfer.nodes import entry\n"
-            "atexit.register(lambda: print('finalized', flush=True))\n"
-            "logging.basicConfig(stream=sys.stdout, format='%(message)s'); logging.warning('logged')\n"
-            "sys.stdout.write('buffered'); sys.stderr.write('to stderr')\n"
-            "entry.end_process(3)")
+    code = (
+        "import atexit, logging, sys; from ros_difftransfer.nodes import entry\n"
+        "atexit.register(lambda: print('finalized', flush=True))\n"
+        "logging.basicConfig(stream=sys.stdout, format='%(message)s'); logging.warning('logged')\n"
+        "sys.stdout.write('buffered'); sys.stderr.write('to stderr')\n"
+        "entry.end_process(3)"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert (done.returncode, done.stdout, done.stderr) == (3, "logged\nbuffered", "to stderr")
 
 
 def test_an_unknown_executable_names_the_choices() -> None:
-    done = subprocess.run([sys.executable, "-m", "ros_difftransfer.nodes.entry", "no_such_node"],
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "ros_difftransfer.nodes.entry", "no_such_node"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 1 and "unknown node 'no_such_node': choose one of sim, transfer, planner" in done.stderr
 
 
@@ -131,8 +138,12 @@ def test_an_unknown_executable_names_the_choices() -> None:
 def test_a_signal_while_the_node_is_built_stops_it_cleanly(sig: str) -> None:
     if SKIP_REASON:
         pytest.skip(SKIP_REASON)
-    proc = subprocess.Popen([sys.executable, "-c", INTERRUPTED_WHILE_BUILT.format(sig=sig)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", INTERRUPTED_WHILE_BUILT.format(sig=sig)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     code, out = _finish(proc, STOP_BOUND_S + 60.0)
     assert code == 0, out
     assert out.split() == ["built", "closed"], out  # built, not served, closed: no error on the way
@@ -175,8 +186,15 @@ def test_sigint_at_any_moment_of_a_start_exits_0() -> None:
     """The transfer node as ``difftransfer up`` starts it, SIGINTed at four moments of its start."""
     if SKIP_REASON:
         pytest.skip(SKIP_REASON)
-    cmd = [sys.executable, "-m", "ros_difftransfer.nodes.entry", "transfer_node", "--ros-args", "-r",
-           f"__node:=entry_probe_{os.getpid()}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ros_difftransfer.nodes.entry",
+        "transfer_node",
+        "--ros-args",
+        "-r",
+        f"__node:=entry_probe_{os.getpid()}",
+    ]
 
     def stopped(proc: subprocess.Popen, lines: list[str], when: str) -> None:
         code = proc.wait(timeout=STOP_BOUND_S)

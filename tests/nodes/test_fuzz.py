@@ -34,9 +34,9 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
-from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_INVALID, STATUS_OK, f64, record_to_msg  # noqa: E402
+from ros_difftransfer.engine.scene import scene_facts  # noqa: E402
 from ros_difftransfer.methods import method_names  # noqa: E402
-from ros_difftransfer.scene import scene_facts  # noqa: E402
+from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_INVALID, STATUS_OK, f64, record_to_msg  # noqa: E402
 from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, TASK_NAMES, get_task  # noqa: E402
 
 SIM, TRANSFER, PLANNER = "/difftransfer_sim", "/difftransfer_transfer", "/difftransfer_planner"
@@ -52,14 +52,19 @@ ANSWER_S = 30.0
 TASK_INFO = get_task(TASK)
 LOW, HIGH = TASK_INFO.bounds
 T, M = TASK_INFO.steps, len(ROBOT_JOINTS)
-FACTS = scene_facts(TASK)
-FUZZ = settings(max_examples=PER_ENDPOINT, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
+FACTS = scene_facts(get_task(TASK))
+FUZZ = settings(
+    max_examples=PER_ENDPOINT,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
+)
 
 
 @functools.cache
 def source():
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
 
     return load_source(TASK_INFO)
 
@@ -68,14 +73,18 @@ def source():
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 nonfinite = st.sampled_from([math.nan, math.inf, -math.inf])
-bad_task = st.one_of(st.text(max_size=40), st.integers(256, 100_000).map(lambda n: "t" * n),
-                     st.sampled_from(["open_fridge", "CLOSE_GRILL", " close_grill", "close_grill\n"])
-                     ).filter(lambda name: name not in TASK_NAMES)
+bad_task = st.one_of(
+    st.text(max_size=40),
+    st.integers(256, 100_000).map(lambda n: "t" * n),
+    st.sampled_from(["open_fridge", "CLOSE_GRILL", " close_grill", "close_grill\n"]),
+).filter(lambda name: name not in TASK_NAMES)
 
 
 def _out_of_bounds(i: int) -> st.SearchStrategy[list[float]]:
-    outside = st.one_of(st.floats(max_value=float(LOW[i]) - 1e-6, allow_nan=False, allow_infinity=False),
-                        st.floats(min_value=float(HIGH[i]) + 1e-6, allow_nan=False, allow_infinity=False))
+    outside = st.one_of(
+        st.floats(max_value=float(LOW[i]) - 1e-6, allow_nan=False, allow_infinity=False),
+        st.floats(min_value=float(HIGH[i]) + 1e-6, allow_nan=False, allow_infinity=False),
+    )
     return outside.map(lambda x: [x if j == i else NEAR[j] for j in range(6)])
 
 
@@ -84,22 +93,40 @@ bad_delta = st.one_of(
     st.tuples(st.integers(0, 5), nonfinite).map(lambda p: [p[1] if j == p[0] else NEAR[j] for j in range(6)]),
     st.integers(0, 5).flatmap(_out_of_bounds),
 )
-bad_scene_file = st.one_of(st.text(max_size=60), st.sampled_from(["/etc/passwd", "open_door.xml", "../close_grill.xml"]),
-                           st.integers(300, 50_000).map(lambda n: "s" * n)).filter(lambda v: v not in ("", TASK_INFO.scene))
+bad_scene_file = st.one_of(
+    st.text(max_size=60),
+    st.sampled_from(["/etc/passwd", "open_door.xml", "../close_grill.xml"]),
+    st.integers(300, 50_000).map(lambda n: "s" * n),
+).filter(lambda v: v not in ("", TASK_INFO.scene))
 bad_sha = st.one_of(st.text(max_size=64), st.just("0" * 64), st.just(FACTS.sha256.upper())).filter(
-    lambda v: v not in ("", FACTS.sha256))
+    lambda v: v not in ("", FACTS.sha256)
+)
 bad_dt = st.one_of(nonfinite, finite, st.sampled_from([-1.0, 1e9, 0.02, 0.005])).filter(
-    lambda v: v != 0.0 and not math.isclose(v, FACTS.control_dt, rel_tol=1e-9, abs_tol=0.0))
+    lambda v: v != 0.0 and not math.isclose(v, FACTS.control_dt, rel_tol=1e-9, abs_tol=0.0)
+)
 bad_names = st.lists(st.text(max_size=20), min_size=1, max_size=10).filter(lambda v: v != list(ROBOT_JOINTS))
 bad_sizes = st.tuples(st.integers(0, 2**32 - 1), st.integers(0, 3 * T * M)).filter(
-    lambda p: not (p[0] == T and p[1] == T * M))
+    lambda p: not (p[0] == T and p[1] == T * M)
+)
 bad_qpos = st.lists(finite, min_size=1, max_size=10).filter(
-    lambda v: not (len(v) == M and np.allclose(v, ROBOT_HOME, atol=1e-9)))
+    lambda v: not (len(v) == M and np.allclose(v, ROBOT_HOME, atol=1e-9))
+)
 bad_qvel = st.lists(finite, min_size=1, max_size=10).filter(lambda v: len(v) != M or any(x != 0 for x in v))
 bad_rate = st.one_of(nonfinite, st.floats(max_value=-1e-300, allow_nan=False))
 bad_path = st.one_of(
-    st.sampled_from(["/etc/passwd", "/dev/null", "/tmp", "/", "/proc/self/status", "/no/such/bag",
-                     str(REPO / "bags" / "open_door_source"), str(REPO / "README.md"), "/tmp/" + "a" * 300]),
+    st.sampled_from(
+        [
+            "/etc/passwd",
+            "/dev/null",
+            "/tmp",
+            "/",
+            "/proc/self/status",
+            "/no/such/bag",
+            str(REPO / "bags" / "open_door_source"),
+            str(REPO / "README.md"),
+            "/tmp/" + "a" * 300,
+        ]
+    ),
     st.integers(256, 100_000).map(lambda n: "/tmp/" + "p" * n),
     st.text(min_size=1, max_size=80).map(lambda v: "/nonexistent/" + v),
 )
@@ -145,7 +172,8 @@ def _sequence(changes: dict[str, Any]):
 
 def rollout_requests() -> st.SearchStrategy[tuple[str, Any]]:
     return st.tuples(_sequence_change("actions"), st.booleans()).map(
-        lambda p: (p[0][0], Rollout.Request(actions=_sequence(p[0][1]), publish_joint_states=p[1])))
+        lambda p: (p[0][0], Rollout.Request(actions=_sequence(p[0][1]), publish_joint_states=p[1]))
+    )
 
 
 def rollout_grad_requests() -> st.SearchStrategy[tuple[str, Any]]:
@@ -156,13 +184,18 @@ def rollout_grad_requests() -> st.SearchStrategy[tuple[str, Any]]:
     return st.one_of(
         bad_task.map(lambda v: request("task", task=v)),
         st.one_of(st.just(0), st.integers(2, 2**32 - 1)).map(
-            lambda v: request("batch" if v == 0 else "actuator_targets", batch=v)),
+            lambda v: request("batch" if v == 0 else "actuator_targets", batch=v)
+        ),
         st.integers(0, 2**32 - 1).filter(lambda v: v != T).map(lambda v: request("steps", steps=v)),
-        st.integers(0, 3 * T * M).filter(lambda n: n != T * M).map(
-            lambda n: request("actuator_targets", actuator_targets=f64(np.zeros(n)))),
+        st.integers(0, 3 * T * M)
+        .filter(lambda n: n != T * M)
+        .map(lambda n: request("actuator_targets", actuator_targets=f64(np.zeros(n)))),
         st.tuples(st.integers(0, T * M - 1), nonfinite).map(
-            lambda p: request("actuator_targets", actuator_targets=f64(
-                np.where(np.arange(T * M) == p[0], p[1], source().actuator_targets.reshape(-1))))),
+            lambda p: request(
+                "actuator_targets",
+                actuator_targets=f64(np.where(np.arange(T * M) == p[0], p[1], source().actuator_targets.reshape(-1))),
+            )
+        ),
         st.lists(finite, max_size=20).filter(lambda v: len(v) != 6).map(lambda v: request("deltas", deltas=f64(v))),
         bad_delta.filter(lambda v: len(v) == 6).map(lambda v: request("deltas[0]", deltas=f64(v))),
     )
@@ -170,8 +203,9 @@ def rollout_grad_requests() -> st.SearchStrategy[tuple[str, Any]]:
 
 def transfer_step_requests() -> st.SearchStrategy[tuple[str, Any]]:
     def request(field: str, **changes: Any) -> tuple[str, Any]:
-        fields = dict(initial=record_to_msg(source()), delta_next=f64(NEAR), n_epoch=5, learning_rate=0.0, eps_t=0.0,
-                      knots=0)
+        fields = dict(
+            initial=record_to_msg(source()), delta_next=f64(NEAR), n_epoch=5, learning_rate=0.0, eps_t=0.0, knots=0
+        )
         return field, TransferStep.Request(**{**fields, **changes})
 
     return st.one_of(
@@ -185,6 +219,7 @@ def transfer_step_requests() -> st.SearchStrategy[tuple[str, Any]]:
 
 def transfer_fields() -> st.SearchStrategy[tuple[str, dict[str, Any]]]:
     """(field, TransferToDelta / Transfer goal fields) with that one field invalid."""
+
     def fields(field: str, **changes: Any) -> tuple[str, dict[str, Any]]:
         base = dict(task=TASK, delta_target=f64(NEAR), method="direct", seed=0, budget=0, source_bag="")
         return field, {**base, **changes}
@@ -193,7 +228,9 @@ def transfer_fields() -> st.SearchStrategy[tuple[str, dict[str, Any]]]:
         bad_task.filter(lambda v: v != "").map(lambda v: fields("task", task=v)),
         st.just("").map(lambda v: fields("task", task=v)),
         bad_delta.map(lambda v: fields("delta_target", delta_target=f64(v))),
-        st.text(min_size=1, max_size=40).filter(lambda v: v not in method_names()).map(lambda v: fields("method", method=v)),
+        st.text(min_size=1, max_size=40)
+        .filter(lambda v: v not in method_names())
+        .map(lambda v: fields("method", method=v)),
         st.integers(-(2**63), -1).map(lambda v: fields("seed", seed=v)),
         bad_path.map(lambda v: fields("source_bag", source_bag=v)),
     )
@@ -211,11 +248,16 @@ def _check(field: str, status: int, success: bool, message: str, counts: Counter
 
 def test_fuzzed_malformed_requests_are_refused_and_every_node_survives(ros: RosClient, ros_nodes) -> None:
     counts: Counter = Counter()
-    services = ((f"{SIM}/rollout", Rollout, rollout_requests()),
-                (f"{SIM}/rollout_grad", RolloutGrad, rollout_grad_requests()),
-                (f"{TRANSFER}/transfer_step", TransferStep, transfer_step_requests()),
-                (f"{PLANNER}/transfer_to_delta", TransferToDelta,
-                 transfer_fields().map(lambda p: (p[0], TransferToDelta.Request(**p[1])))))
+    services = (
+        (f"{SIM}/rollout", Rollout, rollout_requests()),
+        (f"{SIM}/rollout_grad", RolloutGrad, rollout_grad_requests()),
+        (f"{TRANSFER}/transfer_step", TransferStep, transfer_step_requests()),
+        (
+            f"{PLANNER}/transfer_to_delta",
+            TransferToDelta,
+            transfer_fields().map(lambda p: (p[0], TransferToDelta.Request(**p[1]))),
+        ),
+    )
     t0 = time.monotonic()
 
     def fuzz(name: str, srv: Any, requests: st.SearchStrategy[tuple[str, Any]]):
@@ -242,8 +284,9 @@ def test_fuzzed_malformed_requests_are_refused_and_every_node_survives(ros: RosC
         assert handle.accepted
         wrapped = ros.wait(handle.get_result_async(), ANSWER_S)
         assert wrapped.status == GoalStatus.STATUS_ABORTED, (field, wrapped.status)
-        _check(field, wrapped.result.status, wrapped.result.success, wrapped.result.message, counts,
-               f"{PLANNER}/transfer")
+        _check(
+            field, wrapped.result.status, wrapped.result.success, wrapped.result.message, counts, f"{PLANNER}/transfer"
+        )
 
     fuzz_action()
     total = sum(counts.values())
@@ -257,13 +300,19 @@ def _every_node_serves(ros: RosClient, ros_nodes) -> None:
     assert not ros_nodes.exited(), {k: ros_nodes.log_tail(k) for k in ros_nodes.exited()}
     response = ros.call(Rollout, f"{SIM}/rollout", Rollout.Request(actions=record_to_msg(source())), timeout=120.0)
     assert response.success and response.status == STATUS_OK, response.message
-    response = ros.call(TransferStep, f"{TRANSFER}/transfer_step",
-                        TransferStep.Request(initial=record_to_msg(source()), delta_next=f64(NEAR), n_epoch=1),
-                        timeout=120.0)
+    response = ros.call(
+        TransferStep,
+        f"{TRANSFER}/transfer_step",
+        TransferStep.Request(initial=record_to_msg(source()), delta_next=f64(NEAR), n_epoch=1),
+        timeout=120.0,
+    )
     assert response.status == STATUS_OK, response.message
-    response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta",
-                        TransferToDelta.Request(task=TASK, delta_target=f64(NEAR), method="direct", budget=1),
-                        timeout=300.0)
+    response = ros.call(
+        TransferToDelta,
+        f"{PLANNER}/transfer_to_delta",
+        TransferToDelta.Request(task=TASK, delta_target=f64(NEAR), method="direct", budget=1),
+        timeout=300.0,
+    )
     assert response.status in (STATUS_OK, STATUS_FAILED) and response.summary.task == TASK, response.message
 
 
@@ -281,8 +330,9 @@ def test_a_long_source_bag_path_is_refused_by_service_and_action(ros: RosClient,
     assert len(response.message) < 2 * len(LONG_PATH), response.message
     action = ActionClient(ros.node, Transfer, f"{PLANNER}/transfer")
     assert action.wait_for_server(timeout_sec=30.0)
-    handle = ros.wait(action.send_goal_async(Transfer.Goal(task=TASK, delta_target=f64(NEAR), source_bag=LONG_PATH)),
-                      ANSWER_S)
+    handle = ros.wait(
+        action.send_goal_async(Transfer.Goal(task=TASK, delta_target=f64(NEAR), source_bag=LONG_PATH)), ANSWER_S
+    )
     wrapped = ros.wait(handle.get_result_async(), ANSWER_S)
     assert wrapped.status == GoalStatus.STATUS_ABORTED
     assert wrapped.result.status == STATUS_INVALID and not wrapped.result.success
@@ -290,34 +340,45 @@ def test_a_long_source_bag_path_is_refused_by_service_and_action(ros: RosClient,
     assert not ros_nodes.exited()
 
 
-@pytest.mark.parametrize("path, fragment", [
-    ("/etc/passwd", "not an .mcap file"),
-    ("/tmp", "not a rosbag2 MCAP bag"),
-    ("/dev/null", "not a rosbag2 MCAP bag"),
-    (str(REPO / "bags" / "open_door_source"), "holds actions for task 'open_door'"),
-    ("/tmp/" + "x" * 100_000, "File name too long"),
-])
-def test_a_source_bag_that_is_not_a_bag_is_invalid_and_not_echoed_whole(ros: RosClient, path: str,
-                                                                          fragment: str) -> None:
+@pytest.mark.parametrize(
+    "path, fragment",
+    [
+        ("/etc/passwd", "not an .mcap file"),
+        ("/tmp", "not a rosbag2 MCAP bag"),
+        ("/dev/null", "not a rosbag2 MCAP bag"),
+        (str(REPO / "bags" / "open_door_source"), "holds actions for task 'open_door'"),
+        ("/tmp/" + "x" * 100_000, "File name too long"),
+    ],
+)
+def test_a_source_bag_that_is_not_a_bag_is_invalid_and_not_echoed_whole(
+    ros: RosClient, path: str, fragment: str
+) -> None:
     request = TransferToDelta.Request(task=TASK, delta_target=f64(NEAR), source_bag=path)
     response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta", request, timeout=ANSWER_S)
     assert response.status == STATUS_INVALID and fragment in response.message, response.message
     assert len(response.message) <= MESSAGE_BOUND
 
 
-@pytest.mark.parametrize("change, fragment", [
-    ({"control_dt": math.nan}, "actions.control_dt"),
-    ({"control_dt": -1.0}, "actions.control_dt"),
-    ({"control_dt": 1e9}, "actions.control_dt"),
-    ({"scene_file": "/etc/passwd"}, "actions.scene_file"),
-    ({"scene_sha256": "0" * 64}, "actions.scene_sha256"),
-])
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        ({"control_dt": math.nan}, "actions.control_dt"),
+        ({"control_dt": -1.0}, "actions.control_dt"),
+        ({"control_dt": 1e9}, "actions.control_dt"),
+        ({"scene_file": "/etc/passwd"}, "actions.scene_file"),
+        ({"scene_sha256": "0" * 64}, "actions.scene_sha256"),
+    ],
+)
 def test_actions_for_another_scene_are_refused(ros: RosClient, change: dict, fragment: str) -> None:
     response = ros.call(Rollout, f"{SIM}/rollout", Rollout.Request(actions=_sequence(change)), timeout=ANSWER_S)
-    assert not response.success and response.status == STATUS_INVALID and fragment in response.message, \
-        response.message
+    assert not response.success and response.status == STATUS_INVALID and fragment in response.message, response.message
     initial = _sequence(change)
-    response = ros.call(TransferStep, f"{TRANSFER}/transfer_step",
-                        TransferStep.Request(initial=initial, delta_next=f64(NEAR)), timeout=ANSWER_S)
-    assert response.status == STATUS_INVALID and fragment.replace("actions", "initial") in response.message, \
+    response = ros.call(
+        TransferStep,
+        f"{TRANSFER}/transfer_step",
+        TransferStep.Request(initial=initial, delta_next=f64(NEAR)),
+        timeout=ANSWER_S,
+    )
+    assert response.status == STATUS_INVALID and fragment.replace("actions", "initial") in response.message, (
         response.message
+    )

@@ -19,24 +19,27 @@ if SKIP_REASON:
 
 from test_demo_import import FR3, JOINT_MAP, foreign_recording, write_joint_state_bag  # noqa: E402
 
-from ros_difftransfer import cli, demos  # noqa: E402
+from ros_difftransfer import cli  # noqa: E402
 from ros_difftransfer.bags import TOPIC_SOURCE_ACTIONS, read_actions  # noqa: E402
+from ros_difftransfer.engine import demos
+from ros_difftransfer.engine.replay import replay  # noqa: E402
 from ros_difftransfer.tasks import get_task, random_targets  # noqa: E402
-from ros_difftransfer.verify import replay  # noqa: E402
 
 #: The held-out target: a seeded draw over the task's bounds, scaled down to this fraction of them.
 SEED, FRACTION = 22, 0.2
 
 
-def test_an_imported_demonstration_transfers_to_a_held_out_target_through_the_nodes(ros_nodes, tmp_path: Path,
-                                                                                     capsys) -> None:
+def test_an_imported_demonstration_transfers_to_a_held_out_target_through_the_nodes(
+    ros_nodes, tmp_path: Path, capsys
+) -> None:
     from ros_difftransfer.nodes.client import transfer_via_ros
 
     task = get_task(TASK)
     times, positions, _ = foreign_recording(TASK)
     bag = write_joint_state_bag(tmp_path / "recorded", times, FR3 + ["fr3_finger_joint1"], positions, "sqlite3")
-    assert cli.main(["demos", "import", str(bag), "--task", TASK, "--joint-map", JOINT_MAP,
-                     "--out", str(tmp_path)]) == 0, capsys.readouterr().err
+    assert (
+        cli.main(["demos", "import", str(bag), "--task", TASK, "--joint-map", JOINT_MAP, "--out", str(tmp_path)]) == 0
+    ), capsys.readouterr().err
     source = tmp_path / f"{TASK}_source"
     imported = demos.load_source(task, source).actuator_targets
     assert np.abs(imported - demos.load_source(task).actuator_targets).max() > 1e-2  # not the built-in one

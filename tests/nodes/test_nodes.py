@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ros_support import FAR, LINE, NEAR, OTHER_DOMAIN_ID, SKIP_REASON, TASK, TEST_PLANNER, RosClient
 
 pytestmark = pytest.mark.ros
@@ -29,7 +28,7 @@ from difftransfer_interfaces.msg import PathHop, TransferPath  # noqa: E402
 from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep, TransferToDelta  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ros_difftransfer.nodes.convert import (  # noqa: E402
+from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
@@ -38,7 +37,7 @@ from ros_difftransfer.nodes.convert import (  # noqa: E402
     f64,
     from_f64,
     record_to_msg,
-)
+)  # noqa: E402
 from ros_difftransfer.tasks import ROBOT_JOINTS, get_task  # noqa: E402
 
 SIM, TRANSFER, PLANNER = "/difftransfer_sim", "/difftransfer_transfer", "/difftransfer_planner"
@@ -50,26 +49,27 @@ BUSY_BOUND_S = 5.0
 
 
 def source():
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
 
     return load_source(get_task(TASK))
 
 
 def sim():
-    from ros_difftransfer.sim import get_simulator
+    from ros_difftransfer.sim.simulator import get_simulator
 
-    return get_simulator(TASK)
+    return get_simulator(get_task(TASK))
 
 
 def config(**changes):
-    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.search.config import PathSearchConfig
 
     return PathSearchConfig(**{**TEST_PLANNER, **changes})
 
 
 def transfer_request(delta=NEAR, method="diff-transfer", seed=0, budget=0, task=TASK, source_bag=""):
-    return TransferToDelta.Request(task=task, delta_target=f64(delta), method=method, seed=seed, budget=budget,
-                                   source_bag=source_bag)
+    return TransferToDelta.Request(
+        task=task, delta_target=f64(delta), method=method, seed=seed, budget=budget, source_bag=source_bag
+    )
 
 
 def send_goal(ros: RosClient, goal, feedback: list | None = None, timeout: float = 60.0):
@@ -77,8 +77,12 @@ def send_goal(ros: RosClient, goal, feedback: list | None = None, timeout: float
 
     client = ActionClient(ros.node, Transfer, f"{PLANNER}/transfer")
     assert client.wait_for_server(timeout_sec=30.0)
-    handle = ros.wait(client.send_goal_async(goal, feedback_callback=(lambda m: feedback.append(m.feedback))
-                                             if feedback is not None else None), timeout)
+    handle = ros.wait(
+        client.send_goal_async(
+            goal, feedback_callback=(lambda m: feedback.append(m.feedback)) if feedback is not None else None
+        ),
+        timeout,
+    )
     assert handle.accepted
     return handle
 
@@ -88,7 +92,7 @@ def same(a, b) -> bool:
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
     if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
         return True
     return a == b
@@ -103,12 +107,19 @@ def test_graph_lists_nodes_topics_services_and_actions(ros_nodes):
     info = graph_info(timeout=20.0)
     assert not info["missing"]
     assert {SIM, TRANSFER, PLANNER} <= set(info["nodes"])
-    for name, node in ((f"{SIM}/rollout", SIM), (f"{SIM}/rollout_grad", SIM), (f"{TRANSFER}/transfer_step", TRANSFER),
-                       (f"{TRANSFER}/cancel", TRANSFER), (f"{PLANNER}/transfer_to_delta", PLANNER)):
+    for name, node in (
+        (f"{SIM}/rollout", SIM),
+        (f"{SIM}/rollout_grad", SIM),
+        (f"{TRANSFER}/transfer_step", TRANSFER),
+        (f"{TRANSFER}/cancel", TRANSFER),
+        (f"{PLANNER}/transfer_to_delta", PLANNER),
+    ):
         assert node in info["services"][name]["nodes"], name
     assert info["services"][f"{PLANNER}/transfer_to_delta"]["types"] == ["difftransfer_interfaces/srv/TransferToDelta"]
-    assert info["actions"][f"{PLANNER}/transfer"] == {"types": ["difftransfer_interfaces/action/Transfer"],
-                                                     "servers": [PLANNER]}
+    assert info["actions"][f"{PLANNER}/transfer"] == {
+        "types": ["difftransfer_interfaces/action/Transfer"],
+        "servers": [PLANNER],
+    }
     assert info["topics"][f"{PLANNER}/path"]["types"] == ["difftransfer_interfaces/msg/TransferPath"]
     assert info["topics"][f"{PLANNER}/progress"]["types"] == ["difftransfer_interfaces/msg/PathHop"]
     assert info["topics"]["/joint_states"]["types"] == ["sensor_msgs/msg/JointState"]
@@ -121,12 +132,14 @@ def test_graph_lists_nodes_topics_services_and_actions(ros_nodes):
 
 
 def test_rollout_equals_library_and_publishes_joint_states(ros):
-    from ros_difftransfer.verify import replay
+    from ros_difftransfer.engine.replay import replay
 
     src = source()
     states = ros.subscribe(JointState, "/joint_states", 200)
     ros.wait_for(lambda: ros.node.count_publishers("/joint_states") >= 1, 10.0, "the sim node's publisher matched")
-    response = ros.call(Rollout, f"{SIM}/rollout", Rollout.Request(actions=record_to_msg(src), publish_joint_states=True))
+    response = ros.call(
+        Rollout, f"{SIM}/rollout", Rollout.Request(actions=record_to_msg(src), publish_joint_states=True)
+    )
     assert response.success and response.status == STATUS_OK, response.message
     local = sim().rollout(src.actuator_targets, np.zeros(6))
     assert response.loss == local.loss
@@ -141,8 +154,9 @@ def test_rollout_equals_library_and_publishes_joint_states(ros):
 
 def test_rollout_grad_equals_library(ros):
     src = source()
-    request = RolloutGrad.Request(task=TASK, batch=1, steps=src.steps, actuator_targets=f64(src.actuator_targets),
-                                  deltas=f64(NEAR))
+    request = RolloutGrad.Request(
+        task=TASK, batch=1, steps=src.steps, actuator_targets=f64(src.actuator_targets), deltas=f64(NEAR)
+    )
     response = ros.call(RolloutGrad, f"{SIM}/rollout_grad", request)
     assert response.success and response.status == STATUS_OK, response.message
     loss, grad, _ = sim().value_and_grad(src.actuator_targets, np.array(NEAR))
@@ -157,7 +171,9 @@ def test_batched_rollout_grad_equals_library(ros):
     src = source()
     actions = np.stack([src.actuator_targets, src.actuator_targets + 0.01])
     deltas = np.array([NEAR, LINE])
-    request = RolloutGrad.Request(task=TASK, batch=2, steps=src.steps, actuator_targets=f64(actions), deltas=f64(deltas))
+    request = RolloutGrad.Request(
+        task=TASK, batch=2, steps=src.steps, actuator_targets=f64(actions), deltas=f64(deltas)
+    )
     response = ros.call(RolloutGrad, f"{SIM}/rollout_grad", request, timeout=600.0)
     assert response.success and response.status == STATUS_OK, response.message
     losses, grads = sim().value_and_grad_batch(actions, deltas)
@@ -169,16 +185,21 @@ def test_batched_rollout_grad_equals_library(ros):
 
 
 def test_transfer_step_service_equals_library(ros):
-    from ros_difftransfer.transfer_step import transfer_step
+    from ros_difftransfer.sim.transfer_step import transfer_step
 
     src = source()
-    request = TransferStep.Request(initial=record_to_msg(src), delta_next=f64(LINE), n_epoch=5, learning_rate=0.01,
-                                   eps_t=1.0)
+    request = TransferStep.Request(
+        initial=record_to_msg(src), delta_next=f64(LINE), n_epoch=5, learning_rate=0.01, eps_t=1.0
+    )
     response = ros.call(TransferStep, f"{TRANSFER}/transfer_step", request)
     assert response.status == STATUS_OK, response.message
     local = transfer_step(sim(), src.actuator_targets, np.array(LINE), n_epoch=5, learning_rate=0.01, eps_t=1.0)
     assert (response.success, response.iterations, response.loss, response.distance) == (
-        local.success, local.iterations, local.loss, local.distance)
+        local.success,
+        local.iterations,
+        local.loss,
+        local.distance,
+    )
     assert np.array_equal(from_f64(response.actions.actuator_targets).reshape(local.actions.shape), local.actions)
     assert from_f64(response.actions.delta).tolist() == LINE
     assert response.message.startswith(local.reason)
@@ -190,11 +211,12 @@ def test_transfer_step_service_equals_library(ros):
 def test_transfer_by_service_succeeds_and_equals_library(ros, ros_nodes):
     """Method direct (one transferStep from the source to NEAR: no Q-network, so the test does not
     depend on the search's tuning); diff-transfer through the nodes is compared in the JSON test."""
-    from ros_difftransfer.run import run_transfer
+    from ros_difftransfer.transfer.run import run_transfer
 
     t0 = time.monotonic()
-    response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"),
-                        timeout=300.0)
+    response = ros.call(
+        TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"), timeout=300.0
+    )
     print(f"TransferToDelta {NEAR}: {time.monotonic() - t0:.1f} s, {response.message}")
     assert response.success and response.status == STATUS_OK, response.message
     assert response.message.startswith("reached target")
@@ -205,10 +227,13 @@ def test_transfer_by_service_succeeds_and_equals_library(ros, ros_nodes):
     assert summary.distance <= get_task(TASK).success_threshold and summary.distance_unit == "deg"
     assert (summary.task, summary.method, summary.success, summary.reason) == (TASK, "direct", True, "reached target")
     assert Path(response.bag_path).is_dir() and Path(response.bag_path).parent == ros_nodes.base / "bags"
-    local = run_transfer(TASK, NEAR, method="direct", seed=0, config=config(), write_bag=False)
+    local = run_transfer(get_task(TASK), NEAR, method="direct", seed=0, config=config(), write_bag=False)
     assert np.array_equal(from_f64(response.actions.actuator_targets).reshape(local.actions.shape), local.actions)
-    assert (summary.iterations, summary.subtasks, summary.distance) == (local.iterations, local.subtasks,
-                                                                       local.distance)
+    assert (summary.iterations, summary.subtasks, summary.distance) == (
+        local.iterations,
+        local.subtasks,
+        local.distance,
+    )
     assert summary.distance_mjx == local.distance_mjx  # the sim node's rollout, not the planner's
     assert f"(MJX {local.distance_mjx:.3g})" in response.message
 
@@ -239,7 +264,7 @@ def test_action_transfer_gives_feedback_per_hop(ros):
     assert [f.iterations_so_far for f in feedback] == list(np.cumsum([h.iterations for h in hops]))
     assert feedback[-1].iterations_so_far == result.summary.iterations
     ros.wait_for(lambda: len(progress) >= len(hops) and len(paths) >= 1, 10.0, "progress and path messages")
-    assert [p.hop_index for p in progress[-len(hops):]] == list(range(len(hops)))
+    assert [p.hop_index for p in progress[-len(hops) :]] == list(range(len(hops)))
     assert paths[-1].method == "linear" and [h.hop_index for h in paths[-1].hops] == list(range(len(hops)))
 
 
@@ -248,7 +273,7 @@ def test_via_ros_json_equals_in_process_run(ros_nodes):
     hard target: the default's probe samples for contact, then takes gradient steps (8 iterations
     at seed 0), every one of them through the nodes."""
     from ros_difftransfer.nodes.client import transfer_via_ros
-    from ros_difftransfer.run import run_transfer
+    from ros_difftransfer.transfer.run import run_transfer
 
     hard = list(get_task(TASK).hard_target)
     hops: list = []
@@ -256,10 +281,12 @@ def test_via_ros_json_equals_in_process_run(ros_nodes):
     via = transfer_via_ros(TASK, hard, "diff-transfer", 0, 20, "", timeout=600.0, use_action=True, on_hop=hops.append)
     wall_ros = time.monotonic() - t0
     t0 = time.monotonic()
-    local = run_transfer(TASK, hard, seed=0, config=config(budget=20), write_bag=False).to_json()
-    print(f"diff-transfer to {hard} with budget 20: run {via['wall_s']:.1f} s in the planner ({wall_ros:.1f} s for "
-          f"transfer_via_ros, discovery included), {local['wall_s']:.1f} s in-process; "
-          f"{len(local['path'])} attempts, {local['iterations']} iterations")
+    local = run_transfer(get_task(TASK), hard, seed=0, config=config(budget=20), write_bag=False).to_json()
+    print(
+        f"diff-transfer to {hard} with budget 20: run {via['wall_s']:.1f} s in the planner ({wall_ros:.1f} s for "
+        f"transfer_via_ros, discovery included), {local['wall_s']:.1f} s in-process; "
+        f"{len(local['path'])} attempts, {local['iterations']} iterations"
+    )
     assert local["iterations"] > 1 and local["cost"]["gradient_evals"] >= 1
     assert [h.hop_index for h in hops] == [h["hop"] for h in via["path"]]
     assert via.keys() == local.keys()
@@ -271,7 +298,7 @@ def test_via_ros_json_equals_in_process_run(ros_nodes):
     assert via["bag"] and Path(via["bag"]).is_dir()
     # Every field is the run's own, as its bag records it: the client rebuilt nothing.
     from ros_difftransfer.bags import read_hops, read_summary
-    from ros_difftransfer.result import run_json
+    from ros_difftransfer.search.result import run_json
 
     assert same(via, run_json(read_summary(via["bag"]), read_hops(via["bag"]), via["bag"]))
     assert np.isfinite(via["distance_mjx"]) and via["rollouts"] == local["rollouts"] > via["iterations"]
@@ -306,8 +333,9 @@ def test_cancel_stops_the_job_within_bound_and_busy_is_refused(ros):
     assert wrapped.result.message.startswith(("stopped", "canceled (the cancel was accepted")), wrapped.result.message
     assert elapsed < CANCEL_BOUND_S
     # The hop running when the goal was canceled was stopped too: the next request runs at once.
-    response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"),
-                        timeout=300.0)
+    response = ros.call(
+        TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"), timeout=300.0
+    )
     assert response.success and response.status == STATUS_OK, response.message
 
 
@@ -330,44 +358,62 @@ def test_bad_requests_are_refused_and_the_next_good_one_succeeds(ros):
     src = source()
     T, m = src.actuator_targets.shape
     bad_rollouts = []
-    for change, fragment in (({"actuator_targets": f64([]), "steps": 0}, "empty"),
-                             ({"actuator_targets": f64(src.actuator_targets[:-1])}, "needs T x m"),
-                             ({"actuator_targets": f64(np.full((T, m), np.nan))}, "must be finite"),
-                             ({"task": "open_fridge"}, "unknown task"),
-                             ({"delta": f64([0.0] * 5)}, "6 values"),
-                             ({"joint_names": list(reversed(ROBOT_JOINTS))}, "joint_names")):
+    for change, fragment in (
+        ({"actuator_targets": f64([]), "steps": 0}, "empty"),
+        ({"actuator_targets": f64(src.actuator_targets[:-1])}, "needs T x m"),
+        ({"actuator_targets": f64(np.full((T, m), np.nan))}, "must be finite"),
+        ({"task": "open_fridge"}, "unknown task"),
+        ({"delta": f64([0.0] * 5)}, "6 values"),
+        ({"joint_names": list(reversed(ROBOT_JOINTS))}, "joint_names"),
+    ):
         msg = record_to_msg(src)
         for k, v in change.items():
             setattr(msg, k, v)
         bad_rollouts.append((msg, fragment))
     for msg, fragment in bad_rollouts:
         response = ros.call(Rollout, f"{SIM}/rollout", Rollout.Request(actions=msg), timeout=10.0)
-        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, \
+        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, (
             response.message
-        response = ros.call(TransferStep, f"{TRANSFER}/transfer_step",
-                            TransferStep.Request(initial=msg, delta_next=f64(NEAR)), timeout=10.0)
-        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, \
+        )
+        response = ros.call(
+            TransferStep,
+            f"{TRANSFER}/transfer_step",
+            TransferStep.Request(initial=msg, delta_next=f64(NEAR)),
+            timeout=10.0,
+        )
+        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, (
             response.message
-    for change, fragment in (({"batch": 0}, "batch must be >= 1"), ({"steps": T - 1}, "steps"),
-                             ({"actuator_targets": f64(src.actuator_targets[:3])}, "B x T x m"),
-                             ({"deltas": f64([0.0] * 7)}, "expected 1 x 6"),
-                             ({"deltas": f64([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])}, "outside the bounds")):
-        request = RolloutGrad.Request(task=TASK, batch=1, steps=T, actuator_targets=f64(src.actuator_targets),
-                                      deltas=f64(np.zeros(6)))
+        )
+    for change, fragment in (
+        ({"batch": 0}, "batch must be >= 1"),
+        ({"steps": T - 1}, "steps"),
+        ({"actuator_targets": f64(src.actuator_targets[:3])}, "B x T x m"),
+        ({"deltas": f64([0.0] * 7)}, "expected 1 x 6"),
+        ({"deltas": f64([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])}, "outside the bounds"),
+    ):
+        request = RolloutGrad.Request(
+            task=TASK, batch=1, steps=T, actuator_targets=f64(src.actuator_targets), deltas=f64(np.zeros(6))
+        )
         for k, v in change.items():
             setattr(request, k, v)
         response = ros.call(RolloutGrad, f"{SIM}/rollout_grad", request, timeout=10.0)
-        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, \
+        assert not response.success and response.status == STATUS_INVALID and fragment in response.message, (
             response.message
-    response = ros.call(TransferStep, f"{TRANSFER}/transfer_step",
-                        TransferStep.Request(initial=record_to_msg(src), delta_next=f64([1.0] * 6)), timeout=10.0)
+        )
+    response = ros.call(
+        TransferStep,
+        f"{TRANSFER}/transfer_step",
+        TransferStep.Request(initial=record_to_msg(src), delta_next=f64([1.0] * 6)),
+        timeout=10.0,
+    )
     assert response.status == STATUS_INVALID and "outside the bounds" in response.message
     handle = send_goal(ros, Transfer.Goal(task="open_fridge", delta_target=f64(NEAR)))
     refused = ros.wait(handle.get_result_async(), 10.0)
     assert refused.result.status == STATUS_INVALID and "unknown task" in refused.result.message
     # and the nodes still serve:
-    response = ros.call(TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"),
-                        timeout=300.0)
+    response = ros.call(
+        TransferToDelta, f"{PLANNER}/transfer_to_delta", transfer_request(NEAR, "direct"), timeout=300.0
+    )
     assert response.success and response.status == STATUS_OK, response.message
 
 
@@ -377,31 +423,44 @@ def test_bad_requests_are_refused_and_the_next_good_one_succeeds(ros):
 def _node_process(key: str, node_name: str, params: list[str], log: Path) -> subprocess.Popen:
     """One node by `difftransfer run NODE` (its exit through entry.end_process), renamed, with -p parameters."""
     args = ["--ros-args", "-r", f"__node:={node_name}"] + [a for p in params for a in ("-p", p)]
-    return subprocess.Popen([sys.executable, "-m", "ros_difftransfer.cli", "run", key, *args], stdout=log.open("wb"),
-                            stderr=subprocess.STDOUT)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ros_difftransfer.cli", "run", key, *args],
+        stdout=log.open("wb"),
+        stderr=subprocess.STDOUT,
+    )
 
 
 def test_missing_peer_gives_a_clear_timeout_message(ros, tmp_path):
     from ros_difftransfer.nodes.client import transfer_via_ros
-    from ros_difftransfer.nodes.common import PeerTimeout
+    from ros_difftransfer.nodes.peers import PeerTimeout
 
     t0 = time.monotonic()
     with pytest.raises(PeerTimeout, match=r"no planner: service /no_planner/transfer_to_delta is not available"):
         transfer_via_ros(TASK, NEAR, planner="/no_planner", peer_wait=1.0)
     assert time.monotonic() - t0 < 10.0
 
-    planner_params = [f"{k}:={v}" for k, v in TEST_PLANNER.items()] + ["transfer_node:=/no_transfer",
-                                                                       "peer_wait_s:=1.0", "write_bag:=false"]
-    procs = [_node_process("transfer", "lonely_transfer", ["sim_node:=/no_sim", "peer_wait_s:=1.0"],
-                           tmp_path / "transfer.log"),
-             _node_process("planner", "lonely_planner", planner_params, tmp_path / "planner.log")]
+    planner_params = [f"{k}:={v}" for k, v in TEST_PLANNER.items()] + [
+        "transfer_node:=/no_transfer",
+        "peer_wait_s:=1.0",
+        "write_bag:=false",
+    ]
+    procs = [
+        _node_process(
+            "transfer", "lonely_transfer", ["sim_node:=/no_sim", "peer_wait_s:=1.0"], tmp_path / "transfer.log"
+        ),
+        _node_process("planner", "lonely_planner", planner_params, tmp_path / "planner.log"),
+    ]
     try:
         src = source()
         ros.client(TransferStep, "/lonely_transfer/transfer_step")  # waits for the process to be up
         ros.client(TransferToDelta, "/lonely_planner/transfer_to_delta")
         t0 = time.monotonic()
-        response = ros.call(TransferStep, "/lonely_transfer/transfer_step",
-                            TransferStep.Request(initial=record_to_msg(src), delta_next=f64(NEAR)), timeout=60.0)
+        response = ros.call(
+            TransferStep,
+            "/lonely_transfer/transfer_step",
+            TransferStep.Request(initial=record_to_msg(src), delta_next=f64(NEAR)),
+            timeout=60.0,
+        )
         print(f"missing sim node: answered in {time.monotonic() - t0:.1f} s: {response.message}")
         assert time.monotonic() - t0 < 10.0
         assert not response.success and response.status == STATUS_FAILED
@@ -411,8 +470,10 @@ def test_missing_peer_gives_a_clear_timeout_message(ros, tmp_path):
         print(f"missing transfer node: answered in {time.monotonic() - t0:.1f} s: {response.message}")
         assert time.monotonic() - t0 < 30.0  # loading the source and pretraining the Q-network come first
         assert not response.success and response.status == STATUS_FAILED
-        assert ("service /no_transfer/transfer_step is not available after 1 s: is the transfer node running"
-                in response.message)
+        assert (
+            "service /no_transfer/transfer_step is not available after 1 s: is the transfer node running"
+            in response.message
+        )
     finally:
         for p in procs:
             p.send_signal(2)
@@ -427,8 +488,9 @@ def test_up_waits_until_ready_and_stops_all_on_sigterm(tmp_path):
     code = "import sys; from ros_difftransfer.nodes.supervisor import up; sys.exit(up())"  # config/params.yaml
     env = {**os.environ, "ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}
     t0 = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                            env=env, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env, text=True
+    )
     lines = []
     try:
         for line in proc.stderr:
@@ -471,12 +533,12 @@ def test_a_kitchen_task_transfers_through_the_nodes_with_both_judges(ros_nodes):
     gradient; the planner's final MJX replay is the sim node's) to a small Δs, via the nodes and
     in-process, the same JSON."""
     from ros_difftransfer.nodes.client import transfer_via_ros
-    from ros_difftransfer.run import run_transfer
+    from ros_difftransfer.transfer.run import run_transfer
 
     task = get_task("kitchen_light_switch")
     delta = [0.005, -0.005, 0.0, 0.0, 0.0, 0.02]
     via = transfer_via_ros(task.name, delta, "dmp", 0, 0, "", timeout=600.0, use_action=False)
-    local = run_transfer(task.name, delta, method="dmp", seed=0, write_bag=False).to_json()
+    local = run_transfer(task, delta, method="dmp", seed=0, write_bag=False).to_json()
     assert via["benchmark"] == "light switch" and isinstance(via["benchmark_success"], bool)
     for key in ("success", "distance", "distance_mjx", "benchmark_success", "benchmark_distance", "iterations"):
         assert same(via[key], local[key]), key

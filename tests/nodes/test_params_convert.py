@@ -31,7 +31,8 @@ def test_params_yaml_is_generated_from_the_declared_parameters():
     from ros_difftransfer.nodes.params import params_yaml
 
     assert (REPO / "config" / "params.yaml").read_text() == params_yaml(), (
-        "config/params.yaml is stale: regenerate it with `python -m ros_difftransfer.nodes.params`")
+        "config/params.yaml is stale: regenerate it with `python -m ros_difftransfer.nodes.params`"
+    )
 
 
 def test_params_yaml_holds_every_parameter_with_its_default():
@@ -51,56 +52,64 @@ def test_every_path_search_hyper_parameter_is_a_planner_parameter():
     import dataclasses
 
     from ros_difftransfer.nodes import planner_node
-    from ros_difftransfer.path_search import PathSearchConfig
+    from ros_difftransfer.search.config import PathSearchConfig
 
     fields = {f.name for f in dataclasses.fields(PathSearchConfig)}
     assert set(planner_node.config_defaults()) == fields <= set(planner_node.PARAMETERS)
 
 
 def test_action_sequence_round_trip():
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
 
     record = load_source(get_task(TASK))
     msg = convert.record_to_msg(record)
     assert msg.steps == record.steps and len(msg.actuator_targets) == record.actuator_targets.size
     assert convert.msg_to_record(msg) == record
     task, actions, delta = convert.actions_from_msg(msg)
-    assert task.name == TASK and np.array_equal(actions, record.actuator_targets) and np.array_equal(delta, record.delta)
+    assert (
+        task.name == TASK and np.array_equal(actions, record.actuator_targets) and np.array_equal(delta, record.delta)
+    )
     view = convert.from_f64(msg.actuator_targets)
     assert view.dtype == np.float64 and not view.flags.owndata  # read back without a copy
 
 
-@pytest.mark.parametrize("change, fragment", [
-    ({"task": "open_fridge"}, "unknown task"),
-    ({"task": ""}, "no task given"),
-    ({"delta": [0.0] * 5}, "6 values"),
-    ({"delta": [math.nan] + [0.0] * 5}, "finite"),
-    ({"delta": [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]}, "outside the bounds"),
-    ({"actuator_targets": [], "steps": 0}, "empty"),
-    ({"steps": 149}, "needs T x m"),
-    ({"actuator_targets": [0.0] * 7}, "needs T x m"),
-    ({"actuator_targets": [math.inf] * (150 * 7)}, "finite"),
-    ({"joint_names": ["a"] * 7}, "joint_names"),
-    ({"initial_qpos": [0.0] * 7}, "home posture"),
-    ({"initial_qvel": [1.0] * 7}, "at rest"),
-    ({"scene_file": "/etc/passwd"}, "actions.scene_file: task close_grill is simulated in 'close_grill.xml'"),
-    ({"scene_sha256": "f" * 64}, "actions.scene_sha256: 'f{64}' is not the hash"),
-    ({"control_dt": math.nan}, "actions.control_dt: task close_grill steps at 0.01 s"),
-    ({"control_dt": 0.02}, "actions.control_dt"),
-])
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        ({"task": "open_fridge"}, "unknown task"),
+        ({"task": ""}, "no task given"),
+        ({"delta": [0.0] * 5}, "6 values"),
+        ({"delta": [math.nan] + [0.0] * 5}, "finite"),
+        ({"delta": [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]}, "outside the bounds"),
+        ({"actuator_targets": [], "steps": 0}, "empty"),
+        ({"steps": 149}, "needs T x m"),
+        ({"actuator_targets": [0.0] * 7}, "needs T x m"),
+        ({"actuator_targets": [math.inf] * (150 * 7)}, "finite"),
+        ({"joint_names": ["a"] * 7}, "joint_names"),
+        ({"initial_qpos": [0.0] * 7}, "home posture"),
+        ({"initial_qvel": [1.0] * 7}, "at rest"),
+        ({"scene_file": "/etc/passwd"}, "actions.scene_file: task close_grill is simulated in 'close_grill.xml'"),
+        ({"scene_sha256": "f" * 64}, "actions.scene_sha256: 'f{64}' is not the hash"),
+        ({"control_dt": math.nan}, "actions.control_dt: task close_grill steps at 0.01 s"),
+        ({"control_dt": 0.02}, "actions.control_dt"),
+    ],
+)
 def test_malformed_action_sequences_are_refused_with_a_message(change, fragment):
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
 
     msg = convert.record_to_msg(load_source(get_task(TASK)))
     for key, value in change.items():
-        setattr(msg, key, convert.f64(value) if key in ("delta", "actuator_targets", "initial_qpos", "initial_qvel")
-                else value)
+        setattr(
+            msg,
+            key,
+            convert.f64(value) if key in ("delta", "actuator_targets", "initial_qpos", "initial_qvel") else value,
+        )
     with pytest.raises(ValueError, match=fragment):
         convert.actions_from_msg(msg)
 
 
 def test_empty_scene_fields_mean_the_tasks_own():
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
 
     msg = convert.record_to_msg(load_source(get_task(TASK)))
     msg.scene_file, msg.scene_sha256, msg.control_dt = "", "", 0.0
@@ -115,13 +124,16 @@ def test_echoed_values_are_cut_short():
         convert.check_task("y" * 50_000)
 
 
-@pytest.mark.parametrize("path, fragment", [
-    ("/tmp/" + "a" * 300, "source_bag: cannot use the path '/tmp/aaa"),
-    ("/no/such/bag", "source_bag: '/no/such/bag' does not exist"),
-    ("/etc/passwd", "is not a source demonstration of task close_grill: not an .mcap file"),
-    ("/dev/null", "is not a source demonstration of task close_grill"),
-    (str(REPO / "bags" / "open_door_source"), "the bag holds actions for task 'open_door'"),
-])
+@pytest.mark.parametrize(
+    "path, fragment",
+    [
+        ("/tmp/" + "a" * 300, "source_bag: cannot use the path '/tmp/aaa"),
+        ("/no/such/bag", "source_bag: '/no/such/bag' does not exist"),
+        ("/etc/passwd", "is not a source demonstration of task close_grill: not an .mcap file"),
+        ("/dev/null", "is not a source demonstration of task close_grill"),
+        (str(REPO / "bags" / "open_door_source"), "the bag holds actions for task 'open_door'"),
+    ],
+)
 def test_a_source_bag_that_is_not_a_demonstration_of_the_task_is_invalid(path, fragment):
     with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(".", r"\.")) as refused:
         convert.check_source_bag(get_task(TASK), path)
@@ -135,14 +147,28 @@ def test_a_source_bag_of_the_task_is_its_demonstration():
 
 
 def test_path_hop_and_path_messages():
-    from ros_difftransfer.result import HopLog
+    from ros_difftransfer.search.result import HopLog
 
-    hop = HopLog(hop_index=3, delta=np.arange(6) * 0.01, iterations=7, loss=0.5, distance=0.7, accepted=True,
-                 q_value=-1.5, depth=2)
+    hop = HopLog(
+        hop_index=3,
+        delta=np.arange(6) * 0.01,
+        iterations=7,
+        loss=0.5,
+        distance=0.7,
+        accepted=True,
+        q_value=-1.5,
+        depth=2,
+    )
     msg = convert.hop_to_msg(hop)
     back = convert.hop_from_msg(msg)
-    assert (back.hop_index, back.iterations, back.loss, back.distance, back.accepted, back.q_value) == (3, 7, 0.5, 0.7,
-                                                                                                       True, -1.5)
+    assert (back.hop_index, back.iterations, back.loss, back.distance, back.accepted, back.q_value) == (
+        3,
+        7,
+        0.5,
+        0.7,
+        True,
+        -1.5,
+    )
     assert np.array_equal(back.delta, hop.delta)
     path = convert.path_msg(TASK, "diff-transfer", [0.1] * 6, [hop, hop])
     assert [h.hop_index for h in path.hops] == [3, 3] and list(path.delta_target) == [0.1] * 6
@@ -155,6 +181,10 @@ def test_status_constants_agree_with_the_interfaces():
     for srv in (Rollout, RolloutGrad, TransferStep, TransferToDelta):
         r = srv.Response
         assert (r.STATUS_OK, r.STATUS_FAILED, r.STATUS_INVALID, r.STATUS_BUSY) == (
-            convert.STATUS_OK, convert.STATUS_FAILED, convert.STATUS_INVALID, convert.STATUS_BUSY)
+            convert.STATUS_OK,
+            convert.STATUS_FAILED,
+            convert.STATUS_INVALID,
+            convert.STATUS_BUSY,
+        )
     assert Transfer.Result.STATUS_CANCELED == convert.STATUS_CANCELED
     assert (Transfer.Result.STATUS_OK, Transfer.Result.STATUS_BUSY) == (convert.STATUS_OK, convert.STATUS_BUSY)

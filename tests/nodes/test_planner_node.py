@@ -22,7 +22,7 @@ if SKIP_REASON:
 
 from ros_difftransfer.nodes.planner_node import Job, PlannerNode  # noqa: E402
 from ros_difftransfer.nodes.ros_port import HopResult  # noqa: E402
-from ros_difftransfer.result import Cost  # noqa: E402
+from ros_difftransfer.search.result import Cost  # noqa: E402
 
 NAME = "cancel_test_planner"
 
@@ -37,9 +37,18 @@ class _StallingPort:
     def transfer_step(self, actions, delta_start, delta_next, max_iterations, eps_t=None, sampling=None) -> HopResult:
         self.started.set()
         assert self.job.stop.wait(60.0), "the cancel never reached the job"
-        return HopResult(loss=0.0, success=True, actions=np.asarray(actions, float), iterations=1, distance=0.0,
-                         nonfinite_gradients=0, rollouts=2, gradient_evals=1, batched_calls=2,
-                         reason="reached the sub-task")
+        return HopResult(
+            loss=0.0,
+            success=True,
+            actions=np.asarray(actions, float),
+            iterations=1,
+            distance=0.0,
+            nonfinite_gradients=0,
+            rollouts=2,
+            gradient_evals=1,
+            batched_calls=2,
+            reason="reached the sub-task",
+        )
 
     def rollout_batch(self, actions, deltas):
         return np.zeros(len(actions)), np.zeros(len(actions))
@@ -66,10 +75,14 @@ def planner():
     context = Context()
     rclpy.init(context=context)
     overrides = [Parameter(k, value=v) for k, v in TEST_PLANNER.items()] + [
-        Parameter("write_bag", value=False), Parameter("peer_wait_s", value=0.2),
-        Parameter("transfer_node", value="/no_transfer"), Parameter("sim_node", value="/no_sim")]
-    node = _StallingPlanner(context=context, cli_args=["--ros-args", "-r", f"__node:={NAME}"],
-                            parameter_overrides=overrides)
+        Parameter("write_bag", value=False),
+        Parameter("peer_wait_s", value=0.2),
+        Parameter("transfer_node", value="/no_transfer"),
+        Parameter("sim_node", value="/no_sim"),
+    ]
+    node = _StallingPlanner(
+        context=context, cli_args=["--ros-args", "-r", f"__node:={NAME}"], parameter_overrides=overrides
+    )
     executor = MultiThreadedExecutor(num_threads=4, context=context)
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)

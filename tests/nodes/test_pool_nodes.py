@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ros_support import FAR, LINE, NEAR, OTHER_DOMAIN_ID, SKIP_REASON, TASK, TEST_PLANNER, RosClient, write_params
 
 pytestmark = pytest.mark.ros
@@ -28,6 +27,7 @@ from difftransfer_interfaces.msg import HopRequest  # noqa: E402
 from difftransfer_interfaces.srv import TransferSteps  # noqa: E402
 
 from ros_difftransfer.nodes.convert import STATUS_OK, f64, from_f64, record_to_msg  # noqa: E402
+from ros_difftransfer.tasks import get_task  # noqa: E402
 
 SIMS = ["/difftransfer_sim", "/difftransfer_sim_1"]
 TRANSFER, PLANNER = "/difftransfer_transfer", "/difftransfer_planner"
@@ -40,10 +40,18 @@ def pool(tmp_path_factory):
     from ros_difftransfer.nodes.supervisor import start
 
     base = tmp_path_factory.mktemp("pool")
-    params = write_params(base / "params.yaml", sim={"tasks": [TASK], "warmup": True},
-                          planner={**TEST_PLANNER, "out_dir": str(base / "bags"), "transfer_timeout_s": 300.0})
-    group = start(params_file=params, log_dir=base / "logs", env={"ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}, sims=2,
-                  ready_timeout=900.0)
+    params = write_params(
+        base / "params.yaml",
+        sim={"tasks": [TASK], "warmup": True},
+        planner={**TEST_PLANNER, "out_dir": str(base / "bags"), "transfer_timeout_s": 300.0},
+    )
+    group = start(
+        params_file=params,
+        log_dir=base / "logs",
+        env={"ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)},
+        sims=2,
+        ready_timeout=900.0,
+    )
     group.base = base
     yield group
     group.stop()
@@ -57,7 +65,7 @@ def ros(pool):
 
 
 def _source():
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
     from ros_difftransfer.tasks import get_task
 
     return load_source(get_task(TASK))
@@ -65,8 +73,10 @@ def _source():
 
 def _steps_request() -> TransferSteps.Request:
     src = record_to_msg(_source())
-    hops = [HopRequest(initial=src, delta_next=f64(d), n_epoch=ITERATIONS, learning_rate=0.005, eps_t=1e-12)
-            for d in (NEAR, LINE)]
+    hops = [
+        HopRequest(initial=src, delta_next=f64(d), n_epoch=ITERATIONS, learning_rate=0.005, eps_t=1e-12)
+        for d in (NEAR, LINE)
+    ]
     return TransferSteps.Request(hops=hops, batch_width=2)
 
 
@@ -93,22 +103,25 @@ def _actions(result) -> np.ndarray:
 
 
 def test_the_pool_started_and_both_sim_nodes_share_a_batched_call(pool, reference) -> None:
-    from ros_difftransfer.sim import get_simulator
-    from ros_difftransfer.transfer_step import transfer_step
+    from ros_difftransfer.sim.simulator import get_simulator
+    from ros_difftransfer.sim.transfer_step import transfer_step
 
     reference, _ = reference
     assert [pool.specs[k].name for k in pool.procs][:2] == ["difftransfer_sim", "difftransfer_sim_1"]
     assert reference.success and reference.status == STATUS_OK, reference.message
-    assert reference.sim_nodes == SIMS and min(reference.sim_calls) >= ITERATIONS, (reference.sim_nodes,
-                                                                                     reference.sim_calls)
+    assert reference.sim_nodes == SIMS and min(reference.sim_calls) >= ITERATIONS, (
+        reference.sim_nodes,
+        reference.sim_calls,
+    )
     # (a retry here would be a sim node descheduled for seconds on a loaded machine: legitimate, and harmless)
     print(f"two hops through the pool: {reference.message}; {reference.sim_retries} retries")
     # one RolloutGrad per iteration for both hops (split over the pool), one rollout batch for the judges
     assert reference.batched_calls == ITERATIONS + 1
     src = _source().actuator_targets
-    for result, delta in zip(reference.results, (NEAR, LINE)):
-        alone = transfer_step(get_simulator(TASK), src, np.array(delta), n_epoch=ITERATIONS, learning_rate=0.005,
-                              eps_t=1e-12)
+    for result, delta in zip(reference.results, (NEAR, LINE), strict=True):
+        alone = transfer_step(
+            get_simulator(get_task(TASK)), src, np.array(delta), n_epoch=ITERATIONS, learning_rate=0.005, eps_t=1e-12
+        )
         assert (result.iterations, result.reason) == (alone.iterations, alone.reason) == (ITERATIONS, "n_epoch reached")
         # each share of one row runs the sim node's unbatched gradient: the in-process bits
         np.testing.assert_array_equal(_actions(result), alone.actions.reshape(-1))
@@ -117,8 +130,8 @@ def test_the_pool_started_and_both_sim_nodes_share_a_batched_call(pool, referenc
 def test_transfer_many_through_the_pool_equals_the_runs_in_process(ros) -> None:
     from rclpy.action import ActionClient
 
-    from ros_difftransfer.path_search import PathSearchConfig
-    from ros_difftransfer.run import run_transfer
+    from ros_difftransfer.search.config import PathSearchConfig
+    from ros_difftransfer.transfer.run import run_transfer
 
     client = ActionClient(ros.node, TransferMany, f"{PLANNER}/transfer_many")
     assert client.wait_for_server(timeout_sec=30.0)
@@ -130,10 +143,15 @@ def test_transfer_many_through_the_pool_equals_the_runs_in_process(ros) -> None:
     assert result.status == STATUS_OK and result.success and result.reached == 2, result.message
     config = PathSearchConfig(**TEST_PLANNER)
     for i, delta in enumerate((NEAR, FAR)):
-        local = run_transfer(TASK, delta, method="diff-transfer-paper", seed=0, config=config, write_bag=False)
+        local = run_transfer(
+            get_task(TASK), delta, method="diff-transfer-paper", seed=0, config=config, write_bag=False
+        )
         summary, path = result.summaries[i], result.paths[i]
-        assert (summary.success, summary.iterations, summary.subtasks) == (local.success, local.iterations,
-                                                                          local.subtasks)
+        assert (summary.success, summary.iterations, summary.subtasks) == (
+            local.success,
+            local.iterations,
+            local.subtasks,
+        )
         assert [h.iterations for h in path.hops] == [h.iterations for h in local.hops]
         assert summary.distance == pytest.approx(local.distance, abs=1e-6)
         assert result.bag_paths[i] and not result.errors[i]
@@ -188,8 +206,8 @@ def test_a_sim_node_killed_during_a_batched_call_costs_a_retry_not_the_transfer(
     assert response.success and response.status == STATUS_OK, response.message
     assert response.sim_retries >= 1
     # the killed node answered its chunks of the calls before the kill, none after
-    calls = dict(zip(response.sim_nodes, response.sim_calls))
+    calls = dict(zip(response.sim_nodes, response.sim_calls, strict=True))
     assert 0 < calls.get(SIMS[1], 0) < ITERATIONS <= calls[SIMS[0]], calls
-    for got, want in zip(response.results, reference.results):
+    for got, want in zip(response.results, reference.results, strict=True):
         assert (got.iterations, got.reason, got.success) == (want.iterations, want.reason, want.success)
         np.testing.assert_array_equal(_actions(got), _actions(want))

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.nodes import sim_pool
-from ros_difftransfer.nodes.common import PeerError
+from ros_difftransfer.nodes.peers import PeerError
 from ros_difftransfer.nodes.sim_pool import SimPool
 
 
@@ -58,6 +58,7 @@ class FakeClient:
         if self.refuse:
             future.set_result(Reply(2, [], "bad request"))
         elif not self.silent:
+
             def answer() -> None:
                 if not future.cancelled():
                     future.set_result(Reply(0, [2 * v for v in request.value]))

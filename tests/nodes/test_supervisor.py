@@ -31,7 +31,7 @@ from ros_difftransfer.nodes.spec import node_spec  # noqa: E402
 from ros_difftransfer.nodes.supervisor import Respawn  # noqa: E402
 
 #: The issue's bound on the planner's answer after its peer died. Measured about 2 s on the
-#: project's 2-core machine (the nodes' 2 s DDS lease, common.LEASE_S, plus the answers); the
+#: project's 2-core machine (the nodes' 2 s DDS lease, lifetime.LEASE_S, plus the answers); the
 #: other 3 s are the margin for a machine loaded by other jobs.
 PEER_LOST_BOUND_S = 5.0
 
@@ -110,11 +110,14 @@ class _Up:
     """`up()` in a subprocess; its stderr lines collected by a thread (the pipe never fills)."""
 
     def __init__(self, params: Path, log_dir: Path) -> None:
-        code = (f"import sys; from ros_difftransfer.nodes.supervisor import up; "
-                f"sys.exit(up(params_file={str(params)!r}, log_dir={str(log_dir)!r}))")
+        code = (
+            f"import sys; from ros_difftransfer.nodes.supervisor import up; "
+            f"sys.exit(up(params_file={str(params)!r}, log_dir={str(log_dir)!r}))"
+        )
         env = {**os.environ, "ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}
-        self.proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                                     env=env, text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env, text=True
+        )
         self.lines: list[tuple[float, str]] = []
         self._thread = threading.Thread(target=self._pump, daemon=True)
         self._thread.start()
@@ -160,12 +163,15 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
     from difftransfer_interfaces.srv import Rollout
     from rclpy.action import ActionClient
 
-    from ros_difftransfer.demos import load_source
+    from ros_difftransfer.engine.demos import load_source
     from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_OK, f64, record_to_msg
     from ros_difftransfer.tasks import get_task
 
-    params = write_params(tmp_path / "params.yaml", sim={"tasks": [TASK], "warmup": True},
-                          planner={**TEST_PLANNER, "budget": 1000, "out_dir": str(tmp_path / "bags")})
+    params = write_params(
+        tmp_path / "params.yaml",
+        sim={"tasks": [TASK], "warmup": True},
+        planner={**TEST_PLANNER, "budget": 1000, "out_dir": str(tmp_path / "bags")},
+    )
     up = _Up(params, tmp_path / "logs")
     ros = None
     try:
@@ -187,8 +193,10 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
         os.kill(pids["difftransfer_sim"], signal.SIGKILL)
         wrapped = ros.wait(result, 120.0)
         answered_s = time.monotonic() - killed
-        print(f"sim node SIGKILLed after {len(feedback)} hops: the planner answered in {answered_s:.2f} s: "
-              f"{wrapped.result.message}")
+        print(
+            f"sim node SIGKILLed after {len(feedback)} hops: the planner answered in {answered_s:.2f} s: "
+            f"{wrapped.result.message}"
+        )
         assert wrapped.status == GoalStatus.STATUS_ABORTED
         assert wrapped.result.status == STATUS_FAILED and not wrapped.result.success
         assert "the sim node went away" in wrapped.result.message and "/difftransfer_sim/" in wrapped.result.message
@@ -217,8 +225,8 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
         print(f"resumed: {done.message}")
         assert done.success and done.status == STATUS_OK, done.message
         assert summary.resumed >= len(accepted_before) and "resumed after" in done.message
-        kept = [h for h in done.path.hops[:summary.resumed] if h.accepted]
-        assert [list(h.delta) for h in kept][:len(accepted_before)] == [list(f.hop_delta) for f in accepted_before]
+        kept = [h for h in done.path.hops[: summary.resumed] if h.accepted]
+        assert [list(h.delta) for h in kept][: len(accepted_before)] == [list(f.hop_delta) for f in accepted_before]
         assert summary.iterations == sum(h.iterations for h in done.path.hops)
     finally:
         if ros is not None:
@@ -226,12 +234,16 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
         code = up.stop()
     logs = {path.name: path.read_text(errors="replace")[-3000:] for path in (tmp_path / "logs").glob("*.log")}
     assert code == 0, (up.text()[-3000:], logs)
-    _, stopped = up.wait_line(r"stopped difftransfer_sim \((-?\d+)\), difftransfer_transfer \((-?\d+)\), "
-                              r"difftransfer_planner \((-?\d+)\)", 5.0)
+    _, stopped = up.wait_line(
+        r"stopped difftransfer_sim \((-?\d+)\), difftransfer_transfer \((-?\d+)\), "
+        r"difftransfer_planner \((-?\d+)\)",
+        5.0,
+    )
     codes = [int(c) for c in stopped.groups()]
     assert all(c in (0, -signal.SIGSEGV) for c in codes), (up.text()[-1000:], logs)  # every node stopped on SIGINT
     if codes != [0, 0, 0]:
         # Open (see README, Reliability): now and then a node that talked to the SIGKILLed sim node, or
         # to its replacement, dies of SIGSEGV while it shuts down; reported, not hidden, not failed.
-        warnings.warn(f"a node crashed while stopping after the kill test: exit codes {codes}; logs: {logs}",
-                      stacklevel=1)
+        warnings.warn(
+            f"a node crashed while stopping after the kill test: exit codes {codes}; logs: {logs}", stacklevel=1
+        )

@@ -27,11 +27,10 @@ def _task_file(tmp_path: Path, **changes) -> Path:
     return path
 
 
-def test_a_node_loads_the_task_files_of_its_parameter(tmp_path: Path, monkeypatch) -> None:
+def test_a_node_loads_the_task_files_of_its_parameter(registered_tasks, tmp_path: Path, monkeypatch) -> None:
     from ros_difftransfer.nodes.client import ros_node
-    from ros_difftransfer.nodes.common import TASK_FILES_PARAMETER, declare, load_task_files
+    from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files
 
-    monkeypatch.setattr(tasks, "TASKS", dict(tasks.TASKS))
     path = _task_file(tmp_path)
     with ros_node("task_files_test", ros_args=["--ros-args", "-p", f"task_files:=['{path}']"]) as (node, _):
         default, text = TASK_FILES_PARAMETER["task_files"]
@@ -42,9 +41,21 @@ def test_a_node_loads_the_task_files_of_its_parameter(tmp_path: Path, monkeypatc
 
 def test_a_node_refuses_a_bad_task_file_with_one_line_naming_the_field(tmp_path: Path) -> None:
     path = _task_file(tmp_path, steps="many")
-    out = subprocess.run([sys.executable, "-m", "ros_difftransfer.nodes.transfer_node", "--ros-args",
-                          "-r", "__node:=task_files_refusal", "-p", f"task_files:=['{path}']"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ros_difftransfer.nodes.transfer_node",
+            "--ros-args",
+            "-r",
+            "__node:=task_files_refusal",
+            "-p",
+            f"task_files:=['{path}']",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 1
     fatal = [line for line in (out.stdout + out.stderr).splitlines() if "TaskFileError" in line]
     assert len(fatal) == 1 and "field 'steps'" in fatal[0] and str(path) in fatal[0], out.stdout + out.stderr

@@ -1,0 +1,271 @@
+"""Franka Kitchen (gymnasium-robotics' D4RL kitchen) as the scene of a task.
+
+The benchmark's model, `kitchen_env_model.xml`, is read from the installed package (nothing is
+copied into this repository) and changed in these ways only, to make a scene MJX simulates and
+differentiates (`build_spec`):
+
+- The element joints the task does not name are removed (those elements, the kettle among
+  them, stay where they are, fixed), and with them the equality constraints that couple them.
+- Every geom stops colliding; the only contacts are explicit pairs between the gripper's
+  finger pads (their capsules and boxes) and the collision geoms of the task's `contact`
+  bodies, and between the fingertips (`TIP_PADS`) and the task's neighbours (every body with a
+  collision geom within the scene's `near` of theirs, `neighbours`; not the hand's boxes, which
+  are fatter than its mesh and would strike a neighbour the hand misses), with the contact
+  parameters MuJoCo would mix for that pair of geoms in the benchmark (condim, friction, solref,
+  solimp, margin). The arm's links, the counters and the walls are
+  visual. Where MJX has no collision function for a pair (box-cylinder) or its gradient is NaN
+  (capsule-cylinder), a cylinder of the element becomes a capsule of its radius and half-length
+  (a long handle bar), or the box it is inscribed in (a flat knob disc).
+- The physics step and the solver's iterations are the task's (`KitchenScene`): MJX runs that
+  many one-iteration Newton passes per step, each warm-started from the last (differentiable,
+  where MJX's own iteration loop is not), and the C engine the same number of iterations.
+- For simulation, every geom that collides with nothing and every body that neither holds a
+  kept joint nor carries the base or the robot is removed, with each body's inertia frozen
+  first, so the dynamics are those of the full scene (`visual=True` keeps them for drawing).
+
+The benchmark's own judge, on its unmodified model, is :mod:`.judge`. No JAX, no ROS.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+
+from ros_difftransfer.tasks import Task, kitchen_model_path
+
+FINGER_BODIES = ("panda0_leftfinger", "panda0_rightfinger")
+#: The collision meshes of the hand and the wrist (both on panda0_link7), which the scene gives
+#: as their oriented bounding boxes.
+HAND_MESHES = ("hand_col", "link7_col")
+#: The finger geoms that touch a task's neighbours: the first two pairs of pad capsules, at the
+#: tip (every pad would cost 10x a light switch rollout here, these 3.4x).
+TIP_PADS = (0, 1, 2, 3)
+_PAD_TYPES = (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX)
+
+
+def _collides(g: mujoco.MjsGeom) -> bool:
+    return bool(g.contype or g.conaffinity)
+
+
+def _primitive(g: mujoco.MjsGeom) -> None:
+    """A cylinder as MJX can collide and differentiate it: a capsule of its radius and
+    half-length when it is long (a handle bar), else the box it is inscribed in (a flat disc:
+    what the disc stops, the box stops too; a smaller box let the fingertips past a knob's
+    flange to the wall behind it, which the benchmark's disc keeps them off)."""
+    if g.type != mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return
+    radius, half = float(g.size[0]), float(g.size[1])
+    if half >= radius:
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    else:
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = [radius, radius, half]
+
+
+def _hand_boxes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
+    """The hand's and the wrist's collision meshes as their oriented bounding boxes, which MJX
+    collides cheaply (one mesh pair cost more than the rest of a rollout here), named after the
+    meshes."""
+    m = spec.compile()
+    boxes = []
+    for name in HAND_MESHES:
+        mesh = m.mesh(name).id
+        gid = next(
+            g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_dataid[g] == mesh
+        )
+        geom = next(g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname == name)
+        geom.name, geom.type, geom.meshname = name, mujoco.mjtGeom.mjGEOM_BOX, ""
+        geom.size, geom.pos, geom.quat = m.geom_size[gid].copy(), m.geom_pos[gid].copy(), m.geom_quat[gid].copy()
+        boxes.append(geom)
+    return boxes
+
+
+def _hand_meshes(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
+    """The hand's and the wrist's collision meshes as the benchmark has them, named after them."""
+    geoms = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.meshname in HAND_MESHES]
+    for g in geoms:
+        g.name = g.meshname
+    return geoms
+
+
+def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
+    """An explicit contact pair with the parameters MuJoCo mixes for two colliding geoms."""
+    p = spec.add_pair(geomname1=g1.name, geomname2=g2.name)
+    p.condim = max(g1.condim, g2.condim)
+    f = np.maximum(g1.friction, g2.friction)
+    p.friction = [f[0], f[0], f[1], f[2], f[2]]
+    p.margin, p.gap = max(g1.margin, g2.margin), max(g1.gap, g2.gap)
+    if mujoco.mjtGeom.mjGEOM_MESH in (g1.type, g2.type):  # MJX has no margin for meshes
+        p.margin = p.gap = 0.0
+    w1, w2 = g1.solmix, g2.solmix
+    mix = 0.5 if w1 + w2 <= 0 else w1 / (w1 + w2)
+    p.solref = mix * np.asarray(g1.solref) + (1 - mix) * np.asarray(g2.solref)
+    p.solimp = mix * np.asarray(g1.solimp) + (1 - mix) * np.asarray(g2.solimp)
+
+
+@functools.cache
+def neighbours(contact: tuple[str, ...], near: float) -> tuple[str, ...]:
+    """The bodies, other than the robot's and `contact`, with a collision geom within `near` m
+    of one of the `contact` bodies' in the benchmark's model (as it stands, Δs = 0); computed
+    once per task scene, though every scene build asks for them twice."""
+    if near <= 0:
+        return ()
+    m = unmodified_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
+    body = {g: m.body(int(m.geom_bodyid[g])).name for g in colliding}
+    mine = [g for g in colliding if body[g] in contact]
+    fromto = np.zeros(6)
+    found = {
+        body[g]
+        for g in colliding
+        if body[g] not in contact
+        and not body[g].startswith("panda0_")
+        and any(mujoco.mj_geomDistance(m, d, h, g, near, fromto) < near for h in mine)
+    }
+    return tuple(sorted(found))
+
+
+def contact_bodies(task: Task) -> tuple[str, ...]:
+    """The bodies whose collision geoms the finger pads touch in the task's scene: its
+    `contact` bodies and their `neighbours`."""
+    if task.kitchen is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    return task.kitchen.contact + neighbours(task.kitchen.contact, task.kitchen.near)
+
+
+def _keep_bodies(spec: mujoco.MjSpec, task: Task) -> set[str]:
+    """Bodies the simulation needs: those holding the robot's or a kept joint, the base, the
+    bodies the pads touch, their subtrees and their ancestors."""
+    anchors = {spec.joint(j).parent.name for j in (*task.robot.joints, *task.kitchen.joints)}  # type: ignore[union-attr]
+    anchors.add(task.base_body)
+    anchors.update(contact_bodies(task))
+
+    def chain(b: mujoco.MjsBody) -> list[str]:
+        names = []
+        while b.name != "world":
+            names.append(b.name)
+            b = b.parent
+        return names
+
+    keep: set[str] = set()
+    for body in spec.bodies:
+        names = chain(body)
+        if anchors & set(names):
+            keep.update(names)
+    return keep
+
+
+def build_spec(
+    task: Task,
+    visual: bool = False,
+    *,
+    hand_meshes: bool = False,
+    true_shapes: bool = False,
+    every_contact: bool = False,
+) -> mujoco.MjSpec:
+    """The task's scene made from the benchmark's model (see the module's docstring); with
+    `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits).
+    `hand_meshes` keeps the hand's collision meshes, `true_shapes` the pairs' cylinders (no
+    capsule or box for them), and `every_contact` (with `visual`) every collision of the
+    benchmark, with its own geoms, instead of the pairs: changes undone, for `judge_chain`."""
+    scene = task.kitchen
+    if scene is None:
+        raise ValueError(f"task {task.name} has no franka_kitchen scene")
+    if every_contact and not visual:
+        raise ValueError("every_contact needs visual=True: the stripped scene has lost the other geoms")
+    spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    collision = [(g.contype, g.conaffinity) for g in spec.geoms]
+    for k, b in enumerate(spec.bodies):
+        if not b.name:
+            b.name = f"_body{k}"
+    _freeze_inertia(spec)
+    keep_joints = set(task.robot.joints) | set(scene.joints)
+    unknown = keep_joints - {j.name for j in spec.joints}
+    if unknown:
+        raise ValueError(f"{task.name}: the kitchen has no joints {', '.join(sorted(unknown))}")
+    for e in list(spec.equalities):
+        spec.delete(e)
+    for j in list(spec.joints):
+        if j.name not in keep_joints:
+            spec.delete(j)
+    for key in list(spec.keys):
+        spec.delete(key)
+    contact = set(contact_bodies(task))
+    hand = _hand_meshes(spec) if hand_meshes else _hand_boxes(spec)
+    pads, parts = list(hand), []
+    count = dict.fromkeys(FINGER_BODIES, 0)
+    index: dict[str, int] = {}
+    for i, g in enumerate(spec.geoms):
+        body = g.parent.name
+        if g.name not in HAND_MESHES and _collides(g) and (body in FINGER_BODIES or body in contact):
+            g.name = g.name or f"{body}_col{i}"
+            if body in FINGER_BODIES:
+                if g.type in _PAD_TYPES and (not scene.pads or count[body] in scene.pads):
+                    pads.append(g)
+                    index[g.name] = count[body]
+                count[body] += 1
+            elif body in contact:
+                if not (every_contact or true_shapes):
+                    _primitive(g)
+                parts.append(g)
+        g.contype, g.conaffinity = 0, 0
+    missing = contact - {g.parent.name for g in parts}
+    if missing:
+        raise ValueError(f"{task.name}: bodies {', '.join(sorted(missing))} have no collision geoms to touch")
+    for pad in pads:
+        for part in parts:
+            if part.parent.name not in scene.contact and (pad in hand or index[pad.name] not in TIP_PADS):
+                continue
+            _pair(spec, pad, part)
+    spec.option.timestep = scene.timestep
+    spec.option.iterations = scene.iterations
+    if every_contact:
+        for p in list(spec.pairs):
+            spec.delete(p)
+        for g, (contype, conaffinity) in zip(spec.geoms, collision, strict=True):
+            g.contype, g.conaffinity = contype, conaffinity
+    if not visual:
+        _strip(spec, task)
+    return spec
+
+
+def _freeze_inertia(spec: mujoco.MjSpec) -> None:
+    """Each body's mass and inertia as the benchmark's model computes them from its geoms, made
+    explicit, so that changing or removing geoms leaves the dynamics as they were."""
+    m = spec.compile()
+    for b in spec.bodies:
+        if b.name == "world":
+            continue
+        i = m.body(b.name).id
+        b.explicitinertial = True
+        b.mass, b.ipos, b.iquat, b.inertia = (
+            float(m.body_mass[i]),
+            m.body_ipos[i].copy(),
+            m.body_iquat[i].copy(),
+            m.body_inertia[i].copy(),
+        )
+
+
+def _strip(spec: mujoco.MjSpec, task: Task) -> None:
+    """Remove what the simulation never touches (each body's inertia is already explicit)."""
+    paired = {name for p in spec.pairs for name in (p.geomname1, p.geomname2)}
+    for g in list(spec.geoms):
+        if g.name not in paired:
+            spec.delete(g)
+    keep = _keep_bodies(spec, task) | {"world"}
+    for b in [b for b in spec.bodies if b.name not in keep and b.parent.name in keep]:
+        spec.delete(b)
+    used = {g.meshname for g in spec.geoms}
+    for mesh in [mesh for mesh in spec.meshes if mesh.name not in used]:
+        spec.delete(mesh)
+
+
+@functools.cache
+def unmodified_model() -> mujoco.MjModel:
+    """The benchmark's own model as the package installs it, compiled once per process (the
+    judge replays in it; the scene reads which bodies lie near the element from it at Δs = 0)."""
+    return mujoco.MjModel.from_xml_path(str(kitchen_model_path()))

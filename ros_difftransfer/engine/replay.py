@@ -1,0 +1,65 @@
+"""Independent check: replay an action sequence in the C MuJoCo engine (no JAX).
+
+Same MJCF, the object's base body moved by Δs, `mujoco.mj_step` per control step. This is the
+engine that users run, so a transfer's success is reported from here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, scene_info
+from ros_difftransfer.tasks import Task
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A C-engine replay: the object joint and robot joints per control step, and the verdict."""
+
+    object_joint: np.ndarray  # (T,) rad or m
+    robot_qpos: np.ndarray  # (T, m)
+    robot_qvel: np.ndarray  # (T, m)
+    distance: float  # task unit
+    success: bool
+    qpos: np.ndarray | None = None  # (T, nq): the whole scene's joints, for drawing it (render, bag markers)
+
+
+def replay(
+    task: Task,
+    actions: np.ndarray,
+    delta: np.ndarray,
+    robot_q0: np.ndarray | None = None,
+    robot_qd0: np.ndarray | None = None,
+    solver_iterations: int | None = None,
+) -> Replay:
+    """Replay `actions` (T, m) at Δs in C MuJoCo, each held for the task's substeps;
+    `solver_iterations` overrides the scene's."""
+    actions = np.asarray(actions, float)
+    m = load_model(task)
+    info = scene_info(task, m)
+    if actions.ndim != 2 or actions.shape[1] != len(task.robot.joints):
+        raise ValueError(f"actions must be T x {len(task.robot.joints)}, got shape {actions.shape}")
+    if solver_iterations is not None:
+        m.opt.iterations = int(solver_iterations)
+    move_base(m, info.base_body, info.base_pos0, info.base_quat0, np.asarray(delta, float))
+    d = mujoco.MjData(m)
+    d.qpos[:] = initial_qpos(task, m, info, robot_q0)
+    if robot_qd0 is not None:
+        d.qvel[info.arm_dof] = robot_qd0
+    d.ctrl[:] = d.qpos[info.arm_qpos]
+    mujoco.mj_forward(m, d)
+    obj = np.empty(len(actions))
+    qr = np.empty_like(actions)
+    qv = np.empty_like(actions)
+    qpos = np.empty((len(actions), m.nq))
+    for t, a in enumerate(actions):
+        d.ctrl[:] = a
+        mujoco.mj_step(m, d, nstep=task.substeps)
+        qpos[t] = d.qpos
+        obj[t] = d.qpos[info.object_qpos]
+        qr[t] = d.qpos[info.arm_qpos]
+        qv[t] = d.qvel[info.arm_dof]
+    return Replay(obj, qr, qv, task.distance(obj[-1]), task.succeeded(obj[-1]), qpos)

@@ -1,0 +1,206 @@
+"""The planner's jobs: what a Transfer, TransferToDelta or TransferMany request asks for, checked.
+
+Each parse reads a request's fields and refuses a bad one with a ValueError naming the field,
+before the job takes the planner's one slot; the planner node answers that STATUS_INVALID.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from difftransfer_interfaces.msg import TransferSummary
+
+from ros_difftransfer.methods import DEFAULT_METHOD, method_names
+from ros_difftransfer.nodes.convert import (
+    STATUS_OK,
+    actions_msg,
+    check_source_bag,
+    check_target,
+    check_task,
+    from_f64,
+    path_msg,
+    short,
+    stamp_msg,
+    summary_to_msg,
+)
+from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.result import RunResult
+from ros_difftransfer.tasks import Task, validate_delta
+from ros_difftransfer.transfer.run import resolve_config
+
+#: The node's config with a request's overrides (``PlannerNode.config``).
+ConfigOf = Callable[[dict[str, Any]], PathSearchConfig]
+
+
+#: How the message of a goal starts when its cancel was accepted but the run reached its end anyway.
+CANCELED_LATE = "canceled (the cancel was accepted before the run ended): "
+
+
+@dataclass
+class Job:
+    """One transfer request being served."""
+
+    task: Task
+    delta: np.ndarray
+    method: str
+    seed: int
+    config: PathSearchConfig
+    source_bag: str | None
+    goal_handle: Any = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    started: float = field(default_factory=time.monotonic)
+    hops: list[Any] = field(default_factory=list)
+    iterations: int = 0
+    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
+
+    def key(self) -> str:
+        """The request's identity (task, Δs_target, method, seed, source and config): the name of
+        its checkpoint, so only the same request goes on from it."""
+        what = {
+            "task": self.task.name,
+            "delta": np.round(self.delta, 9).tolist(),
+            "method": self.method,
+            "seed": self.seed,
+            "source_bag": self.source_bag or "",
+            "config": self.config.to_dict(),
+        }
+        return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
+
+    def describe(self) -> str:
+        return (
+            f"{self.method} of {self.task.name} to Δs={np.round(self.delta, 4).tolist()} seed {self.seed}, "
+            f"{len(self.hops)} hops so far, running {time.monotonic() - self.started:.1f} s"
+        )
+
+
+@dataclass
+class ManyJob:
+    """One TransferMany goal being served."""
+
+    task: Task
+    targets: list[np.ndarray]
+    method: str
+    seed: int
+    config: PathSearchConfig
+    source_bag: str | None
+    goal_handle: Any = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    started: float = field(default_factory=time.monotonic)
+    done: int = 0
+    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
+
+    def describe(self) -> str:
+        return (
+            f"{self.method} of {self.task.name} to {len(self.targets)} targets, seed {self.seed}, {self.done} done, "
+            f"running {time.monotonic() - self.started:.1f} s"
+        )
+
+
+@dataclass
+class Outcome:
+    status: int
+    message: str
+    result: RunResult | None = None
+
+
+def parse_transfer(request: Any, goal_handle: Any, config_of: ConfigOf) -> Job:
+    """The job a Transfer goal or a TransferToDelta request asks for; ValueError naming the first bad field."""
+    task = check_task(request.task)
+    delta = check_target(task, request.delta_target, request.target_pose)
+    overrides = {"budget": int(request.budget)} if request.budget else {}
+    return Job(task, delta, *_run_fields(request, task, config_of, overrides), goal_handle)
+
+
+def parse_many(request: Any, goal_handle: Any, config_of: ConfigOf) -> ManyJob:
+    """The job a TransferMany goal asks for: its targets as Δs or as poses (not both), each checked."""
+    task = check_task(request.task)
+    overrides: dict[str, Any] = {}
+    if request.budget:
+        overrides["budget"] = int(request.budget)
+    if request.parallel_candidates:
+        overrides["parallel_candidates"] = int(request.parallel_candidates)
+    targets = many_targets(task, from_f64(request.targets), request.target_poses)
+    return ManyJob(task, targets, *_run_fields(request, task, config_of, overrides), goal_handle)
+
+
+def many_targets(task: Task, flat: np.ndarray, poses: Any) -> list[np.ndarray]:
+    """A TransferMany request's targets: six numbers a target, or PoseStamped target poses."""
+    if len(poses):
+        if flat.size:
+            raise ValueError("targets and target_poses: give the targets one way, not both")
+        targets = []
+        for i, pose in enumerate(poses):
+            if not pose.header.frame_id:
+                raise ValueError(
+                    f"target_poses[{i}].header.frame_id: empty; a pose names its frame "
+                    f"({task.ros.frame!r} for task {task.name})"
+                )
+            targets.append(check_target(task, [], pose, pose_field=f"target_poses[{i}]"))
+        return targets
+    if flat.size == 0 or flat.size % 6:
+        raise ValueError(f"targets must hold 6 values per target (at least one), got {flat.size} values")
+    targets = []
+    for i, delta in enumerate(flat.reshape(-1, 6)):
+        try:
+            targets.append(validate_delta(task, delta))
+        except ValueError as exc:
+            raise ValueError(f"target {i}: {exc}") from None
+    return targets
+
+
+def _run_fields(
+    request: Any, task: Task, config_of: ConfigOf, overrides: dict[str, Any]
+) -> tuple[str, int, PathSearchConfig, str | None]:
+    """The fields a Transfer and a TransferMany request share, checked: method, seed, the run's
+    config (the node's with the request's `overrides`, resolved for the task) and source bag."""
+    method = request.method or DEFAULT_METHOD
+    if method not in method_names():
+        raise ValueError(f"method: unknown method {short(method)}: choose one of {', '.join(method_names())}")
+    seed = int(request.seed)
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    # What the run will use (the task's ε_t, step size, loss scale): the hops need it.
+    config = resolve_config(task, config_of(overrides))
+    source_bag = request.source_bag or None
+    check_source_bag(task, source_bag)
+    return method, seed, config, source_bag
+
+
+def fill_many_answer(result: Any, job: ManyJob | None, outcome: Outcome) -> None:
+    """A TransferMany result: every target's summary, path, bag and error."""
+    result.status, result.message = int(outcome.status), outcome.message
+    many = outcome.result
+    if many is not None and job is not None:
+        stamp = stamp_msg()
+        result.reached = many.successes
+        result.success = many.successes == len(many.outcomes)
+        result.wall_s = float(many.wall_s)
+        result.batched_calls = int(many.calls)
+        for o in many.outcomes:
+            r = o.result
+            result.summaries.append(summary_to_msg(r.summary(), stamp) if r is not None else TransferSummary())
+            result.paths.append(path_msg(job.task.name, job.method, o.target, r.hops if r else [], stamp))
+            result.bag_paths.append(str(r.bag) if r is not None and r.bag else "")
+            result.errors.append(o.error or "")
+
+
+def fill_answer(out: Any, job: Job | None, outcome: Outcome) -> None:
+    """Fill a TransferToDelta response or a Transfer result (same fields): the run's summary as its
+    bag holds it, its final actions labelled with the Δs they solve, its path, its bag."""
+    out.status, out.message = int(outcome.status), outcome.message
+    result: RunResult | None = outcome.result
+    out.success = bool(result is not None and result.success and outcome.status == STATUS_OK)
+    if result is None or job is None:
+        return
+    stamp = stamp_msg()
+    out.summary = summary_to_msg(result.summary(), stamp)
+    out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp)
+    out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp)
+    out.bag_path = str(result.bag) if result.bag else ""

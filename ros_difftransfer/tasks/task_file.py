@@ -1,0 +1,425 @@
+"""How a task file makes a `Task`: YAML read, every field checked, one line naming the field on error.
+
+A task file is a YAML mapping next to its MJCF scene (`assets/<task>.yaml`, or a user's own):
+see docs/own-task.md for every field. This module only parses; whether the scene compiles and
+fits the task is the engine's check (:func:`ros_difftransfer.engine.task_files.load_task_file`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from scipy.spatial.transform import Rotation
+
+from ros_difftransfer.tasks.paths import ASSETS_DIR
+from ros_difftransfer.tasks.robots import PANDA_ARM, ROBOTS, Robot
+from ros_difftransfer.tasks.types import (
+    DEG,
+    DELTA_NAMES,
+    Camera,
+    Grasp,
+    KitchenScene,
+    RosFrame,
+    Task,
+    Waypoint,
+    validate_delta,
+)
+
+
+class TaskFileError(ValueError):
+    """A task file that does not make a task: the message names the file and the field."""
+
+
+_REQUIRED = (
+    "name",
+    "scene",
+    "object_joint",
+    "unit",
+    "initial",
+    "goal",
+    "success_threshold",
+    "bounds",
+    "hard_target",
+    "steps",
+)
+
+
+_OPTIONAL = (
+    "description",
+    "learning_rate",
+    "waypoints",
+    "source_bag",
+    "camera",
+    "robot",
+    "home",
+    "base_body",
+    "substeps",
+    "benchmark",
+    "grasp",
+    "vary",
+    "budget",
+    "ros",
+)
+
+
+_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+class _Fields:
+    """Typed reads of one task file's fields; every failure is a TaskFileError naming the field."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def error(self, name: str, problem: str) -> TaskFileError:
+        return TaskFileError(f"{self.path}: field '{name}': {problem}")
+
+    def number(self, value: Any, name: str, *, angle: bool = False) -> float:
+        """A finite number; with `angle`, also a string "N deg" (N degrees, in radians)."""
+        if angle and isinstance(value, str):
+            m = re.fullmatch(r"\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*deg\s*", value)
+            if m is None:
+                raise self.error(name, f'must be a number in radians or a string like "15 deg", got {value!r}')
+            return float(m.group(1)) * DEG
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.error(name, f"must be a finite number, got {value!r}")
+        return float(value)
+
+    def positive(self, value: Any, name: str) -> float:
+        v = self.number(value, name)
+        if v <= 0:
+            raise self.error(name, f"must be > 0, got {value!r}")
+        return v
+
+    def integer(self, value: Any, name: str, low: int = 1) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise self.error(name, f"must be a whole number >= {low}, got {value!r}")
+        return int(value)
+
+    def text(self, value: Any, name: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(name, f"must be a non-empty string, got {value!r}")
+        return value.strip()
+
+    def vector(self, value: Any, name: str, n: int, *, angles: Iterable[int] = ()) -> tuple[float, ...]:
+        """`n` numbers; those at the indices in `angles` may be written "N deg"."""
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.error(name, f"must be a list of {n} numbers, got {value!r}")
+        angles = set(angles)
+        return tuple(self.number(v, f"{name}[{i}]", angle=i in angles) for i, v in enumerate(value))
+
+    def delta(self, value: Any, name: str) -> tuple[float, ...]:
+        """A Δs: dx dy dz in metres, droll dpitch dyaw in radians or "N deg"."""
+        if not isinstance(value, (list, tuple)) or len(value) != 6:
+            raise self.error(name, f"must be 6 values ({' '.join(DELTA_NAMES)}), got {value!r}")
+        return tuple(self.number(v, f"{name}.{DELTA_NAMES[i]}", angle=i >= 3) for i, v in enumerate(value))
+
+    def mapping(self, value: Any, name: str, keys: Iterable[str], required: Iterable[str] = ()) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.error(name, f"must be a mapping, got {value!r}")
+        keys = tuple(keys)
+        for key in value:
+            if key not in keys:
+                raise self.error(f"{name}.{key}", f"unknown field (known: {', '.join(keys)})")
+        for key in required:
+            if key not in value:
+                raise self.error(f"{name}.{key}", "missing")
+        return value
+
+    def kitchen(self, value: Any) -> KitchenScene:
+        """`scene: {franka_kitchen: {joints, contact, timestep, iterations, pads, near}}`."""
+        k = self.mapping(
+            value,
+            "scene.franka_kitchen",
+            ("joints", "contact", "timestep", "iterations", "pads", "near"),
+            ("joints", "contact", "timestep", "iterations"),
+        )
+        pads = k.get("pads", [])
+        if not isinstance(pads, list) or any(
+            isinstance(i, bool) or not isinstance(i, int) or not 0 <= i <= 12 for i in pads
+        ):
+            raise self.error("scene.franka_kitchen.pads", f"must be a list of indices 0-12, got {pads!r}")
+        names = {}
+        for key in ("joints", "contact"):
+            v = k[key]
+            if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
+                raise self.error(f"scene.franka_kitchen.{key}", f"must be a non-empty list of names, got {v!r}")
+            names[key] = tuple(v)
+        return KitchenScene(
+            names["joints"],
+            names["contact"],
+            self.positive(k["timestep"], "scene.franka_kitchen.timestep"),
+            self.integer(k["iterations"], "scene.franka_kitchen.iterations"),
+            tuple(sorted(set(pads))),
+            self.positive(k["near"], "scene.franka_kitchen.near") if "near" in k else 0.0,
+        )
+
+    def grasp(self, value: Any, steps: int) -> Grasp:
+        keys = (
+            "body",
+            "position",
+            "approach",
+            "fingers",
+            "sweep",
+            "reach",
+            "close",
+            "sweep_step",
+            "standoff",
+            "follow",
+            "open",
+            "closed",
+        )
+        g = self.mapping(value, "grasp", keys, keys[:8])
+        approach = np.asarray(self.vector(g["approach"], "grasp.approach", 3))
+        fingers = np.asarray(self.vector(g["fingers"], "grasp.fingers", 3))
+        if not (
+            np.isclose(np.linalg.norm(approach), 1, atol=1e-3)
+            and np.isclose(np.linalg.norm(fingers), 1, atol=1e-3)
+            and abs(approach @ fingers) < 1e-3
+        ):
+            raise self.error("grasp.fingers", "approach and fingers must be orthogonal unit vectors")
+        marks = [self.integer(g[k], f"grasp.{k}") for k in ("reach", "close", "sweep_step")]
+        if not marks[0] < marks[1] < marks[2] <= steps:
+            raise self.error(
+                "grasp.sweep_step", f"reach < close < sweep_step <= steps ({steps}) must hold, got {marks}"
+            )
+        return Grasp(
+            body=self.text(g["body"], "grasp.body"),
+            position=self.vector(g["position"], "grasp.position", 3),  # type: ignore[arg-type]
+            approach=tuple(approach),
+            fingers=tuple(fingers),  # type: ignore[arg-type]
+            sweep=self.number(g["sweep"], "grasp.sweep"),
+            reach=marks[0],
+            close=marks[1],
+            sweep_step=marks[2],
+            standoff=self.number(g.get("standoff", 0.10), "grasp.standoff"),
+            follow=self.number(g.get("follow", 1.0), "grasp.follow"),
+            open=self.number(g.get("open", 0.04), "grasp.open"),
+            closed=self.number(g.get("closed", 0.0), "grasp.closed"),
+        )
+
+    def robot(self, value: Any, home: Any) -> Robot:
+        """`robot: <name>` (one of ROBOTS), with an optional `home` posture of its joints."""
+        if value not in ROBOTS:
+            raise self.error("robot", f"must be one of {', '.join(ROBOTS)}, got {value!r}")
+        robot = ROBOTS[value]
+        if home is None:
+            return robot
+        return replace(robot, home=self.vector(home, "home", len(robot.joints)))
+
+    def ros(self, value: Any, joints: int) -> RosFrame:
+        """`ros: {frame, source_pose: {position, orientation}, joint_names}`."""
+        r = self.mapping(value, "ros", ("frame", "source_pose", "joint_names"))
+        frame = self.text(r.get("frame", "world"), "ros.frame")
+        position = orientation = None
+        if "source_pose" in r:
+            p = self.mapping(
+                r["source_pose"], "ros.source_pose", ("position", "orientation"), ("position", "orientation")
+            )
+            position = self.vector(p["position"], "ros.source_pose.position", 3)
+            orientation = self.vector(p["orientation"], "ros.source_pose.orientation", 4)
+            if not math.isclose(float(np.linalg.norm(orientation)), 1.0, abs_tol=1e-3):
+                raise self.error(
+                    "ros.source_pose.orientation",
+                    f"must be a unit quaternion (x, y, z, w), its norm is {np.linalg.norm(orientation):.4g}",
+                )
+        elif frame != "world":
+            raise self.error("ros.source_pose", f"missing: poses in frame {frame!r} need the object base's pose in it")
+        names = r.get("joint_names", [])
+        if (
+            not isinstance(names, list)
+            or not all(isinstance(n, str) and n for n in names)
+            or len(names) not in (0, joints)
+            or len(set(names)) != len(names)
+        ):
+            raise self.error(
+                "ros.joint_names",
+                f"must be {joints} distinct names (the robot's, in the order of the task's actuators), got {names!r}",
+            )
+        return RosFrame(frame, position, orientation, tuple(names))  # type: ignore[arg-type]
+
+    def vary(self, value: Any) -> tuple[int, ...]:
+        if not isinstance(value, list) or not value or any(v not in DELTA_NAMES for v in value):
+            raise self.error("vary", f"must be a list of Δs names ({', '.join(DELTA_NAMES)}), got {value!r}")
+        return tuple(sorted({DELTA_NAMES.index(v) for v in value}))
+
+    def waypoints(self, value: Any, steps: int) -> tuple[Waypoint, ...]:
+        """Waypoints: each `{step, position, frame}` or `{arc: {hinge, axis, radius, angles_deg, steps}}`."""
+        if not isinstance(value, list):
+            raise self.error("waypoints", f"must be a list, got {value!r}")
+        out: list[Waypoint] = []
+        for i, entry in enumerate(value):
+            where = f"waypoints[{i}]"
+            if isinstance(entry, Mapping) and "arc" in entry:
+                self.mapping(entry, where, ("arc",))
+                a = self.mapping(
+                    entry["arc"],
+                    f"{where}.arc",
+                    ("hinge", "axis", "radius", "angles_deg", "steps"),
+                    ("hinge", "axis", "radius", "angles_deg", "steps"),
+                )
+                if a["axis"] not in ("x", "y", "z"):
+                    raise self.error(f"{where}.arc.axis", f"must be x, y or z, got {a['axis']!r}")
+                angles, arc_steps = a["angles_deg"], a["steps"]
+                if (
+                    not isinstance(angles, list)
+                    or not isinstance(arc_steps, list)
+                    or len(angles) != len(arc_steps)
+                    or not angles
+                ):
+                    raise self.error(f"{where}.arc", "angles_deg and steps must be lists of the same, non-zero length")
+                out += arc(
+                    self.vector(a["hinge"], f"{where}.arc.hinge", 3),
+                    a["axis"],
+                    self.vector(a["radius"], f"{where}.arc.radius", 3),
+                    tuple(self.number(v, f"{where}.arc.angles_deg[{k}]") for k, v in enumerate(angles)),
+                    tuple(self.integer(v, f"{where}.arc.steps[{k}]") for k, v in enumerate(arc_steps)),
+                )
+            else:
+                w = self.mapping(entry, where, ("step", "position", "frame"), ("step", "position"))
+                frame = w.get("frame", "object")
+                if frame not in ("object", "world"):
+                    raise self.error(f"{where}.frame", f"must be object or world, got {frame!r}")
+                out.append(
+                    Waypoint(
+                        self.integer(w["step"], f"{where}.step"),
+                        self.vector(w["position"], f"{where}.position", 3),
+                        frame,
+                    )
+                )  # type: ignore[arg-type]
+        last = 0
+        for i, w in enumerate(out):
+            if not last < w.step <= steps:
+                raise self.error(
+                    "waypoints", f"waypoint {i} is at step {w.step}: steps must increase, within 1..{steps}"
+                )
+            last = w.step
+        return tuple(out)
+
+
+def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
+    """The Task of a parsed task file (`scene_dir`: where its scene is; None for ASSETS_DIR)."""
+    f = _Fields(path)
+    if not isinstance(doc, Mapping):
+        raise TaskFileError(f"{path}: a task file must be a YAML mapping of fields, got {type(doc).__name__}")
+    for key in doc:
+        if key not in _REQUIRED + _OPTIONAL:
+            raise f.error(str(key), f"unknown field (known: {', '.join(_REQUIRED + _OPTIONAL)})")
+    for key in _REQUIRED:
+        if key not in doc:
+            raise f.error(key, "missing")
+    name = f.text(doc["name"], "name")
+    if not _NAME_RE.match(name):
+        raise f.error(
+            "name", f"must be lower case letters, digits and _ (it names bags and ROS requests), got {name!r}"
+        )
+    unit = doc["unit"]
+    if unit not in ("deg", "m"):
+        raise f.error("unit", f"must be deg (a hinge) or m (a slide), got {unit!r}")
+    kitchen = None
+    if isinstance(doc["scene"], Mapping):
+        f.mapping(doc["scene"], "scene", ("franka_kitchen",), ("franka_kitchen",))
+        kitchen = f.kitchen(doc["scene"]["franka_kitchen"])
+        scene = "kitchen_env_model.xml"
+    else:
+        scene = f.text(doc["scene"], "scene")
+        if not ((ASSETS_DIR if scene_dir is None else scene_dir) / scene).is_file():
+            raise f.error("scene", f"no MJCF file {scene!r} next to the task file")
+    steps = f.integer(doc["steps"], "steps")
+    bounds = f.mapping(doc["bounds"], "bounds", ("low", "high"), ("low", "high"))
+    low, high = f.delta(bounds["low"], "bounds.low"), f.delta(bounds["high"], "bounds.high")
+    for i, (lo, hi) in enumerate(zip(low, high, strict=True)):
+        if lo > hi:
+            raise f.error(f"bounds.{DELTA_NAMES[i]}", f"low {lo:.4g} is above high {hi:.4g}")
+    waypoints = f.waypoints(doc["waypoints"], steps) if "waypoints" in doc else ()
+    grasp = f.grasp(doc["grasp"], steps) if "grasp" in doc else None
+    source_bag = None
+    if "source_bag" in doc:
+        source_bag = (path.parent / f.text(doc["source_bag"], "source_bag")).resolve()
+    if not waypoints and grasp is None and source_bag is None:
+        raise f.error("waypoints", "missing: a task needs demonstration waypoints, a grasp or a source_bag")
+    robot = f.robot(doc.get("robot", PANDA_ARM.name), doc.get("home"))
+    benchmark = None
+    if "benchmark" in doc:
+        benchmark = f.text(doc["benchmark"], "benchmark")
+        if kitchen is None:
+            raise f.error("benchmark", "a benchmark check needs a franka_kitchen scene")
+    camera = Camera()
+    if "camera" in doc:
+        c = f.mapping(doc["camera"], "camera", ("lookat", "distance", "azimuth", "elevation"))
+        camera = Camera(
+            lookat=f.vector(c.get("lookat", camera.lookat), "camera.lookat", 3),  # type: ignore[arg-type]
+            distance=f.positive(c.get("distance", camera.distance), "camera.distance"),
+            azimuth=f.number(c.get("azimuth", camera.azimuth), "camera.azimuth"),
+            elevation=f.number(c.get("elevation", camera.elevation), "camera.elevation"),
+        )
+    task = Task(
+        name=name,
+        scene=scene,
+        object_joint=f.text(doc["object_joint"], "object_joint"),
+        unit=unit,
+        initial=f.number(doc["initial"], "initial"),
+        goal=f.number(doc["goal"], "goal"),
+        success_threshold=f.positive(doc["success_threshold"], "success_threshold"),
+        bounds_low=low,
+        bounds_high=high,
+        hard_target=f.delta(doc["hard_target"], "hard_target"),
+        steps=steps,
+        learning_rate=f.positive(doc.get("learning_rate", 0.02), "learning_rate"),
+        waypoints=waypoints,
+        description=str(doc.get("description", "")).strip(),
+        camera=camera,
+        robot=robot,
+        base_body=f.text(doc.get("base_body", "object_base"), "base_body"),
+        substeps=f.integer(doc.get("substeps", 1), "substeps"),
+        kitchen=kitchen,
+        benchmark=benchmark,
+        grasp=grasp,
+        vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5),
+        budget=f.integer(doc["budget"], "budget") if "budget" in doc else 0,
+        scene_dir=scene_dir,
+        source_bag_path=source_bag,
+        task_file=path,
+        ros=f.ros(doc["ros"], len(robot.joints)) if "ros" in doc else RosFrame(),
+    )
+    try:
+        validate_delta(task, task.hard_target)
+    except ValueError as exc:
+        raise f.error("hard_target", str(exc)) from None
+    return task
+
+
+def read_yaml(path: Path) -> Any:
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no task file {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TaskFileError(f"{path}: cannot read the task file: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise TaskFileError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+
+
+def arc(
+    hinge: tuple[float, float, float],
+    axis: str,
+    radius_vec: tuple[float, float, float],
+    angles_deg: tuple[float, ...],
+    steps: tuple[int, ...],
+) -> tuple[Waypoint, ...]:
+    """Waypoints on a circle about a hinge: `radius_vec` turned by each angle about `axis`."""
+    return tuple(
+        Waypoint(
+            s, tuple(float(v) for v in np.asarray(hinge) + Rotation.from_euler(axis, a, degrees=True).apply(radius_vec))
+        )
+        for a, s in zip(angles_deg, steps, strict=True)
+    )

@@ -1,0 +1,270 @@
+"""The command line: JSON output, result bags that verify replays, one-line refusals."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ros_difftransfer.bags import bag_info, read_actions, read_summary
+
+CLI = [sys.executable, "-m", "ros_difftransfer.cli"]
+
+
+def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--task", "close_gril", "--delta", "0", "0", "0", "0", "0", "0"], "invalid choice"),
+        (["--task", "close_grill", "--delta", "0", "0", "0", "0", "0"], "expected 6 arguments"),
+        (["--task", "close_grill", "--delta", "0", "0", "0", "0", "0", "nan"], "finite"),
+        (["--task", "open_drawer", "--delta", "0.5", "0", "0", "0", "0", "0"], "outside the bounds"),
+        (["--task", "close_grill", "--delta", "0", "0", "0", "0", "0", "x"], "invalid float"),
+    ],
+)
+def test_bad_input_exits_nonzero_with_one_clear_line(args: list[str], words: str) -> None:
+    out = run_cli("transfer", *args, timeout=120)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], out.stderr
+    assert out.stdout == ""
+
+
+def test_direct_transfer_json_bag_and_verify(tmp_path: Path) -> None:
+    out = run_cli(
+        "transfer",
+        "--task",
+        "open_door",
+        "--delta",
+        "0.02",
+        "-0.02",
+        "0",
+        "0",
+        "0",
+        "0.1",
+        "--method",
+        "direct",
+        "--json",
+        "--out",
+        str(tmp_path),
+    )
+    assert out.returncode == 0, out.stderr
+    assert "hop " not in out.stderr  # --json is quiet: no progress
+    result = json.loads(out.stdout)
+    for key in (
+        "task",
+        "method",
+        "delta_target",
+        "success",
+        "iterations",
+        "distance",
+        "distance_unit",
+        "wall_s",
+        "bag",
+        "subtasks",
+        "path",
+    ):
+        assert key in result
+    assert result["success"] and result["method"] == "direct" and result["distance_unit"] == "deg"
+    bag = Path(result["bag"])
+    assert bag.parent == tmp_path and (bag / "metadata.yaml").exists()
+    rec = read_actions(bag)
+    assert rec.task == "open_door" and rec.delta[0] == pytest.approx(0.02) and rec.steps == 150
+    summary = read_summary(bag)
+    assert summary is not None and summary.iterations == result["iterations"]
+    topics = {t["name"] for t in bag_info(bag)["topics"]}
+    assert {"/difftransfer/actions", "/difftransfer/source_actions", "/joint_states"} <= topics
+
+    ver = run_cli("verify", str(bag), "--json", timeout=120)
+    assert ver.returncode == 0, ver.stderr
+    v = json.loads(ver.stdout)
+    assert v["success"] and v["scene_matches"]
+    assert v["distance"] == pytest.approx(result["distance"], abs=1e-9)
+
+
+def test_verify_refuses_a_missing_bag(tmp_path: Path) -> None:
+    out = run_cli("verify", str(tmp_path / "nope"), timeout=120)
+    assert out.returncode != 0
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- progress, task files, render, plot
+
+from ros_difftransfer import cli  # noqa: E402
+from ros_difftransfer.engine.scene import scene_facts  # noqa: E402
+from ros_difftransfer.tasks import get_task  # noqa: E402
+
+
+class _FakeRun:
+    """Stands in for run_transfer: reports two hops through on_hop, records what it was asked."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, list[float]]] = []
+
+    def __call__(self, task, delta, *, on_hop=None, **_kwargs):
+        from types import SimpleNamespace
+
+        from ros_difftransfer.bags import HopRecord
+
+        self.calls.append((task, list(delta)))
+        for i in range(2):
+            on_hop(
+                HopRecord(hop_index=i, delta=delta, iterations=3, loss=0.1, distance=0.5, accepted=True, q_value=0.0)
+            )
+        json_out = {
+            "task": task,
+            "method": "diff-transfer",
+            "seed": 0,
+            "delta_target": list(delta),
+            "success": True,
+            "reason": "reached target",
+            "distance": 0.5,
+            "distance_unit": "deg",
+            "iterations": 6,
+            "subtasks": 2,
+            "path": [],
+            "wall_s": 0.1,
+            "bag": "none",
+        }
+        return SimpleNamespace(to_json=lambda: json_out)
+
+
+@pytest.fixture()
+def fake_run(monkeypatch: pytest.MonkeyPatch) -> _FakeRun:
+    import ros_difftransfer.transfer.run
+
+    fake = _FakeRun()
+    monkeypatch.setattr(ros_difftransfer.transfer.run, "run_transfer", fake)
+    return fake
+
+
+def test_transfer_shows_a_line_per_hop_on_stderr_and_none_with_json(fake_run, capsys) -> None:
+    assert cli.main(["transfer", "--task", "open_door"]) == 0
+    out = capsys.readouterr()
+    hops = [line for line in out.err.splitlines() if line.startswith("hop ")]
+    assert len(hops) == 2 and "6/1500 of budget" in hops[1] and "task open_door" in out.out
+    assert fake_run.calls[0][1] == list(get_task("open_door").hard_target)  # no --delta: the task's hard target
+    assert cli.main(["transfer", "--task", "open_door", "--json"]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and json.loads(out.out)["task"] == "open_door"
+
+
+def test_transfer_to_a_pose_asks_for_its_delta_and_refuses_a_bad_pose(fake_run, capsys) -> None:
+    from ros_difftransfer.tasks.pose import task_pose_of_delta
+
+    delta = [0.05, -0.05, 0.0, 0.0, 0.0, -0.3]
+    position, orientation = task_pose_of_delta(
+        get_task("open_door"), scene_facts(get_task("open_door")).base_pose0, delta
+    )
+    pose = [str(v) for v in [*position, *orientation]]
+    assert cli.main(["transfer", "--task", "open_door", "--pose", *pose, "--json"]) == 0
+    np.testing.assert_allclose(fake_run.calls[-1][1], delta, rtol=0, atol=1e-12)
+    assert json.loads(capsys.readouterr().out)["target_pose"]["frame"] == "world"
+    for args, words in (
+        (["--pose", *pose, "--frame", "map"], "--frame: 'map' is not the frame"),
+        (["--pose", *pose[:6], "2"], "--pose QX QY QZ QW: not a unit quaternion"),
+        (["--frame", "world"], "--frame names the frame of --pose"),
+    ):
+        assert cli.main(["transfer", "--task", "open_door", *args]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert len(fake_run.calls) == 1
+    assert cli.main(["transfer", "--task", "open_door", "--pose", *pose, "--delta", "0", "0", "0", "0", "0", "0"]) == 2
+    assert "--delta: not allowed with argument --pose" in capsys.readouterr().err
+
+
+def test_transfer_of_a_task_file_and_a_bad_one(registered_tasks, fake_run, tmp_path: Path, capsys, monkeypatch) -> None:
+    import shutil
+
+    import yaml
+
+    from ros_difftransfer import tasks
+
+    for f in tasks.ASSETS_DIR.glob("*.xml"):
+        shutil.copy(f, tmp_path / f.name)
+    doc = yaml.safe_load((tasks.ASSETS_DIR / "open_door.yaml").read_text())
+    good = tmp_path / "my_door.yaml"
+    good.write_text(yaml.safe_dump({**doc, "name": "my_door"}))
+    assert cli.main(["transfer", "--task-file", str(good), "--json"]) == 0
+    assert fake_run.calls[-1][0] == "my_door"
+    capsys.readouterr()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**doc, "name": "bad", "success_threshold": "five"}))
+    assert cli.main(["transfer", "--task-file", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "field 'success_threshold'" in err[0]
+
+
+def test_plot_bag_is_the_default_plot_and_other_kinds_are_siblings(tmp_path: Path) -> None:
+    parser = cli.build_parser()
+    assert cli.parse_args(["plot", "some_bag"], parser).plot_kind == "bag"
+    assert cli.parse_args(["plot", "bag", "some_bag"], parser).bag == Path("some_bag")
+    args = cli.parse_args(["plot", "landscape", "some_bag"], parser)
+    assert args.plot_kind == "landscape" and args.bag == Path("some_bag")
+    other = parser.plot_kinds.add_parser("histogram")
+    other.add_argument("checkpoint")
+    args = cli.parse_args(["plot", "histogram", "q.pt"], parser)
+    assert args.plot_kind == "histogram" and args.checkpoint == "q.pt"
+
+
+def test_render_and_plot_commands(tmp_path: Path, capsys, monkeypatch) -> None:
+    from viz_support import short_result_bag
+
+    bag = short_result_bag(tmp_path / "run")
+    assert cli.main(["render", str(bag), "--out", str(tmp_path / "f.png"), "--width", "64", "--height", "48"]) == 0
+    assert cli.main(["plot", str(bag), "--out", str(tmp_path / "p.png")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out == [str(tmp_path / "f.png"), str(tmp_path / "p.png")]
+    assert (tmp_path / "f.png").is_file() and (tmp_path / "p.png").is_file()
+    monkeypatch.setenv("MUJOCO_GL", "wgl")
+    assert cli.main(["render", str(bag), "--out", str(tmp_path / "g.gif")]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot render" in err[0] and not (tmp_path / "g.gif").exists()
+
+
+def test_bag_reindex_rebuilds_a_truncated_bag_and_reports_what_it_did(tmp_path: Path) -> None:
+    import numpy as np
+
+    from ros_difftransfer.bags import JointStateFrame, write_demo_bag
+    from ros_difftransfer.engine.demos import load_source
+    from ros_difftransfer.tasks import get_task
+
+    frames = [
+        JointStateFrame(t=i * 1e-3, names=["a"] * 7, position=np.full(7, float(i)), velocity=np.zeros(7))
+        for i in range(12000)
+    ]
+    bag = write_demo_bag(tmp_path / "cut", load_source(get_task("close_grill")), frames)
+    mcap = bag / "cut_0.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    out = run_cli("bag", "reindex", str(bag), "--json", timeout=120)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["changed"] and 0 < result["counts"]["/joint_states"] < 12000 and result["dropped_bytes"] > 0
+    assert bag_info(bag)["complete"]
+    again = run_cli("bag", "reindex", str(bag), timeout=120)
+    assert again.returncode == 0 and "already whole" in again.stdout
+    missing = run_cli("bag", "reindex", str(tmp_path / "nope"), timeout=120)
+    assert missing.returncode == 2 and "no such bag" in missing.stderr
+
+
+def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
+    from ros_difftransfer.tasks import KITCHEN_TASKS, TASK_NAMES, get_task
+
+    out = run_cli("tasks", "--json")
+    assert out.returncode == 0, out.stderr
+    rows = {r["name"]: r for r in map(json.loads, out.stdout.splitlines())}
+    assert list(rows) == list(TASK_NAMES)
+    for name, row in rows.items():
+        task = get_task(name)
+        assert row["bounds"]["dyaw"] == [task.bounds_low[5], task.bounds_high[5]]
+        assert (row["benchmark"] is not None) == (name in KITCHEN_TASKS) and row["description"] == task.description
+    assert rows["kitchen_knob"]["benchmark"] == {"suite": "franka_kitchen", "element": "bottom burner"}
+    assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dz", "droll", "dpitch", "dyaw"]
+    text = run_cli("tasks")
+    assert text.returncode == 0 and "judged also by franka_kitchen's 'microwave'" in text.stdout

@@ -1,0 +1,70 @@
+"""Franka Kitchen's own judge: a replay in the benchmark's unmodified model, its rule, the bodies
+the robot strikes, and the judge chain that says where the two judges part."""
+
+import numpy as np
+import pytest
+
+from ros_difftransfer.engine import judge as kitchen
+from ros_difftransfer.engine.demos import load_source
+from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
+
+
+def test_the_benchmark_judge_fails_a_robot_that_does_nothing() -> None:
+    task = get_task("kitchen_slide_cabinet")
+    still = np.tile(task.home, (task.steps, 1))
+    verdict = kitchen.judge(task, still, np.zeros(6), scene_facts(task).control_dt)
+    assert not verdict.success and verdict.distance == pytest.approx(0.37, abs=0.01)
+    assert kitchen.benchmark_model(task, np.zeros(6)).nq == 30  # the unmodified model: every element
+
+
+def test_the_benchmark_judge_names_the_bodies_the_robot_strikes() -> None:
+    """A posture with the third joint 0.6 rad past the knob's home puts the forearm into the
+    kettle: the verdict names it; the home posture strikes nothing."""
+    task = get_task("kitchen_knob")
+    dt = scene_facts(task).control_dt
+    leaning = np.array(task.home, float)
+    leaning[2] += 0.6
+    hit = kitchen.judge(task, np.tile(leaning, (3, 1)), np.zeros(6), dt, robot_q0=leaning)
+    assert hit.touched == ("kettleroot",)
+    still = kitchen.judge(task, np.tile(task.home, (3, 1)), np.zeros(6), dt)
+    assert still.touched == ()
+
+
+def test_the_benchmark_judge_moves_the_element_by_the_delta() -> None:
+    task = get_task("kitchen_microwave")
+    m0, m1 = kitchen.benchmark_model(task, np.zeros(6)), kitchen.benchmark_model(task, [0.02, -0.01, 0, 0, 0, 0.1])
+    b = m0.body(task.base_body).id
+    np.testing.assert_allclose(m1.body_pos[b] - m0.body_pos[b], [0.02, -0.01, 0.0])
+    assert not np.allclose(m1.body_quat[b], m0.body_quat[b])
+
+
+@pytest.mark.parametrize("name", KITCHEN_TASKS)
+def test_the_judge_chain_ends_where_the_benchmark_is(name: str) -> None:
+    """With the scene's changes undone (its step, the hand's boxes, the pairs) the demonstration's
+    replay is the benchmark's to within what removing the other elements' joints leaves."""
+    task = get_task(name)
+    chain = kitchen.judge_chain(
+        task, load_source(task).actuator_targets, np.zeros(6), scene_facts(get_task(name)).control_dt
+    )
+    assert list(chain) == list(kitchen.CHAIN)
+    assert all(stage["success"] for stage in chain.values())
+    assert all(stage["touched"] == [] for stage in chain.values())  # the demonstration strikes no neighbour
+    assert chain["every contact"]["distance"] == pytest.approx(chain["benchmark"]["distance"], abs=0.01)
+
+
+def test_the_deciding_change_is_the_first_stage_with_the_benchmarks_verdict() -> None:
+    def chain(*verdicts: bool) -> dict:
+        return {stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, verdicts, strict=True)}
+
+    assert kitchen.deciding_change(chain(True, True, True, True, True, True), own_success=True) is None
+    assert kitchen.deciding_change(chain(True, True, False, False, False, False), own_success=True) == "hand meshes"
+    assert kitchen.deciding_change(chain(True, False, True, False, False, False), own_success=True) == "benchmark step"
+    assert kitchen.deciding_change(chain(False, False, False, False, False, False), own_success=True) == "rule"
+    assert kitchen.deciding_change(chain(True, True, True, False, False, False), own_success=True) == "true shapes"
+    assert kitchen.deciding_change(chain(True, True, True, True, False, False), own_success=True) == "every contact"
+    assert kitchen.deciding_change(chain(True, True, True, True, True, False), own_success=True) == "other joints"
+    assert kitchen.deciding_change(chain(True, True, True, True, True, True), own_success=False) == "rule"
+    old = chain(True, True, True, True, False, False)
+    del old["true shapes"]  # recorded before the stage: its next stage names both changes
+    assert kitchen.deciding_change(old, own_success=True) == "every contact"

@@ -1,0 +1,134 @@
+"""results/README.md's tables: a small committed fixture renders to the committed text exactly."""
+
+from pathlib import Path
+
+from ros_difftransfer.engine import judge as kitchen
+from ros_difftransfer.experiments import protocol, report
+
+FIXTURES = Path(__file__).parents[1] / "fixtures"
+
+
+def test_the_renderer_reproduces_the_committed_fixture() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    assert report.render(runs, n_targets=1, seeds=2) == (FIXTURES / "report_expected.md").read_text()
+
+
+def test_the_numbers_are_the_runs_own() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    text = report.render(runs, n_targets=1, seeds=2)
+    # default on Open Door: N 10 and 15 per target -> 12.5 ± 2.5 over its 4 successes
+    assert "| Open Door | Diff-Transfer (default) | 4/4 | 12.5 ± 2.5 |" in text
+    # CEM solved t00 only: per solved run 3.2 s of wall over 2 (its failures' time counts), the
+    # default 6.0 s over 4; both solved 2 pairs; the default's steps there are 30000 + 3000
+    assert "| Open Door | CEM | 4/4 / 2/4 | 1.50 / 1.60 | 2 | 1.50 / 0.80 | 33000 / 28800 |" in text
+    # the hard target is Direct's zero-gradient target
+    r = report.Runs(runs)
+    assert r.zero_gradient_targets("open_door") == {"hard"}
+    assert "Every run of Diff-Transfer (default) succeeded." in text
+    # Direct solved t00 in 7 iterations, the default in 10 and 15: its mean is above Direct's there
+    assert "| Open Door | solved | 1 | 1/1, 7.0 | 2/2, 12.5 |" in text
+    assert "Direct's N: Open Door t00 (12.5 against 7)." in text
+    slower = [dict(x, iterations=20) if x["method"] == "direct" else x for x in runs]
+    assert "Direct's N: none." in report.render(slower, n_targets=1, seeds=2)
+    failed = [dict(x, success=False, reason="budget exhausted") if x["method"] == "diff-transfer" else x for x in runs]
+    assert "Failed runs of Diff-Transfer (default) (5):" in report.render(failed)
+
+
+def test_the_deterministic_methods_are_the_registrys() -> None:
+    from ros_difftransfer.methods import get_method, method_names
+
+    assert report.DETERMINISTIC == {m for m in method_names() if not get_method(m).stochastic}
+
+
+def test_the_readme_blocks_are_filled_between_their_markers_only() -> None:
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    text = (
+        "intro\n<!-- protocol:summary -->\nold table\n<!-- /protocol:summary -->\n"
+        "after\n<!-- protocol:peers -->x<!-- /protocol:peers -->"
+    )
+    filled = report.fill_readme(text, runs, n_targets=1, seeds=2)
+    assert filled.startswith("intro\n<!-- protocol:summary -->\n| method |") and "old table" not in filled
+    assert "\nafter\n" in filled and "| task | peer |" in filled
+    assert report.fill_readme(filled, runs, n_targets=1, seeds=2) == filled  # filling again changes nothing
+    assert report.fill_readme("no markers", runs) == "no markers"
+
+
+def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
+    base = protocol.read_runs(FIXTURES / "report_runs.jsonl")[0]
+
+    def run(target: str, own: bool, *chain: bool) -> dict:
+        return dict(
+            base,
+            task="kitchen_microwave",
+            method="diff-transfer",
+            target=target,
+            success=own,
+            benchmark="microwave",
+            benchmark_success=chain[-1],
+            benchmark_distance=0.1 if chain[-1] else 0.6,
+            judge_chain={stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, chain, strict=True)},
+        )
+
+    runs = [
+        run("t00", True, True, True, True, True, True, True),
+        run("t01", True, True, True, False, False, False, False),
+        run("t02", True, True, True, False, False, False, False),
+        run("t03", False, False, True, True, True, True, True),
+    ]
+    r = report.Runs(runs)
+    assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(
+        report.kitchen_table(r)
+    )
+    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(
+        report.judges_table(r)
+    )
+    assert report.judges_table(report.Runs(runs[:1])) == []
+    seeded = [*runs, dict(runs[0], seed=1), dict(runs[1], seed=1, method="cem")]
+    by_seed = "\n".join(report.kitchen_seed_table(report.Runs(seeded)))
+    assert "| method | seed 0 | seed 1 |" in by_seed
+    assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed
+    assert "| CEM | – | 1 / 0 of 1 |" in by_seed
+    assert report.kitchen_seed_table(report.Runs([base])) == []
+    gpu = dict(runs[0], seed=3, wall_s=1.0, machine={"backend": "gpu", "device": "NVIDIA H200", "cpus": 16})
+    mixed = report.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
+    table = report.kitchen_table(mixed)
+    assert table[0].endswith("| wall s (both ✓, 2-core CPU) |")
+    assert table[2].endswith("| 10.0 |")  # the GPU run's 1.0 s is not averaged in
+    by_machine = "\n".join(report.kitchen_machine_table(mixed))
+    assert "| kitchen_microwave | Diff-Transfer (default) | NVIDIA H200 GPU | 3 | 1 | 1 | 1.0 |" in by_machine
+    assert report.kitchen_machine_table(r) == []  # one machine: no table
+    missed = "\n".join(report.failures(report.Runs(runs)))  # a kitchen task has no paper label: its name
+    assert "Failed runs of Diff-Transfer (default) (1):" in missed and "- kitchen_microwave t03 seed 0:" in missed
+    named = report.benchmark_failures(r)
+    assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
+    assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
+    runs[2]["judge_chain"]["benchmark"]["touched"] = ["lightswitchroot", "knob 3"]
+    named = report.benchmark_failures(report.Runs(runs))
+    assert named[2].endswith("by hand meshes")  # recorded before the struck bodies: nothing claimed
+    assert named[3].endswith("by hand meshes; in the benchmark's replay the robot strikes `lightswitchroot`, `knob 3`")
+    old = run("t04", True, True, True, True, True, False, False)
+    del old["judge_chain"]["true shapes"]
+    assert report.benchmark_failures(report.Runs([old]))[2].endswith(
+        "by every contact (or true shapes: not measured then)"
+    )
+
+
+def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_plan(monkeypatch, tmp_path) -> None:
+    runs_file = tmp_path / "results" / "paper_runs.jsonl"
+    runs_file.parent.mkdir()
+    runs_file.write_text((FIXTURES / "report_runs.jsonl").read_text())
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text("<!-- protocol:summary -->\n<!-- /protocol:summary -->\n")
+    monkeypatch.setattr(protocol, "RUNS_FILE", runs_file)
+    monkeypatch.setattr(protocol, "REPO", tmp_path)
+    planned = 2 * (protocol.N_TARGETS + 1) * protocol.SEEDS
+    protocol.bench_paper(
+        ["open_door", "open_drawer"], ["diff-transfer"], out=runs_file, n_targets=1, seeds=1, render_only=True
+    )
+    assert f"| 5/5 | 5 / {planned} (partial) |" in (tmp_path / "README.md").read_text()
+    assert f"5 / {planned} (partial)" in (runs_file.parent / "README.md").read_text()
+    other = tmp_path / "mine" / "runs.jsonl"
+    other.parent.mkdir()
+    other.write_text(runs_file.read_text())
+    protocol.bench_paper(["open_door"], ["diff-transfer"], out=other, n_targets=1, seeds=2, render_only=True)
+    assert "| 5/5 | 5 / 8 (partial) |" in (other.parent / "README.md").read_text()
