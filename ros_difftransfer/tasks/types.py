@@ -151,6 +151,11 @@ class Task:
         return (ASSETS_DIR if self.scene_dir is None else self.scene_dir) / self.scene
 
     @property
+    def label(self) -> str:
+        """How tables name the task: its name's words, capitalised ("Close Grill")."""
+        return " ".join(word.capitalize() for word in self.name.split("_"))
+
+    @property
     def joint_names(self) -> list[str]:
         """The robot's actuated joints: the columns of the task's action sequences."""
         return list(self.robot.joints)

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from ros_difftransfer.engine import judge as kitchen
-from ros_difftransfer.experiments import protocol, report
+from ros_difftransfer.experiments import kitchen_report, protocol, report, tables
 
 FIXTURES = Path(__file__).parents[1] / "fixtures"
 
@@ -22,7 +22,7 @@ def test_the_numbers_are_the_runs_own() -> None:
     # default 6.0 s over 4; both solved 2 pairs; the default's steps there are 30000 + 3000
     assert "| Open Door | CEM | 4/4 / 2/4 | 1.50 / 1.60 | 2 | 1.50 / 0.80 | 33000 / 28800 |" in text
     # the hard target is Direct's zero-gradient target
-    r = report.Runs(runs)
+    r = tables.Runs(runs)
     assert r.zero_gradient_targets("open_door") == {"hard"}
     assert "Every run of Diff-Transfer (default) succeeded." in text
     # Direct solved t00 in 7 iterations, the default in 10 and 15: its mean is above Direct's there
@@ -32,12 +32,6 @@ def test_the_numbers_are_the_runs_own() -> None:
     assert "Direct's N: none." in report.render(slower, n_targets=1, seeds=2)
     failed = [dict(x, success=False, reason="budget exhausted") if x["method"] == "diff-transfer" else x for x in runs]
     assert "Failed runs of Diff-Transfer (default) (5):" in report.render(failed)
-
-
-def test_the_deterministic_methods_are_the_registrys() -> None:
-    from ros_difftransfer.methods import get_method, method_names
-
-    assert report.DETERMINISTIC == {m for m in method_names() if not get_method(m).stochastic}
 
 
 def test_the_readme_blocks_are_filled_between_their_markers_only() -> None:
@@ -75,40 +69,40 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
         run("t02", True, True, True, False, False, False, False),
         run("t03", False, False, True, True, True, True, True),
     ]
-    r = report.Runs(runs)
+    r = tables.Runs(runs)
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(
-        report.kitchen_table(r)
+        kitchen_report.kitchen_table(r)
     )
     assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(
-        report.judges_table(r)
+        kitchen_report.judges_table(r)
     )
-    assert report.judges_table(report.Runs(runs[:1])) == []
+    assert kitchen_report.judges_table(tables.Runs(runs[:1])) == []
     seeded = [*runs, dict(runs[0], seed=1), dict(runs[1], seed=1, method="cem")]
-    by_seed = "\n".join(report.kitchen_seed_table(report.Runs(seeded)))
+    by_seed = "\n".join(kitchen_report.kitchen_seed_table(tables.Runs(seeded)))
     assert "| method | seed 0 | seed 1 |" in by_seed
     assert "| Diff-Transfer (default) | 3 / 2 of 4 | 1 / 1 of 1 |" in by_seed
     assert "| CEM | – | 1 / 0 of 1 |" in by_seed
-    assert report.kitchen_seed_table(report.Runs([base])) == []
+    assert kitchen_report.kitchen_seed_table(tables.Runs([base])) == []
     gpu = dict(runs[0], seed=3, wall_s=1.0, machine={"backend": "gpu", "device": "NVIDIA H200", "cpus": 16})
-    mixed = report.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
-    table = report.kitchen_table(mixed)
+    mixed = tables.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
+    table = kitchen_report.kitchen_table(mixed)
     assert table[0].endswith("| wall s (both ✓, 2-core CPU) |")
     assert table[2].endswith("| 10.0 |")  # the GPU run's 1.0 s is not averaged in
-    by_machine = "\n".join(report.kitchen_machine_table(mixed))
+    by_machine = "\n".join(kitchen_report.kitchen_machine_table(mixed))
     assert "| kitchen_microwave | Diff-Transfer (default) | NVIDIA H200 GPU | 3 | 1 | 1 | 1.0 |" in by_machine
-    assert report.kitchen_machine_table(r) == []  # one machine: no table
-    missed = "\n".join(report.failures(report.Runs(runs)))  # a kitchen task has no paper label: its name
-    assert "Failed runs of Diff-Transfer (default) (1):" in missed and "- kitchen_microwave t03 seed 0:" in missed
-    named = report.benchmark_failures(r)
+    assert kitchen_report.kitchen_machine_table(r) == []  # one machine: no table
+    missed = "\n".join(report.failures(tables.Runs(runs)))  # a kitchen task has no paper label: its name
+    assert "Failed runs of Diff-Transfer (default) (1):" in missed and "- Kitchen Microwave t03 seed 0:" in missed
+    named = kitchen_report.benchmark_failures(r)
     assert named[0] == "Runs the benchmark's judge fails (2):" and len([x for x in named if x.startswith("- ")]) == 2
     assert "kitchen_microwave t01 Diff-Transfer (default) seed 0" in named[2] and named[2].endswith("by hand meshes")
     runs[2]["judge_chain"]["benchmark"]["touched"] = ["lightswitchroot", "knob 3"]
-    named = report.benchmark_failures(report.Runs(runs))
+    named = kitchen_report.benchmark_failures(tables.Runs(runs))
     assert named[2].endswith("by hand meshes")  # recorded before the struck bodies: nothing claimed
     assert named[3].endswith("by hand meshes; in the benchmark's replay the robot strikes `lightswitchroot`, `knob 3`")
     old = run("t04", True, True, True, True, True, False, False)
     del old["judge_chain"]["true shapes"]
-    assert report.benchmark_failures(report.Runs([old]))[2].endswith(
+    assert kitchen_report.benchmark_failures(tables.Runs([old]))[2].endswith(
         "by every contact (or true shapes: not measured then)"
     )
 

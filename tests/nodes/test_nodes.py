@@ -28,7 +28,7 @@ from difftransfer_interfaces.msg import PathHop, TransferPath  # noqa: E402
 from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep, TransferToDelta  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ros_difftransfer.nodes.convert import (
+from ros_difftransfer.nodes.convert import (  # noqa: E402
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
@@ -37,7 +37,7 @@ from ros_difftransfer.nodes.convert import (
     f64,
     from_f64,
     record_to_msg,
-)  # noqa: E402
+)
 from ros_difftransfer.tasks import ROBOT_JOINTS, get_task  # noqa: E402
 
 SIM, TRANSFER, PLANNER = "/difftransfer_sim", "/difftransfer_transfer", "/difftransfer_planner"
