@@ -303,7 +303,9 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     import time
 
     from ros_difftransfer.engine.demos import load_source
-    from ros_difftransfer.methods.maml import MAMLConfig, checkpoint_path, meta_train, write_readme
+    from ros_difftransfer.methods.maml.checkpoint import checkpoint_path, write_readme
+    from ros_difftransfer.methods.maml.config import MAMLConfig
+    from ros_difftransfer.methods.maml.train import meta_train
     from ros_difftransfer.search.local_solver import LocalSolver
     from ros_difftransfer.tasks import get_task
 

@@ -211,9 +211,8 @@ def above_direct(runs: Runs, method: str = "diff-transfer") -> list[str]:
         for d in runs.get(task, "direct", lambda r: r["success"]):
             ok = runs.get(task, method, lambda r, d=d: r["target"] == d["target"] and r["success"])
             if ok and float(np.mean([r["iterations"] for r in ok])) > d["iterations"]:
-                above.append(
-                    f"{get_task(task).label} {d['target']} ({mean_cell(r['iterations'] for r in ok)} against {d['iterations']})"
-                )
+                mean = mean_cell(r["iterations"] for r in ok)
+                above.append(f"{get_task(task).label} {d['target']} ({mean} against {d['iterations']})")
     return [
         f"Targets Direct Transfer solved where {LABEL[method]}'s N̄ over its successes is above Direct's N: "
         f"{', '.join(above) or 'none'}.",

@@ -34,7 +34,7 @@ from ros_difftransfer.experiments import report
 from ros_difftransfer.experiments.landscape import plot_landscape
 from ros_difftransfer.experiments.records import REPO, RESULTS, RUNS_FILE, TRACES_FILE, deciding, read_runs, run_key
 from ros_difftransfer.methods import get_method
-from ros_difftransfer.methods.maml import MAMLConfig
+from ros_difftransfer.methods.maml.config import MAMLConfig
 from ros_difftransfer.search.config import PathSearchConfig
 from ros_difftransfer.sim.machine import machine
 from ros_difftransfer.sim.simulator import get_simulator

@@ -28,11 +28,7 @@ from ros_difftransfer.experiments.paper_report import (
     summary_table,
     target_table,
 )
-from ros_difftransfer.experiments.tables import (
-    Run,
-    Runs,
-    machines,
-)
+from ros_difftransfer.experiments.tables import Run, Runs, machines
 
 
 def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:

@@ -10,6 +10,7 @@ from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.methods import get_method, maml
+from ros_difftransfer.methods.maml import policy, train
 from ros_difftransfer.search.local_solver import LocalSolver
 from ros_difftransfer.search.task_space import DEFAULT_SCALE, scaled_norm
 from ros_difftransfer.sim.knots import KnotSpace
@@ -49,15 +50,15 @@ def test_meta_training_counts_its_epochs_and_batches_the_source_tasks(trained) -
     assert ckpt.cost["batched_calls"] == 2 * 2  # one batched call per phase and epoch
     assert ckpt.cost["gradient_evals"] == 2 * TINY.source_tasks * (TINY.inner_trajectories + TINY.meta_trajectories)
     assert np.all(np.isfinite(ckpt.meta_loss))
-    untrained = maml.KnotPolicy(TINY.knots, 7, TINY.hidden, TINY.frequencies, ckpt.output_scale, TINY.source_seed)
+    untrained = policy.KnotPolicy(TINY.knots, 7, TINY.hidden, TINY.frequencies, ckpt.output_scale, TINY.source_seed)
     assert torch.all(untrained().eq(0)) and not torch.all(ckpt.policy(7)().eq(0))  # the meta update moved it
 
 
 def test_the_source_tasks_are_fixed_and_near_the_source() -> None:
     task = get_task(TASK)
-    deltas = maml.source_deltas(task, np.zeros(6), maml.MAMLConfig())
+    deltas = train.source_deltas(task, np.zeros(6), maml.MAMLConfig())
     assert deltas.shape == (4, 6)
-    np.testing.assert_array_equal(deltas, maml.source_deltas(task, np.zeros(6), maml.MAMLConfig()))
+    np.testing.assert_array_equal(deltas, train.source_deltas(task, np.zeros(6), maml.MAMLConfig()))
     assert np.all(scaled_norm(deltas, DEFAULT_SCALE) <= 0.5) and np.all(deltas[:, 2:5] == 0)
     assert len({tuple(d) for d in deltas}) == 4
 
@@ -85,7 +86,7 @@ def test_the_simulator_gradient_reaches_the_knot_offsets(trained) -> None:
     space = KnotSpace.around(load_source(task).actuator_targets, 16, port.ctrl_low, port.ctrl_high)
     theta = torch.zeros((2, 16, 7), dtype=torch.float64, requires_grad=True)
     deltas = torch.tensor(np.array([NEAR, NEAR]), dtype=torch.float64)
-    losses, _ = maml.PortLoss.apply(maml._Space(space).actions(theta), deltas, port)
+    losses, _ = policy.PortLoss.apply(policy.PolicySpace(space).actions(theta), deltas, port)
     (g,) = torch.autograd.grad(losses.sum(), theta)
     _, dl_da = port.value_and_grad_batch(space.actions(np.zeros((2, 16, 7))), np.array([NEAR, NEAR]))
     inside = (space.base > space.low) & (space.base < space.high)
@@ -107,7 +108,7 @@ def test_the_method_fine_tunes_the_checkpoint_and_reports_n_in_two_parts(trained
     assert r.distance == pytest.approx(replay(get_task(TASK), r.actions, np.array(NEAR)).distance)
     facts = scene_facts(get_task(TASK))
     space = KnotSpace.around(load_source(get_task(TASK)).actuator_targets, 16, facts.ctrl_low, facts.ctrl_high)
-    assert not np.allclose(r.actions, maml.policy_actions(ckpt.policy(7), space))  # fine-tuning moved it
+    assert not np.allclose(r.actions, policy.policy_actions(ckpt.policy(7), space))  # fine-tuning moved it
 
 
 def test_without_a_checkpoint_it_trains_saves_and_then_loads(tmp_path, capsys) -> None:
