@@ -53,7 +53,8 @@ from ros_difftransfer.bags.records import (
     TrajectoryRecord,
 )
 from ros_difftransfer.bags.reindex import ReindexResult, reindex
-from ros_difftransfer.bags.writer import RawBagWriter, make_qos, write_demo_bag, write_result_bag
+from ros_difftransfer.bags.run_bags import write_demo_bag, write_result_bag
+from ros_difftransfer.bags.writer import RawBagWriter, make_qos
 
 __all__ = [
     "MSG_DIR",

@@ -11,24 +11,14 @@ record (with a :class:`BagTruncatedWarning`). Anything that cannot be read raise
 from __future__ import annotations
 
 import heapq
-import io
 import os
-import re
-import struct
 import warnings
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path, PurePath
 from typing import Any
 
 import yaml
-from mcap.exceptions import EndOfFile
-from mcap.records import Channel as McapChannel
-from mcap.records import Message as McapMessage
-from mcap.records import Schema as McapSchema
-from mcap.stream_reader import StreamReader
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import parse_qos
 
 from ros_difftransfer.bags.cdr import deserialize, record_from_msg
@@ -52,223 +42,7 @@ from ros_difftransfer.bags.records import (
     SummaryRecord,
     TrajectoryRecord,
 )
-
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
-_OP_FOOTER = 0x02
-
-RawMessage = tuple[str, str, int, bytes]
-
-
-@dataclass
-class _Conn:
-    """One channel of one storage file."""
-
-    topic: str
-    msgtype: str
-    count: int
-    serialization_format: str
-    qos: list[Qos]
-
-
-class _Source:
-    """One storage file (or a whole non-MCAP bag) that yields messages in time order."""
-
-    label: Path
-    conns: list[_Conn]
-    start_ns: int | None  # first message
-    end_ns: int | None  # last message
-    message_count: int
-    complete: bool = True
-    problem: str | None = None
-
-    def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
-        raise NotImplementedError
-
-
-class _RosbagsSource(_Source):
-    """Read with rosbags: an indexed .mcap file, or a bag directory (sqlite3/compressed)."""
-
-    def __init__(self, target: Path) -> None:
-        self.label = target
-        with Reader(target) as reader:
-            self.conns = [
-                _Conn(
-                    c.topic,
-                    c.msgtype,
-                    c.msgcount,
-                    getattr(c.ext, "serialization_format", "cdr"),
-                    list(getattr(c.ext, "offered_qos_profiles", [])),
-                )
-                for c in reader.connections
-            ]
-            self.message_count = reader.message_count
-            has = reader.message_count > 0
-            self.start_ns = reader.start_time if has else None
-            self.end_ns = reader.end_time - 1 if has else None  # rosbags reports last + 1
-
-    def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
-        try:
-            with Reader(self.label) as reader:
-                conns = [c for c in reader.connections if topics is None or c.topic in topics]
-                if not conns:
-                    return
-                for conn, ts, data in reader.messages(conns):
-                    yield conn.topic, conn.msgtype, ts, bytes(data)
-        except BagError:
-            raise
-        except Exception as exc:
-            raise BagError(f"{self.label}: cannot read messages: {exc}") from exc
-
-
-class _Bounded(io.RawIOBase):
-    """A read-only view of the first ``end`` bytes of a file."""
-
-    def __init__(self, fh: io.BufferedReader, end: int) -> None:
-        self._fh, self._end = fh, end
-
-    def readable(self) -> bool:
-        return True
-
-    def readinto(self, buf: Any) -> int:
-        n = min(len(buf), self._end - self._fh.tell())
-        if n <= 0:
-            return 0
-        data = self._fh.read(n)
-        buf[: len(data)] = data
-        return len(data)
-
-
-def _channel_qos(metadata: Mapping[str, str]) -> list[Qos]:
-    try:
-        return parse_qos(metadata.get("offered_qos_profiles", ""))
-    except Exception:
-        return []
-
-
-@dataclass
-class McapScan:
-    """What a linear scan of an .mcap file found in its complete records (:func:`scan_mcap`).
-
-    ``schemas`` and ``channels`` are the ``mcap`` library's records by id; ``messages`` are
-    (log_time, file order, channel id, data), sorted. ``complete``: the file has its footer;
-    ``end``: where its last complete record ends; ``stop``: why reading stopped early, if it did."""
-
-    path: Path
-    size: int
-    end: int
-    complete: bool
-    schemas: dict[int, Any]
-    channels: dict[int, Any]
-    messages: list[tuple[int, int, int, bytes]]
-    stop: str | None = None
-
-
-def scan_mcap(target: Path) -> McapScan:
-    """Read every complete record of an .mcap file, with or without its footer (a killed writer).
-
-    Raises BagError when the file is empty or is not MCAP."""
-
-    size = target.stat().st_size
-    with target.open("rb") as fh:
-        magic = fh.read(8)
-        if len(magic) == 0:
-            raise BagError(
-                f"{target}: the file is empty (the writer stopped before writing anything); there is nothing to read"
-            )
-        if magic != _MCAP_MAGIC[: len(magic)] or len(magic) < 8:
-            raise BagError(f"{target}: not an MCAP file (bad magic {magic[:8]!r})")
-        end, complete, pos = 8, False, 8
-        while True:  # find the end of the last record that is wholly in the file
-            head = fh.read(9)
-            if len(head) < 9:
-                break
-            opcode, length = struct.unpack("<BQ", head)
-            if pos + 9 + length > size:
-                break
-            pos += 9 + length
-            end = pos
-            if opcode == _OP_FOOTER:
-                complete = True
-                break
-            fh.seek(pos)
-        fh.seek(0)
-        schemas: dict[int, Any] = {}
-        channels: dict[int, Any] = {}
-        found: list[tuple[int, int, int, bytes]] = []
-        stop: str | None = None
-        reader = StreamReader(io.BufferedReader(_Bounded(fh, end)), validate_crcs=True)
-        try:
-            for rec in reader.records:
-                if isinstance(rec, McapSchema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, McapChannel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, McapMessage) and rec.channel_id in channels:
-                    found.append((rec.log_time, len(found), rec.channel_id, bytes(rec.data)))
-        except EndOfFile:
-            pass
-        except Exception as exc:  # corrupt data inside the intact part: stop there
-            stop = f"reading stopped early at corrupt data ({exc})"
-    found.sort()
-    return McapScan(target, size, end, complete, schemas, channels, found, stop)
-
-
-def channel_qos(channel: Any) -> list[Qos]:
-    """The offered QoS profiles an MCAP channel record carries (empty when none or unreadable)."""
-    return _channel_qos(channel.metadata)
-
-
-class _RecoveredSource(_Source):
-    """A .mcap without footer (writer killed), read with ``mcap`` up to its last complete record."""
-
-    def __init__(self, target: Path, cause: BaseException) -> None:
-        self.label = target
-        scan = scan_mcap(target)
-        if scan.complete:  # the file is whole, so its problem is not truncation
-            raise BagError(f"{target}: cannot read this MCAP file: {cause}") from cause
-        channels = {
-            cid: (
-                ch.topic,
-                scan.schemas[ch.schema_id].name if ch.schema_id in scan.schemas else "",
-                ch.message_encoding,
-                channel_qos(ch),
-            )
-            for cid, ch in scan.channels.items()
-        }
-        counts: dict[int, int] = {}
-        for _, _, cid, _ in scan.messages:
-            counts[cid] = counts.get(cid, 0) + 1
-        self.conns = [_Conn(t, ty, counts.get(cid, 0), enc, q) for cid, (t, ty, enc, q) in channels.items()]
-        self._channels = channels
-        self._found = scan.messages
-        self.message_count = len(scan.messages)
-        self.start_ns = scan.messages[0][0] if scan.messages else None
-        self.end_ns = scan.messages[-1][0] if scan.messages else None
-        self.complete = False
-        self.problem = (
-            f"{target} is truncated: no MCAP footer, {scan.size - scan.end} of {scan.size} bytes at the end "
-            f"are an incomplete record (the writer was probably killed); recovered "
-            f"{len(scan.messages)} messages from the complete records before that"
-            f"{'; ' + scan.stop if scan.stop else ''}; `difftransfer bag reindex` makes it whole"
-        )
-
-    def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
-        for ts, _, cid, data in self._found:
-            topic, msgtype, _, _ = self._channels[cid]
-            if topics is None or topic in topics:
-                yield topic, msgtype, ts, data
-
-
-def _open_mcap(target: Path) -> _Source:
-    try:
-        return _RosbagsSource(target)
-    except Exception as exc:  # rosbags rejects files without footer/summary: try recovery
-        return _RecoveredSource(target, exc)
-
-
-def _file_index(p: Path) -> tuple[int, str]:
-    m = re.search(r"_(\d+)$", p.stem)
-    return (int(m.group(1)) if m else -1, p.name)
+from ros_difftransfer.bags.sources import RawMessage, RosbagsSource, Source, file_index, open_mcap
 
 
 class BagReader:
@@ -294,7 +68,7 @@ class BagReader:
                     f"{self.path}: not an .mcap file; pass the bag directory (with metadata.yaml) or its .mcap file"
                 )
             self.files = [self.path]
-            self._sources = [_open_mcap(self.path)]
+            self._sources = [open_mcap(self.path)]
         else:
             self.files, self._sources = self._open_dir()
         self.problems.extend(s.problem for s in self._sources if s.problem)
@@ -304,7 +78,7 @@ class BagReader:
                 if src.problem:
                     warnings.warn(src.problem, BagTruncatedWarning, stacklevel=3)
 
-    def _open_dir(self) -> tuple[list[Path], list[_Source]]:
+    def _open_dir(self) -> tuple[list[Path], list[Source]]:
         metapath = self.path / "metadata.yaml"
         if metapath.exists():
             try:
@@ -330,15 +104,15 @@ class BagReader:
             compression = str(meta.get("compression_mode") or "").lower()
             if self.storage != "mcap" or compression in ("file", "message"):
                 try:  # rosbags' directory reader handles sqlite3 and file/message compression
-                    return files, [_RosbagsSource(self.path)]
+                    return files, [RosbagsSource(self.path)]
                 except Exception as exc:
                     raise BagError(f"{self.path}: cannot read this {self.storage} bag: {exc}") from exc
             if files:
-                return files, [_open_mcap(f) for f in files]
-        files = sorted(self.path.glob("*.mcap"), key=_file_index)
+                return files, [open_mcap(f) for f in files]
+        files = sorted(self.path.glob("*.mcap"), key=file_index)
         if not files:
             raise BagError(f"{self.path}: no metadata.yaml storage files and no .mcap file: not a rosbag2 MCAP bag")
-        return files, [_open_mcap(f) for f in files]
+        return files, [open_mcap(f) for f in files]
 
     def _check_metadata(self) -> None:
         """Note where metadata.yaml disagrees with the storage (counts, QoS)."""

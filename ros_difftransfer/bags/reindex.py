@@ -22,7 +22,8 @@ import yaml
 from rosbags.rosbag2 import Reader
 
 from ros_difftransfer.bags.errors import BagError, BagNotFoundError
-from ros_difftransfer.bags.reader import BagReader, channel_qos, scan_mcap
+from ros_difftransfer.bags.reader import BagReader
+from ros_difftransfer.bags.sources import channel_qos, scan_mcap
 from ros_difftransfer.bags.writer import RawBagWriter
 
 #: Where the new bag is built, inside the bag directory (removed when done).

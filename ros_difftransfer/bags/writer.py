@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import os
-import shutil
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -36,35 +35,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
 
-from ros_difftransfer.bags.cdr import encode_markers, encode_record, encode_tf, encode_transfer_path, type_definition
+from ros_difftransfer.bags.cdr import type_definition
 from ros_difftransfer.bags.errors import BagError
-from ros_difftransfer.bags.records import (
-    TOPIC_ACTIONS,
-    TOPIC_JOINT_STATES,
-    TOPIC_JOINT_TRAJECTORY,
-    TOPIC_PATH,
-    TOPIC_PROGRESS,
-    TOPIC_SCENE_MARKERS,
-    TOPIC_SOURCE_ACTIONS,
-    TOPIC_SUMMARY,
-    TOPIC_TF,
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_JOINT_TRAJECTORY,
-    TYPE_MARKER_ARRAY,
-    TYPE_PATH_HOP,
-    TYPE_TF_MESSAGE,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
-    ActionRecord,
-    HopRecord,
-    JointStateFrame,
-    SceneFrame,
-    SceneShape,
-    SummaryRecord,
-    TrajectoryRecord,
-    as_f64,
-)
 
 ROS_DISTRO = "jazzy"  # the distro whose message definitions and bag layout these bags use
 # rmw's "infinite" duration as rosbag2 (Jazzy) writes it into metadata.yaml.
@@ -193,7 +165,7 @@ class _Writer(Writer):
         self.metapath.write_text(_jazzy_distro(self.metapath.read_text("utf8")), "utf8")
 
 
-def _refuse_existing(path: Path) -> None:
+def refuse_existing(path: Path) -> None:
     if os.path.lexists(path):
         raise FileExistsError(
             f"{path} already exists; refusing to overwrite a bag. Choose a new path or remove the old bag first."
@@ -226,7 +198,7 @@ class RawBagWriter:
         flush_period_s: float | None = None,
     ) -> None:
         self.path = Path(path)
-        _refuse_existing(self.path)
+        refuse_existing(self.path)
         if flush_period_s is not None and not flush_period_s > 0:
             raise ValueError(f"flush_period_s must be > 0 seconds (or None), got {flush_period_s!r}")
         self.flush_period_s = flush_period_s
@@ -295,7 +267,7 @@ class RawBagWriter:
         """Create the bag directory and its .mcap file."""
         if self._writer is not None or self._closed:
             raise BagError(f"{self.path}: RawBagWriter can be opened only once")
-        _refuse_existing(self.path)
+        refuse_existing(self.path)
         writer = _Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         for key, value in self._custom.items():
             writer.set_custom_data(key, value)
@@ -386,164 +358,3 @@ class RawBagWriter:
                     self.close()
                 except Exception:
                     pass
-
-
-_LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY)
-
-
-def _write_bag(
-    path: Path, topics: dict[str, str], messages: list[tuple[str, int, bytes]], custom: dict[str, str]
-) -> Path:
-    """Write pre-encoded messages; on failure remove the directory this call created."""
-    _refuse_existing(path)
-    writer = RawBagWriter(path, topics, latched=_LATCHED_TOPICS, custom_data=custom)
-    try:
-        writer.open()
-        for topic, ts, raw in messages:
-            writer.write(topic, ts, raw)
-        writer.close()
-    except BaseException:
-        if writer._writer is not None:
-            writer._writer.abort()
-        shutil.rmtree(path, ignore_errors=True)  # we created it: the pre-check refused existing paths
-        raise
-    return path
-
-
-def _start(start_ns: int | None) -> int:
-    start = time.time_ns() if start_ns is None else int(start_ns)
-    if start < 0:
-        raise ValueError(f"start_ns must be >= 0, got {start}")
-    return start
-
-
-def _joint_messages(frames: Iterable[JointStateFrame], start: int) -> list[tuple[str, int, bytes]]:
-    out = []
-    for frame in frames:
-        if not isinstance(frame, JointStateFrame):
-            raise TypeError(f"joint_states must hold JointStateFrame, got {type(frame).__name__}")
-        ts = start + round(frame.t * 1e9)
-        out.append((TOPIC_JOINT_STATES, ts, encode_record(frame, ts)[1]))
-    return out
-
-
-def _scene_messages(
-    shapes: Sequence[SceneShape], frames: Sequence[SceneFrame], start: int
-) -> list[tuple[str, int, bytes]]:
-    """Per scene frame, its TFMessage on TOPIC_TF and (with shapes) a MarkerArray of every shape."""
-    for shape in shapes:
-        if not isinstance(shape, SceneShape):
-            raise TypeError(f"scene_shapes must hold SceneShape, got {type(shape).__name__}")
-    out = []
-    for frame in frames:
-        if not isinstance(frame, SceneFrame):
-            raise TypeError(f"scene_frames must hold SceneFrame, got {type(frame).__name__}")
-        ts = start + round(frame.t * 1e9)
-        out.append((TOPIC_TF, ts, encode_tf(frame, ts)))
-        if shapes:
-            out.append((TOPIC_SCENE_MARKERS, ts, encode_markers(shapes, ts)))
-    return out
-
-
-def write_result_bag(
-    path: str | os.PathLike[str],
-    *,
-    actions: ActionRecord,
-    source: ActionRecord | None = None,
-    hops: Sequence[HopRecord] = (),
-    summary: SummaryRecord | None = None,
-    joint_states: Sequence[JointStateFrame] = (),
-    method: str = "",
-    delta_target: Any = None,
-    start_ns: int | None = None,
-    scene_shapes: Sequence[SceneShape] = (),
-    scene_frames: Sequence[SceneFrame] = (),
-    robot_joint_names: Sequence[str] | None = None,
-) -> Path:
-    """Write the bag of one transfer run; returns its directory.
-
-    Topics: TOPIC_ACTIONS (final actions), TOPIC_JOINT_TRAJECTORY (the final actions as one
-    trajectory_msgs/JointTrajectory under ``robot_joint_names``, default the model's names),
-    TOPIC_SOURCE_ACTIONS (if ``source``),
-    TOPIC_PATH (one TransferPath with all hops), TOPIC_PROGRESS (one PathHop per
-    hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t; with
-    ``scene_frames``, for each frame a tf2_msgs/TFMessage on TOPIC_TF and (with
-    ``scene_shapes``) a visualization_msgs/MarkerArray of the shapes on
-    TOPIC_SCENE_MARKERS, at start + t, which Foxglove and RViz draw as they are. All
-    but the joint states and scene frames are stamped at ``start_ns`` (default: now).
-    ``delta_target`` defaults to the summary's, else to ``actions.delta``.
-    Refuses to overwrite an existing path (FileExistsError).
-    """
-    path = Path(path)
-    _refuse_existing(path)
-    if not isinstance(actions, ActionRecord):
-        raise TypeError(f"actions must be an ActionRecord, got {type(actions).__name__}")
-    if source is not None and not isinstance(source, ActionRecord):
-        raise TypeError(f"source must be an ActionRecord or None, got {type(source).__name__}")
-    if summary is not None and not isinstance(summary, SummaryRecord):
-        raise TypeError(f"summary must be a SummaryRecord or None, got {type(summary).__name__}")
-    hops = list(hops)
-    for hop in hops:
-        if not isinstance(hop, HopRecord):
-            raise TypeError(f"hops must hold HopRecord, got {type(hop).__name__}")
-    if delta_target is None:
-        delta_target = summary.delta_target if summary is not None else actions.delta
-    target = as_f64(delta_target, "delta_target", (None,))
-    start = _start(start_ns)
-
-    topics: dict[str, str] = {}
-    msgs: list[tuple[str, int, bytes]] = []
-
-    def add(topic: str, msgtype: str, raw: bytes, ts: int = start) -> None:
-        topics.setdefault(topic, msgtype)
-        msgs.append((topic, ts, raw))
-
-    if source is not None:
-        add(TOPIC_SOURCE_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
-    add(TOPIC_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
-    trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
-    add(TOPIC_JOINT_TRAJECTORY, TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
-    add(TOPIC_PATH, TYPE_TRANSFER_PATH, encode_transfer_path(actions.task, str(method), target, hops, start))
-    for hop in hops:
-        add(TOPIC_PROGRESS, TYPE_PATH_HOP, encode_record(hop, start)[1])
-    if summary is not None:
-        add(TOPIC_SUMMARY, TYPE_TRANSFER_SUMMARY, encode_record(summary, start)[1])
-    joint = _joint_messages(joint_states, start)
-    if joint:
-        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
-        msgs.extend(joint)
-    scene = _scene_messages(scene_shapes, scene_frames, start)
-    if scene:
-        topics[TOPIC_TF] = TYPE_TF_MESSAGE
-        if scene_shapes:
-            topics[TOPIC_SCENE_MARKERS] = TYPE_MARKER_ARRAY
-        msgs.extend(scene)
-    custom = {
-        "ros_difftransfer.kind": "result",
-        "ros_difftransfer.task": actions.task,
-        "ros_difftransfer.method": str(method),
-    }
-    return _write_bag(path, topics, msgs, custom)
-
-
-def write_demo_bag(
-    path: str | os.PathLike[str],
-    actions: ActionRecord,
-    joint_states: Sequence[JointStateFrame] = (),
-    *,
-    start_ns: int | None = None,
-) -> Path:
-    """Write a source-demonstration bag: TOPIC_ACTIONS (at start) plus joint states."""
-    path = Path(path)
-    _refuse_existing(path)
-    if not isinstance(actions, ActionRecord):
-        raise TypeError(f"actions must be an ActionRecord, got {type(actions).__name__}")
-    start = _start(start_ns)
-    topics = {TOPIC_ACTIONS: TYPE_ACTION_SEQUENCE}
-    msgs = [(TOPIC_ACTIONS, start, encode_record(actions, start)[1])]
-    joint = _joint_messages(joint_states, start)
-    if joint:
-        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
-        msgs.extend(joint)
-    custom = {"ros_difftransfer.kind": "demo", "ros_difftransfer.task": actions.task}
-    return _write_bag(path, topics, msgs, custom)

@@ -343,7 +343,7 @@ def test_raw_bag_writer_keeps_data_when_body_raises(tmp_path: Path) -> None:
 
 
 def test_metadata_is_written_at_open_and_each_flush(tmp_path: Path) -> None:
-    from ros_difftransfer.bags.reader import scan_mcap
+    from ros_difftransfer.bags.sources import scan_mcap
 
     path = tmp_path / "live"
     writer = bags.RawBagWriter(path, {bags.TOPIC_ACTIONS: bags.TYPE_ACTION_SEQUENCE})
@@ -363,7 +363,7 @@ def test_metadata_is_written_at_open_and_each_flush(tmp_path: Path) -> None:
 
 
 def test_flush_period_bounds_how_long_a_message_stays_in_memory(tmp_path: Path) -> None:
-    from ros_difftransfer.bags.reader import scan_mcap
+    from ros_difftransfer.bags.sources import scan_mcap
 
     with pytest.raises(ValueError, match="flush_period_s must be > 0"):
         bags.RawBagWriter(tmp_path / "bad", flush_period_s=0.0)

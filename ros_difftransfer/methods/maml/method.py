@@ -14,9 +14,7 @@ import numpy as np
 from ros_difftransfer.bags.records import ActionRecord
 from ros_difftransfer.methods.maml.checkpoint import Checkpoint, checkpoint_path
 from ros_difftransfer.methods.maml.config import MAMLConfig
-from ros_difftransfer.methods.maml.policy import (
-    policy_actions,
-)
+from ros_difftransfer.methods.maml.policy import policy_actions
 from ros_difftransfer.methods.maml.train import finetune, meta_train
 from ros_difftransfer.methods.registry import Problem
 from ros_difftransfer.search.result import HopLog, RunResult
