@@ -1,7 +1,8 @@
-"""The planner's jobs: what a Transfer, TransferToDelta or TransferMany request asks for, checked.
+"""The planner's jobs: its parameters, what a Transfer, TransferToDelta or TransferMany request
+asks for (checked), the one slot a job holds while it runs, and the answer it gets.
 
 Each parse reads a request's fields and refuses a bad one with a ValueError naming the field,
-before the job takes the planner's one slot; the planner node answers that STATUS_INVALID.
+before the job takes the planner's slot; the planner node answers that STATUS_INVALID.
 """
 
 from __future__ import annotations
@@ -18,7 +19,10 @@ import numpy as np
 from difftransfer_interfaces.msg import TransferSummary
 
 from ros_difftransfer.methods import DEFAULT_METHOD, method_names
+from ros_difftransfer.nodes.answers import failure
 from ros_difftransfer.nodes.convert import (
+    STATUS_BUSY,
+    STATUS_FAILED,
     STATUS_OK,
     actions_msg,
     check_source_bag,
@@ -30,10 +34,59 @@ from ros_difftransfer.nodes.convert import (
     stamp_msg,
     summary_to_msg,
 )
-from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER
+from ros_difftransfer.nodes.spec import SIM, TRANSFER
+from ros_difftransfer.search.config import NOTES, PathSearchConfig
 from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task, validate_delta
 from ros_difftransfer.transfer.run import resolve_config
+
+#: Parameters besides the PathSearchConfig fields.
+NODE_PARAMETERS = {
+    "transfer_node": ("/" + TRANSFER.name, "the transfer node whose transfer_step service computes each hop"),
+    "sim_node": ("/" + SIM.name, "the sim node whose rollout service gives the final actions' MJX d"),
+    "transfer_timeout_s": (
+        3600.0,
+        "longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its "
+        "compile",
+    ),
+    "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
+    "out_dir": ("", "where result bags go (empty: the library's default)"),
+    "write_bag": (True, "write a result bag of every run"),
+    "checkpoint_dir": (
+        "",
+        "where a transfer's last accepted sub-task is kept while it runs, so that the same "
+        "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)",
+    ),
+    "joint_names": (
+        [],
+        "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
+        "every task with that many joints (empty: each task's own, its task file's ros.joint_names)",
+    ),
+    "use_library": (
+        True,
+        "start each run from the nearest solved transfer of the library when it is nearer than "
+        "the source, and add every success to it (false: always from the source, nothing added)",
+    ),
+    "library_path": (
+        "",
+        "the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else "
+        "$XDG_DATA_HOME/ros_difftransfer/library.sqlite3)",
+    ),
+    **TASK_FILES_PARAMETER,
+}
+
+
+def config_defaults() -> dict[str, Any]:
+    """Every PathSearchConfig field and its default (tuples as lists): one ROS parameter each."""
+    return PathSearchConfig().to_dict()
+
+
+#: Every parameter the planner declares: {name: (default, description)}.
+PARAMETERS = {
+    **{name: (default, NOTES.get(name, f"PathSearchConfig.{name}")) for name, default in config_defaults().items()},
+    **NODE_PARAMETERS,
+}
 
 #: The node's config with a request's overrides (``PlannerNode.config``).
 ConfigOf = Callable[[dict[str, Any]], PathSearchConfig]
@@ -204,3 +257,53 @@ def fill_answer(out: Any, job: Job | None, outcome: Outcome) -> None:
     out.actions = actions_msg(job.task, np.asarray(result.actions, float), result.final_delta, stamp)
     out.path = path_msg(job.task.name, job.method, job.delta, result.hops, stamp)
     out.bag_path = str(result.bag) if result.bag else ""
+
+
+class JobSlot:
+    """The planner's one slot: at most one job runs at a time. A request while one runs is refused
+    BUSY saying what runs, a malformed one INVALID (its parse's ValueError), any after `close`."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._job: Job | ManyJob | None = None
+        self._closing = threading.Event()
+
+    def take(self, parse: Callable[[], Job | ManyJob]) -> tuple[Job | ManyJob | None, Outcome | None]:
+        """The parsed job, now holding the slot; or None and the refusal."""
+        with self._lock:
+            if self._closing.is_set():
+                return None, Outcome(STATUS_FAILED, "the planner is shutting down")
+            if self._job is not None:
+                return None, Outcome(
+                    STATUS_BUSY,
+                    f"busy: one transfer at a time and one is running "
+                    f"({self._job.describe()}); retry when it is done or cancel it",
+                )
+            try:
+                self._job = parse()
+            except Exception as exc:  # noqa: BLE001 - ValueError: INVALID; anything else: FAILED
+                return None, Outcome(*failure(exc, "transfer"))
+            return self._job, None
+
+    def release(self, job: Job | ManyJob) -> None:
+        """The job is over: from now on no cancel of it is accepted, so ``job.canceled`` is final."""
+        with self._lock:
+            if self._job is job:
+                self._job = None
+
+    def cancel(self, goal_id: bytes) -> bool:
+        """Stop the running job if it is the goal `goal_id`'s (its cancel is then accepted)."""
+        with self._lock:
+            job = self._job
+            if job is None or job.goal_handle is None or bytes(job.goal_handle.goal_id.uuid) != goal_id:
+                return False
+            job.canceled = True
+            job.stop.set()
+            return True
+
+    def close(self) -> None:
+        """Refuse every later job and stop the running one."""
+        self._closing.set()
+        with self._lock:
+            if self._job is not None:
+                self._job.stop.set()

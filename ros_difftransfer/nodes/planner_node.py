@@ -45,7 +45,6 @@
 from __future__ import annotations
 
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -64,7 +63,6 @@ from ros_difftransfer.bags import TrajectoryRecord, encode_record
 from ros_difftransfer.engine.demos import action_record
 from ros_difftransfer.nodes.answers import clip, failure, finish_goal, guarded, refuse
 from ros_difftransfer.nodes.convert import (
-    STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_INVALID,
@@ -76,13 +74,16 @@ from ros_difftransfer.nodes.convert import (
     summary_to_msg,
 )
 from ros_difftransfer.nodes.lifetime import spin
-from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
+from ros_difftransfer.nodes.parameters import declare, load_task_files, param
 from ros_difftransfer.nodes.peers import PeerError, add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.planner_jobs import (
     CANCELED_LATE,
+    PARAMETERS,
     Job,
+    JobSlot,
     ManyJob,
     Outcome,
+    config_defaults,
     fill_answer,
     fill_many_answer,
     parse_many,
@@ -90,60 +91,13 @@ from ros_difftransfer.nodes.planner_jobs import (
 )
 from ros_difftransfer.nodes.ros_port import Clients, RosSolver
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
-from ros_difftransfer.search.config import NOTES, PathSearchConfig
+from ros_difftransfer.search.config import PathSearchConfig
 from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task
 from ros_difftransfer.transfer.checkpoint import Checkpoint
 from ros_difftransfer.transfer.library import library_for
 from ros_difftransfer.transfer.many import run_transfer_many
 from ros_difftransfer.transfer.run import RESULTS_DIR, run_transfer
-
-#: Parameters besides the PathSearchConfig fields.
-NODE_PARAMETERS = {
-    "transfer_node": ("/" + TRANSFER.name, "the transfer node whose transfer_step service computes each hop"),
-    "sim_node": ("/" + SIM.name, "the sim node whose rollout service gives the final actions' MJX d"),
-    "transfer_timeout_s": (
-        3600.0,
-        "longest wait for one hop (one transferStep call), s: a kitchen hop may take 60 gradients of 1-5 s after its "
-        "compile",
-    ),
-    "peer_wait_s": (10.0, "how long the transfer node's service may take to appear, s"),
-    "out_dir": ("", "where result bags go (empty: the library's default)"),
-    "write_bag": (True, "write a result bag of every run"),
-    "checkpoint_dir": (
-        "",
-        "where a transfer's last accepted sub-task is kept while it runs, so that the same "
-        "request sent again after a peer died goes on from there (empty: <out_dir>/checkpoints)",
-    ),
-    "joint_names": (
-        [],
-        "the robot's names of the actuated joints, in the model's order, for the JointTrajectory of "
-        "every task with that many joints (empty: each task's own, its task file's ros.joint_names)",
-    ),
-    "use_library": (
-        True,
-        "start each run from the nearest solved transfer of the library when it is nearer than "
-        "the source, and add every success to it (false: always from the source, nothing added)",
-    ),
-    "library_path": (
-        "",
-        "the library of solved transfers, an SQLite file (empty: $DIFFTRANSFER_LIBRARY, else "
-        "$XDG_DATA_HOME/ros_difftransfer/library.sqlite3)",
-    ),
-    **TASK_FILES_PARAMETER,
-}
-
-
-def config_defaults() -> dict[str, Any]:
-    """Every PathSearchConfig field and its default (tuples as lists): one ROS parameter each."""
-    return PathSearchConfig().to_dict()
-
-
-#: Every parameter the planner declares: {name: (default, description)}.
-PARAMETERS = {
-    **{name: (default, NOTES.get(name, f"PathSearchConfig.{name}")) for name, default in config_defaults().items()},
-    **NODE_PARAMETERS,
-}
 
 
 class PlannerNode(Node):
@@ -169,9 +123,7 @@ class PlannerNode(Node):
             rollout_batch=self.create_client(RolloutBatch, f"{sim}/rollout_batch"),
             rollout_grad=self.create_client(RolloutGrad, f"{sim}/rollout_grad"),
         )
-        self._lock = threading.Lock()
-        self._job: Job | None = None
-        self._closing = threading.Event()
+        self._slot = JobSlot()
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
@@ -204,10 +156,7 @@ class PlannerNode(Node):
 
     def close(self) -> None:
         """Stop a running transfer and refuse new ones (called on shutdown, before its callbacks are joined)."""
-        self._closing.set()
-        with self._lock:
-            if self._job is not None:
-                self._job.stop.set()
+        self._slot.close()
 
     def destroy_node(self) -> None:
         """Destroy the action servers too (rclpy's ``destroy_node`` leaves them), then the node."""
@@ -244,39 +193,16 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ requests
 
-    def _begin(self, request, goal_handle=None, parse=None) -> tuple[Any, Outcome | None]:
-        parse = parse or parse_transfer
-        with self._lock:
-            if self._closing.is_set():
-                return None, Outcome(STATUS_FAILED, "the planner is shutting down")
-            if self._job is not None:
-                return None, Outcome(
-                    STATUS_BUSY,
-                    f"busy: one transfer at a time and one is running "
-                    f"({self._job.describe()}); retry when it is done or cancel it",
-                )
-            try:
-                job = parse(request, goal_handle, self.config)
-            except Exception as exc:  # noqa: BLE001 - ValueError: INVALID; anything else: FAILED
-                return None, Outcome(*failure(exc, "transfer"))
-            self._job = job
-            return job, None
-
-    def _end(self, job: Job | ManyJob) -> None:
-        """The job is over: from now on no cancel of it is accepted, so ``job.canceled`` is final."""
-        with self._lock:
-            if self._job is job:
-                self._job = None
-
-    async def _run(self, request, goal_handle=None, parse=None, execute=None) -> tuple[Any, Outcome]:
-        """Begin a job (or refuse it), run it in a worker thread, end it: service and actions alike."""
-        job, outcome = self._begin(request, goal_handle, parse)
+    async def _run(self, request, goal_handle=None, parse=parse_transfer, execute=None) -> tuple[Any, Outcome]:
+        """Take the slot with the request's job (or refuse it), run it in a worker thread, free the
+        slot: service and actions alike."""
+        job, outcome = self._slot.take(lambda: parse(request, goal_handle, self.config))
         if job is not None:
             run = execute or self._execute
             try:
                 outcome = await run_in_thread(self, lambda: run(job), "transfer")
             finally:
-                self._end(job)
+                self._slot.release(job)
         return job, outcome
 
     @guarded("transfer")
@@ -303,19 +229,9 @@ class PlannerNode(Node):
 
     def _on_cancel_goal(self, goal_handle):
         try:
-            with self._lock:
-                job = self._job
-                if (
-                    job is not None
-                    and job.goal_handle is not None
-                    and bytes(job.goal_handle.goal_id.uuid) == bytes(goal_handle.goal_id.uuid)
-                ):
-                    job.canceled = True
-                    job.stop.set()
-                    self.get_logger().info(
-                        "cancel requested: stopping the search after the running hop's current gradient"
-                    )
-                    return self._CancelResponse.ACCEPT
+            if self._slot.cancel(bytes(goal_handle.goal_id.uuid)):
+                self.get_logger().info("cancel requested: stopping the search after the running hop's current gradient")
+                return self._CancelResponse.ACCEPT
         except Exception as exc:  # noqa: BLE001 - refused, never a dead node
             self.get_logger().error(f"cancel refused: {type(exc).__name__}: {exc}")
         return self._CancelResponse.REJECT

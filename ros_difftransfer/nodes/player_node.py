@@ -33,26 +33,18 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-from difftransfer_interfaces.srv import Rollout
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
-from sensor_msgs.msg import JointState
 
-from ros_difftransfer.bags import TOPIC_ACTIONS, BagError, read_actions
-from ros_difftransfer.nodes.client import ros_node, spin_until
-from ros_difftransfer.nodes.convert import STATUS_NAMES, interface_class, record_to_msg
+from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
+from ros_difftransfer.nodes.convert import interface_class
 from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.spec import PLAYER, SIM
-from ros_difftransfer.tasks import get_task
-from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos, execute_report
+from ros_difftransfer.nodes.player_execute import DEFAULT_SIM, execute_via_ros, player_ros
+from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos
 
-DEFAULT_SIM = "/" + SIM.name
 #: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
 ACK_WAIT_S = 5.0
-#: Seconds to wait for the sim node's JointState replay after its rollout answered.
-JOINT_STATES_WAIT_S = 10.0
 
 __all__ = ["execute_via_ros", "main", "message_class", "play", "qos_profile"]
 
@@ -79,11 +71,6 @@ def qos_profile(qos: PlaybackQos) -> Any:
         reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE,
     )
-
-
-def _ros(ros_args: Sequence[str] | None, domain_id: int | None) -> contextlib.AbstractContextManager:
-    """The player's node in a private context (no signal handlers) and its executor."""
-    return ros_node(PLAYER.name, domain_id, ros_args=ros_args, unique=False)
 
 
 def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> bool:
@@ -151,7 +138,7 @@ def _playback(
     scheduled = 0
     interrupted = False
     lag = 0.0
-    with _ros(ros_args, domain_id) as (node, _executor):
+    with player_ros(ros_args, domain_id) as (node, _executor):
         log = node.get_logger()
         for name, reason in skipped.items():
             log.warning(f"skipping {name}: {reason}")
@@ -231,108 +218,6 @@ def _playback(
 
 
 # --------------------------------------------------------------------------- execute
-
-
-def _sim_topic(sim: str, relative: str) -> str:
-    ns = sim.rstrip("/").rpartition("/")[0]
-    return f"{ns}/{relative}" if ns else f"/{relative}"
-
-
-def execute_via_ros(
-    bag: str | os.PathLike[str],
-    *,
-    timeout: float = 120.0,
-    peer_wait: float = 10.0,
-    sim: str = DEFAULT_SIM,
-    actions_topic: str = TOPIC_ACTIONS,
-    ros_args: Sequence[str] | None = None,
-    domain_id: int | None = None,
-) -> dict[str, Any]:
-    """Send the bag's action sequence to the sim node's ``~/rollout`` (publish_joint_states) and
-    report the replay's d and success; see the module docstring.
-
-    ``peer_wait``: seconds for the sim node's service to appear; ``timeout``: seconds for its
-    answer (the first request of a task compiles its rollout). Raises PeerTimeout when the sim
-    node is missing or does not answer, PeerError when it refuses the sequence or its JointState
-    replay does not arrive, BagError when the bag holds no action sequence.
-    """
-
-    rec = read_actions(bag, actions_topic)
-    task = get_task(rec.task)
-    names = [*task.joint_names, task.object_joint]
-    request = Rollout.Request(actions=record_to_msg(rec), publish_joint_states=True)
-    service = f"{sim.rstrip('/')}/rollout"
-    topic = _sim_topic(sim, "joint_states")
-    t_start = time.monotonic()
-    with _ros(ros_args, domain_id) as (node, executor):
-        frames: list[tuple[list[str], np.ndarray]] = []
-        listening = [False]
-
-        def on_state(msg: Any) -> None:
-            try:
-                if listening[0] and list(msg.name) == names:
-                    frames.append((list(msg.name), np.array(msg.position, dtype=float)))
-            except Exception as exc:  # noqa: BLE001 - a bad message is skipped, the count then tells
-                node.get_logger().warning(f"skipped a JointState on {topic}: {type(exc).__name__}: {exc}")
-
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=max(1000, 2 * rec.steps),
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        sub = node.create_subscription(JointState, topic, on_state, qos)
-        client = node.create_client(Rollout, service)
-
-        deadline = time.monotonic() + peer_wait
-        if not spin_until(executor, client.service_is_ready, deadline):
-            raise PeerTimeout(
-                f"service {service} is not available after {peer_wait:g} s: is the sim node running "
-                f"({ros_env_hint()})? Start it with `difftransfer up` or `difftransfer run sim`"
-            )
-        if not spin_until(executor, lambda: sub.get_publisher_count() > 0, deadline + 5.0):
-            raise PeerTimeout(
-                f"the sim node's {topic} publisher did not appear within {peer_wait + 5.0:g} s ({ros_env_hint()})"
-            )
-        response = None
-        for attempt in (1, 2):  # a second try if the replay was lost to a discovery race
-            frames.clear()
-            listening[0] = True
-            future = client.call_async(request)
-            if not spin_until(executor, future.done, time.monotonic() + timeout):
-                client.remove_pending_request(future)
-                raise PeerTimeout(
-                    f"the sim node did not answer {service} within {timeout:g} s (raise the "
-                    "timeout if it is compiling the task on a busy machine)"
-                )
-            if future.exception() is not None:
-                raise PeerError(f"call to {service} failed: {future.exception()}")
-            response = future.result()
-            if not response.success:
-                raise PeerError(
-                    f"the sim node refused the bag's actions "
-                    f"({STATUS_NAMES.get(response.status, response.status)}): {response.message}",
-                    int(response.status),
-                )
-            if spin_until(executor, lambda: len(frames) >= rec.steps, time.monotonic() + JOINT_STATES_WAIT_S):
-                break
-            if attempt == 2:
-                raise PeerError(
-                    f"the sim node answered, but only {len(frames)} of its {rec.steps} JointState "
-                    f"messages arrived on {topic} within {JOINT_STATES_WAIT_S:g} s"
-                )
-        listening[0] = False
-    assert response is not None
-    q_final = float(frames[rec.steps - 1][1][-1])
-    return {
-        **execute_report(bag, rec, q_final, "mujoco (sim node replay)"),
-        "distance_mjx": float(response.distance),
-        "success_mjx": bool(response.task_success),
-        "loss": float(response.loss),
-        "joint_states": rec.steps,
-        "message": response.message,
-        "wall_s": round(time.monotonic() - t_start, 3),
-    }
 
 
 # --------------------------------------------------------------------------- entry points

@@ -517,7 +517,7 @@ def test_planner_parameters_are_checked_as_one_config(ros):
         p = Parameter(name="budget", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value))
         return ros.call(SetParameters, f"{PLANNER}/set_parameters", SetParameters.Request(parameters=[p])).results[0]
 
-    from ros_difftransfer.nodes.planner_node import config_defaults
+    from ros_difftransfer.nodes.planner_jobs import config_defaults
 
     names = list(config_defaults())
     values = ros.call(GetParameters, f"{PLANNER}/get_parameters", GetParameters.Request(names=names)).values
