@@ -22,10 +22,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.path_search import Hop, HopOutcome, path_search, subtask_bounds
+from ros_difftransfer.search.hops import Hop, HopOutcome
+from ros_difftransfer.search.path_search import path_search, subtask_bounds
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.solver import StepRequest
-from ros_difftransfer.sim.transfer_step import Sampling
+from ros_difftransfer.sim.sampling_step import Sampling
 
 
 def sampling_of(problem: Problem, hop_index: int) -> Sampling:

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.path_search import linear_interpolation
+from ros_difftransfer.search.linear import linear_interpolation
 from ros_difftransfer.search.result import RunResult
 
 

@@ -26,7 +26,7 @@ from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, 
 from ros_difftransfer.nodes.peers import PeerError, call_peer
 from ros_difftransfer.search.result import Cost
 from ros_difftransfer.search.solver import StepRequest
-from ros_difftransfer.sim.transfer_step import Sampling
+from ros_difftransfer.sim.sampling_step import Sampling
 from ros_difftransfer.tasks import Task
 
 #: Wait between retries while another client's step runs on the transfer node.

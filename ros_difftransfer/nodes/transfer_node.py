@@ -57,15 +57,10 @@ from ros_difftransfer.nodes.peers import add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
 from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats
+from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
 from ros_difftransfer.sim.simulator import Trajectory, check_actions
-from ros_difftransfer.sim.transfer_step import (
-    DEFAULT_KNOTS,
-    DEFAULT_N_EPOCH,
-    Sampling,
-    sampling_transfer_step,
-    transfer_step,
-    transfer_step_batch,
-)
+from ros_difftransfer.sim.step_batch import transfer_step_batch
+from ros_difftransfer.sim.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 from ros_difftransfer.tasks import Task
 
 PARAMETERS = {

@@ -10,14 +10,10 @@ import numpy as np
 from ros_difftransfer.search.result import Cost
 from ros_difftransfer.search.solver import StepRequest
 from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats, default_ratio
+from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
 from ros_difftransfer.sim.simulator import Simulator
-from ros_difftransfer.sim.transfer_step import (
-    Sampling,
-    TransferResult,
-    sampling_transfer_step,
-    transfer_step,
-    transfer_step_batch,
-)
+from ros_difftransfer.sim.step_batch import transfer_step_batch
+from ros_difftransfer.sim.transfer_step import TransferResult, transfer_step
 
 
 class LocalSolver:

@@ -13,90 +13,33 @@ searches return an unjudged :class:`~ros_difftransfer.search.result.RunResult`.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
 from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.hops import (
+    METHOD_DIFF_TRANSFER,
+    REASON_BUDGET,
+    REASON_EXHAUSTED,
+    REASON_MAX_DEPTH,
+    REASON_REACHED,
+    REASON_STOPPED,
+    Hop,
+    HopFn,
+    HopOutcome,
+    check_outcome,
+    check_search_inputs,
+)
 from ros_difftransfer.search.q_network import QPlanner
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.task_space import as_delta, check_bounds, scaled_norm
 from ros_difftransfer.tasks import Task
 
-METHOD_DIFF_TRANSFER = "diff-transfer"
-METHOD_LAMBDA0 = "diff-transfer-lambda0"
-METHOD_LINEAR = "linear-interpolation"
-
-REASON_REACHED = "reached target"
-REASON_BUDGET = "budget exhausted"
-REASON_EXHAUSTED = "candidates exhausted"
-REASON_STOPPED = "stopped"
-REASON_MAX_DEPTH = "max depth reached"
-REASON_HOP_FAILED = "hop failed"
-
-
-class HopOutcome(Protocol):
-    """What one transfer step returns (transfer_step.TransferResult satisfies it)."""
-
-    @property
-    def loss(self) -> float:
-        """L_task after optimisation."""
-
-    @property
-    def success(self) -> bool:
-        """Whether L_task reached eps_t, judged by replay."""
-
-    @property
-    def actions(self) -> np.ndarray:
-        """(T, m) optimised actions."""
-
-    @property
-    def iterations(self) -> int:
-        """Gradient iterations used."""
-
-    @property
-    def distance(self) -> float:
-        """The paper's d, in the task's unit."""
-
-    @property
-    def rollouts(self) -> int:
-        """Simulated rollouts used."""
-
-
-@dataclass(frozen=True)
-class Hop:
-    """One transfer step's arguments (what a HopFn takes), for a batch of them."""
-
-    actions: np.ndarray
-    delta_start: np.ndarray
-    delta_next: np.ndarray
-    max_iterations: int
-    eps_t: float | None = None
-
-
 #: Several transfer steps run as one batch: their outcomes, in order.
 HopsFn = Callable[[Sequence[Hop]], list[HopOutcome]]
-
-
-class HopFn(Protocol):
-    """One transfer step: adapt `actions`, which solve the sub-task `delta_start`, to `delta_next`.
-
-    At most `max_iterations` gradient iterations (min(n_epoch, budget left)); `eps_t` overrides
-    the run's ε_t (the target's refinement). `delta_start` labels the actions it starts from, so
-    a step that runs elsewhere (the transfer node) is told where they came from."""
-
-    def __call__(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-    ) -> HopOutcome: ...
 
 
 @dataclass
@@ -151,38 +94,6 @@ def sample_candidates(
         if len(accepted) >= n:
             return accepted[:n]
     return np.concatenate([accepted, np.clip(points[: n - len(accepted)], low, high)])
-
-
-def check_outcome(outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:
-    """Validated (iterations, loss, success, actions) of one hop, or a ValueError naming the hop."""
-    iterations = int(outcome.iterations)
-    if not 0 <= iterations <= max_iterations:
-        raise ValueError(
-            f"hop_fn used {iterations} iterations for Δs={delta.tolist()} but was allowed "
-            f"max_iterations={max_iterations}; the transfer step must stop at max_iterations"
-        )
-    loss = float(outcome.loss)
-    if not math.isfinite(loss):
-        raise ValueError(
-            f"hop_fn returned a non-finite loss ({loss}) for Δs={delta.tolist()}; the transfer "
-            f"step must report a finite L_task (e.g. the last finite one) so Q can learn from it"
-        )
-    actions = np.array(outcome.actions, dtype=float)
-    if actions.ndim != 2:
-        raise ValueError(f"hop_fn returned actions of shape {actions.shape} for Δs={delta.tolist()}; expected (T, m)")
-    return iterations, loss, bool(outcome.success), actions
-
-
-def _check_inputs(
-    delta_source: np.ndarray, delta_target: np.ndarray, actions_source: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Source, target and source actions as validated float arrays."""
-    source = as_delta(delta_source, "Δs_source")
-    target = as_delta(delta_target, "Δs_target")
-    actions = np.array(actions_source, dtype=float)
-    if actions.ndim != 2:
-        raise ValueError(f"actions_source must be a (T, m) array, got shape {actions.shape}")
-    return source, target, actions
 
 
 def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, int]:
@@ -275,7 +186,7 @@ def path_search(
     max_depth, or `should_stop()` returns True. `on_hop` sees every attempt's HopLog.
     """
     start = time.perf_counter()
-    source, target, actions_source = _check_inputs(delta_source, delta_target, actions_source)
+    source, target, actions_source = check_search_inputs(delta_source, delta_target, actions_source)
     low, high = check_bounds(bounds)
     for name, point in (("Δs_source", source), ("Δs_target", target)):
         if np.any(point < low) or np.any(point > high):
@@ -391,82 +302,3 @@ def path_search(
         if frame.depth + 1 >= config.max_depth:
             return result(False, REASON_MAX_DEPTH)
         stack.append(new_frame(x, actions, frame.depth + 1, child_path))
-
-
-def linear_interpolation(
-    delta_source: np.ndarray,
-    delta_target: np.ndarray,
-    actions_source: np.ndarray,
-    hop_fn: HopFn,
-    config: PathSearchConfig = PathSearchConfig(),
-    seed: int = 0,
-    on_hop: Callable[[HopLog], None] | None = None,
-    should_stop: Callable[[], bool] | None = None,
-) -> RunResult:
-    """The Linear Interpolation ablation: evenly spaced waypoints on the straight line, no Q.
-
-    Spacing is the largest even step <= eps_sample in the scaled norm; one hop per waypoint,
-    each warm-started from the previous one. A failed hop ends the run ("hop failed"). The
-    search is deterministic; `seed` is only recorded.
-    """
-    start = time.perf_counter()
-    source, target, actions = _check_inputs(delta_source, delta_target, actions_source)
-    scale = np.asarray(config.scale)
-    total = float(scaled_norm(target - source, scale))
-    waypoints: list[np.ndarray] = []
-    if total > config.eps_pose:
-        n_hops = math.ceil(total / config.eps_sample)
-        if n_hops > 1 and total / (n_hops - 1) <= config.eps_sample:
-            n_hops -= 1
-        waypoints = [source + (target - source) * (i / n_hops) for i in range(1, n_hops)] + [target.copy()]
-
-    hops: list[HopLog] = []
-    path = [source]
-    n_iter = rollouts = 0
-    final_hop: int | None = None
-
-    def result(success: bool, reason: str) -> RunResult:
-        return RunResult.of_hops(
-            method=METHOD_LINEAR,
-            seed=seed,
-            delta_target=target,
-            success=success,
-            reason=reason,
-            actions=actions,
-            path=path,
-            hops=hops,
-            rollouts=rollouts,
-            wall_s=time.perf_counter() - start,
-            config=config.to_dict(),
-            final_hop=final_hop,
-        )
-
-    for depth, x in enumerate(waypoints, start=1):
-        if should_stop is not None and should_stop():
-            return result(False, REASON_STOPPED)
-        budget_left = config.budget - n_iter
-        if budget_left <= 0:
-            return result(False, REASON_BUDGET)
-        max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(actions.copy(), path[-1].copy(), x.copy(), max_iterations)
-        iterations, loss, success, hop_actions = check_outcome(outcome, x, max_iterations)
-        n_iter += iterations
-        rollouts += int(outcome.rollouts)
-        log = HopLog(
-            hop_index=len(hops),
-            delta=x,
-            iterations=iterations,
-            loss=loss,
-            distance=float(outcome.distance),
-            accepted=success,
-            q_value=math.nan,
-            depth=depth,
-        )
-        hops.append(log)
-        if on_hop is not None:
-            on_hop(log)
-        if not success:
-            return result(False, REASON_HOP_FAILED)
-        actions, final_hop = hop_actions, log.hop_index
-        path.append(x)
-    return result(True, REASON_REACHED)

@@ -20,8 +20,8 @@ import numpy as np
 from ros_difftransfer.search.result import Cost
 
 if TYPE_CHECKING:
-    from ros_difftransfer.search.path_search import HopOutcome
-    from ros_difftransfer.sim.transfer_step import Sampling
+    from ros_difftransfer.search.hops import HopOutcome
+    from ros_difftransfer.sim.sampling_step import Sampling
     from ros_difftransfer.tasks import Task
 
 

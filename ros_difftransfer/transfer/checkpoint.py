@@ -17,7 +17,7 @@ import numpy as np
 
 from ros_difftransfer.search.result import Cost, HopLog
 from ros_difftransfer.search.solver import SolverPort
-from ros_difftransfer.sim.transfer_step import Sampling
+from ros_difftransfer.sim.sampling_step import Sampling
 
 
 @dataclass

@@ -24,7 +24,7 @@ from ros_difftransfer.search.result import Cost
 from ros_difftransfer.search.solver import StepRequest
 from ros_difftransfer.sim.lockstep import BatchShapes, Gradients, Lockstep, Rollouts, default_ratio, one_request
 from ros_difftransfer.sim.simulator import get_simulator
-from ros_difftransfer.sim.transfer_step import step_generator
+from ros_difftransfer.sim.step_batch import step_generator
 from ros_difftransfer.tasks import Task
 
 

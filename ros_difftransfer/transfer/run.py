@@ -38,12 +38,13 @@ from ros_difftransfer.engine.scene_markers import replay_scene
 from ros_difftransfer.methods import DEFAULT_METHOD, Problem, get_method
 from ros_difftransfer.methods.diff_transfer import sampling_of
 from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.hops import check_outcome
 from ros_difftransfer.search.local_solver import LocalSolver
-from ros_difftransfer.search.path_search import check_outcome
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.solver import SolverPort
+from ros_difftransfer.sim.sampling_step import Sampling
 from ros_difftransfer.sim.simulator import get_simulator
-from ros_difftransfer.sim.transfer_step import Sampling, default_eps_final, default_eps_t
+from ros_difftransfer.sim.transfer_step import default_eps_final, default_eps_t
 from ros_difftransfer.tasks import BAGS_DIR, Task, validate_delta
 from ros_difftransfer.transfer.checkpoint import Checkpoint, Tracker
 from ros_difftransfer.transfer.library_start import LibraryRun

@@ -21,7 +21,8 @@ import pytest
 from ros_difftransfer.search import path_search as ps
 from ros_difftransfer.search import q_network as qn
 from ros_difftransfer.search.config import PathSearchConfig
-from ros_difftransfer.search.path_search import linear_interpolation, path_search, sample_candidates
+from ros_difftransfer.search.linear import linear_interpolation
+from ros_difftransfer.search.path_search import path_search, sample_candidates
 from ros_difftransfer.search.result import HopLog, RunResult
 
 SCALE = np.array(PathSearchConfig().scale)
