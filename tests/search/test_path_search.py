@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ros_difftransfer.search import hops
 from ros_difftransfer.search import path_search as ps
 from ros_difftransfer.search import q_network as qn
 from ros_difftransfer.search.config import PathSearchConfig
@@ -132,7 +133,7 @@ def run(hop: StandIn, config: PathSearchConfig = FAST, seed: int = 0, **kwargs) 
 def test_reaches_target_on_free_space_and_warm_starts_every_hop() -> None:
     hop = StandIn()
     result = run(hop)
-    assert result.success and result.reason == ps.REASON_REACHED
+    assert result.success and result.reason == hops.REASON_REACHED
     assert np.array_equal(result.path[0], SOURCE) and np.array_equal(result.final_delta, TARGET)
     assert np.array_equal(result.actions, np.array(result.path))  # the chain of warm starts is the path
     assert np.array_equal(result.delta_target, TARGET) and np.isnan(result.distance)  # unjudged
@@ -199,7 +200,7 @@ def test_budget_stops_the_run_honestly() -> None:
     hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
     config = FAST.with_(budget=60)
     result = run(hop, config)
-    assert not result.success and result.reason == ps.REASON_BUDGET
+    assert not result.success and result.reason == hops.REASON_BUDGET
     assert result.iterations == config.budget
     used = 0
     for call in hop.calls:
@@ -293,8 +294,8 @@ def test_lambda0_is_the_same_search_without_the_task_term(monkeypatch: pytest.Mo
         qn, "finetune", lambda net, d, s, lr, o=None: (seen.append(list(d)), original(net, d, s, lr, o))[1]
     )
     config = FAST.with_(lambda_t=0.0)
-    result = run(StandIn(), config, method=ps.METHOD_LAMBDA0)
-    assert result.success and result.method == ps.METHOD_LAMBDA0 and result.config["lambda_t"] == 0.0
+    result = run(StandIn(), config, method=hops.METHOD_LAMBDA0)
+    assert result.success and result.method == hops.METHOD_LAMBDA0 and result.config["lambda_t"] == 0.0
     assert all(r == pytest.approx(-(dist(x, TARGET) ** 2)) for x, r in seen[-1])
 
 
@@ -311,25 +312,25 @@ def test_should_stop_stops_promptly() -> None:
     seen: list[HopLog] = []
     hop = StandIn()
     result = run(hop, on_hop=seen.append, should_stop=lambda: len(seen) >= 3)
-    assert not result.success and result.reason == ps.REASON_STOPPED
+    assert not result.success and result.reason == hops.REASON_STOPPED
     assert len(result.hops) == len(hop.calls) == 3 and seen == result.hops
 
     idle = StandIn()
     result = run(idle, should_stop=lambda: True)
-    assert result.reason == ps.REASON_STOPPED and not idle.calls and result.iterations == 0
+    assert result.reason == hops.REASON_STOPPED and not idle.calls and result.iterations == 0
 
 
 def test_all_candidates_failing_exhausts_the_source() -> None:
     hop = StandIn(traps=[(SOURCE, 0.1)])
     result = run(hop)
-    assert not result.success and result.reason == ps.REASON_EXHAUSTED
+    assert not result.success and result.reason == hops.REASON_EXHAUSTED
     assert len(result.hops) == FAST.n_candidates and result.rejected == FAST.n_candidates
     assert np.array_equal(result.actions, A_SOURCE) and len(result.path) == 1 and result.final_hop is None
 
 
 def test_max_depth_stops_the_run() -> None:
     result = run(StandIn(), FAST.with_(max_depth=2))
-    assert not result.success and result.reason == ps.REASON_MAX_DEPTH and len(result.path) == 3
+    assert not result.success and result.reason == hops.REASON_MAX_DEPTH and len(result.path) == 3
 
 
 def test_out_of_bounds_target_is_rejected() -> None:
@@ -353,7 +354,7 @@ def test_sample_candidates_stay_in_ball_and_bounds_and_keep_fixed_dims() -> None
 def test_linear_interpolation_spacing_and_success() -> None:
     hop = StandIn()
     result = linear_interpolation(SOURCE, TARGET, A_SOURCE, hop, FAST)
-    assert result.success and result.reason == ps.REASON_REACHED and result.method == "linear-interpolation"
+    assert result.success and result.reason == hops.REASON_REACHED and result.method == "linear-interpolation"
     assert len(result.hops) == 6 and np.array_equal(result.hops[-1].delta, TARGET)
     steps = [dist(a, b) for a, b in zip(result.path, result.path[1:], strict=True)]
     assert all(s <= FAST.eps_sample + 1e-12 for s in steps) and np.allclose(steps, steps[0])
@@ -368,7 +369,7 @@ def test_linear_interpolation_spacing_and_success() -> None:
 def test_linear_interpolation_fails_on_the_obstacle() -> None:
     hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
     result = linear_interpolation(SOURCE, TARGET, A_SOURCE, hop, FAST)
-    assert not result.success and result.reason == ps.REASON_HOP_FAILED
+    assert not result.success and result.reason == hops.REASON_HOP_FAILED
     assert [h.accepted for h in result.hops] == [True, False]  # 0.5 is free, 1.0 is inside the obstacle
     assert np.array_equal(result.actions, hop.calls[0].outcome.actions) and len(result.path) == 2
 
@@ -442,7 +443,7 @@ def test_parallel_candidates_try_the_best_ranked_as_one_batch(estimates) -> None
 
     config = FAST.with_(parallel_candidates=3, target_first=False)
     result = run(hop, config, hops_fn=hops_fn)
-    assert result.success and result.reason == ps.REASON_REACHED
+    assert result.success and result.reason == hops.REASON_REACHED
     calls = len(batches) + (len(hop.calls) - sum(len(b) for b in batches))  # batches + single hops
     assert len(result.hops) == len(hop.calls) > calls  # fewer batched calls than hops
     assert max(len(b) for b in batches) == 3
@@ -466,6 +467,6 @@ def test_parallel_hops_share_the_budget_left() -> None:
     hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
     config = FAST.with_(parallel_candidates=4, budget=70)
     result = run(hop, config)  # no hops_fn: the same semantics, one hop_fn call each
-    assert not result.success and result.reason == ps.REASON_BUDGET
+    assert not result.success and result.reason == hops.REASON_BUDGET
     assert result.iterations <= config.budget
     assert any(c.max_iterations < config.n_epoch for c in hop.calls)
