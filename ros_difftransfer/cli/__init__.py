@@ -10,14 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ros_difftransfer.cli import bags, bench, library, nodes, tasks, transfer
+from ros_difftransfer.cli import bags, bench, demo, library, nodes, tasks, transfer
 from ros_difftransfer.cli.common import Parser, UserError
 
 __all__ = ["UserError", "build_parser", "main", "parse_args"]
 
 #: The commands in the order `difftransfer --help` lists them, each with its group's parser.
 COMMANDS = (
-    transfer.add_demo,
+    demo.add_demo,
     transfer.add_transfer,
     transfer.add_transfer_many,
     bags.add_verify,
@@ -28,7 +28,7 @@ COMMANDS = (
     nodes.add_run,
     bags.add_bag,
     bench.add_bench,
-    transfer.add_maml_train,
+    demo.add_maml_train,
     bags.add_render,
     library.add_library,
 )

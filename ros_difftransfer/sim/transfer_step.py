@@ -20,12 +20,7 @@ import numpy as np
 import optax
 
 from ros_difftransfer.sim.knots import knot_basis
-from ros_difftransfer.sim.lockstep import (
-    Gradient,
-    Judge,
-    SimRequest,
-    drive,
-)
+from ros_difftransfer.sim.lockstep import Gradient, Judge, SimRequest, drive
 from ros_difftransfer.sim.simulator import Simulator, Trajectory
 from ros_difftransfer.tasks import Task
 
