@@ -16,11 +16,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     names = (args.tasks or []) + [t.name for t in args.loaded_tasks]
     if args.what == "paper":
-        from ros_difftransfer.experiments import protocol
+        from ros_difftransfer.experiments import protocol, traces
         from ros_difftransfer.methods import method_names
 
         if args.retrace:
-            protocol.retrace(
+            traces.retrace(
                 names or list(KITCHEN_TASKS),
                 args.methods or ["diff-transfer"],
                 out=Path(args.out) if args.out else protocol.RUNS_FILE,

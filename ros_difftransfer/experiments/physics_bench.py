@@ -32,7 +32,7 @@ from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import load_model, scene_facts
-from ros_difftransfer.experiments.benchmark import measured_on, write_rows
+from ros_difftransfer.experiments.bench_pages import measured_on, write_rows
 from ros_difftransfer.experiments.protocol import commit, held_out_targets
 from ros_difftransfer.experiments.records import RESULTS
 from ros_difftransfer.sim.knots import KnotSpace

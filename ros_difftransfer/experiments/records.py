@@ -39,3 +39,11 @@ def read_runs(path: Path) -> list[dict[str, Any]]:
 
 def run_key(r: dict[str, Any]) -> tuple[str, str, str, int]:
     return r["task"], r["target"], r["method"], int(r["seed"])
+
+
+def with_traces(runs: list[dict[str, Any]], traces: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """`runs` with the judge chain of each reproduced trace (`retrace`) in place of its run's."""
+    chains = {run_key(t): t["judge_chain"] for t in traces if t.get("reproduced")}
+    return [
+        {**r, "judge_chain": chains[run_key(r)]} if run_key(r) in chains and r.get("judge_chain") else r for r in runs
+    ]

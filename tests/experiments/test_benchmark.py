@@ -1,7 +1,8 @@
 """bench via-ros's page: every target's row says what each judge found, failures as plainly as passes;
 bench core's page: the fresh-process table, a failed transfer said so."""
 
-from ros_difftransfer.experiments.benchmark import core_markdown, via_ros_markdown
+from ros_difftransfer.experiments.benchmark import core_markdown
+from ros_difftransfer.experiments.nodes_bench import via_ros_markdown
 
 
 def _row(target: str, success: bool | None, bench: bool | None, error: str | None = None) -> dict:

@@ -8,6 +8,7 @@ import pytest
 
 from ros_difftransfer.engine import judge as kitchen
 from ros_difftransfer.experiments import protocol
+from ros_difftransfer.experiments import traces as traces_module
 from ros_difftransfer.sim.machine import cpu_model
 from ros_difftransfer.tasks import TASK_NAMES, get_task
 
@@ -202,12 +203,12 @@ def test_retrace_reruns_the_untraced_parting_runs_once_and_folds_in_what_reprodu
         r = _kitchen_record(job.target.id, benchmark_success=not same, touched=["lightswitchroot"])
         return [r], []
 
-    monkeypatch.setattr(protocol, "run_job", rerun)
-    assert protocol.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 2
+    monkeypatch.setattr(traces_module, "run_job", rerun)
+    assert traces_module.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 2
     assert ran == ["t03", "t05"]
     traces = protocol.read_runs(tmp_path / "kitchen_traces.jsonl")
     assert [t["reproduced"] for t in traces] == [True, False]
-    assert protocol.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 0
+    assert traces_module.retrace(["kitchen_knob"], ["diff-transfer"], out=runs, echo=lambda _: None) == 0
     merged = {r["target"]: r for r in protocol.with_traces(protocol.read_runs(runs), traces)}
     assert merged["t03"]["judge_chain"]["benchmark"]["touched"] == ["lightswitchroot"]
     assert "touched" not in merged["t05"]["judge_chain"]["benchmark"]

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ros_difftransfer import cli
-from ros_difftransfer.experiments.scale_bench import JITTER, bench_targets, markdown
+from ros_difftransfer.experiments.scale_bench import JITTER, bench_targets
+from ros_difftransfer.experiments.scale_page import markdown
 from ros_difftransfer.tasks import get_task
 
 
