@@ -23,198 +23,26 @@ be called from any program; Ctrl-C ends a playback early (``interrupted`` in the
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import signal
 import sys
-import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
-from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
-from ros_difftransfer.nodes.convert import interface_class
-from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.player_execute import DEFAULT_SIM, execute_via_ros, player_ros
-from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos
+from ros_difftransfer.nodes.peers import PeerError
+from ros_difftransfer.nodes.player_execute import DEFAULT_SIM, execute_via_ros
+from ros_difftransfer.nodes.player_playback import parse_remaps, republish
+from ros_difftransfer.views.playback import Playback, PlaybackError
 
-#: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
-ACK_WAIT_S = 5.0
-
-__all__ = ["execute_via_ros", "main", "message_class", "play", "qos_profile"]
-
-
-def message_class(msgtype: str) -> type:
-    """The rclpy message class of ``pkg/msg/Name``; PlaybackError when it is not installed here."""
-    if msgtype.split("/")[1:2] != ["msg"]:
-        raise PlaybackError(f"cannot publish {msgtype!r}: not a ROS 2 message type 'pkg/msg/Name'")
-    try:
-        return interface_class(msgtype)
-    except (ValueError, ImportError) as exc:
-        raise PlaybackError(
-            f"cannot publish {msgtype}: {exc}; build/install the {msgtype.split('/')[0]} package, "
-            "or leave the topic out with --topics"
-        ) from None
-
-
-def qos_profile(qos: PlaybackQos) -> Any:
-    """The rclpy QoSProfile of a :class:`~ros_difftransfer.views.playback.PlaybackQos`."""
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if qos.keep_all else HistoryPolicy.KEEP_LAST,
-        depth=qos.publisher_depth,
-        reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local else DurabilityPolicy.VOLATILE,
-    )
-
-
-def _sleep_until(deadline: float, should_stop: Callable[[], bool] | None) -> bool:
-    """Sleep until ``time.monotonic() >= deadline``; False when ``should_stop()`` turned true."""
-    while True:
-        if should_stop is not None and should_stop():
-            return False
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return True
-        time.sleep(min(left, 0.05))
+__all__ = ["execute_via_ros", "main", "play"]
 
 
 # --------------------------------------------------------------------------- playback
-
-
-def parse_remaps(values: Iterable[str]) -> dict[str, str]:
-    """``FROM:=TO`` topic remappings (as ``ros2 bag play --remap``) as {bag topic: published name}."""
-    out: dict[str, str] = {}
-    for value in values:
-        src, sep, dst = str(value).partition(":=")
-        if not sep or not src.startswith("/") or not dst.startswith("/") or " " in dst:
-            raise PlaybackError(
-                f"--remap {value!r}: give FROM:=TO with absolute topic names, e.g. "
-                "/difftransfer/joint_trajectory:=/arm_controller/joint_trajectory"
-            )
-        out[src] = dst
-    return out
-
-
-def _playback(
-    pb: Playback,
-    *,
-    explicit: bool,
-    timeout: float,
-    wait_for_subscribers: int,
-    start_delay_s: float,
-    ros_args: Sequence[str] | None,
-    domain_id: int | None,
-    should_stop: Callable[[], bool] | None,
-    on_message: Callable[[Any], None] | None,
-    remap: Mapping[str, str],
-) -> dict[str, Any]:
-
-    unknown = sorted(set(remap) - set(pb.topics))
-    if unknown:
-        raise PlaybackError(
-            f"--remap: {', '.join(unknown)} is not a played topic of {pb.info['path']} (played: {', '.join(pb.topics)})"
-        )
-
-    classes: dict[str, type] = {}
-    skipped: dict[str, str] = {}
-    for name, plan in pb.topics.items():
-        try:
-            classes[name] = message_class(plan.msgtype)
-        except PlaybackError as exc:
-            if explicit:
-                raise
-            skipped[name] = str(exc)
-    if not classes:
-        raise PlaybackError(
-            f"{pb.info['path']}: none of its topics can be published here: " + "; ".join(skipped.values())
-        )
-    published = {name: 0 for name in classes}
-    scheduled = 0
-    interrupted = False
-    lag = 0.0
-    with player_ros(ros_args, domain_id) as (node, _executor):
-        log = node.get_logger()
-        for name, reason in skipped.items():
-            log.warning(f"skipping {name}: {reason}")
-        pubs = {
-            name: node.create_publisher(classes[name], remap.get(name, name), qos_profile(pb.topics[name].qos))
-            for name in classes
-        }
-        t_start = time.monotonic()
-        try:
-            if wait_for_subscribers > 0:
-                deadline = t_start + timeout
-                while True:
-                    short = {
-                        n: p.get_subscription_count()
-                        for n, p in pubs.items()
-                        if p.get_subscription_count() < wait_for_subscribers
-                    }
-                    if not short:
-                        break
-                    if time.monotonic() >= deadline:
-                        raise PeerTimeout(
-                            f"fewer than {wait_for_subscribers} subscriber(s) on "
-                            + ", ".join(f"{n} ({c})" for n, c in short.items())
-                            + f" after {timeout:g} s ({ros_env_hint()})"
-                        )
-                    if not _sleep_until(time.monotonic() + 0.02, should_stop):
-                        raise KeyboardInterrupt
-            if start_delay_s > 0 and not _sleep_until(time.monotonic() + start_delay_s, should_stop):
-                raise KeyboardInterrupt
-            t0 = time.monotonic()
-            for item in pb:
-                scheduled += 1
-                pub = pubs.get(item.topic)
-                if pub is None:
-                    continue
-                if not _sleep_until(t0 + item.delay_s, should_stop):
-                    raise KeyboardInterrupt
-                lag = max(lag, time.monotonic() - t0 - item.delay_s)
-                pub.publish(item.raw)
-                published[item.topic] += 1
-                if on_message is not None:
-                    on_message(item)
-        except KeyboardInterrupt:
-            interrupted = True
-        finally:
-            wall = time.monotonic() - t_start
-            # Hand over what was sent before the process (or context) goes away.
-            ack_deadline = time.monotonic() + ACK_WAIT_S
-            for name, pub in pubs.items():
-                if pb.topics[name].qos.reliable and published[name]:
-                    left = max(0.0, ack_deadline - time.monotonic())
-                    with contextlib.suppress(Exception):
-                        pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-    per_pass = pb.messages_per_pass
-    return {
-        "bag": str(pb.bag),
-        "mode": "play",
-        "rate": pb.rate,
-        "loop": pb.loop,
-        "loops": scheduled // per_pass if per_pass else 0,
-        "published": sum(published.values()),
-        "topics": {
-            name: {
-                "type": pb.topics[name].msgtype,
-                "published": published[name],
-                "as": remap.get(name, name),
-                "reliable": pb.topics[name].qos.reliable,
-                "transient_local": pb.topics[name].qos.transient_local,
-            }
-            for name in classes
-        },
-        "skipped": skipped,
-        "wall_s": round(wall, 3),
-        "max_lag_s": round(lag, 4),
-        "interrupted": interrupted,
-    }
 
 
 # --------------------------------------------------------------------------- execute
@@ -282,7 +110,7 @@ def play(
         raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
     remaps = parse_remaps(remap)
     pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
-    return _playback(
+    return republish(
         pb,
         explicit=topics is not None,
         timeout=float(timeout),

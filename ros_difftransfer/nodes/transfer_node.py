@@ -33,13 +33,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from difftransfer_interfaces.msg import ActionSequence, HopResult
+from difftransfer_interfaces.msg import HopResult
 from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad, TransferStep, TransferSteps
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.answers import failure, guarded, refuse
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
@@ -48,17 +47,15 @@ from ros_difftransfer.nodes.convert import (
     actions_from_msg,
     actions_msg,
     check_delta,
-    f64,
-    from_f64,
 )
 from ros_difftransfer.nodes.lifetime import spin
 from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
 from ros_difftransfer.nodes.peers import add_heartbeat, run_in_thread
-from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
+from ros_difftransfer.nodes.remote_sim import RemoteSimulator
+from ros_difftransfer.nodes.sim_pool import SimPool
 from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats
 from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
-from ros_difftransfer.sim.simulator import Trajectory, check_actions
 from ros_difftransfer.sim.step_batch import transfer_step_batch
 from ros_difftransfer.sim.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 from ros_difftransfer.tasks import Task
@@ -87,74 +84,6 @@ PARAMETERS = {
     "batch_ratio": (2, "transfer_steps pads its batches to powers of this (2 suits CPU sim nodes, 16 GPU ones)"),
     **TASK_FILES_PARAMETER,
 }
-
-
-class RemoteSimulator:
-    """The part of :class:`ros_difftransfer.sim.simulator.Simulator` that the transfer steps use, served by
-    the pool of sim nodes (:class:`.sim_pool.SimPool`): ``value_and_grad`` is a RolloutGrad of
-    one row, ``value_and_grad_batch`` and ``rollout_batch`` RolloutGrad and RolloutBatch calls
-    split over the pool, ``rollout`` one Rollout call. Call only from a worker thread (see
-    :func:`.peers.call_peer`)."""
-
-    def __init__(self, task: Task, pool: SimPool) -> None:
-        self.task = task
-        self.T = task.steps
-        self.m = len(task.robot.joints)
-        self.facts = scene_facts(task)  # from the C engine: no JAX compile here
-        self.ctrl_low, self.ctrl_high, self.control_dt = (
-            self.facts.ctrl_low,
-            self.facts.ctrl_high,
-            self.facts.control_dt,
-        )
-        self.pool = pool
-        self.calls = 0
-
-    def check_actions(self, actions: np.ndarray) -> np.ndarray:
-        return check_actions(self.task, actions, self.T, self.m)
-
-    def value_and_grad(self, actions: np.ndarray, delta: np.ndarray):
-        losses, grads = self.value_and_grad_batch(self.check_actions(actions)[None], np.asarray(delta, float)[None])
-        return float(losses[0]), grads[0], None
-
-    def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """L_task (B,) and dL/dA (B, T, m), NaN rows where a gradient was not finite."""
-
-        self.calls += 1
-        parts = self.pool.batched("rollout_grad", RolloutGrad, self.task.name, self.T, actions, deltas)
-        return merge_grad(parts, self.m, self.T)
-
-    def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """L_task (B,) and the final object joint (B, 1) of B sequences (the Simulator's second item
-        is the whole object trajectory (B, T); the transfer steps read L_task and its last column)."""
-
-        self.calls += 1
-        losses, q = merge_rollouts(
-            self.pool.batched("rollout_batch", RolloutBatch, self.task.name, self.T, actions, deltas)
-        )
-        return losses, q[:, None]
-
-    def rollout(self, actions: np.ndarray, delta: np.ndarray):
-
-        a = self.check_actions(actions)
-        msg = ActionSequence(
-            task=self.task.name,
-            scene_file=self.task.scene,
-            scene_sha256=self.facts.sha256,
-            delta=f64(delta),
-            control_dt=self.control_dt,
-            joint_names=self.task.joint_names,
-            steps=self.T,
-            actuator_targets=f64(a),
-        )
-        self.calls += 1
-        response = self.pool.call("rollout", [Rollout.Request(actions=msg, publish_joint_states=False)], 1)[0]
-        delta = np.asarray(delta, float)
-        return Trajectory(
-            from_f64(response.robot_qpos).reshape(self.T, self.m).copy(),
-            from_f64(response.object_joint).copy(),
-            np.tile(delta, (self.T, 1)),
-            float(response.loss),
-        )
 
 
 @dataclass
