@@ -3,6 +3,7 @@
 The names most code needs are importable from here (``from ros_difftransfer.tasks import Task, get_task``).
 """
 
+from ros_difftransfer.tasks.fields import TaskFileError
 from ros_difftransfer.tasks.paths import ASSETS_DIR, BAGS_DIR, kitchen_model_path
 from ros_difftransfer.tasks.registry import (
     BUILTIN_TASKS,
@@ -15,7 +16,7 @@ from ros_difftransfer.tasks.registry import (
     register,
 )
 from ros_difftransfer.tasks.robots import FRANKA_KITCHEN, PANDA_ARM, ROBOT_HOME, ROBOT_JOINTS, ROBOTS, Robot
-from ros_difftransfer.tasks.task_file import TaskFileError, parse_task, read_yaml
+from ros_difftransfer.tasks.task_file import parse_task, read_yaml
 from ros_difftransfer.tasks.types import (
     DEG,
     DELTA_NAMES,

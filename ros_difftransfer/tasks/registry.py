@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ros_difftransfer.tasks.fields import TaskFileError
 from ros_difftransfer.tasks.paths import ASSETS_DIR
-from ros_difftransfer.tasks.task_file import TaskFileError, parse_task, read_yaml
+from ros_difftransfer.tasks.task_file import parse_task, read_yaml
 from ros_difftransfer.tasks.types import Task
 
 #: The paper's four tasks (assets/panda_arm.xml's arm, a sphere fingertip, frictionless contact).

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -18,10 +18,10 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from ros_difftransfer.tasks.fields import Fields, TaskFileError
 from ros_difftransfer.tasks.paths import ASSETS_DIR
 from ros_difftransfer.tasks.robots import PANDA_ARM, ROBOTS, Robot
 from ros_difftransfer.tasks.types import (
-    DEG,
     DELTA_NAMES,
     Camera,
     Grasp,
@@ -31,11 +31,6 @@ from ros_difftransfer.tasks.types import (
     Waypoint,
     validate_delta,
 )
-
-
-class TaskFileError(ValueError):
-    """A task file that does not make a task: the message names the file and the field."""
-
 
 _REQUIRED = (
     "name",
@@ -72,66 +67,8 @@ _OPTIONAL = (
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
-class _Fields:
-    """Typed reads of one task file's fields; every failure is a TaskFileError naming the field."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-
-    def error(self, name: str, problem: str) -> TaskFileError:
-        return TaskFileError(f"{self.path}: field '{name}': {problem}")
-
-    def number(self, value: Any, name: str, *, angle: bool = False) -> float:
-        """A finite number; with `angle`, also a string "N deg" (N degrees, in radians)."""
-        if angle and isinstance(value, str):
-            m = re.fullmatch(r"\s*([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*deg\s*", value)
-            if m is None:
-                raise self.error(name, f'must be a number in radians or a string like "15 deg", got {value!r}')
-            return float(m.group(1)) * DEG
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise self.error(name, f"must be a finite number, got {value!r}")
-        return float(value)
-
-    def positive(self, value: Any, name: str) -> float:
-        v = self.number(value, name)
-        if v <= 0:
-            raise self.error(name, f"must be > 0, got {value!r}")
-        return v
-
-    def integer(self, value: Any, name: str, low: int = 1) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise self.error(name, f"must be a whole number >= {low}, got {value!r}")
-        return int(value)
-
-    def text(self, value: Any, name: str) -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.error(name, f"must be a non-empty string, got {value!r}")
-        return value.strip()
-
-    def vector(self, value: Any, name: str, n: int, *, angles: Iterable[int] = ()) -> tuple[float, ...]:
-        """`n` numbers; those at the indices in `angles` may be written "N deg"."""
-        if not isinstance(value, (list, tuple)) or len(value) != n:
-            raise self.error(name, f"must be a list of {n} numbers, got {value!r}")
-        angles = set(angles)
-        return tuple(self.number(v, f"{name}[{i}]", angle=i in angles) for i, v in enumerate(value))
-
-    def delta(self, value: Any, name: str) -> tuple[float, ...]:
-        """A Δs: dx dy dz in metres, droll dpitch dyaw in radians or "N deg"."""
-        if not isinstance(value, (list, tuple)) or len(value) != 6:
-            raise self.error(name, f"must be 6 values ({' '.join(DELTA_NAMES)}), got {value!r}")
-        return tuple(self.number(v, f"{name}.{DELTA_NAMES[i]}", angle=i >= 3) for i, v in enumerate(value))
-
-    def mapping(self, value: Any, name: str, keys: Iterable[str], required: Iterable[str] = ()) -> Mapping[str, Any]:
-        if not isinstance(value, Mapping):
-            raise self.error(name, f"must be a mapping, got {value!r}")
-        keys = tuple(keys)
-        for key in value:
-            if key not in keys:
-                raise self.error(f"{name}.{key}", f"unknown field (known: {', '.join(keys)})")
-        for key in required:
-            if key not in value:
-                raise self.error(f"{name}.{key}", "missing")
-        return value
+class _Fields(Fields):
+    """The fields of a task file: a kitchen scene, a grasp, the robot, its ROS names, waypoints."""
 
     def kitchen(self, value: Any) -> KitchenScene:
         """`scene: {franka_kitchen: {joints, contact, timestep, iterations, pads, near}}`."""
