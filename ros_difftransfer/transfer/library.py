@@ -38,6 +38,15 @@ from ros_difftransfer.transfer.library_entries import (
     source_sha256,
     utc_now,
 )
+from ros_difftransfer.transfer.library_sql import (
+    APPLICATION_ID,
+    ENTRY_COLUMNS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    Transaction,
+    entry_of_row,
+    key_filter,
+)
 
 __all__ = [
     "ENV_VAR",
@@ -54,37 +63,8 @@ __all__ = [
     "utc_now",
 ]
 
-#: The schema this module writes (the file's ``PRAGMA user_version``); a newer file is refused.
-SCHEMA_VERSION = 1
-#: The file's ``PRAGMA application_id`` ("DTLB"): tells a library from another program's database.
-APPLICATION_ID = 0x44544C42
 #: Seconds a writer waits for another process's write to finish before it gives up.
 BUSY_TIMEOUT_S = 60.0
-
-_SCHEMA = f"""
-CREATE TABLE transfers (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    task TEXT NOT NULL,
-    scene_sha256 TEXT NOT NULL,
-    task_file TEXT NOT NULL,
-    task_sha256 TEXT NOT NULL,
-    robot TEXT NOT NULL,
-    {", ".join(f"{c} REAL NOT NULL" for c in DELTA_NAMES)},
-    steps INTEGER NOT NULL,
-    actuators INTEGER NOT NULL,
-    actions BLOB NOT NULL,
-    iterations INTEGER NOT NULL,
-    distance REAL NOT NULL,
-    unit TEXT NOT NULL,
-    method TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    created TEXT NOT NULL,
-    source_bag TEXT NOT NULL,
-    source_sha256 TEXT NOT NULL
-);
-CREATE INDEX transfers_key ON transfers (task, scene_sha256, task_file, task_sha256, robot);
-CREATE INDEX transfers_created ON transfers (task, created);
-"""
 
 
 class Library:
@@ -140,7 +120,7 @@ class Library:
             with self._write():  # another process may be making it too: the first one to write does
                 app, version, tables = self._identity()
                 if app == 0 and version == 0 and tables == 0:
-                    for statement in filter(str.strip, _SCHEMA.split(";")):
+                    for statement in filter(str.strip, SCHEMA.split(";")):
                         self._db.execute(statement)
                     self._db.execute(f"PRAGMA application_id={APPLICATION_ID}")
                     self._db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
@@ -174,8 +154,8 @@ class Library:
                     raise
                 time.sleep(0.01)
 
-    def _write(self) -> _Transaction:
-        return _Transaction(self)
+    def _write(self) -> Transaction:
+        return Transaction(self._db, self._retry)
 
     @property
     def schema_version(self) -> int:
@@ -304,7 +284,7 @@ class Library:
     ) -> list[tuple[Entry, float]]:
         """The `k` entries of `key` (and `shape`) nearest to `target` in the scaled norm, nearest
         first (ties: the newest first), each with its distance."""
-        where, args = _key_filter(key, shape)
+        where, args = key_filter(key, shape)
         rows = self._db.execute(
             f"SELECT id, {', '.join(DELTA_NAMES)} FROM transfers WHERE {where} ORDER BY id DESC", args
         ).fetchall()
@@ -321,17 +301,17 @@ class Library:
 
     def get(self, entry_id: int) -> Entry | None:
         """The entry `entry_id`, None when there is none."""
-        row = self._db.execute(f"SELECT {_ENTRY_COLUMNS} FROM transfers WHERE id = ?", (int(entry_id),)).fetchone()
-        return None if row is None else _entry(row)
+        row = self._db.execute(f"SELECT {ENTRY_COLUMNS} FROM transfers WHERE id = ?", (int(entry_id),)).fetchone()
+        return None if row is None else entry_of_row(row)
 
     def entries(self, task: str | None = None, key: Key | None = None) -> Iterator[Entry]:
         """Every entry (of `task`, or of `key`), oldest first."""
-        where, args = _key_filter(key, None) if key is not None else ("1", [])
+        where, args = key_filter(key, None) if key is not None else ("1", [])
         if task is not None:
             where += " AND task = ?"
             args = [*args, task]
-        for row in self._db.execute(f"SELECT {_ENTRY_COLUMNS} FROM transfers WHERE {where} ORDER BY id", args):
-            yield _entry(row)
+        for row in self._db.execute(f"SELECT {ENTRY_COLUMNS} FROM transfers WHERE {where} ORDER BY id", args):
+            yield entry_of_row(row)
 
     def count(self, task: str | None = None) -> int:
         if task is None:
@@ -343,74 +323,6 @@ class Library:
         counts = dict(self._db.execute("SELECT task, count(*) FROM transfers GROUP BY task ORDER BY task").fetchall())
         size = sum(p.stat().st_size for p in (self.path, Path(f"{self.path}-wal")) if p.exists())
         return LibraryInfo(self.path, size, self.schema_version, {str(k): int(v) for k, v in counts.items()})
-
-
-class _Transaction:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on an error): a write that takes the file's
-    write lock first, waiting up to the busy timeout for another process's write."""
-
-    def __init__(self, library: Library) -> None:
-        self.db = library._db
-        self.retry = library._retry
-
-    def __enter__(self) -> None:
-        self.retry(lambda: self.db.execute("BEGIN IMMEDIATE"))
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        self.db.execute("ROLLBACK" if exc_type is not None else "COMMIT")
-
-
-_ENTRY_COLUMNS = ", ".join(
-    (
-        "id",
-        "task",
-        "scene_sha256",
-        "task_file",
-        "task_sha256",
-        "robot",
-        *DELTA_NAMES,
-        "steps",
-        "actuators",
-        "actions",
-        "iterations",
-        "distance",
-        "unit",
-        "method",
-        "seed",
-        "created",
-        "source_bag",
-        "source_sha256",
-    )
-)
-
-
-def _entry(row: Sequence[Any]) -> Entry:
-    steps, actuators = int(row[12]), int(row[13])
-    actions = np.frombuffer(row[14], dtype="<f8").reshape(steps, actuators).astype(float)
-    return Entry(
-        id=int(row[0]),
-        key=Key(*row[1:6]),
-        delta=np.asarray(row[6:12], float),
-        actions=actions,
-        iterations=int(row[15]),
-        distance=float(row[16]),
-        unit=str(row[17]),
-        method=str(row[18]),
-        seed=int(row[19]),
-        created=str(row[20]),
-        source_bag=str(row[21]),
-        source_sha256=str(row[22]),
-    )
-
-
-def _key_filter(key: Key | None, shape: tuple[int, int] | None) -> tuple[str, list[Any]]:
-    assert key is not None
-    where = "task = ? AND scene_sha256 = ? AND task_file = ? AND task_sha256 = ? AND robot = ?"
-    args: list[Any] = [key.task, key.scene_sha256, key.task_file, key.task_sha256, key.robot]
-    if shape is not None:
-        where += " AND steps = ? AND actuators = ?"
-        args += [int(shape[0]), int(shape[1])]
-    return where, args
 
 
 def open_library(path: str | Path | None = None) -> Library:
