@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
-from ros_difftransfer.nodes.spec import LAUNCHED
+from ros_difftransfer.nodes.spec import LAUNCHED, PACKAGE
 
 PATH = Path(__file__).resolve().parents[2] / "config" / "params.yaml"
 
@@ -93,3 +94,12 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def default_params_file() -> Path | None:
+    """The package's config/params.yaml: installed (ament share) or next to the sources."""
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        path = Path(prefix) / "share" / PACKAGE / "config" / "params.yaml"
+        if path.is_file():
+            return path
+    return PATH if PATH.is_file() else None

@@ -37,19 +37,9 @@ from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.client import ros_node
 from ros_difftransfer.nodes.convert import interface_class
 from ros_difftransfer.nodes.lifetime import PARENT_PID_ENV
-from ros_difftransfer.nodes.params import params_yaml
+from ros_difftransfer.nodes.params import default_params_file, params_yaml
 from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.spec import PACKAGE, SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool
-
-
-def default_params_file() -> Path | None:
-    """The package's config/params.yaml: installed (ament share) or next to the sources."""
-    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
-        path = Path(prefix) / "share" / PACKAGE / "config" / "params.yaml"
-        if path.is_file():
-            return path
-    path = Path(__file__).resolve().parents[2] / "config" / "params.yaml"
-    return path if path.is_file() else None
+from ros_difftransfer.nodes.spec import SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool
 
 
 @dataclass(frozen=True)
