@@ -22,6 +22,7 @@ from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 from ros_difftransfer.nodes.answers import failure
 from ros_difftransfer.nodes.convert import (
     STATUS_BUSY,
+    STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_OK,
     actions_msg,
@@ -39,6 +40,7 @@ from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.search.config import NOTES, PathSearchConfig
 from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task, validate_delta
+from ros_difftransfer.transfer.many import ManyResult
 from ros_difftransfer.transfer.run import resolve_config
 
 #: Parameters besides the PathSearchConfig fields.
@@ -224,6 +226,25 @@ def _run_fields(
     source_bag = request.source_bag or None
     check_source_bag(task, source_bag)
     return method, seed, config, source_bag
+
+
+def transfer_outcome(job: Job, result: RunResult) -> Outcome:
+    """A finished run's answer: OK when it reached Δs_target, CANCELED when its goal's cancel was
+    accepted (saying so where it reached the target anyway), FAILED otherwise."""
+    if job.canceled:
+        return Outcome(STATUS_CANCELED, f"{CANCELED_LATE}{result.line()}" if result.success else result.line(), result)
+    return Outcome(STATUS_OK if result.success else STATUS_FAILED, result.line(), result)
+
+
+def many_outcome(job: ManyJob, many: ManyResult) -> Outcome:
+    """A finished TransferMany's answer: OK when every target was reached, else CANCELED or FAILED."""
+    summary = (
+        f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
+        f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)"
+    )
+    if many.successes == len(many.outcomes):
+        return Outcome(STATUS_OK, summary, many)
+    return Outcome(STATUS_CANCELED if job.canceled else STATUS_FAILED, summary, many)
 
 
 def fill_many_answer(result: Any, job: ManyJob | None, outcome: Outcome) -> None:

@@ -66,7 +66,6 @@ from ros_difftransfer.nodes.convert import (
     STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_INVALID,
-    STATUS_OK,
     f64,
     hop_to_msg,
     path_msg,
@@ -86,8 +85,10 @@ from ros_difftransfer.nodes.planner_jobs import (
     config_defaults,
     fill_answer,
     fill_many_answer,
+    many_outcome,
     parse_many,
     parse_transfer,
+    transfer_outcome,
 )
 from ros_difftransfer.nodes.ros_port import Clients, RosSolver
 from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
@@ -246,7 +247,6 @@ class PlannerNode(Node):
     def _execute(self, job: Job) -> Outcome:
         """Run the job. Every accepted attempt is checkpointed; a run cut short by a lost peer keeps
         its checkpoint, so the same request sent again goes on from its last accepted sub-task."""
-        out_dir = str(param(self, "out_dir") or "") or None
         saved = self._checkpoint_path(job)
         resume = None
         if saved.exists():
@@ -259,19 +259,10 @@ class PlannerNode(Node):
             result = run_transfer(
                 job.task,
                 job.delta,
-                method=job.method,
-                seed=job.seed,
-                config=job.config,
-                source_bag=job.source_bag,
-                port=self._port(job),
                 on_hop=lambda hop: self._on_hop(job, hop),
-                should_stop=job.stop.is_set,
-                out_dir=out_dir,
-                write_bag=bool(param(self, "write_bag")),
                 resume=resume,
                 checkpoint=lambda point: point.save(saved),
-                joint_names=self._joint_names(job.task),
-                library=self._library(),
+                **self._run_options(job),
             )
         except Exception as exc:  # noqa: BLE001 - the node keeps serving
             status, message = failure(exc, "transfer")
@@ -283,20 +274,27 @@ class PlannerNode(Node):
                 self.get_logger().error(clip(message))
             return Outcome(status, message)
         saved.unlink(missing_ok=True)
-        summary = result.line()
         self.path_pub.publish(path_msg(job.task.name, job.method, job.delta, result.hops, stamp_msg()))
         if result.success:
             self._publish_trajectory(job.task, result)
-        if job.canceled:
-            status = STATUS_CANCELED
-            if result.success:
-                summary = f"{CANCELED_LATE}{summary}"
-        elif result.success:
-            status = STATUS_OK
-        else:
-            status = STATUS_FAILED
-        self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
-        return Outcome(status, summary, result)
+        outcome = transfer_outcome(job, result)
+        self.get_logger().info(f"{job.method} {job.task.name}: {outcome.message}")
+        return outcome
+
+    def _run_options(self, job: Job | ManyJob) -> dict[str, Any]:
+        """What a run of `job` is given besides its target(s): the request's fields and the node's parameters."""
+        return {
+            "method": job.method,
+            "seed": job.seed,
+            "config": job.config,
+            "source_bag": job.source_bag,
+            "port": self._port(job),
+            "should_stop": job.stop.is_set,
+            "out_dir": str(param(self, "out_dir") or "") or None,
+            "write_bag": bool(param(self, "write_bag")),
+            "joint_names": self._joint_names(job.task),
+            "library": self._library(),
+        }
 
     def _library(self) -> Path | None:
         """The library file runs use: ``library_path``, else the default one (``use_library``)."""
@@ -349,9 +347,6 @@ class PlannerNode(Node):
     def _execute_many(self, job: ManyJob) -> Outcome:
         """run_transfer_many over the nodes (a round of hops a TransferSteps call), feedback per target."""
 
-        out_dir = str(param(self, "out_dir") or "") or None
-        port = self._port(job)
-
         def on_hop(index: int, hop: Any) -> None:
             self.progress_pub.publish(hop_to_msg(hop))
             job.goal_handle.publish_feedback(
@@ -369,21 +364,7 @@ class PlannerNode(Node):
 
         try:
             many = run_transfer_many(
-                job.task,
-                job.targets,
-                method=job.method,
-                seed=job.seed,
-                config=job.config,
-                source_bag=job.source_bag,
-                port=port,
-                schedule="hops",
-                on_hop=on_hop,
-                on_done=on_done,
-                should_stop=job.stop.is_set,
-                out_dir=out_dir,
-                write_bag=bool(param(self, "write_bag")),
-                joint_names=self._joint_names(job.task),
-                library=self._library(),
+                job.task, job.targets, schedule="hops", on_hop=on_hop, on_done=on_done, **self._run_options(job)
             )
         except FileNotFoundError as exc:
             return Outcome(STATUS_INVALID, f"transfer_many refused: {exc}")
@@ -392,18 +373,9 @@ class PlannerNode(Node):
             if status == STATUS_FAILED:
                 self.get_logger().error(message)
             return Outcome(status, message)
-        summary = (
-            f"{many.successes}/{len(many.outcomes)} targets reached in {many.wall_s:.1f} s "
-            f"({many.targets_per_minute:.2f} targets/min, {many.calls} batched calls)"
-        )
-        self.get_logger().info(f"{job.method} {job.task.name}: {summary}")
-        if many.successes == len(many.outcomes):
-            status = STATUS_OK
-        elif job.canceled:
-            status = STATUS_CANCELED
-        else:
-            status = STATUS_FAILED
-        return Outcome(status, summary, many)
+        outcome = many_outcome(job, many)
+        self.get_logger().info(f"{job.method} {job.task.name}: {outcome.message}")
+        return outcome
 
     async def _execute_many_goal(self, goal_handle):
         result = self._TransferMany.Result()
