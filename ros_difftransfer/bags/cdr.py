@@ -18,16 +18,9 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from ros_difftransfer.bags import records
 from ros_difftransfer.bags.errors import BagError
 from ros_difftransfer.bags.records import (
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_JOINT_TRAJECTORY,
-    TYPE_MARKER_ARRAY,
-    TYPE_PATH_HOP,
-    TYPE_TF_MESSAGE,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
     ActionRecord,
     HopRecord,
     JointStateFrame,
@@ -147,7 +140,7 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
     """The rosbags message object (and its type) for a record."""
     store = typestore()
     if isinstance(record, ActionRecord):
-        return TYPE_ACTION_SEQUENCE, store.types[TYPE_ACTION_SEQUENCE](
+        return records.TYPE_ACTION_SEQUENCE, store.types[records.TYPE_ACTION_SEQUENCE](
             header=_header(store, stamp_ns),
             task=record.task,
             scene_file=record.scene_file,
@@ -161,13 +154,13 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
             initial_qvel=record.initial_qvel,
         )
     if isinstance(record, HopRecord):
-        return TYPE_PATH_HOP, store.types[TYPE_PATH_HOP](**message_fields(record))
+        return records.TYPE_PATH_HOP, store.types[records.TYPE_PATH_HOP](**message_fields(record))
     if isinstance(record, SummaryRecord):
-        return TYPE_TRANSFER_SUMMARY, store.types[TYPE_TRANSFER_SUMMARY](
+        return records.TYPE_TRANSFER_SUMMARY, store.types[records.TYPE_TRANSFER_SUMMARY](
             header=_header(store, stamp_ns), **message_fields(record)
         )
     if isinstance(record, JointStateFrame):
-        return TYPE_JOINT_STATE, store.types[TYPE_JOINT_STATE](
+        return records.TYPE_JOINT_STATE, store.types[records.TYPE_JOINT_STATE](
             header=_header(store, stamp_ns),
             name=list(record.names),
             position=record.position,
@@ -188,7 +181,7 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
                     time_from_start=t["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec),
                 )
             )
-        return TYPE_JOINT_TRAJECTORY, t[TYPE_JOINT_TRAJECTORY](
+        return records.TYPE_JOINT_TRAJECTORY, t[records.TYPE_JOINT_TRAJECTORY](
             header=_header(store, 0), joint_names=list(record.joint_names), points=points
         )
     raise TypeError(f"cannot encode {type(record).__name__}; expected one of the *Record types")
@@ -215,15 +208,15 @@ def encode_transfer_path(
 ) -> bytes:
     """The CDR bytes of a TransferPath: every hop of one run, in order."""
     store = typestore()
-    hop_cls = store.types[TYPE_PATH_HOP]
-    msg = store.types[TYPE_TRANSFER_PATH](
+    hop_cls = store.types[records.TYPE_PATH_HOP]
+    msg = store.types[records.TYPE_TRANSFER_PATH](
         header=_header(store, stamp_ns),
         task=task,
         method=method,
         delta_target=delta_target,
         hops=[hop_cls(**message_fields(h)) for h in hops],
     )
-    return _serialize(msg, TYPE_TRANSFER_PATH)
+    return _serialize(msg, records.TYPE_TRANSFER_PATH)
 
 
 def encode_tf(frame: SceneFrame, stamp_ns: int) -> bytes:
@@ -241,7 +234,7 @@ def encode_tf(frame: SceneFrame, stamp_ns: int) -> bytes:
         )
         for parent, child, p, q in zip(frame.parents, frame.children, frame.translations, frame.rotations, strict=True)
     ]
-    return _serialize(t[TYPE_TF_MESSAGE](transforms=transforms), TYPE_TF_MESSAGE)
+    return _serialize(t[records.TYPE_TF_MESSAGE](transforms=transforms), records.TYPE_TF_MESSAGE)
 
 
 def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
@@ -283,7 +276,7 @@ def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
                 mesh_use_embedded_materials=False,
             )
         )
-    return _serialize(t[TYPE_MARKER_ARRAY](markers=markers), TYPE_MARKER_ARRAY)
+    return _serialize(t[records.TYPE_MARKER_ARRAY](markers=markers), records.TYPE_MARKER_ARRAY)
 
 
 # --------------------------------------------------------------------------- messages -> records
@@ -291,7 +284,7 @@ def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
 
 def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
     """A record (or list of hops, for TransferPath) from a rosbags message object."""
-    if msgtype == TYPE_ACTION_SEQUENCE:
+    if msgtype == records.TYPE_ACTION_SEQUENCE:
         m = len(msg.joint_names)
         flat = np.asarray(msg.actuator_targets, dtype=np.float64)
         if flat.size != int(msg.steps) * m:
@@ -309,15 +302,15 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
             initial_qpos=msg.initial_qpos,
             initial_qvel=msg.initial_qvel,
         )
-    if msgtype == TYPE_PATH_HOP:
+    if msgtype == records.TYPE_PATH_HOP:
         return record_from_fields(HopRecord, msg)
-    if msgtype == TYPE_TRANSFER_PATH:
+    if msgtype == records.TYPE_TRANSFER_PATH:
         return [record_from_fields(HopRecord, h) for h in msg.hops]
-    if msgtype == TYPE_TRANSFER_SUMMARY:
+    if msgtype == records.TYPE_TRANSFER_SUMMARY:
         return record_from_fields(SummaryRecord, msg)
-    if msgtype == TYPE_JOINT_STATE:
+    if msgtype == records.TYPE_JOINT_STATE:
         return JointStateFrame(t=t, names=list(msg.name), position=msg.position, velocity=msg.velocity)
-    if msgtype == TYPE_JOINT_TRAJECTORY:
+    if msgtype == records.TYPE_JOINT_TRAJECTORY:
         m = len(msg.joint_names)
         return TrajectoryRecord(
             list(msg.joint_names),
@@ -334,7 +327,7 @@ def deserialize(raw_cdr: bytes, msgtype: str) -> Any:
     try:
         return store.deserialize_cdr(raw_cdr, msgtype)
     except Exception:
-        if msgtype != TYPE_TRANSFER_SUMMARY:
+        if msgtype != records.TYPE_TRANSFER_SUMMARY:
             raise
         return store.deserialize_cdr(raw_cdr, LEGACY_SUMMARY)
 

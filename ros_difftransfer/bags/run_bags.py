@@ -10,25 +10,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ros_difftransfer.bags import records
 from ros_difftransfer.bags.cdr import encode_markers, encode_record, encode_tf, encode_transfer_path
 from ros_difftransfer.bags.records import (
-    TOPIC_ACTIONS,
-    TOPIC_JOINT_STATES,
-    TOPIC_JOINT_TRAJECTORY,
-    TOPIC_PATH,
-    TOPIC_PROGRESS,
-    TOPIC_SCENE_MARKERS,
-    TOPIC_SOURCE_ACTIONS,
-    TOPIC_SUMMARY,
-    TOPIC_TF,
-    TYPE_ACTION_SEQUENCE,
-    TYPE_JOINT_STATE,
-    TYPE_JOINT_TRAJECTORY,
-    TYPE_MARKER_ARRAY,
-    TYPE_PATH_HOP,
-    TYPE_TF_MESSAGE,
-    TYPE_TRANSFER_PATH,
-    TYPE_TRANSFER_SUMMARY,
     ActionRecord,
     HopRecord,
     JointStateFrame,
@@ -41,7 +25,13 @@ from ros_difftransfer.bags.records import (
 from ros_difftransfer.bags.writer import RawBagWriter, refuse_existing
 
 #: The topics a reader joining later still gets (transient local).
-LATCHED_TOPICS = (TOPIC_SOURCE_ACTIONS, TOPIC_ACTIONS, TOPIC_PATH, TOPIC_SUMMARY, TOPIC_JOINT_TRAJECTORY)
+LATCHED_TOPICS = (
+    records.TOPIC_SOURCE_ACTIONS,
+    records.TOPIC_ACTIONS,
+    records.TOPIC_PATH,
+    records.TOPIC_SUMMARY,
+    records.TOPIC_JOINT_TRAJECTORY,
+)
 
 
 def _write_bag(
@@ -76,7 +66,7 @@ def _joint_messages(frames: Iterable[JointStateFrame], start: int) -> list[tuple
         if not isinstance(frame, JointStateFrame):
             raise TypeError(f"joint_states must hold JointStateFrame, got {type(frame).__name__}")
         ts = start + round(frame.t * 1e9)
-        out.append((TOPIC_JOINT_STATES, ts, encode_record(frame, ts)[1]))
+        out.append((records.TOPIC_JOINT_STATES, ts, encode_record(frame, ts)[1]))
     return out
 
 
@@ -92,9 +82,9 @@ def _scene_messages(
         if not isinstance(frame, SceneFrame):
             raise TypeError(f"scene_frames must hold SceneFrame, got {type(frame).__name__}")
         ts = start + round(frame.t * 1e9)
-        out.append((TOPIC_TF, ts, encode_tf(frame, ts)))
+        out.append((records.TOPIC_TF, ts, encode_tf(frame, ts)))
         if shapes:
-            out.append((TOPIC_SCENE_MARKERS, ts, encode_markers(shapes, ts)))
+            out.append((records.TOPIC_SCENE_MARKERS, ts, encode_markers(shapes, ts)))
     return out
 
 
@@ -152,24 +142,28 @@ def write_result_bag(
         msgs.append((topic, ts, raw))
 
     if source is not None:
-        add(TOPIC_SOURCE_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
-    add(TOPIC_ACTIONS, TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
+        add(records.TOPIC_SOURCE_ACTIONS, records.TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
+    add(records.TOPIC_ACTIONS, records.TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
     trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
-    add(TOPIC_JOINT_TRAJECTORY, TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
-    add(TOPIC_PATH, TYPE_TRANSFER_PATH, encode_transfer_path(actions.task, str(method), target, hops, start))
+    add(records.TOPIC_JOINT_TRAJECTORY, records.TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
+    add(
+        records.TOPIC_PATH,
+        records.TYPE_TRANSFER_PATH,
+        encode_transfer_path(actions.task, str(method), target, hops, start),
+    )
     for hop in hops:
-        add(TOPIC_PROGRESS, TYPE_PATH_HOP, encode_record(hop, start)[1])
+        add(records.TOPIC_PROGRESS, records.TYPE_PATH_HOP, encode_record(hop, start)[1])
     if summary is not None:
-        add(TOPIC_SUMMARY, TYPE_TRANSFER_SUMMARY, encode_record(summary, start)[1])
+        add(records.TOPIC_SUMMARY, records.TYPE_TRANSFER_SUMMARY, encode_record(summary, start)[1])
     joint = _joint_messages(joint_states, start)
     if joint:
-        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
+        topics[records.TOPIC_JOINT_STATES] = records.TYPE_JOINT_STATE
         msgs.extend(joint)
     scene = _scene_messages(scene_shapes, scene_frames, start)
     if scene:
-        topics[TOPIC_TF] = TYPE_TF_MESSAGE
+        topics[records.TOPIC_TF] = records.TYPE_TF_MESSAGE
         if scene_shapes:
-            topics[TOPIC_SCENE_MARKERS] = TYPE_MARKER_ARRAY
+            topics[records.TOPIC_SCENE_MARKERS] = records.TYPE_MARKER_ARRAY
         msgs.extend(scene)
     custom = {
         "ros_difftransfer.kind": "result",
@@ -192,11 +186,11 @@ def write_demo_bag(
     if not isinstance(actions, ActionRecord):
         raise TypeError(f"actions must be an ActionRecord, got {type(actions).__name__}")
     start = _start(start_ns)
-    topics = {TOPIC_ACTIONS: TYPE_ACTION_SEQUENCE}
-    msgs = [(TOPIC_ACTIONS, start, encode_record(actions, start)[1])]
+    topics = {records.TOPIC_ACTIONS: records.TYPE_ACTION_SEQUENCE}
+    msgs = [(records.TOPIC_ACTIONS, start, encode_record(actions, start)[1])]
     joint = _joint_messages(joint_states, start)
     if joint:
-        topics[TOPIC_JOINT_STATES] = TYPE_JOINT_STATE
+        topics[records.TOPIC_JOINT_STATES] = records.TYPE_JOINT_STATE
         msgs.extend(joint)
     custom = {"ros_difftransfer.kind": "demo", "ros_difftransfer.task": actions.task}
     return _write_bag(path, topics, msgs, custom)
