@@ -11,7 +11,6 @@ import dataclasses
 from ros_difftransfer.methods.registry import Problem
 from ros_difftransfer.search.path_search import path_search, subtask_bounds
 from ros_difftransfer.search.result import RunResult
-from ros_difftransfer.search.solver import StepRequest
 
 
 def run(problem: Problem) -> RunResult:
@@ -27,9 +26,7 @@ def run(problem: Problem) -> RunResult:
         seed=problem.seed,
         on_hop=problem.on_hop,
         should_stop=problem.should_stop,
-        hops_fn=lambda hops: problem.port.transfer_steps(
-            [StepRequest(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t) for h in hops]
-        ),
+        hops_fn=problem.port.transfer_steps,
     )
 
 

@@ -22,10 +22,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.hops import Hop, HopOutcome
+from ros_difftransfer.search.hops import HopOutcome, StepRequest
 from ros_difftransfer.search.path_search import path_search, subtask_bounds
 from ros_difftransfer.search.result import HopLog, RunResult
-from ros_difftransfer.search.solver import StepRequest
 from ros_difftransfer.sim.sampling_step import Sampling
 
 
@@ -46,37 +45,14 @@ class SamplingHops:
         self.problem = problem
         self.counter = itertools.count(first_index)
 
-    def __call__(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-    ) -> HopOutcome:
-        return self.problem.port.transfer_step(
-            actions,
-            delta_start,
-            delta_next,
-            max_iterations,
-            eps_t,
-            sampling=sampling_of(self.problem, next(self.counter)),
-        )
+    def __call__(self, step: StepRequest) -> HopOutcome:
+        return self.problem.port.transfer_step(self._seeded(step))
 
-    def batch(self, hops: Sequence[Hop]) -> list[HopOutcome]:
-        return self.problem.port.transfer_steps(
-            [
-                StepRequest(
-                    h.actions,
-                    h.delta_start,
-                    h.delta_next,
-                    h.max_iterations,
-                    h.eps_t,
-                    sampling_of(self.problem, next(self.counter)),
-                )
-                for h in hops
-            ]
-        )
+    def batch(self, steps: Sequence[StepRequest]) -> list[HopOutcome]:
+        return self.problem.port.transfer_steps([self._seeded(s) for s in steps])
+
+    def _seeded(self, step: StepRequest) -> StepRequest:
+        return dataclasses.replace(step, sampling=sampling_of(self.problem, next(self.counter)))
 
 
 def sampling_hops(problem: Problem, first_index: int = 0) -> SamplingHops:
@@ -96,7 +72,7 @@ def run(problem: Problem) -> RunResult:
         # The probe goes on to ε_final within its own iterations once it has reached ε_t, so a
         # target reached there needs no separate refinement step (a fresh batch and a replay).
         refine_to = cfg.eps_final if 0 < cfg.eps_final < cfg.eps_t else None
-        out = sampling_hops(problem)(a0, source, target, probe_budget, refine_to)
+        out = sampling_hops(problem)(StepRequest(a0, source, target, probe_budget, refine_to))
         reached = bool(out.success) or (refine_to is not None and out.loss <= cfg.eps_t)
         hop = HopLog(
             hop_index=0,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 from ros_difftransfer.methods.registry import Problem
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import HopLog, RunResult
 
 
@@ -13,7 +14,9 @@ def run(problem: Problem) -> RunResult:
     """One gradient transfer step to the target, at most `budget` iterations."""
     t0 = time.perf_counter()
     source, target = problem.source.delta, problem.target
-    out = problem.port.transfer_step(problem.source.actuator_targets, source, target, problem.config.budget)
+    out = problem.port.transfer_step(
+        StepRequest(problem.source.actuator_targets, source, target, problem.config.budget)
+    )
     hop = HopLog(
         hop_index=0,
         delta=target,

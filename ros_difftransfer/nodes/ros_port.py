@@ -24,9 +24,8 @@ from std_srvs.srv import Trigger
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, f64, from_f64
 from ros_difftransfer.nodes.peers import PeerError, call_peer
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost
-from ros_difftransfer.search.solver import StepRequest
-from ros_difftransfer.sim.sampling_step import Sampling
 from ros_difftransfer.tasks import Task
 
 #: Wait between retries while another client's step runs on the transfer node.
@@ -95,21 +94,14 @@ class RosSolver:
         if self.clients.cancel.service_is_ready():
             self.clients.cancel.call_async(Trigger.Request())
 
-    def _hop_fields(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None,
-        sampling: Sampling | None,
-    ) -> dict[str, Any]:
+    def _hop_fields(self, step: StepRequest) -> dict[str, Any]:
         """The fields that TransferStep's request and a TransferSteps HopRequest share."""
-        eps_t = float(self.eps_t if eps_t is None else eps_t)
+        eps_t = float(self.eps_t if step.eps_t is None else step.eps_t)
+        sampling = step.sampling
         fields: dict[str, Any] = dict(
-            initial=actions_msg(self.task, np.asarray(actions, dtype=float), delta_start),
-            delta_next=f64(delta_next),
-            n_epoch=int(max_iterations),
+            initial=actions_msg(self.task, np.asarray(step.actions, dtype=float), step.delta_start),
+            delta_next=f64(step.delta_next),
+            n_epoch=int(step.max_iterations),
             learning_rate=self.learning_rate,
             eps_t=eps_t if eps_t > 0 else 5e-324,  # 0 would mean "the node's default"
             knots=self.knots,
@@ -160,24 +152,12 @@ class RosSolver:
             reason=reason,
         )
 
-    def transfer_step(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-        sampling: Sampling | None = None,
-    ) -> HopResult:
-        """One hop from `actions` (solving `delta_start`) to `delta_next` on the transfer node;
-        `eps_t` overrides the run's (the target's refinement)."""
-
+    def transfer_step(self, step: StepRequest) -> HopResult:
+        """One hop on the transfer node."""
         t0 = time.perf_counter()
-        request = TransferStep.Request(
-            **self._hop_fields(actions, delta_start, delta_next, max_iterations, eps_t, sampling)
-        )
+        request = TransferStep.Request(**self._hop_fields(step))
         response = self._call_transfer(
-            self.clients.transfer_step, request, f"the hop to Δs={np.round(delta_next, 5).tolist()}"
+            self.clients.transfer_step, request, f"the hop to Δs={np.round(step.delta_next, 5).tolist()}"
         )
         out = self._outcome(response, response.message)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
@@ -188,18 +168,12 @@ class RosSolver:
         padded to `batch_width` rows when it is set."""
 
         if len(requests) == 1:
-            r = requests[0]
-            return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)]
+            return [self.transfer_step(requests[0])]
         if not requests:
             return []
         t0 = time.perf_counter()
         request = TransferSteps.Request(
-            hops=[
-                HopRequest(
-                    **self._hop_fields(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)
-                )
-                for r in requests
-            ],
+            hops=[HopRequest(**self._hop_fields(r)) for r in requests],
             batch_width=int(self.batch_width or 0),
         )
         response = self._call_transfer(self.clients.transfer_steps, request, f"{len(requests)} hops")

@@ -4,37 +4,25 @@ and why a search ends."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from ros_difftransfer.search.task_space import as_delta
 
+if TYPE_CHECKING:
+    from ros_difftransfer.sim.sampling_step import Sampling
+
 METHOD_DIFF_TRANSFER = "diff-transfer"
-
-
 METHOD_LAMBDA0 = "diff-transfer-lambda0"
-
-
 METHOD_LINEAR = "linear-interpolation"
-
-
 REASON_REACHED = "reached target"
-
-
 REASON_BUDGET = "budget exhausted"
-
-
 REASON_EXHAUSTED = "candidates exhausted"
-
-
 REASON_STOPPED = "stopped"
-
-
 REASON_MAX_DEPTH = "max depth reached"
-
-
 REASON_HOP_FAILED = "hop failed"
 
 
@@ -67,31 +55,25 @@ class HopOutcome(Protocol):
 
 
 @dataclass(frozen=True)
-class Hop:
-    """One transfer step's arguments (what a HopFn takes), for a batch of them."""
+class StepRequest:
+    """One transfer step asked for: adapt `actions`, which solve the sub-task `delta_start`, to
+    `delta_next` within `max_iterations` iterations (min(n_epoch, budget left)), stopping at
+    `eps_t` (None: the run's ε_t; the target's refinement sets its own); `sampling` None: the
+    paper's gradient step, else the step that samples where the gradient is zero. `delta_start`
+    labels the actions it starts from, so a step that runs elsewhere (the transfer node) is told
+    where they came from."""
 
     actions: np.ndarray
     delta_start: np.ndarray
     delta_next: np.ndarray
     max_iterations: int
     eps_t: float | None = None
+    sampling: Sampling | None = None
 
 
-class HopFn(Protocol):
-    """One transfer step: adapt `actions`, which solve the sub-task `delta_start`, to `delta_next`.
-
-    At most `max_iterations` gradient iterations (min(n_epoch, budget left)); `eps_t` overrides
-    the run's ε_t (the target's refinement). `delta_start` labels the actions it starts from, so
-    a step that runs elsewhere (the transfer node) is told where they came from."""
-
-    def __call__(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-    ) -> HopOutcome: ...
+#: One transfer step (a solver port's ``transfer_step``), and several as one batch (its ``transfer_steps``).
+HopFn = Callable[[StepRequest], HopOutcome]
+HopsFn = Callable[[Sequence[StepRequest]], list[HopOutcome]]
 
 
 def check_outcome(outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:

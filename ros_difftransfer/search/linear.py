@@ -17,6 +17,7 @@ from ros_difftransfer.search.hops import (
     REASON_REACHED,
     REASON_STOPPED,
     HopFn,
+    StepRequest,
     check_outcome,
     check_search_inputs,
 )
@@ -79,7 +80,7 @@ def linear_interpolation(
         if budget_left <= 0:
             return result(False, REASON_BUDGET)
         max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(actions.copy(), path[-1].copy(), x.copy(), max_iterations)
+        outcome = hop_fn(StepRequest(actions.copy(), path[-1].copy(), x.copy(), max_iterations))
         iterations, loss, success, hop_actions = check_outcome(outcome, x, max_iterations)
         n_iter += iterations
         rollouts += int(outcome.rollouts)

@@ -7,10 +7,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost
-from ros_difftransfer.search.solver import StepRequest
 from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats, default_ratio
-from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
+from ros_difftransfer.sim.sampling_step import sampling_transfer_step
 from ros_difftransfer.sim.simulator import Simulator
 from ros_difftransfer.sim.step_batch import transfer_step_batch
 from ros_difftransfer.sim.transfer_step import TransferResult, transfer_step
@@ -41,27 +41,19 @@ class LocalSolver:
         self.cost = Cost()
         self.batch_width: int | None = None  # transfer_steps' padded width (None: the number of steps)
 
-    def transfer_step(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-        sampling: Sampling | None = None,
-    ) -> TransferResult:
+    def transfer_step(self, step: StepRequest) -> TransferResult:
         t0 = time.perf_counter()
         kwargs = dict(
-            n_epoch=max_iterations,
+            n_epoch=step.max_iterations,
             learning_rate=self.learning_rate,
-            eps_t=self.eps_t if eps_t is None else eps_t,
+            eps_t=self.eps_t if step.eps_t is None else step.eps_t,
             knots=self.knots,
             should_stop=self.should_stop,
         )
-        if sampling is None:
-            out = transfer_step(self.sim, actions, delta_next, **kwargs)
+        if step.sampling is None:
+            out = transfer_step(self.sim, step.actions, step.delta_next, **kwargs)
         else:
-            out = sampling_transfer_step(self.sim, actions, delta_next, sampling=sampling, **kwargs)
+            out = sampling_transfer_step(self.sim, step.actions, step.delta_next, sampling=step.sampling, **kwargs)
         self.cost.add_step(out, self.T, time.perf_counter() - t0)
         return out
 
@@ -70,8 +62,7 @@ class LocalSolver:
         `batch_width` rows (so that a batch's shapes do not follow its size); the cost account
         counts the batch's shared simulator calls once."""
         if len(requests) == 1:
-            r = requests[0]
-            return [self.transfer_step(r.actions, r.delta_start, r.delta_next, r.max_iterations, r.eps_t, r.sampling)]
+            return [self.transfer_step(requests[0])]
         t0 = time.perf_counter()
         stats = LockstepStats()
         width = max(self.batch_width or 0, len(requests))

@@ -27,9 +27,9 @@ from ros_difftransfer.search.hops import (
     REASON_MAX_DEPTH,
     REASON_REACHED,
     REASON_STOPPED,
-    Hop,
     HopFn,
-    HopOutcome,
+    HopsFn,
+    StepRequest,
     check_outcome,
     check_search_inputs,
 )
@@ -39,7 +39,6 @@ from ros_difftransfer.search.task_space import as_delta, check_bounds, scaled_no
 from ros_difftransfer.tasks import Task
 
 #: Several transfer steps run as one batch: their outcomes, in order.
-HopsFn = Callable[[Sequence[Hop]], list[HopOutcome]]
 
 
 @dataclass
@@ -256,15 +255,11 @@ def path_search(
         for i in sorted(order, reverse=True):
             frame.candidates.pop(i)
         max_iterations = min(config.n_epoch, budget_left // width)
-        if width == 1:
-            outcomes = [hop_fn(frame.actions.copy(), frame.delta.copy(), picked[0].copy(), max_iterations)]
+        batch = [StepRequest(frame.actions.copy(), frame.delta.copy(), x.copy(), max_iterations) for x in picked]
+        if width > 1 and hops_fn is not None:
+            outcomes = list(hops_fn(batch))
         else:
-            batch = [Hop(frame.actions.copy(), frame.delta.copy(), x.copy(), max_iterations) for x in picked]
-            outcomes = (
-                list(hops_fn(batch))
-                if hops_fn is not None
-                else [hop_fn(h.actions, h.delta_start, h.delta_next, h.max_iterations) for h in batch]
-            )
+            outcomes = [hop_fn(step) for step in batch]
         kept: tuple[np.ndarray, np.ndarray, HopLog] | None = None
         for x, q_value, outcome in zip(picked, q_values, outcomes, strict=True):
             iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)

@@ -12,40 +12,22 @@ No ROS and no JAX here: the types a method needs to name the port.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from ros_difftransfer.search.hops import HopOutcome, StepRequest
 from ros_difftransfer.search.result import Cost
 
 if TYPE_CHECKING:
-    from ros_difftransfer.search.hops import HopOutcome
-    from ros_difftransfer.sim.sampling_step import Sampling
     from ros_difftransfer.tasks import Task
-
-
-@dataclass(frozen=True)
-class StepRequest:
-    """One transfer step of a batch (``SolverPort.transfer_steps``): adapt `actions`, which solve
-    `delta_start`, to `delta_next` within `max_iterations`, stopping at `eps_t` (None: the run's);
-    `sampling` None: the paper's gradient step."""
-
-    actions: np.ndarray
-    delta_start: np.ndarray
-    delta_next: np.ndarray
-    max_iterations: int
-    eps_t: float | None = None
-    sampling: Sampling | None = None
 
 
 class SolverPort(Protocol):
     """The simulator as a method sees it: Algorithm 1 hops, batched rollouts and gradients.
 
-    ``transfer_step`` is the injected hop of the path searches (``path_search.HopFn``):
-    adapt `actions`, which solve `delta_start`, to `delta_next` within `max_iterations`
-    iterations, stopping at `eps_t` (None: the run's); the paper's gradient step, or with
-    `sampling` the step that samples where the gradient is zero. `rollout_batch` returns L_task
+    ``transfer_step`` is the injected hop of the path searches (``hops.HopFn``): one
+    :class:`~.hops.StepRequest` run and its outcome. `rollout_batch` returns L_task
     and the final object joint (rad or m) of B sequences (B, T, m) at B deltas (B, 6);
     `value_and_grad_batch` L_task and dL/dA (B, T, m). `transfer_steps` runs several transfer
     steps as one batch (in this process: one vmapped gradient per iteration for all) and returns
@@ -58,17 +40,9 @@ class SolverPort(Protocol):
     ctrl_high: np.ndarray
     cost: Cost
 
-    def transfer_step(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-        sampling: Sampling | None = None,
-    ) -> HopOutcome: ...
+    def transfer_step(self, step: StepRequest) -> HopOutcome: ...
 
-    def transfer_steps(self, requests: Sequence[StepRequest]) -> list[HopOutcome]: ...
+    def transfer_steps(self, steps: Sequence[StepRequest]) -> list[HopOutcome]: ...
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 

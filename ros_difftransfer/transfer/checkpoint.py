@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost, HopLog
 from ros_difftransfer.search.solver import SolverPort
-from ros_difftransfer.sim.sampling_step import Sampling
 
 
 @dataclass
@@ -84,23 +84,13 @@ class Tracker:
     def __getattr__(self, name: str) -> Any:
         return getattr(self.port, name)
 
-    def transfer_step(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-        sampling: Sampling | None = None,
-    ) -> Any:
-        out = self.port.transfer_step(actions, delta_start, delta_next, max_iterations, eps_t, sampling=sampling)
+    def transfer_step(self, step: StepRequest) -> Any:
+        out = self.port.transfer_step(step)
         if out.success:
-            path = [
-                *self.paths.get(tuple(delta_start), [np.asarray(delta_start, float)]),
-                np.asarray(delta_next, float),
-            ]
-            self.paths.setdefault(tuple(delta_next), path)
-            self.last = Checkpoint(np.asarray(delta_next, float), np.asarray(out.actions, float), path, [])
+            start, reached = np.asarray(step.delta_start, float), np.asarray(step.delta_next, float)
+            path = [*self.paths.get(tuple(start), [start]), reached]
+            self.paths.setdefault(tuple(reached), path)
+            self.last = Checkpoint(reached, np.asarray(out.actions, float), path, [])
         return out
 
     def hop(self, hop: HopLog) -> None:

@@ -20,8 +20,8 @@ import numpy as np
 
 from ros_difftransfer.methods import DEFAULT_METHOD, get_method
 from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost
-from ros_difftransfer.search.solver import StepRequest
 from ros_difftransfer.sim.lockstep import BatchShapes, Gradients, Lockstep, Rollouts, default_ratio, one_request
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.sim.step_batch import step_generator
@@ -108,16 +108,8 @@ class TargetPort:
         self.ctrl_low, self.ctrl_high = ctrl_low, ctrl_high
         self.cost = Cost()
 
-    def transfer_step(
-        self,
-        actions: np.ndarray,
-        delta_start: np.ndarray,
-        delta_next: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-        sampling: Any = None,
-    ) -> Any:
-        return self.transfer_steps([StepRequest(actions, delta_start, delta_next, max_iterations, eps_t, sampling)])[0]
+    def transfer_step(self, step: StepRequest) -> Any:
+        return self.transfer_steps([step])[0]
 
     def transfer_steps(self, requests: Sequence[StepRequest]) -> list[Any]:
         t0 = time.perf_counter()

@@ -38,7 +38,7 @@ from ros_difftransfer.engine.scene_markers import replay_scene
 from ros_difftransfer.methods import DEFAULT_METHOD, Problem, get_method
 from ros_difftransfer.methods.diff_transfer import sampling_of
 from ros_difftransfer.search.config import PathSearchConfig
-from ros_difftransfer.search.hops import check_outcome
+from ros_difftransfer.search.hops import StepRequest, check_outcome
 from ros_difftransfer.search.local_solver import LocalSolver
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.solver import SolverPort
@@ -104,7 +104,7 @@ def refine_target(
     reached = res.hops[res.final_hop].loss if res.final_hop is not None and res.final_hop < len(res.hops) else math.inf
     if not res.success or cfg.eps_final >= cfg.eps_t or allowed < 1 or reached <= cfg.eps_final:
         return res
-    out = port.transfer_step(res.actions, res.final_delta, target, allowed, cfg.eps_final, sampling=sampling)
+    out = port.transfer_step(StepRequest(res.actions, res.final_delta, target, allowed, cfg.eps_final, sampling))
     iterations, loss, _, actions = check_outcome(out, target, allowed)
     log = HopLog(
         hop_index=len(res.hops),

@@ -46,7 +46,8 @@ class FakeHop:
     def __init__(self, loss_scale: float) -> None:
         self.loss_scale = loss_scale
 
-    def __call__(self, actions, delta_start, delta_next, max_iterations, eps_t=None):
+    def __call__(self, step):
+        actions, delta_start, delta_next, max_iterations, eps_t, _ = vars(step).values()
         short = scaled_norm(delta_next - delta_start, TINY.scale) < 0.25
         loss = self.loss_scale * (0.01 + abs(float(delta_next[5]))) * (1.0 if short else 30.0)
         return type(

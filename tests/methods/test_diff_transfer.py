@@ -19,7 +19,8 @@ class ReachPort:
     def __init__(self, reach: float) -> None:
         self.reach, self.calls, self.cost = reach, [], Cost()
 
-    def transfer_step(self, actions, delta_start, delta_next, max_iterations, eps_t=None, sampling=None):
+    def transfer_step(self, step):
+        actions, delta_start, delta_next, max_iterations, eps_t, sampling = vars(step).values()
         self.calls.append((np.array(delta_start), np.array(delta_next), max_iterations, sampling))
         ok = abs(delta_next[0] - delta_start[0]) <= self.reach
         n = min(4, max_iterations) if ok else max_iterations

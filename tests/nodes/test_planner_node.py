@@ -34,7 +34,8 @@ class _StallingPort:
         self.job, self.started, self.cost = job, started, Cost()
         self.task, self.T, self.m = job.task, job.task.steps, 7
 
-    def transfer_step(self, actions, delta_start, delta_next, max_iterations, eps_t=None, sampling=None) -> HopResult:
+    def transfer_step(self, step) -> HopResult:
+        actions, delta_start, delta_next, max_iterations, eps_t, sampling = vars(step).values()
         self.started.set()
         assert self.job.stop.wait(60.0), "the cancel never reached the job"
         return HopResult(

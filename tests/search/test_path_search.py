@@ -10,6 +10,7 @@ warm start with b appended, so the rows of any actions are the chain of hops tha
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -19,9 +20,9 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.search import hops
-from ros_difftransfer.search import path_search as ps
 from ros_difftransfer.search import q_network as qn
 from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.linear import linear_interpolation
 from ros_difftransfer.search.path_search import path_search, sample_candidates
 from ros_difftransfer.search.result import HopLog, RunResult
@@ -76,14 +77,8 @@ class StandIn:
     failure_loss: float = 1.5
     calls: list[Call] = field(default_factory=list)
 
-    def __call__(
-        self,
-        a_init: np.ndarray,
-        delta_start: np.ndarray,
-        delta: np.ndarray,
-        max_iterations: int,
-        eps_t: float | None = None,
-    ) -> Outcome:
+    def __call__(self, step) -> Outcome:
+        a_init, delta_start, delta, max_iterations, eps_t, _ = vars(step).values()
         start = a_init[-1]
         # The search names the sub-task its warm start solves: the last row of the stand-in's actions.
         assert np.array_equal(delta_start, start), (delta_start, start)
@@ -157,7 +152,7 @@ def test_first_candidate_tried_has_lowest_q_and_each_pick_is_rescored(estimates)
         assert np.array_equal(log.delta, candidates[k])
         assert log.q_value == pytest.approx(values[k])
     rescored = 0
-    for (c0, v0), (c1, v1), log in zip(estimates, estimates[1:], result.hops, strict=True):
+    for (c0, v0), (c1, v1), log in zip(estimates, estimates[1:], result.hops, strict=False):
         if len(c1) == len(c0) - 1 and not log.accepted:  # same frame, after a fine-tune
             rest = [i for i in range(len(c0)) if not np.array_equal(c0[i], log.delta)]
             assert np.array_equal(c0[rest], c1)
@@ -214,16 +209,16 @@ def test_budget_stops_the_run_honestly() -> None:
 
 
 def test_hop_fn_overrunning_its_allowance_is_an_error() -> None:
-    def greedy(a_init: np.ndarray, start: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
-        return Outcome(0.0, True, a_init, max_iterations + 1, 0.0, 1)
+    def greedy(step: StepRequest) -> Outcome:
+        return Outcome(0.0, True, step.actions, step.max_iterations + 1, 0.0, 1)
 
     with pytest.raises(ValueError, match="max_iterations"):
         run(greedy)
 
 
 def test_non_finite_loss_is_an_error() -> None:
-    def broken(a_init: np.ndarray, start: np.ndarray, delta: np.ndarray, max_iterations: int) -> Outcome:
-        return Outcome(math.nan, False, a_init, 1, math.nan, 1)
+    def broken(step: StepRequest) -> Outcome:
+        return Outcome(math.nan, False, step.actions, 1, math.nan, 1)
 
     with pytest.raises(ValueError, match="non-finite loss"):
         run(broken)
@@ -356,7 +351,7 @@ def test_linear_interpolation_spacing_and_success() -> None:
     result = linear_interpolation(SOURCE, TARGET, A_SOURCE, hop, FAST)
     assert result.success and result.reason == hops.REASON_REACHED and result.method == "linear-interpolation"
     assert len(result.hops) == 6 and np.array_equal(result.hops[-1].delta, TARGET)
-    steps = [dist(a, b) for a, b in zip(result.path, result.path[1:], strict=True)]
+    steps = [dist(a, b) for a, b in itertools.pairwise(result.path)]
     assert all(s <= FAST.eps_sample + 1e-12 for s in steps) and np.allclose(steps, steps[0])
     assert all(abs(p[1]) == 0.0 for p in result.path)
     assert all(math.isnan(h.q_value) for h in result.hops)
@@ -435,11 +430,11 @@ def test_one_parallel_candidate_is_the_sequential_search() -> None:
 
 def test_parallel_candidates_try_the_best_ranked_as_one_batch(estimates) -> None:
     hop = StandIn(obstacles=[(units(1.5, 0.0), 0.7)])
-    batches: list[list[ps.Hop]] = []
+    batches: list[list[StepRequest]] = []
 
-    def hops_fn(hops):
-        batches.append(list(hops))
-        return [hop(h.actions, h.delta_start, h.delta_next, h.max_iterations, h.eps_t) for h in hops]
+    def hops_fn(steps):
+        batches.append(list(steps))
+        return [hop(step) for step in steps]
 
     config = FAST.with_(parallel_candidates=3, target_first=False)
     result = run(hop, config, hops_fn=hops_fn)

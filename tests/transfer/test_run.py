@@ -102,7 +102,8 @@ class _Hop:
         self.starts: list[list[float]] = []
         self.samplings: list = []
 
-    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
+    def transfer_step(self, step):
+        actions, delta_start, delta, max_iterations, eps_t, sampling = vars(step).values()
         from types import SimpleNamespace
 
         self.calls.append((max_iterations, eps_t))
@@ -149,8 +150,8 @@ def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
     from ros_difftransfer.transfer.run import refine_target
 
     class _NaN(_Hop):
-        def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
-            out = super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
+        def transfer_step(self, step):
+            out = super().transfer_step(step)
             out.loss = float("nan")
             return out
 
@@ -191,9 +192,9 @@ class _Port(_Hop):
         super().__init__()
         self.cost = Cost()
 
-    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
+    def transfer_step(self, step):
         self.cost.add_rollouts(1, 150)
-        return super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
+        return super().transfer_step(step)
 
     def rollout_batch(self, actions, deltas):
         return np.zeros(len(actions)), np.zeros(len(actions))
@@ -202,9 +203,9 @@ class _Port(_Hop):
 class _CoarsePort(_Port):
     """A `_Port` whose hops stop between ε_final and ε_t (1.0 for Change Clock), so a run refines."""
 
-    def transfer_step(self, actions, delta_start, delta, max_iterations, eps_t=None, sampling=None):
-        out = super().transfer_step(actions, delta_start, delta, max_iterations, eps_t, sampling)
-        out.loss = out.loss if eps_t is not None else 1.0
+    def transfer_step(self, step):
+        out = super().transfer_step(step)
+        out.loss = out.loss if step.eps_t is not None else 1.0
         return out
 
 
