@@ -51,18 +51,11 @@ class Sampling:
 
 
 def sampling_transfer_step(
-    sim: Simulator,
-    actions_init: np.ndarray,
-    delta_next: np.ndarray,
-    *,
-    n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float | None = None,
-    eps_t: float | None = None,
-    knots: int = DEFAULT_KNOTS,
-    sampling: Sampling = Sampling(),
-    should_stop: Callable[[], bool] | None = None,
+    sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarray, **options: Any
 ) -> TransferResult:
-    """Adapt `actions_init` to `delta_next`: gradients where they inform, sampling where they are zero.
+    """Adapt `actions_init` to `delta_next`: gradients where they inform, sampling where they are
+    zero; `options` are :func:`sampling_step`'s (n_epoch, learning_rate, eps_t, knots, sampling,
+    should_stop).
 
     Every iteration is one simulator call, at most `n_epoch` of them, stopping as soon as the
     best L_task ≤ ε_t. The first is a batch of `population` rollouts: the initial actions and
@@ -77,20 +70,7 @@ def sampling_transfer_step(
     Only a batch's best sample can replace the best actions, and only when it lowers L_task, so
     the result never ends worse than `actions_init`; `success` comes from replaying it.
     """
-    return drive(
-        sampling_step(
-            sim,
-            actions_init,
-            delta_next,
-            n_epoch=n_epoch,
-            learning_rate=learning_rate,
-            eps_t=eps_t,
-            knots=knots,
-            sampling=sampling,
-            should_stop=should_stop,
-        ),
-        sim,
-    )
+    return drive(sampling_step(sim, actions_init, delta_next, **options), sim)
 
 
 def sampling_step(

@@ -63,18 +63,9 @@ class TransferResult:
             self.batched_calls = self.iterations + 1
 
 
-def transfer_step(
-    sim: Simulator,
-    actions_init: np.ndarray,
-    delta_next: np.ndarray,
-    *,
-    n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float | None = None,
-    eps_t: float | None = None,
-    knots: int = DEFAULT_KNOTS,
-    should_stop: Callable[[], bool] | None = None,
-) -> TransferResult:
-    """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1).
+def transfer_step(sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarray, **options: Any) -> TransferResult:
+    """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1); `options` are
+    :func:`plain_step`'s (n_epoch, learning_rate, eps_t, knots, should_stop).
 
     Runs at most `n_epoch` Adam steps on L_task (in the knot basis, see `knot_basis`), stopping
     as soon as a rollout's L_task ≤ ε_t. A step into a zero or non-finite gradient is undone
@@ -83,19 +74,7 @@ def transfer_step(
     The returned actions are the last ones whose rollout was evaluated (never an unevaluated
     update), and `success` comes from replaying them.
     """
-    return drive(
-        plain_step(
-            sim,
-            actions_init,
-            delta_next,
-            n_epoch=n_epoch,
-            learning_rate=learning_rate,
-            eps_t=eps_t,
-            knots=knots,
-            should_stop=should_stop,
-        ),
-        sim,
-    )
+    return drive(plain_step(sim, actions_init, delta_next, **options), sim)
 
 
 def plain_step(

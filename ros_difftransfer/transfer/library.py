@@ -40,6 +40,7 @@ from ros_difftransfer.transfer.library_entries import (
 )
 from ros_difftransfer.transfer.library_sql import (
     APPLICATION_ID,
+    DATA_COLUMNS,
     ENTRY_COLUMNS,
     SCHEMA,
     SCHEMA_VERSION,
@@ -204,28 +205,9 @@ class Library:
             str(Path(source_bag).resolve()) if source_bag else "",
             source_sha256(source_actions) if source_actions is not None else "",
         )
-        columns = (
-            "task",
-            "scene_sha256",
-            "task_file",
-            "task_sha256",
-            "robot",
-            *DELTA_NAMES,
-            "steps",
-            "actuators",
-            "actions",
-            "iterations",
-            "distance",
-            "unit",
-            "method",
-            "seed",
-            "created",
-            "source_bag",
-            "source_sha256",
-        )
         with self._write():
             cur = self._db.execute(
-                f"INSERT INTO transfers ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})", row
+                f"INSERT INTO transfers ({', '.join(DATA_COLUMNS)}) VALUES ({', '.join('?' * len(DATA_COLUMNS))})", row
             )
         return int(cur.lastrowid)
 

@@ -59,28 +59,28 @@ class Transaction:
         self.db.execute("ROLLBACK" if exc_type is not None else "COMMIT")
 
 
-ENTRY_COLUMNS = ", ".join(
-    (
-        "id",
-        "task",
-        "scene_sha256",
-        "task_file",
-        "task_sha256",
-        "robot",
-        *DELTA_NAMES,
-        "steps",
-        "actuators",
-        "actions",
-        "iterations",
-        "distance",
-        "unit",
-        "method",
-        "seed",
-        "created",
-        "source_bag",
-        "source_sha256",
-    )
+#: The columns an entry is written with (the id is the database's), in the order of a row.
+DATA_COLUMNS = (
+    "task",
+    "scene_sha256",
+    "task_file",
+    "task_sha256",
+    "robot",
+    *DELTA_NAMES,
+    "steps",
+    "actuators",
+    "actions",
+    "iterations",
+    "distance",
+    "unit",
+    "method",
+    "seed",
+    "created",
+    "source_bag",
+    "source_sha256",
 )
+#: Every column of a row, as a SELECT names them.
+ENTRY_COLUMNS = ", ".join(("id", *DATA_COLUMNS))
 
 
 def entry_of_row(row: Sequence[Any]) -> Entry:
