@@ -82,9 +82,11 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     task = get_task(task_of(args))
     pose = _pose_of(args, task)
     if pose is not None:
+        from ros_difftransfer.engine.scene import scene_facts
         from ros_difftransfer.tasks.pose import task_delta_of_pose
 
-        delta = task_delta_of_pose(task, *pose, fields=("--frame", "--pose X Y Z", "--pose QX QY QZ QW"))
+        world = scene_facts(task).base_pose0
+        delta = task_delta_of_pose(task, world, *pose, fields=("--frame", "--pose X Y Z", "--pose QX QY QZ QW"))
     else:
         delta = validate_delta(task, task.hard_target if getattr(args, "delta", None) is None else args.delta)
     overrides: dict[str, Any] = {}

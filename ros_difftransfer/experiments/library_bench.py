@@ -93,7 +93,7 @@ def bench_task(task_name: str, n: int, method: str, on_part: Any = None) -> dict
     stream = random_targets(task, n, STREAM_SEED)
     earlier = random_targets(task, n, WARM_SEED)
     t0 = time.perf_counter()
-    warm(task.name)
+    warm(task)
     row: dict[str, Any] = {"task": task.name, "targets": n, "compile_s": round(time.perf_counter() - t0, 1)}
     with tempfile.TemporaryDirectory(prefix="difftransfer_library_bench_") as tmp:
         cold, filled = Path(tmp) / "cold.sqlite3", Path(tmp) / "warm.sqlite3"

@@ -171,6 +171,7 @@ def check_target(
     p, q = target_pose.pose.position, target_pose.pose.orientation
     return task_delta_of_pose(
         task,
+        scene_facts(task).base_pose0,
         target_pose.header.frame_id,
         [p.x, p.y, p.z],
         [q.x, q.y, q.z, q.w],

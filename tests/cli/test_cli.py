@@ -112,13 +112,13 @@ class _FakeRun:
 
         from ros_difftransfer.bags import HopRecord
 
-        self.calls.append((task, list(delta)))
+        self.calls.append((task.name, list(delta)))
         for i in range(2):
             on_hop(
                 HopRecord(hop_index=i, delta=delta, iterations=3, loss=0.1, distance=0.5, accepted=True, q_value=0.0)
             )
         json_out = {
-            "task": task,
+            "task": task.name,
             "method": "diff-transfer",
             "seed": 0,
             "delta_target": list(delta),

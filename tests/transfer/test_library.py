@@ -399,7 +399,7 @@ def test_an_unusable_library_is_reported_in_one_line_and_the_run_goes_on(solved,
 def test_every_target_of_run_transfer_many_uses_the_library(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     from types import SimpleNamespace
 
-    import ros_difftransfer.transfer.run
+    import ros_difftransfer.transfer.many
     from ros_difftransfer.search.result import Cost
     from ros_difftransfer.transfer.many import run_transfer_many
 
@@ -409,7 +409,7 @@ def test_every_target_of_run_transfer_many_uses_the_library(monkeypatch: pytest.
         seen.append(kwargs.get("library"))
         raise RuntimeError("not run")
 
-    monkeypatch.setattr(ros_difftransfer.transfer.run, "run_transfer", fake)
+    monkeypatch.setattr(ros_difftransfer.transfer.many, "run_transfer", fake)
     port = SimpleNamespace(cost=Cost())  # never asked: the fake runs simulate nothing
     many = run_transfer_many(
         get_task(TASK),
