@@ -10,13 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from ros_difftransfer.cli.common import task_choice, task_files_option, task_of
-from ros_difftransfer.engine.scene import control_dt
 from ros_difftransfer.tasks import DELTA_NAMES, KITCHEN_TASKS, TASK_NAMES, TASKS, Task, get_task
 
 
 def describe(task: Task) -> dict[str, Any]:
     """What `difftransfer tasks` lists of a task: description, robot, control step, bounds (Δs
     names, metres and radians), which dimensions random targets vary, and its benchmark judge."""
+    from ros_difftransfer.engine.scene import control_dt  # MuJoCo: only for the commands that list tasks
     low, high = task.bounds
     return {
         "name": task.name,

@@ -12,7 +12,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from ros_difftransfer.nodes.convert import STATUS_CANCELED, STATUS_FAILED, STATUS_INVALID, STATUS_OK
+from ros_difftransfer.nodes.messages import STATUS_CANCELED, STATUS_FAILED, STATUS_INVALID, STATUS_OK
 from ros_difftransfer.nodes.peers import PeerError
 
 #: Longest ``message`` a guarded callback answers with (echoed values are cut shorter: convert.short).

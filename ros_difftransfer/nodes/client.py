@@ -26,7 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
-from ros_difftransfer.nodes.convert import (
+from ros_difftransfer.nodes.messages import (
     STATUS_FAILED,
     STATUS_INVALID,
     STATUS_NAMES,

@@ -21,7 +21,7 @@ from typing import Any, TypeVar
 from rclpy.node import Node
 from rclpy.task import Future
 
-from ros_difftransfer.nodes.convert import STATUS_FAILED
+from ros_difftransfer.nodes.messages import STATUS_FAILED
 
 T = TypeVar("T")
 

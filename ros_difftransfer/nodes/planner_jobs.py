@@ -20,15 +20,12 @@ from difftransfer_interfaces.msg import TransferSummary
 
 from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 from ros_difftransfer.nodes.answers import failure
-from ros_difftransfer.nodes.convert import (
+from ros_difftransfer.nodes.convert import actions_msg, check_source_bag, check_target, check_task
+from ros_difftransfer.nodes.messages import (
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_OK,
-    actions_msg,
-    check_source_bag,
-    check_target,
-    check_task,
     from_f64,
     path_msg,
     short,

@@ -62,7 +62,8 @@ from trajectory_msgs.msg import JointTrajectory
 from ros_difftransfer.bags import TrajectoryRecord, encode_record
 from ros_difftransfer.engine.demos import action_record
 from ros_difftransfer.nodes.answers import clip, failure, finish_goal, guarded, refuse
-from ros_difftransfer.nodes.convert import (
+from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.messages import (
     STATUS_CANCELED,
     STATUS_FAILED,
     STATUS_INVALID,
@@ -72,7 +73,6 @@ from ros_difftransfer.nodes.convert import (
     stamp_msg,
     summary_to_msg,
 )
-from ros_difftransfer.nodes.lifetime import spin
 from ros_difftransfer.nodes.parameters import declare, load_task_files, param
 from ros_difftransfer.nodes.peers import PeerError, add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.planner_jobs import (

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, read_actions
 from ros_difftransfer.nodes.client import ros_node, spin_until
-from ros_difftransfer.nodes.convert import STATUS_NAMES, record_to_msg
+from ros_difftransfer.nodes.messages import STATUS_NAMES, record_to_msg
 from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.spec import PLAYER, SIM
 from ros_difftransfer.tasks import get_task

@@ -11,7 +11,7 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ros_difftransfer.nodes.convert import interface_class
+from ros_difftransfer.nodes.messages import interface_class
 from ros_difftransfer.nodes.peers import PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.player_execute import player_ros
 from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos

@@ -45,8 +45,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from ros_difftransfer.bags import BagError, RawBagWriter
 from ros_difftransfer.nodes import entry
-from ros_difftransfer.nodes.convert import interface_class
 from ros_difftransfer.nodes.lifetime import die_with_parent
+from ros_difftransfer.nodes.messages import interface_class
 from ros_difftransfer.nodes.parameters import declare
 from ros_difftransfer.nodes.spec import RECORDER
 

@@ -8,7 +8,7 @@ from difftransfer_interfaces.msg import ActionSequence
 from difftransfer_interfaces.srv import Rollout, RolloutBatch, RolloutGrad
 
 from ros_difftransfer.engine.scene import scene_facts
-from ros_difftransfer.nodes.convert import f64, from_f64
+from ros_difftransfer.nodes.messages import f64, from_f64
 from ros_difftransfer.nodes.sim_pool import SimPool, merge_grad, merge_rollouts
 from ros_difftransfer.sim.simulator import Trajectory, check_actions
 from ros_difftransfer.tasks import Task

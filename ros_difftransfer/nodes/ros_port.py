@@ -22,7 +22,8 @@ from difftransfer_interfaces.srv import RolloutBatch, RolloutGrad, TransferStep,
 from std_srvs.srv import Trigger
 
 from ros_difftransfer.engine.scene import scene_facts
-from ros_difftransfer.nodes.convert import STATUS_BUSY, STATUS_OK, actions_msg, f64, from_f64
+from ros_difftransfer.nodes.convert import actions_msg
+from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_OK, f64, from_f64
 from ros_difftransfer.nodes.peers import PeerError, call_peer
 from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost

@@ -37,16 +37,9 @@ from ros_difftransfer.engine.demos import joint_state_frames
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.answers import guarded
-from ros_difftransfer.nodes.convert import (
-    STATUS_OK,
-    actions_from_msg,
-    check_task,
-    deltas_from,
-    f64,
-    from_f64,
-    stamp_msg,
-)
+from ros_difftransfer.nodes.convert import actions_from_msg, check_task, deltas_from
 from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.messages import STATUS_OK, f64, from_f64, stamp_msg
 from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files
 from ros_difftransfer.nodes.spec import SIM
 from ros_difftransfer.search.config import PathSearchConfig

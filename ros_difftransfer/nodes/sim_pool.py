@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_OK, f64, from_f64
+from ros_difftransfer.nodes.messages import STATUS_INVALID, STATUS_OK, f64, from_f64
 from ros_difftransfer.nodes.peers import PeerError, PeerLost, PeerTimeout, ros_env_hint
 
 RETRY_MIN_S = 5.0

@@ -35,8 +35,8 @@ from rclpy.action import ActionClient
 
 from ros_difftransfer.nodes import entry
 from ros_difftransfer.nodes.client import ros_node
-from ros_difftransfer.nodes.convert import interface_class
 from ros_difftransfer.nodes.lifetime import PARENT_PID_ENV
+from ros_difftransfer.nodes.messages import interface_class
 from ros_difftransfer.nodes.params import default_params_file, params_yaml
 from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
 from ros_difftransfer.nodes.spec import SIM, TRANSFER, NodeSpec, launched, node_spec, sim_pool

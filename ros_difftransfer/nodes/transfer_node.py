@@ -40,15 +40,9 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from ros_difftransfer.nodes.answers import failure, guarded, refuse
-from ros_difftransfer.nodes.convert import (
-    STATUS_BUSY,
-    STATUS_FAILED,
-    STATUS_OK,
-    actions_from_msg,
-    actions_msg,
-    check_delta,
-)
+from ros_difftransfer.nodes.convert import actions_from_msg, actions_msg, check_delta
 from ros_difftransfer.nodes.lifetime import spin
+from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_FAILED, STATUS_OK
 from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
 from ros_difftransfer.nodes.peers import add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.remote_sim import RemoteSimulator

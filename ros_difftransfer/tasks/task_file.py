@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from scipy.spatial.transform import Rotation
 
 from ros_difftransfer.tasks.fields import Fields, TaskFileError
 from ros_difftransfer.tasks.paths import ASSETS_DIR
@@ -64,6 +63,8 @@ _OPTIONAL = (
 )
 
 
+#: libyaml's safe loader where PyYAML was built with it (ten times the pure-Python one).
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
@@ -335,7 +336,7 @@ def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
 
 def read_yaml(path: Path) -> Any:
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
+        return yaml.load(path.read_text(encoding="utf-8"), Loader=_LOADER)
     except FileNotFoundError:
         raise FileNotFoundError(f"no task file {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -355,8 +356,16 @@ def arc(
 ) -> tuple[Waypoint, ...]:
     """Waypoints on a circle about a hinge: `radius_vec` turned by each angle about `axis`."""
     return tuple(
-        Waypoint(
-            s, tuple(float(v) for v in np.asarray(hinge) + Rotation.from_euler(axis, a, degrees=True).apply(radius_vec))
-        )
+        Waypoint(s, tuple(float(v) for v in np.asarray(hinge, float) + _turned(radius_vec, axis, a)))
         for a, s in zip(angles_deg, steps, strict=True)
     )
+
+
+def _turned(v: tuple[float, float, float], axis: str, degrees: float) -> np.ndarray:
+    """`v` turned by `degrees` about the coordinate axis `axis` (right-handed)."""
+    i = "xyz".index(axis)
+    j, k = (i + 1) % 3, (i + 2) % 3
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    out = np.asarray(v, float).copy()
+    out[j], out[k] = c * v[j] - s * v[k], s * v[j] + c * v[k]
+    return out

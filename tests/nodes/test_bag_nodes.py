@@ -239,7 +239,7 @@ def test_recorder_records_what_rosbags_reads_back(ros: RosClient, tmp_path: Path
 
     from ros_difftransfer.bags import bag_info
     from ros_difftransfer.engine.demos import load_source
-    from ros_difftransfer.nodes.convert import record_to_msg
+    from ros_difftransfer.nodes.messages import record_to_msg
     from ros_difftransfer.tasks import get_task
 
     source = load_source(get_task(TASK))

@@ -36,7 +36,7 @@ from rclpy.action import ActionClient  # noqa: E402
 
 from ros_difftransfer.engine.scene import scene_facts  # noqa: E402
 from ros_difftransfer.methods import method_names  # noqa: E402
-from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_INVALID, STATUS_OK, f64, record_to_msg  # noqa: E402
+from ros_difftransfer.nodes.messages import STATUS_FAILED, STATUS_INVALID, STATUS_OK, f64, record_to_msg  # noqa: E402
 from ros_difftransfer.tasks import ROBOT_HOME, ROBOT_JOINTS, TASK_NAMES, get_task  # noqa: E402
 
 SIM, TRANSFER, PLANNER = "/difftransfer_sim", "/difftransfer_transfer", "/difftransfer_planner"

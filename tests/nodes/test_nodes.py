@@ -28,7 +28,7 @@ from difftransfer_interfaces.msg import PathHop, TransferPath  # noqa: E402
 from difftransfer_interfaces.srv import Rollout, RolloutGrad, TransferStep, TransferToDelta  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ros_difftransfer.nodes.convert import (  # noqa: E402
+from ros_difftransfer.nodes.messages import (  # noqa: E402
     STATUS_BUSY,
     STATUS_CANCELED,
     STATUS_FAILED,

@@ -30,7 +30,7 @@ if SKIP_REASON:
 
 from ros_difftransfer.nodes import answers, peers  # noqa: E402
 from ros_difftransfer.nodes.answers import guarded
-from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_INVALID  # noqa: E402
+from ros_difftransfer.nodes.messages import STATUS_FAILED, STATUS_INVALID  # noqa: E402
 from ros_difftransfer.nodes.peers import PeerError, PeerLost, PeerTimeout  # noqa: E402
 
 #: A peer killed during a call is reported within this many seconds (lifetime.LEASE_S = 2 s and the

@@ -100,7 +100,7 @@ def test_a_goal_whose_cancel_was_accepted_ends_canceled_even_if_the_run_succeede
     from difftransfer_interfaces.action import Transfer
     from rclpy.action import ActionClient
 
-    from ros_difftransfer.nodes.convert import STATUS_CANCELED, f64
+    from ros_difftransfer.nodes.messages import STATUS_CANCELED, f64
 
     ros = RosClient()
     try:

@@ -26,7 +26,7 @@ from difftransfer_interfaces.action import TransferMany  # noqa: E402
 from difftransfer_interfaces.msg import HopRequest  # noqa: E402
 from difftransfer_interfaces.srv import TransferSteps  # noqa: E402
 
-from ros_difftransfer.nodes.convert import STATUS_OK, f64, from_f64, record_to_msg  # noqa: E402
+from ros_difftransfer.nodes.messages import STATUS_OK, f64, from_f64, record_to_msg  # noqa: E402
 from ros_difftransfer.tasks import get_task  # noqa: E402
 
 SIMS = ["/difftransfer_sim", "/difftransfer_sim_1"]
@@ -165,7 +165,7 @@ def test_transfer_many_is_canceled_as_a_whole(ros) -> None:
     from action_msgs.msg import GoalStatus
     from rclpy.action import ActionClient
 
-    from ros_difftransfer.nodes.convert import STATUS_CANCELED
+    from ros_difftransfer.nodes.messages import STATUS_CANCELED
 
     client = ActionClient(ros.node, TransferMany, f"{PLANNER}/transfer_many")
     assert client.wait_for_server(timeout_sec=30.0)

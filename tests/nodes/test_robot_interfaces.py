@@ -25,7 +25,7 @@ from ros_difftransfer.bags import TOPIC_JOINT_TRAJECTORY, TrajectoryRecord, read
 from ros_difftransfer.engine.replay import replay  # noqa: E402
 from ros_difftransfer.engine.scene import scene_facts  # noqa: E402
 from ros_difftransfer.nodes.client import pose_stamped  # noqa: E402
-from ros_difftransfer.nodes.convert import STATUS_INVALID, STATUS_OK, f64, from_f64  # noqa: E402
+from ros_difftransfer.nodes.messages import STATUS_INVALID, STATUS_OK, f64, from_f64  # noqa: E402
 from ros_difftransfer.nodes.spec import PLANNER  # noqa: E402
 from ros_difftransfer.tasks import get_task  # noqa: E402
 from ros_difftransfer.tasks.pose import task_pose_of_delta  # noqa: E402

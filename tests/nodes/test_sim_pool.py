@@ -131,7 +131,7 @@ def test_a_refused_request_is_not_retried(pool) -> None:
 
 
 def test_chunks_keep_one_shape_and_merge_back() -> None:
-    from ros_difftransfer.nodes.convert import f64
+    from ros_difftransfer.nodes.messages import f64
 
     @dataclass
     class GradRequest:

@@ -164,7 +164,7 @@ def test_a_sim_node_killed_during_a_transfer_is_answered_within_bound_and_restar
     from rclpy.action import ActionClient
 
     from ros_difftransfer.engine.demos import load_source
-    from ros_difftransfer.nodes.convert import STATUS_FAILED, STATUS_OK, f64, record_to_msg
+    from ros_difftransfer.nodes.messages import STATUS_FAILED, STATUS_OK, f64, record_to_msg
     from ros_difftransfer.tasks import get_task
 
     params = write_params(
