@@ -17,6 +17,7 @@ def describe(task: Task) -> dict[str, Any]:
     """What `difftransfer tasks` lists of a task: description, robot, control step, bounds (Δs
     names, metres and radians), which dimensions random targets vary, and its benchmark judge."""
     from ros_difftransfer.engine.scene import control_dt  # MuJoCo: only for the commands that list tasks
+
     low, high = task.bounds
     return {
         "name": task.name,
