@@ -1,5 +1,7 @@
 """One real-simulation path search at small scale, judged by replay, reproducible by seed."""
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -284,3 +286,35 @@ def test_replans_stop_at_the_config_and_skip_deterministic_methods(monkeypatch) 
     assert len(calls) == 1 and not d.success and d.reason == "reached target"  # an MJX success, not re-planned
     with pytest.raises(ValueError, match="replans must be >= 0"):
         PathSearchConfig(replans=-1)
+
+
+def test_a_run_looks_its_task_up_once_and_compiles_its_scene_once(monkeypatch, tmp_path) -> None:
+    """Resolve once, pass down: the caller's lookup is the run's only one, and its scene is compiled
+    once for the simulator, the C replays and the bag's markers (each takes a copy)."""
+    from ros_difftransfer.engine import scene
+    from ros_difftransfer.tasks import registry
+
+    lookups: list[str] = []
+
+    class Counted(dict):
+        def __getitem__(self, name: str):
+            lookups.append(name)
+            return super().__getitem__(name)
+
+    parses: list[str] = []
+
+    def profile(frame, event, arg) -> None:
+        if event == "c_call" and getattr(arg, "__name__", "") == "from_xml_path":
+            parses.append(frame.f_code.co_name)
+
+    monkeypatch.setattr(registry, "TASKS", Counted(registry.TASKS))
+    scene._compiled.cache_clear()
+    scene.scene_facts.cache_clear()
+    task = get_task("change_clock")
+    sys.setprofile(profile)
+    try:
+        r = run_transfer(task, TARGET, method="direct", config=PathSearchConfig(budget=3), out_dir=tmp_path)
+    finally:
+        sys.setprofile(None)
+    assert r.bag is not None and lookups == ["change_clock"]
+    assert parses == ["_compiled"] and scene._compiled.cache_info().misses == 1
