@@ -127,7 +127,7 @@ def scene_frames(task: Task, m: mujoco.MjModel, qpos: np.ndarray, control_dt: fl
 def replay_scene(task: Task, rep: Replay, delta: np.ndarray) -> tuple[list[SceneShape], list[SceneFrame]]:
     """The shapes and per-step TF frames of a C-engine replay at Δs (what a result bag carries)."""
     if rep.qpos is None:
-        raise ValueError("the replay has no qpos (made by an older verify.replay): replay the actions again")
+        raise ValueError("the replay has no qpos (made by an older replay): replay the actions again")
     m = visual_model(task)
     info = scene_info(task, m)
     m.body_pos[info.base_body], m.body_quat[info.base_body] = base_pose(

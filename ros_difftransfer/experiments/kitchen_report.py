@@ -111,7 +111,7 @@ def kitchen_seed_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> 
 
 def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
     """Per kitchen task and method, where the judges part: how many of those runs each of the
-    scene's changes decides (`kitchen.deciding_change` on the run's recorded judge chain), and
+    scene's changes decides (`judge.deciding_change` on the run's recorded judge chain), and
     how many were recorded without it. Empty without a disagreement."""
     causes = [CHANGES[stage] for stage in CHAIN]
     head = ["task", "method", "judges part", *(f"decided by {c}" for c in causes), "not measured"]

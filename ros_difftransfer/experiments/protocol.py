@@ -225,8 +225,8 @@ def compact_path(path: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def judges(task: Task, result: Any) -> dict[str, Any]:
-    """A kitchen run's `kitchen.judge_chain`: the benchmark's rule on replays with the scene's
-    changes undone one at a time (`kitchen.deciding_change` reads it)."""
+    """A kitchen run's `judge.judge_chain`: the benchmark's rule on replays with the scene's
+    changes undone one at a time (`judge.deciding_change` reads it)."""
 
     return {"judge_chain": judge_chain(task, result.actions, result.delta_target, scene_facts(task).control_dt)}
 

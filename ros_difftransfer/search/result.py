@@ -144,7 +144,7 @@ class RunResult:
     iterations_offline: int = 0  # N spent before the run and shared by many (MAML's meta-training)
     resumed: int = 0  # attempts carried over from a checkpoint (a run that went on after its peer died)
     benchmark: str = ""  # the benchmark's element that also judged the final actions ("": no such judge)
-    benchmark_success: bool = False  # that judge's verdict (kitchen.judge: the unmodified model, its own rule)
+    benchmark_success: bool = False  # that judge's verdict (judge.judge: the unmodified model, its own rule)
     benchmark_distance: float = math.nan
     # How the run used a library of solved transfers ({} without one): its path, the start
     # ("source", "checkpoint" or an entry id) with the start's Δs and scaled distance to the

@@ -33,7 +33,7 @@ def judged(res: RunResult, spec: Task, target: np.ndarray, rep: Replay, distance
 
 def benchmark_verdict(task: Task, actions: np.ndarray, delta: np.ndarray) -> dict[str, Any]:
     """The RunResult fields of the benchmark's own judgement of `actions` at Δs (none for a task
-    without a benchmark): a replay in its unmodified model, judged by its rule (`kitchen.judge`)."""
+    without a benchmark): a replay in its unmodified model, judged by its rule (`judge.judge`)."""
     if task.benchmark is None:
         return {}
     verdict = judge(task, actions, delta, scene_facts(task).control_dt)
