@@ -74,48 +74,13 @@ def run(problem: Problem) -> RunResult:
         refine_to = cfg.eps_final if 0 < cfg.eps_final < cfg.eps_t else None
         out = sampling_hops(problem)(StepRequest(a0, source, target, probe_budget, refine_to))
         reached = bool(out.success) or (refine_to is not None and out.loss <= cfg.eps_t)
-        hop = HopLog(
-            hop_index=0,
-            delta=target,
-            iterations=out.iterations,
-            loss=out.loss,
-            distance=out.distance,
-            accepted=reached,
-            q_value=float("nan"),
-            depth=1,
-        )
-        problem.report(hop)
-        probe, probe_rollouts = [hop], int(out.rollouts)
+        probe, probe_rollouts = [problem.attempt(out.iterations, out.loss, out.distance, reached)], int(out.rollouts)
         if reached:
-            return RunResult.of_hops(
-                method="diff-transfer",
-                seed=problem.seed,
-                delta_target=target,
-                success=True,
-                reason="reached target",
-                actions=out.actions,
-                path=[source, target],
-                hops=probe,
-                rollouts=out.rollouts,
-                wall_s=time.perf_counter() - t0,
-                config=cfg.to_dict(),
-                final_hop=0,
-            )
+            return problem.straight_result("diff-transfer", probe, out.actions, "", probe_rollouts, t0)
     budget_left = cfg.budget - sum(h.iterations for h in probe)
     if budget_left < 1 or problem.stopped:
-        return RunResult.of_hops(
-            method="diff-transfer",
-            seed=problem.seed,
-            delta_target=target,
-            success=False,
-            reason="stopped" if problem.stopped else "budget exhausted",
-            actions=a0,
-            path=[source],
-            hops=probe,
-            rollouts=probe_rollouts,
-            wall_s=time.perf_counter() - t0,
-            config=cfg.to_dict(),
-        )
+        reason = "stopped" if problem.stopped else "budget exhausted"
+        return problem.straight_result("diff-transfer", probe, a0, reason, probe_rollouts, t0)
     left = dataclasses.replace(cfg, budget=budget_left)
 
     def on_hop(hop: HopLog) -> None:

@@ -7,7 +7,7 @@ import time
 
 from ros_difftransfer.methods.registry import Problem
 from ros_difftransfer.search.hops import StepRequest
-from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.result import RunResult
 
 
 def run(problem: Problem) -> RunResult:
@@ -17,28 +17,5 @@ def run(problem: Problem) -> RunResult:
     out = problem.port.transfer_step(
         StepRequest(problem.source.actuator_targets, source, target, problem.config.budget)
     )
-    hop = HopLog(
-        hop_index=0,
-        delta=target,
-        iterations=out.iterations,
-        loss=out.loss,
-        distance=out.distance,
-        accepted=bool(out.success),
-        q_value=float("nan"),
-        depth=1,
-    )
-    problem.report(hop)
-    return RunResult.of_hops(
-        method="direct",
-        seed=problem.seed,
-        delta_target=target,
-        success=bool(out.success),
-        reason="reached target" if out.success else out.reason,
-        actions=out.actions,
-        path=[source, target] if out.success else [source],
-        hops=[hop],
-        rollouts=out.rollouts,
-        wall_s=time.perf_counter() - t0,
-        config=problem.config.to_dict(),
-        final_hop=0 if out.success else None,
-    )
+    hop = problem.attempt(out.iterations, out.loss, out.distance, bool(out.success))
+    return problem.straight_result("direct", [hop], out.actions, out.reason, out.rollouts, t0)

@@ -35,7 +35,7 @@ from ros_difftransfer.engine.ik import gravity_targets, solve_ik, solve_pose_ik
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, move_base, scene_info
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task
 from ros_difftransfer.tasks.pose import base_rotation
 
@@ -137,17 +137,7 @@ def run(problem: Problem) -> RunResult:
     task, source, target = problem.task, problem.source, problem.target
     out = dmp_transfer(task, source, target)
     rep = replay(task, out.actions, target)
-    hop = HopLog(
-        hop_index=0,
-        delta=target,
-        iterations=0,
-        loss=rep.distance**2,
-        distance=rep.distance,
-        accepted=bool(rep.success),
-        q_value=float("nan"),
-        depth=1,
-    )
-    problem.report(hop)
+    hop = problem.attempt(0, rep.distance**2, rep.distance, rep.success)
     config = {
         **problem.config.to_dict(),
         "dmp": {
@@ -158,17 +148,4 @@ def run(problem: Problem) -> RunResult:
             "port_simulation": "none: the cost account is zero",
         },
     }
-    return RunResult.of_hops(
-        method="dmp",
-        seed=problem.seed,
-        delta_target=target,
-        success=bool(rep.success),
-        reason="reached target" if rep.success else "DMP reproduction missed the goal",
-        actions=out.actions,
-        path=[source.delta, target] if rep.success else [source.delta],
-        hops=[hop],
-        rollouts=0,
-        wall_s=time.perf_counter() - t0,
-        config=config,
-        final_hop=0 if rep.success else None,
-    )
+    return problem.straight_result("dmp", [hop], out.actions, "DMP reproduction missed the goal", 0, t0, config)

@@ -10,8 +10,10 @@ judges and records it. A new method is one new file in this folder and one row o
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +45,50 @@ class Problem:
         """Hand one attempt to the caller's `on_hop`."""
         if self.on_hop is not None:
             self.on_hop(hop)
+
+    def attempt(self, iterations: int, loss: float, distance: float, reached: bool) -> HopLog:
+        """The attempt of a method that goes straight at the target, logged (`report`)."""
+        hop = HopLog(
+            hop_index=0,
+            delta=self.target,
+            iterations=iterations,
+            loss=loss,
+            distance=distance,
+            accepted=bool(reached),
+            q_value=float("nan"),
+            depth=1,
+        )
+        self.report(hop)
+        return hop
+
+    def straight_result(
+        self,
+        method: str,
+        hops: list[HopLog],
+        actions: np.ndarray,
+        reason: str,
+        rollouts: int,
+        t0: float,
+        config: dict[str, Any] | None = None,
+    ) -> RunResult:
+        """The unjudged result of a method whose last attempt `hops[-1]` went straight at the
+        target: reached when that attempt was accepted (the path ends there), else `reason`."""
+        reached = bool(hops) and hops[-1].accepted
+        source, target = self.source.delta, self.target
+        return RunResult.of_hops(
+            method=method,
+            seed=self.seed,
+            delta_target=target,
+            success=bool(reached),
+            reason="reached target" if reached else reason,
+            actions=actions,
+            path=[source, target] if reached else [source],
+            hops=hops,
+            rollouts=rollouts,
+            wall_s=time.perf_counter() - t0,
+            config=self.config.to_dict() if config is None else config,
+            final_hop=len(hops) - 1 if reached else None,
+        )
 
 
 @dataclass(frozen=True)
@@ -126,7 +172,7 @@ METHODS: tuple[Method, ...] = (
     ),
     Method(
         "maml",
-        _M + "maml:run",
+        _M + "maml.method:run",
         "first-order MAML of a two-layer MLP knot policy on 4 source tasks, fine-tuned "
         "20 epochs on the target (the paper's baseline)",
         stochastic=True,

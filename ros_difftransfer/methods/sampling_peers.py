@@ -9,82 +9,48 @@ generations (at most the budget N) run out. N counts generations; the cost accou
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.sim.sampling import KnotSpace, SampleResult, cem, mppi
 
 
-def _result(problem: Problem, name: str, out: SampleResult, t0: float) -> RunResult:
-    source, target = problem.source.delta, problem.target
-    reached = out.loss <= problem.config.eps_t
-    hop = HopLog(
-        hop_index=0,
-        delta=target,
-        iterations=out.generations,
-        loss=out.loss,
-        distance=problem.task.distance(out.q_final) if np.isfinite(out.q_final) else float("nan"),
-        accepted=bool(reached),
-        q_value=float("nan"),
-        depth=1,
-    )
-    problem.report(hop)
-    return RunResult.of_hops(
-        method=name,
-        seed=problem.seed,
-        delta_target=target,
-        success=bool(reached),
-        reason="reached target" if reached else out.reason,
-        actions=out.actions if reached else problem.source.actuator_targets,
-        path=[source, target] if reached else [source],
-        hops=[hop],
-        rollouts=out.rollouts,
-        wall_s=time.perf_counter() - t0,
-        config=problem.config.to_dict(),
-        final_hop=0 if reached else None,
-    )
-
-
-def _space(problem: Problem) -> KnotSpace:
+def _sample(problem: Problem, name: str, sampler: Callable[..., SampleResult], **settings: Any) -> RunResult:
+    """`sampler` (CEM or MPPI) from A_source to Δs_target, at most the budget's generations, then
+    its one attempt as the run's result."""
+    t0, cfg = time.perf_counter(), problem.config
     port = problem.port
-    return KnotSpace.around(
-        problem.source.actuator_targets, problem.config.knots, port.ctrl_low, port.ctrl_high, problem.task.robot.scale
+    space = KnotSpace.around(
+        problem.source.actuator_targets, cfg.knots, port.ctrl_low, port.ctrl_high, problem.task.robot.scale
     )
+    out = sampler(
+        port.rollout_batch,
+        space,
+        problem.target,
+        cfg.eps_final,
+        population=cfg.population,
+        sigma=cfg.sigma,
+        generations=min(cfg.generations, cfg.budget),
+        rng=np.random.default_rng(problem.seed),
+        should_stop=problem.should_stop,
+        **settings,
+    )
+    reached = out.loss <= cfg.eps_t
+    distance = problem.task.distance(out.q_final) if np.isfinite(out.q_final) else float("nan")
+    hop = problem.attempt(out.generations, out.loss, distance, reached)
+    actions = out.actions if reached else problem.source.actuator_targets
+    return problem.straight_result(name, [hop], actions, out.reason, out.rollouts, t0)
 
 
 def run_cem(problem: Problem) -> RunResult:
     """CEM from A_source to Δs_target (population, elites, σ and generations from the config)."""
-    t0, cfg = time.perf_counter(), problem.config
-    out = cem(
-        problem.port.rollout_batch,
-        _space(problem),
-        problem.target,
-        cfg.eps_final,
-        population=cfg.population,
-        elites=cfg.elites,
-        sigma=cfg.sigma,
-        generations=min(cfg.generations, cfg.budget),
-        rng=np.random.default_rng(problem.seed),
-        should_stop=problem.should_stop,
-    )
-    return _result(problem, "cem", out, t0)
+    return _sample(problem, "cem", cem, elites=problem.config.elites)
 
 
 def run_mppi(problem: Problem) -> RunResult:
     """MPPI from A_source to Δs_target (population, σ, temperature and generations from the config)."""
-    t0, cfg = time.perf_counter(), problem.config
-    out = mppi(
-        problem.port.rollout_batch,
-        _space(problem),
-        problem.target,
-        cfg.eps_final,
-        population=cfg.population,
-        sigma=cfg.sigma,
-        temperature=cfg.temperature,
-        generations=min(cfg.generations, cfg.budget),
-        rng=np.random.default_rng(problem.seed),
-        should_stop=problem.should_stop,
-    )
-    return _result(problem, "mppi", out, t0)
+    return _sample(problem, "mppi", mppi, temperature=problem.config.temperature)

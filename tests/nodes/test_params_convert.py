@@ -16,7 +16,10 @@ pytestmark = pytest.mark.ros
 if SKIP_REASON:
     pytest.skip(SKIP_REASON, allow_module_level=True)
 
-from ros_difftransfer.nodes import convert  # noqa: E402
+from ros_difftransfer.nodes import (
+    convert,  # noqa: E402
+    messages,  # noqa: E402
+)
 from ros_difftransfer.tasks import get_task  # noqa: E402
 
 
@@ -62,14 +65,14 @@ def test_action_sequence_round_trip():
     from ros_difftransfer.engine.demos import load_source
 
     record = load_source(get_task(TASK))
-    msg = convert.record_to_msg(record)
+    msg = messages.record_to_msg(record)
     assert msg.steps == record.steps and len(msg.actuator_targets) == record.actuator_targets.size
-    assert convert.msg_to_record(msg) == record
+    assert messages.msg_to_record(msg) == record
     task, actions, delta = convert.actions_from_msg(msg)
     assert (
         task.name == TASK and np.array_equal(actions, record.actuator_targets) and np.array_equal(delta, record.delta)
     )
-    view = convert.from_f64(msg.actuator_targets)
+    view = messages.from_f64(msg.actuator_targets)
     assert view.dtype == np.float64 and not view.flags.owndata  # read back without a copy
 
 
@@ -97,12 +100,12 @@ def test_action_sequence_round_trip():
 def test_malformed_action_sequences_are_refused_with_a_message(change, fragment):
     from ros_difftransfer.engine.demos import load_source
 
-    msg = convert.record_to_msg(load_source(get_task(TASK)))
+    msg = messages.record_to_msg(load_source(get_task(TASK)))
     for key, value in change.items():
         setattr(
             msg,
             key,
-            convert.f64(value) if key in ("delta", "actuator_targets", "initial_qpos", "initial_qvel") else value,
+            messages.f64(value) if key in ("delta", "actuator_targets", "initial_qpos", "initial_qvel") else value,
         )
     with pytest.raises(ValueError, match=fragment):
         convert.actions_from_msg(msg)
@@ -111,15 +114,15 @@ def test_malformed_action_sequences_are_refused_with_a_message(change, fragment)
 def test_empty_scene_fields_mean_the_tasks_own():
     from ros_difftransfer.engine.demos import load_source
 
-    msg = convert.record_to_msg(load_source(get_task(TASK)))
+    msg = messages.record_to_msg(load_source(get_task(TASK)))
     msg.scene_file, msg.scene_sha256, msg.control_dt = "", "", 0.0
     assert convert.actions_from_msg(msg)[0].name == TASK
 
 
 def test_echoed_values_are_cut_short():
-    assert convert.short("abc") == "'abc'"
-    text = convert.short("x" * 100_000)
-    assert len(text) < convert.ECHO_LIMIT + 40 and text.endswith("... (100002 characters)")
+    assert messages.short("abc") == "'abc'"
+    text = messages.short("x" * 100_000)
+    assert len(text) < messages.ECHO_LIMIT + 40 and text.endswith("... (100002 characters)")
     with pytest.raises(ValueError, match=r"^task: unknown task 'yyy.*\(50002 characters\): choose one of"):
         convert.check_task("y" * 50_000)
 
@@ -159,8 +162,8 @@ def test_path_hop_and_path_messages():
         q_value=-1.5,
         depth=2,
     )
-    msg = convert.hop_to_msg(hop)
-    back = convert.hop_from_msg(msg)
+    msg = messages.hop_to_msg(hop)
+    back = messages.hop_from_msg(msg)
     assert (back.hop_index, back.iterations, back.loss, back.distance, back.accepted, back.q_value) == (
         3,
         7,
@@ -170,7 +173,7 @@ def test_path_hop_and_path_messages():
         -1.5,
     )
     assert np.array_equal(back.delta, hop.delta)
-    path = convert.path_msg(TASK, "diff-transfer", [0.1] * 6, [hop, hop])
+    path = messages.path_msg(TASK, "diff-transfer", [0.1] * 6, [hop, hop])
     assert [h.hop_index for h in path.hops] == [3, 3] and list(path.delta_target) == [0.1] * 6
 
 
@@ -181,10 +184,10 @@ def test_status_constants_agree_with_the_interfaces():
     for srv in (Rollout, RolloutGrad, TransferStep, TransferToDelta):
         r = srv.Response
         assert (r.STATUS_OK, r.STATUS_FAILED, r.STATUS_INVALID, r.STATUS_BUSY) == (
-            convert.STATUS_OK,
-            convert.STATUS_FAILED,
-            convert.STATUS_INVALID,
-            convert.STATUS_BUSY,
+            messages.STATUS_OK,
+            messages.STATUS_FAILED,
+            messages.STATUS_INVALID,
+            messages.STATUS_BUSY,
         )
-    assert Transfer.Result.STATUS_CANCELED == convert.STATUS_CANCELED
-    assert (Transfer.Result.STATUS_OK, Transfer.Result.STATUS_BUSY) == (convert.STATUS_OK, convert.STATUS_BUSY)
+    assert Transfer.Result.STATUS_CANCELED == messages.STATUS_CANCELED
+    assert (Transfer.Result.STATUS_OK, Transfer.Result.STATUS_BUSY) == (messages.STATUS_OK, messages.STATUS_BUSY)

@@ -17,7 +17,7 @@ from ros_difftransfer.methods.maml.config import MAMLConfig
 from ros_difftransfer.methods.maml.policy import policy_actions
 from ros_difftransfer.methods.maml.train import finetune, meta_train
 from ros_difftransfer.methods.registry import Problem
-from ros_difftransfer.search.result import HopLog, RunResult
+from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.search.solver import SolverPort
 from ros_difftransfer.sim.knots import KnotSpace
 from ros_difftransfer.tasks import Task
@@ -71,17 +71,7 @@ def run(problem: Problem) -> RunResult:
     actions = policy_actions(net, space)
     losses, q_final = port.rollout_batch(actions[None], np.asarray(target, float)[None])
     reached = task.succeeded(float(q_final[0]))
-    hop = HopLog(
-        hop_index=0,
-        delta=target,
-        iterations=len(curve),
-        loss=float(losses[0]),
-        distance=task.distance(float(q_final[0])),
-        accepted=bool(reached),
-        q_value=float("nan"),
-        depth=1,
-    )
-    problem.report(hop)
+    hop = problem.attempt(len(curve), float(losses[0]), task.distance(float(q_final[0])), reached)
     reason = "reached target" if reached else ("stopped" if problem.stopped else "fine-tuning missed the goal")
     run_config = {
         **problem.config.to_dict(),
@@ -94,18 +84,5 @@ def run(problem: Problem) -> RunResult:
             "finetune_loss": curve,
         },
     }
-    res = RunResult.of_hops(
-        method="maml",
-        seed=problem.seed,
-        delta_target=target,
-        success=bool(reached),
-        reason=reason,
-        actions=actions,
-        path=[source.delta, target] if reached else [source.delta],
-        hops=[hop],
-        rollouts=0,
-        wall_s=time.perf_counter() - t0,
-        config=run_config,
-        final_hop=0 if reached else None,
-    )
+    res = problem.straight_result("maml", [hop], actions, reason, 0, t0, run_config)
     return dataclasses.replace(res, iterations_offline=ckpt.iterations_offline)
