@@ -1,4 +1,4 @@
-"""Rosbag2 bags (MCAP storage, metadata.yaml version 9) for Diff-Transfer results.
+"""The storage layer: rosbag2 bags (MCAP storage, metadata.yaml version 9); imports nothing else of the project.
 
 The project's one place that writes and reads bags, pure Python on top of ``rosbags``
 (rosbag2 layout, CDR serialization, RIHS01 type hashes) and ``mcap`` (recovery of truncated
@@ -7,8 +7,8 @@ without ROS. One module a job:
 
 - :mod:`.records`: the record types, topics and message type names (what the core uses);
 - :mod:`.cdr`: the typestore and CDR encoding of records;
-- :mod:`.writer`: :class:`RawBagWriter` and the bags of a run and of a demonstration;
-- :mod:`.reader`: :class:`BagReader` (tolerant of killed writers) and the ``read_*`` functions;
+- :mod:`.writer`: :class:`RawBagWriter`; :mod:`.run_bags`: the bags of a run and of a demonstration;
+- :mod:`.reader`: :class:`BagReader` (tolerant of killed writers; :mod:`.sources`) and the ``read_*`` functions;
 - :mod:`.info`: ``bag info``;
 - :mod:`.reindex`: ``bag reindex``, a bag whose writer died made whole again.
 """

@@ -1,8 +1,10 @@
 """`difftransfer`: the command line of ros_difftransfer.
 
 Every failure caused by the user's input ends with one line on stderr saying what was wrong,
-and a non-zero exit status. One module per command group (transfer, bags, nodes, tasks, bench,
-library); this one only builds the parser from theirs and dispatches.
+and a non-zero exit status. One module per command group (transfer, demo, bags, nodes, tasks,
+bench, library); this one only builds the parser from theirs and dispatches. Each command imports
+what it runs inside its own function, so that listing tasks, ``--help`` or a refused Δs loads
+neither JAX nor torch, and a ``--via-ros`` client loads rclpy but no simulator.
 """
 
 from __future__ import annotations

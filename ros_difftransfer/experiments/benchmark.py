@@ -107,7 +107,7 @@ def cold_child(name: str, part: str) -> dict[str, Any]:
     "calls" times each simulator function's first call and a warm one; "transfer" a first transfer
     of the default method to one seeded random target and a second to the same target."""
     t0 = time.perf_counter()
-    from ros_difftransfer.search.config import PathSearchConfig
+    from ros_difftransfer.search.config import PathSearchConfig  # imported here: the import is timed
     from ros_difftransfer.sim.simulator import get_simulator
 
     out: dict[str, Any] = {"import_s": time.perf_counter() - t0}
