@@ -64,44 +64,31 @@ class NodeSpec:
         return dict(getattr(importlib.import_module(self.module), "PARAMETERS", {}))
 
 
-SIM = NodeSpec(
-    "sim",
-    "difftransfer_sim",
-    f"{PACKAGE}.nodes.sim_node",
-    "difftransfer-sim-node",
-    (
-        Endpoint("service", "rollout", "difftransfer_interfaces/srv/Rollout"),
-        Endpoint("service", "rollout_batch", "difftransfer_interfaces/srv/RolloutBatch"),
-        Endpoint("service", "rollout_grad", "difftransfer_interfaces/srv/RolloutGrad"),
-    ),
-)
-TRANSFER = NodeSpec(
-    "transfer",
-    "difftransfer_transfer",
-    f"{PACKAGE}.nodes.transfer_node",
-    "difftransfer-transfer-node",
-    (
-        Endpoint("service", "transfer_step", "difftransfer_interfaces/srv/TransferStep"),
-        Endpoint("service", "transfer_steps", "difftransfer_interfaces/srv/TransferSteps"),
-    ),
-)
-PLANNER = NodeSpec(
+#: The package of the nodes' own interfaces.
+INTERFACES = "difftransfer_interfaces"
+_FOLDERS = {"service": "srv", "action": "action"}
+
+
+def _endpoints(kind: str, *names: str) -> tuple[Endpoint, ...]:
+    """Endpoints of one kind, each of the interface type its name spells in CamelCase, as ROS names
+    them (``rollout_batch``: ``difftransfer_interfaces/srv/RolloutBatch``)."""
+    return tuple(Endpoint(kind, n, f"{INTERFACES}/{_FOLDERS[kind]}/{n.title().replace('_', '')}") for n in names)
+
+
+def _node(key: str, console_script: str, ready: tuple[Endpoint, ...] = (), launched: bool = True) -> NodeSpec:
+    """The node ``key``: named ``difftransfer_<key>``, its module ``nodes/<key>_node.py``."""
+    return NodeSpec(key, f"difftransfer_{key}", f"{PACKAGE}.nodes.{key}_node", console_script, ready, launched)
+
+
+SIM = _node("sim", "difftransfer-sim-node", _endpoints("service", "rollout", "rollout_batch", "rollout_grad"))
+TRANSFER = _node("transfer", "difftransfer-transfer-node", _endpoints("service", "transfer_step", "transfer_steps"))
+PLANNER = _node(
     "planner",
-    "difftransfer_planner",
-    f"{PACKAGE}.nodes.planner_node",
     "difftransfer-planner-node",
-    (
-        Endpoint("service", "transfer_to_delta", "difftransfer_interfaces/srv/TransferToDelta"),
-        Endpoint("action", "transfer", "difftransfer_interfaces/action/Transfer"),
-        Endpoint("action", "transfer_many", "difftransfer_interfaces/action/TransferMany"),
-    ),
+    _endpoints("service", "transfer_to_delta") + _endpoints("action", "transfer", "transfer_many"),
 )
-RECORDER = NodeSpec(
-    "recorder", "difftransfer_recorder", f"{PACKAGE}.nodes.recorder_node", "difftransfer-recorder", launched=False
-)
-PLAYER = NodeSpec(
-    "player", "difftransfer_player", f"{PACKAGE}.nodes.player_node", "difftransfer-player", launched=False
-)
+RECORDER = _node("recorder", "difftransfer-recorder", launched=False)
+PLAYER = _node("player", "difftransfer-player", launched=False)
 
 NODES: tuple[NodeSpec, ...] = (SIM, TRANSFER, PLANNER, RECORDER, PLAYER)
 #: The nodes ``difftransfer up`` starts, in start order.
