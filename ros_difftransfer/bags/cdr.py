@@ -141,17 +141,7 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
     store = typestore()
     if isinstance(record, ActionRecord):
         return records.TYPE_ACTION_SEQUENCE, store.types[records.TYPE_ACTION_SEQUENCE](
-            header=_header(store, stamp_ns),
-            task=record.task,
-            scene_file=record.scene_file,
-            scene_sha256=record.scene_sha256,
-            delta=record.delta,
-            control_dt=record.control_dt,
-            joint_names=list(record.joint_names),
-            steps=record.steps,
-            actuator_targets=np.ascontiguousarray(record.actuator_targets).reshape(-1),
-            initial_qpos=record.initial_qpos,
-            initial_qvel=record.initial_qvel,
+            header=_header(store, stamp_ns), **message_fields(record)
         )
     if isinstance(record, HopRecord):
         return records.TYPE_PATH_HOP, store.types[records.TYPE_PATH_HOP](**message_fields(record))
@@ -285,23 +275,7 @@ def encode_markers(shapes: Sequence[SceneShape], stamp_ns: int) -> bytes:
 def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
     """A record (or list of hops, for TransferPath) from a rosbags message object."""
     if msgtype == records.TYPE_ACTION_SEQUENCE:
-        m = len(msg.joint_names)
-        flat = np.asarray(msg.actuator_targets, dtype=np.float64)
-        if flat.size != int(msg.steps) * m:
-            raise ValueError(
-                f"actuator_targets holds {flat.size} values but steps*joints = {msg.steps}*{m} = {int(msg.steps) * m}"
-            )
-        return ActionRecord(
-            task=msg.task,
-            scene_file=msg.scene_file,
-            scene_sha256=msg.scene_sha256,
-            delta=msg.delta,
-            control_dt=msg.control_dt,
-            joint_names=list(msg.joint_names),
-            actuator_targets=flat.reshape(int(msg.steps), m),
-            initial_qpos=msg.initial_qpos,
-            initial_qvel=msg.initial_qvel,
-        )
+        return record_from_fields(ActionRecord, msg)
     if msgtype == records.TYPE_PATH_HOP:
         return record_from_fields(HopRecord, msg)
     if msgtype == records.TYPE_TRANSFER_PATH:

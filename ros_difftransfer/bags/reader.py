@@ -249,13 +249,18 @@ def _missing(bag: BagReader, topic: str) -> BagError:
     return BagError(f"{bag.path}: no message on {topic} (topics in the bag: {have}){extra}")
 
 
-def read_actions(path: str | os.PathLike[str], topic: str = TOPIC_ACTIONS) -> ActionRecord:
-    """The last ActionSequence on ``topic`` (default: the final actions)."""
+def _last(path: str | os.PathLike[str], topic: str, msgtype: str) -> Any:
+    """The last record of ``msgtype`` on ``topic``; BagError naming the bag's topics when it has none."""
     bag = BagReader(path)
-    records = _records(bag, topic, TYPE_ACTION_SEQUENCE)
+    records = _records(bag, topic, msgtype)
     if not records:
         raise _missing(bag, topic)
     return records[-1]
+
+
+def read_actions(path: str | os.PathLike[str], topic: str = TOPIC_ACTIONS) -> ActionRecord:
+    """The last ActionSequence on ``topic`` (default: the final actions)."""
+    return _last(path, topic, TYPE_ACTION_SEQUENCE)
 
 
 def read_hops(path: str | os.PathLike[str]) -> list[HopRecord]:
@@ -279,11 +284,7 @@ def read_summary(path: str | os.PathLike[str]) -> SummaryRecord | None:
 
 def read_joint_trajectory(path: str | os.PathLike[str], topic: str = TOPIC_JOINT_TRAJECTORY) -> TrajectoryRecord:
     """The last JointTrajectory on ``topic`` (a result bag's final actions, as a controller takes them)."""
-    bag = BagReader(path)
-    records = _records(bag, topic, TYPE_JOINT_TRAJECTORY)
-    if not records:
-        raise _missing(bag, topic)
-    return records[-1]
+    return _last(path, topic, TYPE_JOINT_TRAJECTORY)
 
 
 def read_joint_states(path: str | os.PathLike[str], topic: str = TOPIC_JOINT_STATES) -> list[JointStateFrame]:

@@ -298,18 +298,33 @@ class SceneFrame(_ArrayEq):
 Record = ActionRecord | HopRecord | SummaryRecord | JointStateFrame | TrajectoryRecord
 
 
-def message_fields(record: HopRecord | SummaryRecord) -> dict[str, Any]:
-    """The fields of a hop or summary record by name, which are its message's fields (no header).
+def message_fields(record: ActionRecord | HopRecord | SummaryRecord) -> dict[str, Any]:
+    """The fields of an action, hop or summary record by name, which are its message's fields (no
+    header); an action record's (T, m) targets flattened row-major beside ``steps`` = T, as
+    ActionSequence.msg holds them.
 
     A subclass's extra fields (path_search's hop depth) are left out: they are not in the message."""
-    cls = HopRecord if isinstance(record, HopRecord) else SummaryRecord
-    return {f.name: getattr(record, f.name) for f in fields(cls)}
+    cls = next(c for c in (ActionRecord, HopRecord, SummaryRecord) if isinstance(record, c))
+    out = {f.name: getattr(record, f.name) for f in fields(cls)}
+    if isinstance(record, ActionRecord):
+        out.update(steps=record.steps, actuator_targets=np.ascontiguousarray(record.actuator_targets).reshape(-1))
+    return out
 
 
-FieldRecord = TypeVar("FieldRecord", HopRecord, SummaryRecord)
+FieldRecord = TypeVar("FieldRecord", ActionRecord, HopRecord, SummaryRecord)
 
 
 def record_from_fields(cls: type[FieldRecord], msg: Any) -> FieldRecord:
-    """A hop or summary record from a message object with its fields (rosbags' or rclpy's); a
-    field the message lacks (a summary recorded before the benchmark fields) keeps its default."""
-    return cls(**{f.name: getattr(msg, f.name) for f in fields(cls) if hasattr(msg, f.name)})
+    """An action, hop or summary record from a message object with its fields (rosbags' or rclpy's);
+    a field the message lacks (a summary recorded before the benchmark fields) keeps its default.
+    An action message's flat targets become (steps, joints); ValueError when they are not that many."""
+    values = {f.name: getattr(msg, f.name) for f in fields(cls) if hasattr(msg, f.name)}
+    if cls is ActionRecord:
+        m, steps = len(msg.joint_names), int(msg.steps)
+        flat = np.asarray(msg.actuator_targets, dtype=np.float64)
+        if flat.size != steps * m:
+            raise ValueError(
+                f"actuator_targets holds {flat.size} values but steps*joints = {msg.steps}*{m} = {steps * m}"
+            )
+        values["actuator_targets"] = flat.reshape(steps, m)
+    return cls(**values)

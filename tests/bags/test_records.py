@@ -46,6 +46,15 @@ def test_hop_and_summary_fields_are_their_messages_fields() -> None:
     assert record_from_fields(SummaryRecord, type("TransferSummary", (), message_fields(summary))) == summary
 
 
+def test_an_action_records_message_fields_hold_its_targets_flat() -> None:
+    actions = make_actions()
+    flat = message_fields(actions)
+    assert flat["steps"] == actions.steps and flat["actuator_targets"].shape == (actions.actuator_targets.size,)
+    assert record_from_fields(ActionRecord, type("ActionSequence", (), flat)) == actions
+    with pytest.raises(ValueError, match="actuator_targets holds"):
+        record_from_fields(ActionRecord, type("ActionSequence", (), {**flat, "steps": actions.steps + 1}))
+
+
 def test_scene_shapes_and_frames_are_checked_when_made() -> None:
     from ros_difftransfer.bags import SceneFrame, SceneShape
 
