@@ -1,15 +1,18 @@
 """A hop of the path search: what one transfer step from a sub-task to the next is asked and returns,
-and why a search ends."""
+why a search ends, and a search's record of its hops (`SearchRecord`), which makes its result."""
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from ros_difftransfer.search.config import PathSearchConfig
+from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.task_space import as_delta
 
 if TYPE_CHECKING:
@@ -106,3 +109,83 @@ def check_search_inputs(
     if actions.ndim != 2:
         raise ValueError(f"actions_source must be a (T, m) array, got shape {actions.shape}")
     return source, target, actions
+
+
+@dataclass
+class SearchRecord:
+    """What a search (``path_search``, ``linear_interpolation``) has done so far: its attempts, N,
+    the rollouts and backtracks, and the deepest accepted sub-task (its actions, path and hop);
+    `result` makes the search's unjudged RunResult of them, the one place the searches make it.
+
+    `actions` and `path` start at the source and are replaced by `reach`; `start` is the
+    search's ``time.perf_counter()`` when it began (its wall time counts from there)."""
+
+    method: str
+    seed: int
+    target: np.ndarray
+    config: PathSearchConfig
+    actions: np.ndarray
+    path: list[np.ndarray]
+    on_hop: Callable[[HopLog], None] | None = None
+    start: float = field(default_factory=time.perf_counter)
+    hops: list[HopLog] = field(default_factory=list)
+    iterations: int = 0
+    rollouts: int = 0
+    backtracks: int = 0
+    final_hop: int | None = None
+
+    def count(self, outcome: HopOutcome, delta: np.ndarray, max_iterations: int) -> tuple[int, float, bool, np.ndarray]:
+        """One hop's validated (iterations, loss, success, actions) (`check_outcome`), its
+        iterations counted in N and its rollouts in the run's."""
+        iterations, loss, success, actions = check_outcome(outcome, delta, max_iterations)
+        self.iterations += iterations
+        self.rollouts += int(outcome.rollouts)
+        return iterations, loss, success, actions
+
+    def log(
+        self,
+        delta: np.ndarray,
+        iterations: int,
+        loss: float,
+        distance: float,
+        accepted: bool,
+        q_value: float,
+        depth: int,
+    ) -> HopLog:
+        """One attempt, appended to the hops and handed to `on_hop`."""
+        hop = HopLog(
+            hop_index=len(self.hops),
+            delta=delta,
+            iterations=iterations,
+            loss=loss,
+            distance=float(distance),
+            accepted=accepted,
+            q_value=q_value,
+            depth=depth,
+        )
+        self.hops.append(hop)
+        if self.on_hop is not None:
+            self.on_hop(hop)
+        return hop
+
+    def reach(self, actions: np.ndarray, path: list[np.ndarray], hop: int) -> None:
+        """A deeper accepted sub-task (or the target): the result's actions, path and final hop from now on."""
+        self.actions, self.path, self.final_hop = actions, path, hop
+
+    def result(self, success: bool, reason: str) -> RunResult:
+        """The search's unjudged result as it stands: why it ended, and whether at the target."""
+        return RunResult.of_hops(
+            method=self.method,
+            seed=self.seed,
+            delta_target=self.target,
+            success=success,
+            reason=reason,
+            actions=self.actions,
+            path=self.path,
+            hops=self.hops,
+            rollouts=self.rollouts,
+            wall_s=time.perf_counter() - self.start,
+            config=self.config.to_dict(),
+            backtracks=self.backtracks,
+            final_hop=self.final_hop,
+        )

@@ -17,8 +17,8 @@ from ros_difftransfer.search.hops import (
     REASON_REACHED,
     REASON_STOPPED,
     HopFn,
+    SearchRecord,
     StepRequest,
-    check_outcome,
     check_search_inputs,
 )
 from ros_difftransfer.search.result import HopLog, RunResult
@@ -52,53 +52,18 @@ def linear_interpolation(
             n_hops -= 1
         waypoints = [source + (target - source) * (i / n_hops) for i in range(1, n_hops)] + [target.copy()]
 
-    hops: list[HopLog] = []
-    path = [source]
-    n_iter = rollouts = 0
-    final_hop: int | None = None
-
-    def result(success: bool, reason: str) -> RunResult:
-        return RunResult.of_hops(
-            method=METHOD_LINEAR,
-            seed=seed,
-            delta_target=target,
-            success=success,
-            reason=reason,
-            actions=actions,
-            path=path,
-            hops=hops,
-            rollouts=rollouts,
-            wall_s=time.perf_counter() - start,
-            config=config.to_dict(),
-            final_hop=final_hop,
-        )
-
+    record = SearchRecord(METHOD_LINEAR, seed, target, config, actions, [source], on_hop, start)
     for depth, x in enumerate(waypoints, start=1):
         if should_stop is not None and should_stop():
-            return result(False, REASON_STOPPED)
-        budget_left = config.budget - n_iter
+            return record.result(False, REASON_STOPPED)
+        budget_left = config.budget - record.iterations
         if budget_left <= 0:
-            return result(False, REASON_BUDGET)
+            return record.result(False, REASON_BUDGET)
         max_iterations = min(config.n_epoch, budget_left)
-        outcome = hop_fn(StepRequest(actions.copy(), path[-1].copy(), x.copy(), max_iterations))
-        iterations, loss, success, hop_actions = check_outcome(outcome, x, max_iterations)
-        n_iter += iterations
-        rollouts += int(outcome.rollouts)
-        log = HopLog(
-            hop_index=len(hops),
-            delta=x,
-            iterations=iterations,
-            loss=loss,
-            distance=float(outcome.distance),
-            accepted=success,
-            q_value=math.nan,
-            depth=depth,
-        )
-        hops.append(log)
-        if on_hop is not None:
-            on_hop(log)
+        outcome = hop_fn(StepRequest(record.actions.copy(), record.path[-1].copy(), x.copy(), max_iterations))
+        iterations, loss, success, hop_actions = record.count(outcome, x, max_iterations)
+        log = record.log(x, iterations, loss, outcome.distance, success, math.nan, depth)
         if not success:
-            return result(False, REASON_HOP_FAILED)
-        actions, final_hop = hop_actions, log.hop_index
-        path.append(x)
-    return result(True, REASON_REACHED)
+            return record.result(False, REASON_HOP_FAILED)
+        record.reach(hop_actions, [*record.path, x], log.hop_index)
+    return record.result(True, REASON_REACHED)

@@ -29,8 +29,8 @@ from ros_difftransfer.search.hops import (
     REASON_STOPPED,
     HopFn,
     HopsFn,
+    SearchRecord,
     StepRequest,
-    check_outcome,
     check_search_inputs,
 )
 from ros_difftransfer.search.q_network import QPlanner
@@ -196,32 +196,13 @@ def path_search(
     scale = np.asarray(config.scale)
     sample_rng, pretrain_rng, torch_seed = _seed_streams(seed)
 
-    hops: list[HopLog] = []
-    n_iter = rollouts = backtracks = 0
-    best = _Frame(source, actions_source, 0, [source])
-    best_hop: int | None = None
-
-    def result(success: bool, reason: str) -> RunResult:
-        return RunResult.of_hops(
-            method=method,
-            seed=seed,
-            delta_target=target,
-            success=success,
-            reason=reason,
-            actions=best.actions,
-            path=best.path,
-            hops=hops,
-            rollouts=rollouts,
-            wall_s=time.perf_counter() - start,
-            config=config.to_dict(),
-            backtracks=backtracks,
-            final_hop=best_hop,
-        )
+    record = SearchRecord(method, seed, target, config, actions_source, [source], on_hop, start)
+    best_depth = 0
 
     if scaled_norm(source - target, scale) <= config.eps_pose:
-        return result(True, REASON_REACHED)
+        return record.result(True, REASON_REACHED)
     if should_stop is not None and should_stop():
-        return result(False, REASON_STOPPED)
+        return record.result(False, REASON_STOPPED)
 
     planner = _pretrained_planner((low, high), target, config, torch_seed, pretrain_rng)
 
@@ -236,16 +217,16 @@ def path_search(
     stack = [new_frame(source, actions_source, 0, [source])]
     while True:
         if should_stop is not None and should_stop():
-            return result(False, REASON_STOPPED)
-        budget_left = config.budget - n_iter
+            return record.result(False, REASON_STOPPED)
+        budget_left = config.budget - record.iterations
         if budget_left <= 0:
-            return result(False, REASON_BUDGET)
+            return record.result(False, REASON_BUDGET)
         frame = stack[-1]
         if not frame.candidates:
             stack.pop()
-            backtracks += 1
+            record.backtracks += 1
             if not stack:
-                return result(False, REASON_EXHAUSTED)
+                return record.result(False, REASON_EXHAUSTED)
             continue
         estimates = planner.estimate(np.array(frame.candidates))
         width = min(config.parallel_candidates, len(frame.candidates), budget_left)
@@ -262,25 +243,10 @@ def path_search(
             outcomes = [hop_fn(step) for step in batch]
         kept: tuple[np.ndarray, np.ndarray, HopLog] | None = None
         for x, q_value, outcome in zip(picked, q_values, outcomes, strict=True):
-            iterations, loss, success, actions = check_outcome(outcome, x, max_iterations)
-            n_iter += iterations
-            rollouts += int(outcome.rollouts)
+            iterations, loss, success, actions = record.count(outcome, x, max_iterations)
             planner.observe(x, loss / (config.loss_scale or 1.0))
-            keep = success and kept is None
-            log = HopLog(
-                hop_index=len(hops),
-                delta=x,
-                iterations=iterations,
-                loss=loss,
-                distance=float(outcome.distance),
-                accepted=keep,
-                q_value=q_value,
-                depth=frame.depth + 1,
-            )
-            hops.append(log)
-            if on_hop is not None:
-                on_hop(log)
-            if keep:
+            log = record.log(x, iterations, loss, outcome.distance, success and kept is None, q_value, frame.depth + 1)
+            if log.accepted:
                 kept = (x, actions, log)
             elif success:
                 frame.candidates.append(x)  # reached, but a better-ranked one was kept: back on the sub-task
@@ -289,11 +255,11 @@ def path_search(
         x, actions, log = kept
         child_path = [*frame.path, x]
         at_target = scaled_norm(x - target, scale) <= config.eps_pose
-        if at_target or frame.depth + 1 > best.depth:
-            best = _Frame(x, actions, frame.depth + 1, child_path)
-            best_hop = log.hop_index
+        if at_target or frame.depth + 1 > best_depth:
+            best_depth = frame.depth + 1
+            record.reach(actions, child_path, log.hop_index)
         if at_target:
-            return result(True, REASON_REACHED)
+            return record.result(True, REASON_REACHED)
         if frame.depth + 1 >= config.max_depth:
-            return result(False, REASON_MAX_DEPTH)
+            return record.result(False, REASON_MAX_DEPTH)
         stack.append(new_frame(x, actions, frame.depth + 1, child_path))
