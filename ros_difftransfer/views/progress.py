@@ -57,7 +57,42 @@ def _is_terminal(stream: IO[str]) -> bool:
     return bool(isatty and isatty())
 
 
-class HopProgress:
+_D = TypeVar("_D", bound="_Display")
+
+
+class _Display:
+    """What both displays share: their stream (stderr by default), whether they show anything, and
+    their tqdm bar, drawn only on a terminal unless `bar` says (`tqdm_args` make it), closed on
+    leaving the ``with``."""
+
+    def __init__(self, file: IO[str] | None, enabled: bool, bar: bool | None, **tqdm_args: Any) -> None:
+        self.file = file if file is not None else sys.stderr
+        self.enabled = enabled
+        draw = enabled and (_is_terminal(self.file) if bar is None else bar)
+        self._bar: tqdm | None = tqdm(file=self.file, dynamic_ncols=True, **tqdm_args) if draw else None
+
+    def write(self, line: str) -> None:
+        """A line above the bar (a plain line without one)."""
+        if self._bar is not None:
+            self._bar.write(line, file=self.file)
+        elif self.enabled:
+            print(line, file=self.file, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self: _D) -> _D:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+class HopProgress(_Display):
     """The progress of one transfer: a line per hop, and a bar of the iterations used of `budget`.
 
     Use as a context manager; feed it ``on_hop`` (run_transfer's callback) or ``on_feedback`` (the
@@ -77,16 +112,9 @@ class HopProgress:
         self.task = task
         self.target = np.asarray(target, float)
         self.budget = int(budget) if budget else None
-        self.file = file if file is not None else sys.stderr
-        self.enabled = enabled
         self.used = 0
         self.lines: list[str] = []
-        draw = enabled and (_is_terminal(self.file) if bar is None else bar)
-        self._bar: tqdm | None = None
-        if draw:
-            self._bar = tqdm(
-                total=self.budget, desc=label or task.name, unit="it", file=self.file, dynamic_ncols=True, leave=False
-            )
+        super().__init__(file, enabled, bar, total=self.budget, desc=label or task.name, unit="it", leave=False)
 
     def update(
         self,
@@ -102,17 +130,13 @@ class HopProgress:
         line = hop_line(self.task, self.target, hop_index, delta, iterations, used, self.budget, distance, accepted)
         self.lines.append(line)
         step, self.used = max(0, used - self.used), max(self.used, used)
-        if not self.enabled:
-            return
+        self.write(line)
         if self._bar is not None:
-            self._bar.write(line, file=self.file)
             self._bar.update(step)
             metres, radians = left_to_target(self.target, delta)
             self._bar.set_postfix_str(
                 f"hop {hop_index}, left {100 * metres:.1f} cm {radians / DEG:.1f}°, d {distance:.3g}"
             )
-        else:
-            print(line, file=self.file, flush=True)
 
     def on_hop(self, hop: Any) -> None:
         """run_transfer's ``on_hop``: a HopRecord (its `iterations` are this hop's)."""
@@ -137,55 +161,19 @@ class HopProgress:
             iterations=used - self.used,
         )
 
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
 
-    def __enter__(self) -> HopProgress:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
-
-class RunsProgress:
+class RunsProgress(_Display):
     """A bar over the runs of a command that makes many (``bench``), with a line above it per
     finished run; used as a context manager."""
 
     def __init__(
         self, total: int, label: str, *, file: IO[str] | None = None, enabled: bool = True, bar: bool | None = None
     ) -> None:
-        self.file = file if file is not None else sys.stderr
-        self.enabled = enabled
-        draw = enabled and (_is_terminal(self.file) if bar is None else bar)
-        self._bar = tqdm(total=total, desc=label, unit="run", file=self.file, dynamic_ncols=True) if draw else None
-
-    def write(self, line: str) -> None:
-        """A line above the bar (a plain line without one)."""
-        if self._bar is not None:
-            self._bar.write(line, file=self.file)
-        elif self.enabled:
-            print(line, file=self.file, flush=True)
+        super().__init__(file, enabled, bar, total=total, desc=label, unit="run")
 
     def advance(self, n: int = 1) -> None:
         if self._bar is not None:
             self._bar.update(n)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-
-    def __enter__(self) -> RunsProgress:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
 
 def iterate(items: Sequence[T], label: str, *, file: IO[str] | None = None, enabled: bool = True) -> Iterator[T]:

@@ -31,6 +31,13 @@ FORMATS: tuple[str, ...] = (".mp4", ".gif", ".png")
 GHOST_GROUP = 5  # the geom group the object's moving part is copied into for its ghost
 GHOST_ALPHA = 0.3
 _BACKENDS = ("egl", "osmesa", "glfw")
+_TEXTURE, _BUILTIN = mujoco.mjtTexture, mujoco.mjtBuiltin
+#: The textures a drawing adds (name, type, builtin, its two colours, pixels a side): a
+#: gradient sky and a checkered floor.
+_TEXTURES = (
+    ("dt_sky", _TEXTURE.mjTEXTURE_SKYBOX, _BUILTIN.mjBUILTIN_GRADIENT, [0.93, 0.95, 0.98], [0.55, 0.62, 0.72], 64),
+    ("dt_floor", _TEXTURE.mjTEXTURE_2D, _BUILTIN.mjBUILTIN_CHECKER, [0.78, 0.78, 0.76], [0.70, 0.70, 0.68], 128),
+)
 
 
 class RenderError(RuntimeError):
@@ -84,24 +91,8 @@ def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndar
         spec = build_spec(task, visual=True)
     else:
         spec = mujoco.MjSpec.from_file(str(task.scene_path))
-    spec.add_texture(
-        name="dt_sky",
-        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-        rgb1=[0.93, 0.95, 0.98],
-        rgb2=[0.55, 0.62, 0.72],
-        width=64,
-        height=64,
-    )
-    spec.add_texture(
-        name="dt_floor",
-        type=mujoco.mjtTexture.mjTEXTURE_2D,
-        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        rgb1=[0.78, 0.78, 0.76],
-        rgb2=[0.70, 0.70, 0.68],
-        width=128,
-        height=128,
-    )
+    for name, kind, builtin, rgb1, rgb2, size in _TEXTURES:
+        spec.add_texture(name=name, type=kind, builtin=builtin, rgb1=rgb1, rgb2=rgb2, width=size, height=size)
     material = spec.add_material(name="dt_floor", texrepeat=[8, 8], specular=0.0, shininess=0.0)
     material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "dt_floor"
     spec.worldbody.add_geom(
