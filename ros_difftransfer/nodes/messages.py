@@ -34,6 +34,25 @@ STATUS_NAMES = {
 ECHO_LIMIT = 200
 
 
+#: What a hop's answer counts, each of the type its messages carry: a TransferStep response, a
+#: HopResult message, the library's step result and the planner's view of a hop all hold these.
+HOP_COUNTS: dict[str, type] = {
+    "success": bool,
+    "loss": float,
+    "distance": float,
+    "iterations": int,
+    "nonfinite_gradients": int,
+    "gradient_evals": int,
+    "rollouts": int,
+    "batched_calls": int,
+}
+
+
+def hop_counts(result: Any) -> dict[str, Any]:
+    """The :data:`HOP_COUNTS` fields of a hop's result or answer, each cast to its type."""
+    return {name: kind(getattr(result, name)) for name, kind in HOP_COUNTS.items()}
+
+
 def short(value: Any, limit: int = ECHO_LIMIT) -> str:
     """``repr(value)`` cut to ``limit`` characters (saying how long it was): what a refusal echoes."""
     text = repr(value)

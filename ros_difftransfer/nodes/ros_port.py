@@ -23,7 +23,7 @@ from std_srvs.srv import Trigger
 
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.convert import actions_msg
-from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_OK, f64, from_f64
+from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_OK, f64, from_f64, hop_counts
 from ros_difftransfer.nodes.peers import PeerError, call_peer
 from ros_difftransfer.search.hops import StepRequest
 from ros_difftransfer.search.result import Cost
@@ -140,18 +140,8 @@ class RosSolver:
         return response
 
     def _outcome(self, r: Any, reason: str) -> HopResult:
-        return HopResult(
-            loss=float(r.loss),
-            success=bool(r.success),
-            actions=from_f64(r.actions.actuator_targets).reshape(-1, self.m).copy(),
-            iterations=int(r.iterations),
-            distance=float(r.distance),
-            nonfinite_gradients=int(r.nonfinite_gradients),
-            rollouts=int(r.rollouts),
-            gradient_evals=int(r.gradient_evals),
-            batched_calls=int(r.batched_calls),
-            reason=reason,
-        )
+        actions = from_f64(r.actions.actuator_targets).reshape(-1, self.m).copy()
+        return HopResult(**hop_counts(r), actions=actions, reason=reason)
 
     def transfer_step(self, step: StepRequest) -> HopResult:
         """One hop on the transfer node."""

@@ -42,7 +42,7 @@ from std_srvs.srv import Trigger
 from ros_difftransfer.nodes.answers import failure, guarded, refuse
 from ros_difftransfer.nodes.convert import actions_from_msg, actions_msg, check_delta
 from ros_difftransfer.nodes.lifetime import spin
-from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_FAILED, STATUS_OK
+from ros_difftransfer.nodes.messages import STATUS_BUSY, STATUS_FAILED, STATUS_OK, hop_counts
 from ros_difftransfer.nodes.parameters import TASK_FILES_PARAMETER, declare, load_task_files, param
 from ros_difftransfer.nodes.peers import add_heartbeat, run_in_thread
 from ros_difftransfer.nodes.remote_sim import RemoteSimulator
@@ -239,14 +239,9 @@ class TransferNode(Node):
             result = sampling_transfer_step(
                 sim, job.actions, job.delta_next, sampling=job.sampling, **self._kwargs(job)
             )
-        response.success, response.status = bool(result.success), STATUS_OK
-        response.loss = float(result.loss)
-        response.distance = float(result.distance)
-        response.iterations = int(result.iterations)
-        response.nonfinite_gradients = int(result.nonfinite_gradients)
-        response.gradient_evals = int(result.gradient_evals)
-        response.rollouts = int(result.rollouts)
-        response.batched_calls = int(result.batched_calls)
+        for name, value in hop_counts(result).items():
+            setattr(response, name, value)
+        response.status = STATUS_OK
         response.actions = actions_msg(job.task, result.actions, job.delta_next)
         response.message = (
             f"{result.reason}: d = {result.distance:.3g} {job.task.unit}, L_task = {result.loss:.4g} "
@@ -284,18 +279,7 @@ class TransferNode(Node):
             stats=stats,
         )
         response.results = [
-            HopResult(
-                success=bool(r.success),
-                loss=float(r.loss),
-                distance=float(r.distance),
-                iterations=int(r.iterations),
-                nonfinite_gradients=int(r.nonfinite_gradients),
-                gradient_evals=int(r.gradient_evals),
-                rollouts=int(r.rollouts),
-                batched_calls=int(r.batched_calls),
-                reason=r.reason,
-                actions=actions_msg(j.task, r.actions, j.delta_next),
-            )
+            HopResult(**hop_counts(r), reason=r.reason, actions=actions_msg(j.task, r.actions, j.delta_next))
             for r, j in zip(results, jobs, strict=True)
         ]
         response.batched_calls = int(stats.calls)
