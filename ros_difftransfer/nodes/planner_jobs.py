@@ -12,7 +12,7 @@ import json
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -96,21 +96,30 @@ CANCELED_LATE = "canceled (the cancel was accepted before the run ended): "
 
 
 @dataclass
-class Job:
-    """One transfer request being served."""
+class ServedJob:
+    """What every job the planner serves holds: the fields its request shares with the others
+    (checked), its goal (None for a service request), its stop, when it started, and whether its
+    goal's cancel was accepted (set under the planner's lock)."""
 
     task: Task
-    delta: np.ndarray
     method: str
     seed: int
     config: PathSearchConfig
     source_bag: str | None
+    _: KW_ONLY
     goal_handle: Any = None
     stop: threading.Event = field(default_factory=threading.Event)
     started: float = field(default_factory=time.monotonic)
+    canceled: bool = False
+
+
+@dataclass
+class Job(ServedJob):
+    """One transfer request being served."""
+
+    delta: np.ndarray
     hops: list[Any] = field(default_factory=list)
     iterations: int = 0
-    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
 
     def key(self) -> str:
         """The request's identity (task, Δs_target, method, seed, source and config): the name of
@@ -133,20 +142,11 @@ class Job:
 
 
 @dataclass
-class ManyJob:
+class ManyJob(ServedJob):
     """One TransferMany goal being served."""
 
-    task: Task
     targets: list[np.ndarray]
-    method: str
-    seed: int
-    config: PathSearchConfig
-    source_bag: str | None
-    goal_handle: Any = None
-    stop: threading.Event = field(default_factory=threading.Event)
-    started: float = field(default_factory=time.monotonic)
     done: int = 0
-    canceled: bool = False  # a cancel of its goal was accepted (set under the planner's lock)
 
     def describe(self) -> str:
         return (
@@ -167,7 +167,7 @@ def parse_transfer(request: Any, goal_handle: Any, config_of: ConfigOf) -> Job:
     task = check_task(request.task)
     delta = check_target(task, request.delta_target, request.target_pose)
     overrides = {"budget": int(request.budget)} if request.budget else {}
-    return Job(task, delta, *_run_fields(request, task, config_of, overrides), goal_handle)
+    return Job(task, *_run_fields(request, task, config_of, overrides), delta, goal_handle=goal_handle)
 
 
 def parse_many(request: Any, goal_handle: Any, config_of: ConfigOf) -> ManyJob:
@@ -179,7 +179,7 @@ def parse_many(request: Any, goal_handle: Any, config_of: ConfigOf) -> ManyJob:
     if request.parallel_candidates:
         overrides["parallel_candidates"] = int(request.parallel_candidates)
     targets = many_targets(task, from_f64(request.targets), request.target_poses)
-    return ManyJob(task, targets, *_run_fields(request, task, config_of, overrides), goal_handle)
+    return ManyJob(task, *_run_fields(request, task, config_of, overrides), targets, goal_handle=goal_handle)
 
 
 def many_targets(task: Task, flat: np.ndarray, poses: Any) -> list[np.ndarray]:

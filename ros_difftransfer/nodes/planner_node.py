@@ -45,6 +45,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
@@ -134,26 +135,25 @@ class PlannerNode(Node):
         self.trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", latched)
         group = ReentrantCallbackGroup()
         self.create_service(TransferToDelta, "~/transfer_to_delta", self._on_transfer_to_delta, callback_group=group)
-        self._action = ActionServer(
-            self,
-            Transfer,
-            "~/transfer",
-            execute_callback=self._execute_goal,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=self._on_cancel_goal,
-            callback_group=group,
-        )
-        self._many_action = ActionServer(
-            self,
-            TransferMany,
-            "~/transfer_many",
-            execute_callback=self._execute_many_goal,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=self._on_cancel_goal,
-            callback_group=group,
-        )
+        self._action = self._action_server(Transfer, "~/transfer", self._execute_goal, group)
+        self._many_action = self._action_server(TransferMany, "~/transfer_many", self._execute_many_goal, group)
         add_heartbeat(self)
         self.get_logger().info(f"ready: hops by {peer}/transfer_step")
+
+    def _action_server(
+        self, action_type: Any, name: str, execute: Callable[[Any], Awaitable[Any]], group: ReentrantCallbackGroup
+    ) -> ActionServer:
+        """An action server that accepts every goal (the slot refuses one while another runs) and
+        takes a cancel only for the goal that runs."""
+        return ActionServer(
+            self,
+            action_type,
+            name,
+            execute_callback=execute,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=self._on_cancel_goal,
+            callback_group=group,
+        )
 
     def close(self) -> None:
         """Stop a running transfer and refuse new ones (called on shutdown, before its callbacks are joined)."""
