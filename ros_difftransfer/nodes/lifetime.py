@@ -106,11 +106,8 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
     stop = entry.catch()
     if stop.is_set():
         return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    try:
-        node = make_node()
+
+    def serve(node: Any) -> None:
         executor = MultiThreadedExecutor(num_threads=num_threads)
         executor.add_node(node)
         try:
@@ -123,16 +120,36 @@ def spin(make_node: Callable[[], Any], args: list[str] | None = None, num_thread
                 close()
             executor.shutdown(timeout_sec=1.0)
             join_callbacks(executor)
+
+    try:
+        return run_node(make_node, serve, args)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def run_node(
+    make_node: Callable[[], Any], serve: Callable[[Any], None], args: list[str] | None, logger: str = "difftransfer"
+) -> int:
+    """``rclpy.init`` (no signal handlers: :mod:`.entry` catches the signals), build the node and
+    ``serve`` it, then destroy it and shut the context down: every node process's frame.
+
+    A context shut down from outside ends it as a signal does; any other exception becomes one
+    fatal log line (the node's, or ``logger``'s when the node was not built) and exit code 1.
+    Returns the process exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = make_node()
+        serve(node)
     except ExternalShutdownException:
         pass
     except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
-        (node.get_logger() if node is not None else rclpy.logging.get_logger("difftransfer")).fatal(
+        (node.get_logger() if node is not None else rclpy.logging.get_logger(logger)).fatal(
             f"{type(exc).__name__}: {exc}"
         )
-        code = 1
+        return 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
-    return code
+    return 0

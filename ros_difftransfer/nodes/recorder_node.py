@@ -34,18 +34,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from ros_difftransfer.bags import BagError, RawBagWriter
 from ros_difftransfer.nodes import entry
-from ros_difftransfer.nodes.lifetime import die_with_parent
+from ros_difftransfer.nodes.lifetime import die_with_parent, run_node
 from ros_difftransfer.nodes.messages import interface_class
 from ros_difftransfer.nodes.parameters import declare
 from ros_difftransfer.nodes.spec import RECORDER
@@ -309,32 +307,21 @@ def run(
     if not die_with_parent():
         return 1
     stop = stop or entry.catch()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    try:
-        node = RecorderNode(parameter_overrides=list(overrides or []))
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+
+    def serve(node: RecorderNode) -> None:
         try:
-            while not stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
-            node.drain(executor)
-        except ExternalShutdownException:
-            pass  # the context was shut down: close what was recorded
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                while not stop.is_set():
+                    executor.spin_once(timeout_sec=0.1)
+                node.drain(executor)
+            finally:
+                executor.shutdown(timeout_sec=1.0)
         finally:
-            executor.shutdown(timeout_sec=1.0)
-    except Exception as exc:  # noqa: BLE001 - reported, then a non-zero exit
-        (node.get_logger() if node is not None else rclpy.logging.get_logger(RECORDER.name)).fatal(
-            f"{type(exc).__name__}: {exc}"
-        )
-        code = 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+            node.close()  # what was recorded, also after a context shutdown
+
+    return run_node(lambda: RecorderNode(parameter_overrides=list(overrides or [])), serve, args, RECORDER.name)
 
 
 def main(args: list[str] | None = None) -> int:
