@@ -7,6 +7,7 @@ import contextlib
 import os
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,7 @@ from difftransfer_interfaces.srv import Rollout
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ros_difftransfer.bags import TOPIC_ACTIONS, read_actions
+from ros_difftransfer.bags import read_actions
 from ros_difftransfer.nodes.client import ros_node, spin_until
 from ros_difftransfer.nodes.messages import STATUS_NAMES, record_to_msg
 from ros_difftransfer.nodes.peers import PeerError, PeerTimeout, ros_env_hint
@@ -27,9 +28,27 @@ DEFAULT_SIM = "/" + SIM.name
 JOINT_STATES_WAIT_S = 10.0
 
 
-def player_ros(ros_args: Sequence[str] | None, domain_id: int | None) -> contextlib.AbstractContextManager:
-    """The player's node in a private context (no signal handlers) and its executor."""
-    return ros_node(PLAYER.name, domain_id, ros_args=ros_args, unique=False)
+@dataclass(frozen=True)
+class PlayerRos:
+    """Where the player's node lives, in either mode: its ROS arguments and its domain (None: the
+    environment's)."""
+
+    ros_args: Sequence[str] | None = None
+    domain_id: int | None = None
+
+    def node(self) -> contextlib.AbstractContextManager:
+        """The player's node in a private context (no signal handlers) and its executor."""
+        return ros_node(PLAYER.name, self.domain_id, ros_args=self.ros_args, unique=False)
+
+
+@dataclass(frozen=True)
+class SimPeer:
+    """The sim node that the execute mode sends a bag's actions to: its name, how long its service
+    may take to appear (``peer_wait``, s) and to answer (``timeout``, s)."""
+
+    sim: str
+    peer_wait: float
+    timeout: float
 
 
 def _sim_topic(sim: str, relative: str) -> str:
@@ -37,25 +56,16 @@ def _sim_topic(sim: str, relative: str) -> str:
     return f"{ns}/{relative}" if ns else f"/{relative}"
 
 
-def execute_via_ros(
-    bag: str | os.PathLike[str],
-    *,
-    timeout: float = 120.0,
-    peer_wait: float = 10.0,
-    sim: str = DEFAULT_SIM,
-    actions_topic: str = TOPIC_ACTIONS,
-    ros_args: Sequence[str] | None = None,
-    domain_id: int | None = None,
-) -> dict[str, Any]:
-    """Send the bag's action sequence to the sim node's ``~/rollout`` (publish_joint_states) and
-    report the replay's d and success; see the module docstring.
+def execute_via_ros(bag: str | os.PathLike[str], actions_topic: str, peer: SimPeer, ros: PlayerRos) -> dict[str, Any]:
+    """Send the bag's action sequence (on ``actions_topic``) to the sim node's ``~/rollout``
+    (publish_joint_states) and report the replay's d and success; see the module docstring.
 
-    ``peer_wait``: seconds for the sim node's service to appear; ``timeout``: seconds for its
-    answer (the first request of a task compiles its rollout). Raises PeerTimeout when the sim
-    node is missing or does not answer, PeerError when it refuses the sequence or its JointState
-    replay does not arrive, BagError when the bag holds no action sequence.
+    The first request of a task compiles its rollout: ``peer.timeout`` allows for that. Raises
+    PeerTimeout when the sim node is missing or does not answer, PeerError when it refuses the
+    sequence or its JointState replay does not arrive, BagError when the bag holds no action
+    sequence.
     """
-
+    sim, peer_wait, timeout = peer.sim, peer.peer_wait, peer.timeout
     rec = read_actions(bag, actions_topic)
     task = get_task(rec.task)
     names = [*task.joint_names, task.object_joint]
@@ -63,7 +73,7 @@ def execute_via_ros(
     service = f"{sim.rstrip('/')}/rollout"
     topic = _sim_topic(sim, "joint_states")
     t_start = time.monotonic()
-    with player_ros(ros_args, domain_id) as (node, executor):
+    with ros.node() as (node, executor):
         frames: list[tuple[list[str], np.ndarray]] = []
         listening = [False]
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import sys
@@ -35,8 +34,8 @@ from rclpy.utilities import remove_ros_args
 
 from ros_difftransfer.bags import TOPIC_ACTIONS, BagError
 from ros_difftransfer.nodes.peers import PeerError
-from ros_difftransfer.nodes.player_execute import DEFAULT_SIM, execute_via_ros
-from ros_difftransfer.nodes.player_playback import parse_remaps, republish
+from ros_difftransfer.nodes.player_execute import DEFAULT_SIM, PlayerRos, SimPeer, execute_via_ros
+from ros_difftransfer.nodes.player_playback import Pacing, parse_remaps, republish
 from ros_difftransfer.views.playback import Playback, PlaybackError
 
 __all__ = ["execute_via_ros", "main", "play"]
@@ -89,52 +88,35 @@ def play(
     Raises PlaybackError (a ValueError and BagError) for bad arguments or an empty bag, BagError
     for an unreadable bag, PeerTimeout/PeerError (RuntimeError) for peers.
     """
+    ros = PlayerRos(ros_args, domain_id)
     if execute:
         if loop or topics is not None or float(rate) != 1.0 or list(remap):
             raise PlaybackError(
                 "--execute sends the bag's action sequence to the sim node; "
                 "--rate, --loop, --topics and --remap apply to playback only"
             )
-        return execute_via_ros(
-            bag,
-            timeout=timeout,
-            peer_wait=peer_wait,
-            sim=sim,
-            actions_topic=actions_topic,
-            ros_args=ros_args,
-            domain_id=domain_id,
-        )
-    if not (math.isfinite(float(timeout)) and timeout > 0):
-        raise PlaybackError(f"timeout must be > 0 seconds, got {timeout!r}")
-    if int(wait_for_subscribers) < 0 or float(start_delay_s) < 0:
-        raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
-    remaps = parse_remaps(remap)
-    pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
-    return republish(
-        pb,
-        explicit=topics is not None,
-        timeout=float(timeout),
-        wait_for_subscribers=int(wait_for_subscribers),
-        start_delay_s=float(start_delay_s),
-        ros_args=ros_args,
-        domain_id=domain_id,
-        should_stop=should_stop,
-        on_message=on_message,
-        remap=remaps,
+        return execute_via_ros(bag, actions_topic, SimPeer(sim, peer_wait, timeout), ros)
+    pacing = Pacing(
+        float(timeout), int(wait_for_subscribers), float(start_delay_s), parse_remaps(remap), should_stop, on_message
     )
+    pb = Playback(bag, rate, loop, topics, max_loops=max_loops)
+    return republish(pb, pacing, ros, explicit=topics is not None)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="difftransfer-player", description=__doc__.splitlines()[0])
+    """The console script's options, named as :func:`play`'s keywords; one left out is absent from
+    the parsed namespace (``argparse.SUPPRESS``), so :func:`play`'s own default holds."""
+    p = argparse.ArgumentParser(
+        prog="difftransfer-player", description=__doc__.splitlines()[0], argument_default=argparse.SUPPRESS
+    )
     p.add_argument("bag", help="a rosbag2 bag directory (or its .mcap file)")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2: twice as fast)")
+    p.add_argument("--rate", type=float, help="playback speed factor (2: twice as fast)")
     p.add_argument("--loop", action="store_true", help="repeat the bag until interrupted")
-    p.add_argument("--max-loops", type=int, default=None, help="with --loop: stop after this many passes")
-    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="play only these topics")
+    p.add_argument("--max-loops", type=int, help="with --loop: stop after this many passes")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument(
         "--remap",
         nargs="+",
-        default=[],
         metavar="FROM:=TO",
         help="publish bag topic FROM as TO (e.g. /difftransfer/joint_trajectory:=/arm_controller/joint_trajectory)",
     )
@@ -142,21 +124,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--execute", action="store_true", help="send the bag's action sequence to the sim node and report d and success"
     )
     p.add_argument(
-        "--timeout",
-        type=float,
-        default=120.0,
-        help="seconds to wait for the sim node's answer (--execute) or for subscribers",
+        "--timeout", type=float, help="seconds to wait for the sim node's answer (--execute) or for subscribers"
     )
-    p.add_argument("--peer-wait", type=float, default=10.0, help="seconds for the sim node to appear (--execute)")
-    p.add_argument("--sim", default=DEFAULT_SIM, help="the sim node's name (--execute)")
+    p.add_argument("--peer-wait", type=float, help="seconds for the sim node to appear (--execute)")
+    p.add_argument("--sim", help="the sim node's name (--execute)")
     p.add_argument(
         "--wait-subscribers",
         type=int,
-        default=0,
         metavar="N",
+        dest="wait_for_subscribers",
         help="wait until every played topic has N subscribers before starting",
     )
-    p.add_argument("--start-delay", type=float, default=0.0, help="seconds to wait before the first message")
+    p.add_argument("--start-delay", type=float, dest="start_delay_s", help="seconds to wait before the first message")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     return p
 
@@ -199,25 +178,11 @@ def main(args: list[str] | None = None) -> int:
     if "--ros-args" in argv:
         i = argv.index("--ros-args")
         ros_args = argv[i:]
-    parser = build_parser()
-    ns = parser.parse_args(remove_ros_args(argv)[1:])
+    options = vars(build_parser().parse_args(remove_ros_args(argv)[1:]))
+    as_json = options.pop("json", False)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        out = play(
-            ns.bag,
-            ns.rate,
-            ns.loop,
-            ns.topics,
-            ns.execute,
-            ns.timeout,
-            max_loops=ns.max_loops,
-            wait_for_subscribers=ns.wait_subscribers,
-            start_delay_s=ns.start_delay,
-            peer_wait=ns.peer_wait,
-            sim=ns.sim,
-            ros_args=ros_args or None,
-            remap=ns.remap,
-        )
+        out = play(**options, ros_args=ros_args or None)
     except (PlaybackError, ValueError, FileNotFoundError) as exc:
         print(f"difftransfer-player: error: {exc}", file=sys.stderr)
         return 2
@@ -229,7 +194,7 @@ def main(args: list[str] | None = None) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-    print(json.dumps(out) if ns.json else format_result(out), flush=True)
+    print(json.dumps(out) if as_json else format_result(out), flush=True)
     if out["mode"] == "execute":
         return 0 if out["success"] else 1
     return 0

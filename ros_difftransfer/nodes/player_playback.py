@@ -4,8 +4,10 @@ its topic, at its recorded offset divided by the rate, with the QoS it was offer
 from __future__ import annotations
 
 import contextlib
+import math
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from rclpy.duration import Duration
@@ -13,7 +15,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ros_difftransfer.nodes.messages import interface_class
 from ros_difftransfer.nodes.peers import PeerTimeout, ros_env_hint
-from ros_difftransfer.nodes.player_execute import player_ros
+from ros_difftransfer.nodes.player_execute import PlayerRos
 from ros_difftransfer.views.playback import Playback, PlaybackError, PlaybackQos
 
 #: Seconds the player waits at most, at the end, for reliable subscribers to acknowledge.
@@ -69,21 +71,32 @@ def parse_remaps(values: Iterable[str]) -> dict[str, str]:
     return out
 
 
-def republish(
-    pb: Playback,
-    *,
-    explicit: bool,
-    timeout: float,
-    wait_for_subscribers: int,
-    start_delay_s: float,
-    ros_args: Sequence[str] | None,
-    domain_id: int | None,
-    should_stop: Callable[[], bool] | None,
-    on_message: Callable[[Any], None] | None,
-    remap: Mapping[str, str],
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Pacing:
+    """How a playback starts, goes and ends, besides its bag: how long it waits for
+    ``wait_for_subscribers`` subscribers on every topic (``timeout``, s), its ``start_delay_s``,
+    its ``remap`` ({bag topic: published name}), ``should_stop()`` to end it early and
+    ``on_message(item)`` after each message."""
 
-    unknown = sorted(set(remap) - set(pb.topics))
+    timeout: float
+    wait_for_subscribers: int
+    start_delay_s: float
+    remap: Mapping[str, str]
+    should_stop: Callable[[], bool] | None
+    on_message: Callable[[Any], None] | None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.timeout) and self.timeout > 0):
+            raise PlaybackError(f"timeout must be > 0 seconds, got {self.timeout!r}")
+        if self.wait_for_subscribers < 0 or self.start_delay_s < 0:
+            raise PlaybackError("wait_for_subscribers and start_delay_s must be >= 0")
+
+
+def republish(pb: Playback, pacing: Pacing, ros: PlayerRos, *, explicit: bool) -> dict[str, Any]:
+    """Play ``pb`` on the player's node; ``explicit`` (the topics were named): a topic whose message
+    class is not installed is an error rather than skipped. Returns what the player reports."""
+    stop = pacing.should_stop
+    unknown = sorted(set(pacing.remap) - set(pb.topics))
     if unknown:
         raise PlaybackError(
             f"--remap: {', '.join(unknown)} is not a played topic of {pb.info['path']} (played: {', '.join(pb.topics)})"
@@ -106,35 +119,35 @@ def republish(
     scheduled = 0
     interrupted = False
     lag = 0.0
-    with player_ros(ros_args, domain_id) as (node, _executor):
+    with ros.node() as (node, _executor):
         log = node.get_logger()
         for name, reason in skipped.items():
             log.warning(f"skipping {name}: {reason}")
         pubs = {
-            name: node.create_publisher(classes[name], remap.get(name, name), qos_profile(pb.topics[name].qos))
+            name: node.create_publisher(classes[name], pacing.remap.get(name, name), qos_profile(pb.topics[name].qos))
             for name in classes
         }
         t_start = time.monotonic()
         try:
-            if wait_for_subscribers > 0:
-                deadline = t_start + timeout
+            if pacing.wait_for_subscribers > 0:
+                deadline = t_start + pacing.timeout
                 while True:
                     short = {
                         n: p.get_subscription_count()
                         for n, p in pubs.items()
-                        if p.get_subscription_count() < wait_for_subscribers
+                        if p.get_subscription_count() < pacing.wait_for_subscribers
                     }
                     if not short:
                         break
                     if time.monotonic() >= deadline:
                         raise PeerTimeout(
-                            f"fewer than {wait_for_subscribers} subscriber(s) on "
+                            f"fewer than {pacing.wait_for_subscribers} subscriber(s) on "
                             + ", ".join(f"{n} ({c})" for n, c in short.items())
-                            + f" after {timeout:g} s ({ros_env_hint()})"
+                            + f" after {pacing.timeout:g} s ({ros_env_hint()})"
                         )
-                    if not sleep_until(time.monotonic() + 0.02, should_stop):
+                    if not sleep_until(time.monotonic() + 0.02, stop):
                         raise KeyboardInterrupt
-            if start_delay_s > 0 and not sleep_until(time.monotonic() + start_delay_s, should_stop):
+            if pacing.start_delay_s > 0 and not sleep_until(time.monotonic() + pacing.start_delay_s, stop):
                 raise KeyboardInterrupt
             t0 = time.monotonic()
             for item in pb:
@@ -142,13 +155,13 @@ def republish(
                 pub = pubs.get(item.topic)
                 if pub is None:
                     continue
-                if not sleep_until(t0 + item.delay_s, should_stop):
+                if not sleep_until(t0 + item.delay_s, stop):
                     raise KeyboardInterrupt
                 lag = max(lag, time.monotonic() - t0 - item.delay_s)
                 pub.publish(item.raw)
                 published[item.topic] += 1
-                if on_message is not None:
-                    on_message(item)
+                if pacing.on_message is not None:
+                    pacing.on_message(item)
         except KeyboardInterrupt:
             interrupted = True
         finally:
@@ -172,7 +185,7 @@ def republish(
             name: {
                 "type": pb.topics[name].msgtype,
                 "published": published[name],
-                "as": remap.get(name, name),
+                "as": pacing.remap.get(name, name),
                 "reliable": pb.topics[name].qos.reliable,
                 "transient_local": pb.topics[name].qos.transient_local,
             }
