@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ros_difftransfer.experiments.protocol import commit
+from ros_difftransfer.experiments.tables import rule
 from ros_difftransfer.sim.machine import machine
 from ros_difftransfer.tasks import DEG
 
@@ -26,6 +27,17 @@ def write_rows(rows: list[dict[str, Any]], out: Path, stem: str, markdown: Any) 
     path.write_text(json.dumps(info, indent=1) + "\n")
     path.with_suffix(".md").write_text(markdown(info))
     return path
+
+
+def page_head(info: dict[str, Any], note: str, head: str) -> list[str]:
+    """A results page's first lines: `measured_on` and its `note`, a blank line, then its table's
+    head (see :func:`head_lines`)."""
+    return [measured_on(info) + note, "", *head_lines(head)]
+
+
+def head_lines(head: str) -> list[str]:
+    """A Markdown table's head: its line of columns `head` ("| a | b |") and the rule under it."""
+    return [head, rule(head.count(" | ") + 1)]
 
 
 def measured_on(info: dict[str, Any]) -> str:

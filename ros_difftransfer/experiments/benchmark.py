@@ -32,7 +32,7 @@ import jax
 import numpy as np
 
 from ros_difftransfer.engine.demos import load_source
-from ros_difftransfer.experiments.bench_pages import SMALL_DELTA, measured_on, write_rows
+from ros_difftransfer.experiments.bench_pages import SMALL_DELTA, head_lines, page_head, write_rows
 from ros_difftransfer.experiments.nodes_bench import bench_nodes, bench_via_ros, via_ros_markdown
 from ros_difftransfer.experiments.records import RESULTS
 from ros_difftransfer.sim.simulator import Simulator
@@ -100,6 +100,12 @@ def bench_core(names: list[str], repeats: int = 5, cold: bool = True) -> list[di
 
 
 COLD_TARGET_SEED = 2300
+#: The columns of bench core's page.
+CORE_HEAD = (
+    "| task | compile forward / gradient / vmap-8 gradient | ms per rollout: alone / in a batch of 64 | "
+    "ms per value_and_grad | value_and_grad in rollouts: alone / batched | vmap-8 speed-up | "
+    "transfer_step, small Δs |"
+)
 
 
 def cold_child(name: str, part: str) -> dict[str, Any]:
@@ -167,21 +173,9 @@ def cold_start(name: str) -> dict[str, Any]:
     return row
 
 
-def write_core(rows: list[dict[str, Any]], out: Path) -> Path:
-    """bench core's rows as ``out``/bench_core.json, with the machine and commit they were measured on."""
-    return write_rows(rows, out, "bench_core", core_markdown)
-
-
 def core_markdown(info: dict[str, Any]) -> str:
     """bench core's rows as a markdown table, with the machine and commit."""
-    lines = [
-        measured_on(info) + ".",
-        "",
-        "| task | compile forward / gradient / vmap-8 gradient | ms per rollout: alone / in a batch of 64 | "
-        "ms per value_and_grad | value_and_grad in rollouts: alone / batched | vmap-8 speed-up | "
-        "transfer_step, small Δs |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
+    lines = page_head(info, ".", CORE_HEAD)
     for r in info["rows"]:
         lines.append(
             f"| {r['task']} | {r['compile_forward_s']} / {r['compile_grad_s']} / {r['compile_vmap_grad_s']} s | "
@@ -198,9 +192,10 @@ def core_markdown(info: dict[str, Any]) -> str:
             "one: each function's first call against a warm call, and the default's first transfer to a seeded "
             "random target against a second transfer to it in the same process.",
             "",
-            f"| task | first call / warm call: rollout | value_and_grad | {b.replace('_', ' ')} | import s | "
-            "first transfer s | warm transfer s | first / warm | whole process s | N |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            *head_lines(
+                f"| task | first call / warm call: rollout | value_and_grad | {b.replace('_', ' ')} | import s | "
+                "first transfer s | warm transfer s | first / warm | whole process s | N |"
+            ),
         ]
         for r in fresh:
             f = r["fresh_process"]
@@ -224,7 +219,7 @@ def main(
 ) -> int:
     """``difftransfer bench core|nodes|via-ros`` (``bench paper`` is ros_difftransfer.experiments.protocol)."""
     if what == "core":
-        print(f"wrote {write_core(bench_core(names), Path(out) if out else RESULTS)}")
+        print(f"wrote {write_rows(bench_core(names), Path(out) if out else RESULTS, 'bench_core', core_markdown)}")
         return 0
     if what == "nodes":
         bench_nodes(names[0] if len(names) == 1 else "open_door")

@@ -137,54 +137,26 @@ def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[s
     return table(head, rows) if rows else []
 
 
+def section(title: str, text: str, rows: list[str], *after: list[str]) -> list[str]:
+    """A section of the page: its heading, its text, its table `rows` and what comes `after`;
+    nothing when the table is empty (no such runs)."""
+    return [title, "", text, "", *rows, *(line for part in after for line in part)] if rows else []
+
+
 def kitchen_section(r: Runs) -> list[str]:
-    """The Franka Kitchen part of the page (nothing without kitchen runs)."""
-    table = kitchen_table(r)
-    if not table:
-        return []
-    return [
-        "## Franka Kitchen: the project's judge and the benchmark's",
-        "",
-        "The kitchen tasks' targets are drawn over all six dimensions of their bounds (same seed, the same "
-        "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
-        "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
-        "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
-        "",
-        *table,
-        "By seed, over the four tasks: the scene's judge / the benchmark's, of the seed's runs (a "
-        "seed runs target by target over every task, so one with fewer runs than the others is still partial).",
-        "",
-        *kitchen_seed_table(r),
-        *machines_section(r),
-        *judges_section(r),
-    ]
-
-
-def machines_section(r: Runs) -> list[str]:
-    """The kitchen runs' times on each machine they ran on (nothing if all ran on one)."""
-    table = kitchen_machine_table(r)
-    if not table:
-        return []
-    return [
+    """The Franka Kitchen part of the page (nothing without kitchen runs): both judges per task and
+    method, by seed, the times on each machine (if more than one) and where the judges part (if
+    they do)."""
+    machines = section(
         "### Wall time by machine",
-        "",
         "The kitchen rows that ran on more than one machine, by machine, at the seeds listed (the targets "
         "are the same on every machine). *MJX s* is the time inside the method's MJX calls; the wall time "
         "also holds the project's C-engine replays and the rest of the run (not the judge chain's replays). "
         "How many runs shared each machine is in [docs/scale.md](../docs/scale.md#franka-kitchen-on-a-gpu).",
-        "",
-        *table,
-    ]
-
-
-def judges_section(r: Runs) -> list[str]:
-    """Where the kitchen judges part, and the change that decides it (nothing if they agree)."""
-    table = judges_table(r)
-    if not table:
-        return []
-    return [
+        kitchen_machine_table(r),
+    )
+    judges = section(
         "### Where the judges part, and why",
-        "",
         "Each kitchen run's actions are also replayed (C MuJoCo) with the scene's changes undone one at a "
         "time: the benchmark's 2 ms physics step and 100 solver iterations (*benchmark step*), the hand's "
         "collision meshes for their bounding boxes (*hand meshes*), the own cylinders of the element and its "
@@ -197,10 +169,26 @@ def judges_section(r: Runs) -> list[str]:
         "next stage that parts, *every contact* (named so in the list below), unless `bench paper --retrace` "
         "re-ran it and the re-run reproduced it (same N, both verdicts): then the re-run's chain, from "
         "`results/kitchen_traces.jsonl`, stands in the record's.",
+        judges_table(r),
+        benchmark_failures(r),
+    )
+    by_seed = [
+        "By seed, over the four tasks: the scene's judge / the benchmark's, of the seed's runs (a "
+        "seed runs target by target over every task, so one with fewer runs than the others is still partial).",
         "",
-        *table,
-        *benchmark_failures(r),
+        *kitchen_seed_table(r),
     ]
+    return section(
+        "## Franka Kitchen: the project's judge and the benchmark's",
+        "The kitchen tasks' targets are drawn over all six dimensions of their bounds (same seed, the same "
+        "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
+        "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
+        "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
+        kitchen_table(r),
+        by_seed,
+        machines,
+        judges,
+    )
 
 
 def benchmark_failures(runs: Runs) -> list[str]:

@@ -12,7 +12,7 @@ import numpy as np
 from difftransfer_interfaces.srv import TransferStep
 
 from ros_difftransfer.engine.demos import load_source
-from ros_difftransfer.experiments.bench_pages import SMALL_DELTA, measured_on
+from ros_difftransfer.experiments.bench_pages import SMALL_DELTA, page_head
 from ros_difftransfer.experiments.records import RUNS_FILE, read_runs
 from ros_difftransfer.nodes.client import call_service, ros_node, transfer_many_via_ros, transfer_via_ros
 from ros_difftransfer.nodes.convert import actions_msg
@@ -149,15 +149,13 @@ def bench_via_ros(names: list[str], n_random: int = 2, seed: int = 1, on_task: A
 
 def via_ros_markdown(info: dict[str, Any]) -> str:
     """bench via-ros's rows as a table, with the machine and commit."""
-    lines = [
-        measured_on(info) + ". Each target is "
-        "transferred through the three nodes (`difftransfer bench via-ros`); `in process` is the protocol's "
-        "run of the default method to the same default target (seed 0).",
-        "",
-        "| task | target | own judge (d) | benchmark's judge (distance) | N | wall s | in process: own / benchmark, "
-        "N |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
+    lines = page_head(
+        info,
+        ". Each target is transferred through the three nodes (`difftransfer bench via-ros`); `in process` is "
+        "the protocol's run of the default method to the same default target (seed 0).",
+        "| task | target | own judge (d) | benchmark's judge (distance) | N | wall s | "
+        "in process: own / benchmark, N |",
+    )
     for r in info["rows"]:
         if r["success"] is None:
             lines.append(f"| {r['task']} | {r['target']} | not run: {r['error']} | – | – | – | – |")

@@ -23,32 +23,13 @@ from ros_difftransfer.experiments.tables import (
 )
 from ros_difftransfer.tasks import get_task
 
-#: The paper's Table 1: Diff-Transfer (N̄, σ_N, d̄, σ_d); MAML and DMG (d, success); Direct (N, d, success).
-PAPER_T1 = {
-    "change_clock": {
-        "diff": ("55.6", "61.1", "3.72", "1.38"),
-        "maml": ("10.27", False),
-        "dmp": ("27.46", False),
-        "direct": ("1000+", "19.66", False),
-    },
-    "close_grill": {
-        "diff": ("66.4", "11.5", "1.80", "0.55"),
-        "maml": ("18.54", False),
-        "dmp": ("56.71", False),
-        "direct": ("1000+", "8.53", False),
-    },
-    "open_door": {
-        "diff": ("57.8", "38.2", "0.64", "0.43"),
-        "maml": ("9.20", False),
-        "dmp": ("41.91", False),
-        "direct": ("255", "1.40", True),
-    },
-    "open_drawer": {
-        "diff": ("123.8", "103.9", "0.06", "0.00"),
-        "maml": ("0.08", False),
-        "dmp": ("0.18", False),
-        "direct": ("1000+", "0.12", False),
-    },
+#: The paper's Table 1, a row per task as the paper prints it: Diff-Transfer (N̄, σ_N, d̄, σ_d);
+#: MAML and DMG (d, success); Direct (N, d, success).
+PAPER_T1: dict[str, tuple[tuple[str, str, str, str], tuple[str, bool], tuple[str, bool], tuple[str, str, bool]]] = {
+    "change_clock": (("55.6", "61.1", "3.72", "1.38"), ("10.27", False), ("27.46", False), ("1000+", "19.66", False)),
+    "close_grill": (("66.4", "11.5", "1.80", "0.55"), ("18.54", False), ("56.71", False), ("1000+", "8.53", False)),
+    "open_door": (("57.8", "38.2", "0.64", "0.43"), ("9.20", False), ("41.91", False), ("255", "1.40", True)),
+    "open_drawer": (("123.8", "103.9", "0.06", "0.00"), ("0.08", False), ("0.18", False), ("1000+", "0.12", False)),
 }
 
 
@@ -62,15 +43,16 @@ PAPER_T2 = {
 
 
 def paper_t1(task: str, method: str) -> str:
-    p = PAPER_T1[task]
+    """The paper's Table 1 cell of `method` on `task` ("" for a method it does not have)."""
+    diff, maml, dmp, direct = PAPER_T1[task]
     if method in ("diff-transfer", "diff-transfer-paper"):
-        n, sn, d, sd = p["diff"]
+        n, sn, d, sd = diff
         return f"N̄ {n} ± {sn}, d̄ {d} ± {sd}, 5/5"
     if method in ("maml", "dmp"):
-        d, ok = p[method]
+        d, ok = maml if method == "maml" else dmp
         return f"d {d}, {tick(ok)}"
     if method == "direct":
-        n, d, ok = p["direct"]
+        n, d, ok = direct
         return f"N {n}, d {d}, {tick(ok)}"
     return ""
 

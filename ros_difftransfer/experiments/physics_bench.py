@@ -32,7 +32,7 @@ from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import load_model, scene_facts
-from ros_difftransfer.experiments.bench_pages import measured_on, write_rows
+from ros_difftransfer.experiments.bench_pages import head_lines, page_head, write_rows
 from ros_difftransfer.experiments.protocol import commit, held_out_targets
 from ros_difftransfer.experiments.records import RESULTS
 from ros_difftransfer.sim.knots import KnotSpace
@@ -44,6 +44,12 @@ from ros_difftransfer.views.progress import iterate
 EPSILONS = (1e-2, 1e-3, 1e-4)
 DIRECTIONS = 3
 TARGETS = 4
+#: The columns of bench physics's page.
+PHYSICS_HEAD = (
+    "| task | physics step, solver iterations, steps per control step, pairs | MJX vs C, max over "
+    f"{TARGETS + 1} Δs | gradient vs finite differences (median best relative error) | ms per rollout: alone / "
+    "in a batch of 64 | ms per value_and_grad | source demonstration: own d / benchmark's distance |"
+)
 
 
 def _fastest(fn: Any, *args: Any, repeats: int = 3) -> float:
@@ -178,22 +184,9 @@ def bench_task(name: str) -> dict[str, Any]:
     return row
 
 
-def write_physics(rows: list[dict[str, Any]], out: Path) -> Path:
-    """The rows as ``out``/physics_<backend>.json and .md, with the machine and commit."""
-
-    return write_rows(rows, out, "physics_{backend}", physics_markdown)
-
-
 def physics_markdown(info: dict[str, Any]) -> str:
-
-    lines = [
-        measured_on(info) + "; a row measured at another commit names it.",
-        "",
-        "| task | physics step, solver iterations, steps per control step, pairs | MJX vs C, max over "
-        f"{TARGETS + 1} Δs | gradient vs finite differences (median best relative error) | ms per rollout: alone / "
-        "in a batch of 64 | ms per value_and_grad | source demonstration: own d / benchmark's distance |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
+    """bench physics's rows as a page: a row per task, then each kitchen task's physics settings."""
+    lines = page_head(info, "; a row measured at another commit names it.", PHYSICS_HEAD)
     for r in info["rows"]:
         bench = r.get("benchmark_source")
         source = (
@@ -223,8 +216,7 @@ def physics_markdown(info: dict[str, Any]) -> str:
             f"(goal {get_task(r['task']).goal:g}; the benchmark's own replay: {b['state'][0]:.3g} rad or m, "
             f"{'pass' if b['success'] else 'FAIL'})",
             "",
-            "| physics step | solver iterations | every pad | four pads a finger |",
-            "| --- | --- | --- | --- |",
+            *head_lines("| physics step | solver iterations | every pad | four pads a finger |"),
         ]
         cells: dict[tuple[float, int], dict[str, str]] = {}
         for s in r["settings"]:
@@ -259,5 +251,5 @@ def main(names: list[str], out: str | None = None) -> int:
     rows = [bench_task(name) for name in iterate(names, "bench physics")]
     folder = Path(out) if out else RESULTS
     rows = merged(rows, folder / f"physics_{machine()['backend']}.json", commit())
-    print(f"wrote {write_physics(rows, folder)}")
+    print(f"wrote {write_rows(rows, folder, 'physics_{backend}', physics_markdown)}")
     return 0

@@ -91,8 +91,14 @@ def row_stats(runs: list[Run], unit: str) -> list[str]:
     ]
 
 
+def rule(columns: int) -> str:
+    """The line under a Markdown table's head: one ``---`` a column."""
+    return "|" + "|".join(" --- " for _ in range(columns)) + "|"
+
+
 def table(head: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
-    out = ["| " + " | ".join(head) + " |", "|" + "|".join(" --- " for _ in head) + "|"]
+    """A Markdown table of `rows` under the columns `head`, and the blank line after it."""
+    out = ["| " + " | ".join(head) + " |", rule(len(head))]
     out += ["| " + " | ".join(row) + " |" for row in rows]
     return out + [""]
 
