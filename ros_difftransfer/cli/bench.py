@@ -31,7 +31,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 print(f"wrote {png}")
             return 0
 
-        page = protocol.bench_paper(
+        part = protocol.Slice(
             names or list(TASK_NAMES),
             args.methods or list(method_names()),
             jobs=args.jobs or max(1, (os.cpu_count() or 2) // 2),
@@ -39,9 +39,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
             n_targets=protocol.N_TARGETS if args.targets is None else args.targets,
             seeds=args.seeds,
             limit=args.limit,
-            render_only=args.render_only,
             first_seed=args.first_seed,
         )
+        page = protocol.bench_paper(part, render_only=args.render_only)
         print(f"wrote {page}")
         return 0
     if args.what == "physics":

@@ -231,31 +231,38 @@ def judges(task: Task, result: Any) -> dict[str, Any]:
     return {"judge_chain": judge_chain(task, result.actions, result.delta_target, scene_facts(task).control_dt)}
 
 
-def run_protocol(
-    tasks: Sequence[str],
-    methods: Sequence[str],
-    *,
-    jobs: int = 1,
-    out: Path = RUNS_FILE,
-    n_targets: int = N_TARGETS,
-    seeds: int = SEEDS,
-    limit: int | None = None,
-    echo: Any = None,
-    first_seed: int = 0,
-) -> int:
-    """Run what the results file lacks, `jobs` worker processes at a time; returns the runs made.
+@dataclass(frozen=True)
+class Slice:
+    """What one call of the protocol runs and where it records it: `methods` on the held-out
+    targets of `tasks` (`n_targets` each, and the hard one), seeds `first_seed` ... `seeds` - 1,
+    `jobs` worker processes at a time, at most `limit` jobs (a time-boxed slice; None: all),
+    appended to the runs file `out`."""
+
+    tasks: Sequence[str]
+    methods: Sequence[str]
+    jobs: int = 1
+    out: Path = RUNS_FILE
+    n_targets: int = N_TARGETS
+    seeds: int = SEEDS
+    limit: int | None = None
+    first_seed: int = 0
+
+
+def run_protocol(part: Slice, echo: Any = None) -> int:
+    """Run what the results file lacks of `part`; returns the runs made.
 
     Every record is appended (and flushed) as soon as its job ends, so a killed protocol loses at
     most the jobs in flight. A method that raises is reported and left out of the file, and the
-    protocol goes on. `limit` caps the number of jobs (a time-boxed slice)."""
+    protocol goes on."""
+    out = part.out
     done = {run_key(r) for r in read_runs(out)}
-    work = plan(tasks, methods, done, n_targets, seeds, first_seed)[:limit]
+    work = plan(part.tasks, part.methods, done, part.n_targets, part.seeds, part.first_seed)[: part.limit]
     out.parent.mkdir(parents=True, exist_ok=True)
     revision = commit()
     say = echo or (lambda text: print(text, flush=True))
-    say(f"{len(done)} runs in {out}; {len(work)} jobs to run with {jobs} workers (commit {revision})")
+    say(f"{len(done)} runs in {out}; {len(work)} jobs to run with {part.jobs} workers (commit {revision})")
     made, failed = 0, 0
-    with ProcessPoolExecutor(max_workers=jobs) as pool, out.open("a") as fh:
+    with ProcessPoolExecutor(max_workers=part.jobs) as pool, out.open("a") as fh:
         futures = {pool.submit(run_job, job, revision): job for job in work}
         for fut in as_completed(futures):
             records, errors = fut.result()
@@ -288,31 +295,18 @@ def iter_targets(tasks: Iterable[str], n_targets: int = N_TARGETS) -> Iterator[T
         yield from held_out_targets(get_task(name), n_targets)
 
 
-def bench_paper(
-    tasks: Sequence[str],
-    methods: Sequence[str],
-    *,
-    jobs: int = 1,
-    out: Path = RUNS_FILE,
-    n_targets: int = N_TARGETS,
-    seeds: int = SEEDS,
-    limit: int | None = None,
-    render_only: bool = False,
-    first_seed: int = 0,
-) -> Path:
-    """``difftransfer bench paper``: run (or resume) the protocol, then render results/README.md
-    (next to the runs file) from every run in the file, and for the committed runs file the
-    protocol tables (between ``protocol:`` markers) of the project README and of docs/*.md;
-    returns the page's path. The committed file's tables count the protocol's planned runs
-    (N_TARGETS, SEEDS) whatever slice this call ran (``--seeds 1`` resumes seed 0 only); another
-    file's count this call's."""
+def bench_paper(part: Slice, render_only: bool = False) -> Path:
+    """``difftransfer bench paper``: run (or resume) `part` of the protocol (none of it with
+    `render_only`), then render results/README.md (next to the runs file) from every run in the
+    file, and for the committed runs file the protocol tables (between ``protocol:`` markers) of
+    the project README and of docs/*.md; returns the page's path. The committed file's tables
+    count the protocol's planned runs (N_TARGETS, SEEDS) whatever slice this call ran (``--seeds
+    1`` resumes seed 0 only); another file's count this call's."""
 
     if not render_only:
-        run_protocol(
-            tasks, methods, jobs=jobs, out=out, n_targets=n_targets, seeds=seeds, limit=limit, first_seed=first_seed
-        )
-    if out == RUNS_FILE:
-        n_targets, seeds = N_TARGETS, SEEDS
+        run_protocol(part)
+    out = part.out
+    n_targets, seeds = (N_TARGETS, SEEDS) if out == RUNS_FILE else (part.n_targets, part.seeds)
     page = out.parent / "README.md"
     runs = with_traces(read_runs(out), read_runs(out.parent / TRACES_FILE.name))
     page.write_text(report.render(runs, n_targets=n_targets, seeds=seeds))

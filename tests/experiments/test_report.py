@@ -117,12 +117,15 @@ def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_
     monkeypatch.setattr(protocol, "REPO", tmp_path)
     planned = 2 * (protocol.N_TARGETS + 1) * protocol.SEEDS
     protocol.bench_paper(
-        ["open_door", "open_drawer"], ["diff-transfer"], out=runs_file, n_targets=1, seeds=1, render_only=True
+        protocol.Slice(["open_door", "open_drawer"], ["diff-transfer"], out=runs_file, n_targets=1, seeds=1),
+        render_only=True,
     )
     assert f"| 5/5 | 5 / {planned} (partial) |" in (tmp_path / "README.md").read_text()
     assert f"5 / {planned} (partial)" in (runs_file.parent / "README.md").read_text()
     other = tmp_path / "mine" / "runs.jsonl"
     other.parent.mkdir()
     other.write_text(runs_file.read_text())
-    protocol.bench_paper(["open_door"], ["diff-transfer"], out=other, n_targets=1, seeds=2, render_only=True)
+    protocol.bench_paper(
+        protocol.Slice(["open_door"], ["diff-transfer"], out=other, n_targets=1, seeds=2), render_only=True
+    )
     assert "| 5/5 | 5 / 8 (partial) |" in (other.parent / "README.md").read_text()
