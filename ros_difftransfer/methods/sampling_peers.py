@@ -9,35 +9,33 @@ generations (at most the budget N) run out. N counts generations; the cost accou
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from ros_difftransfer.methods.registry import Problem
 from ros_difftransfer.search.result import RunResult
-from ros_difftransfer.sim.sampling import KnotSpace, SampleResult, cem, mppi
+from ros_difftransfer.sim.sampling import CEM, MPPI, KnotSpace, UpdateRule, sample
 
 
-def _sample(problem: Problem, name: str, sampler: Callable[..., SampleResult], **settings: Any) -> RunResult:
-    """`sampler` (CEM or MPPI) from A_source to Δs_target, at most the budget's generations, then
-    its one attempt as the run's result."""
+def _sample(problem: Problem, name: str, rule: UpdateRule) -> RunResult:
+    """A sampling run with `rule` (CEM or MPPI) from A_source to Δs_target, at most the budget's
+    generations, then its one attempt as the run's result."""
     t0, cfg = time.perf_counter(), problem.config
     port = problem.port
     space = KnotSpace.around(
         problem.source.actuator_targets, cfg.knots, port.ctrl_low, port.ctrl_high, problem.task.robot.scale
     )
-    out = sampler(
+    out = sample(
         port.rollout_batch,
         space,
         problem.target,
         cfg.eps_final,
+        rule,
         population=cfg.population,
         sigma=cfg.sigma,
         generations=min(cfg.generations, cfg.budget),
         rng=np.random.default_rng(problem.seed),
         should_stop=problem.should_stop,
-        **settings,
     )
     reached = out.loss <= cfg.eps_t
     distance = problem.task.distance(out.q_final) if np.isfinite(out.q_final) else float("nan")
@@ -48,9 +46,9 @@ def _sample(problem: Problem, name: str, sampler: Callable[..., SampleResult], *
 
 def run_cem(problem: Problem) -> RunResult:
     """CEM from A_source to Δs_target (population, elites, σ and generations from the config)."""
-    return _sample(problem, "cem", cem, elites=problem.config.elites)
+    return _sample(problem, "cem", CEM(problem.config.elites))
 
 
 def run_mppi(problem: Problem) -> RunResult:
     """MPPI from A_source to Δs_target (population, σ, temperature and generations from the config)."""
-    return _sample(problem, "mppi", mppi, temperature=problem.config.temperature)
+    return _sample(problem, "mppi", MPPI(problem.config.temperature))

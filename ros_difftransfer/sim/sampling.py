@@ -5,7 +5,8 @@ basis W (T, K) on top of the initial actions, A = clip(A_init + W θ) within the
 ranges, and both evaluate a whole population with one batched rollout (`rollout_batch`,
 vmapped MJX in this process, the sim node's ``~/rollout_batch`` through ROS). Each generation
 holds the current mean itself, so the best L_task never gets worse; a run stops at the first
-generation whose best L_task is ≤ `eps`.
+generation whose best L_task is ≤ `eps`. One driver, `sample`, runs both; they differ only in
+the update rule it is given (`CEM`, `MPPI`).
 
 CEM (cross-entropy method): the next mean and per-coordinate σ are those of the `elites`
 lowest-loss samples. MPPI (model-predictive path integral): the next mean is the samples'
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -44,18 +46,70 @@ class SampleResult:
     reason: str  # "converged", "generations reached", "stopped"
 
 
-def _run(
+class UpdateRule(Protocol):
+    """How a sampling run moves its mean and σ after each generation (`CEM`, `MPPI`)."""
+
+    def check(self, population: int) -> None:
+        """Raise ValueError when the rule cannot run with `population` samples a generation."""
+
+    def __call__(self, theta: np.ndarray, losses: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next (mean, σ) from a generation's samples θ (P, K, m), their losses (P,) and σ."""
+
+
+@dataclass(frozen=True)
+class CEM:
+    """Cross-entropy method: the next mean and σ are those of the `elites` lowest-loss samples."""
+
+    elites: int = 8
+
+    def check(self, population: int) -> None:
+        if not 1 <= self.elites <= population:
+            raise ValueError(f"CEM needs 1 <= elites <= population, got elites={self.elites}, population={population}")
+
+    def __call__(self, theta: np.ndarray, losses: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        elite = theta[np.argsort(losses, kind="stable")[: self.elites]]
+        return elite.mean(axis=0), np.maximum(elite.std(axis=0), MIN_SIGMA)
+
+
+@dataclass(frozen=True)
+class MPPI:
+    """MPPI: the next mean is the exp(-(L - L_min) / λ)-weighted average of the samples, λ =
+    `temperature` x the losses' spread; σ stays fixed."""
+
+    temperature: float = 0.1
+
+    def check(self, population: int) -> None:
+        if not self.temperature > 0:
+            raise ValueError(f"MPPI needs temperature > 0, got {self.temperature}")
+
+    def __call__(self, theta: np.ndarray, losses: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        finite = np.isfinite(losses)
+        spread = float(np.ptp(losses[finite])) if finite.sum() > 1 else 0.0
+        if spread <= 0:  # every sample scored the same (no contact): a random walk of the mean
+            weights = np.full(len(losses), 1.0 / len(losses))
+        else:
+            weights = np.where(finite, np.exp(-(losses - losses[finite].min()) / (self.temperature * spread)), 0.0)
+            weights /= weights.sum()
+        return np.einsum("p,p...->...", weights, theta), std
+
+
+def sample(
     rollout_batch: RolloutBatch,
     space: KnotSpace,
     delta: np.ndarray,
     eps: float,
-    population: int,
-    sigma: float,
-    generations: int,
+    rule: UpdateRule,
+    *,
+    population: int = 64,
+    sigma: float = 0.08,
+    generations: int = 60,
     rng: np.random.Generator,
-    update: Callable[..., tuple[np.ndarray, np.ndarray]],
-    should_stop: Callable[[], bool] | None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> SampleResult:
+    """A sampling run at `delta` from the knot space's initial actions: each generation `population`
+    samples of N(mean, σ²) (the mean itself among them) in one batched rollout, then `rule`'s
+    update, until the best L_task ≤ `eps`, `generations` run out or `should_stop()`."""
+    rule.check(population)
     if population < 2 or generations < 1 or not sigma > 0:
         raise ValueError(
             f"sampling needs population >= 2, generations >= 1 and sigma > 0; got population="
@@ -81,59 +135,5 @@ def _run(
         if best.loss <= eps:
             best.reason = "converged"
             break
-        mean, std = update(theta, losses, std)
+        mean, std = rule(theta, losses, std)
     return best
-
-
-def cem(
-    rollout_batch: RolloutBatch,
-    space: KnotSpace,
-    delta: np.ndarray,
-    eps: float,
-    *,
-    population: int = 64,
-    elites: int = 8,
-    sigma: float = 0.08,
-    generations: int = 60,
-    rng: np.random.Generator,
-    should_stop: Callable[[], bool] | None = None,
-) -> SampleResult:
-    """Cross-entropy method: refit mean and σ to the `elites` best samples each generation."""
-    if not 1 <= elites <= population:
-        raise ValueError(f"CEM needs 1 <= elites <= population, got elites={elites}, population={population}")
-
-    def update(theta: np.ndarray, losses: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        elite = theta[np.argsort(losses, kind="stable")[:elites]]
-        return elite.mean(axis=0), np.maximum(elite.std(axis=0), MIN_SIGMA)
-
-    return _run(rollout_batch, space, delta, eps, population, sigma, generations, rng, update, should_stop)
-
-
-def mppi(
-    rollout_batch: RolloutBatch,
-    space: KnotSpace,
-    delta: np.ndarray,
-    eps: float,
-    *,
-    population: int = 64,
-    sigma: float = 0.08,
-    temperature: float = 0.1,
-    generations: int = 60,
-    rng: np.random.Generator,
-    should_stop: Callable[[], bool] | None = None,
-) -> SampleResult:
-    """MPPI: the next mean is the exp(-(L - L_min) / λ)-weighted average of the samples, σ fixed."""
-    if not temperature > 0:
-        raise ValueError(f"MPPI needs temperature > 0, got {temperature}")
-
-    def update(theta: np.ndarray, losses: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        finite = np.isfinite(losses)
-        spread = float(np.ptp(losses[finite])) if finite.sum() > 1 else 0.0
-        if spread <= 0:  # every sample scored the same (no contact): a random walk of the mean
-            weights = np.full(len(losses), 1.0 / len(losses))
-        else:
-            weights = np.where(finite, np.exp(-(losses - losses[finite].min()) / (temperature * spread)), 0.0)
-            weights /= weights.sum()
-        return np.einsum("p,p...->...", weights, theta), std
-
-    return _run(rollout_batch, space, delta, eps, population, sigma, generations, rng, update, should_stop)

@@ -6,7 +6,7 @@ import pytest
 from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.search.local_solver import LocalSolver
 from ros_difftransfer.sim.knots import KnotSpace
-from ros_difftransfer.sim.sampling import cem, mppi
+from ros_difftransfer.sim.sampling import CEM, MPPI, sample
 from ros_difftransfer.sim.simulator import get_simulator  # noqa: E402
 from ros_difftransfer.sim.transfer_step import default_eps_t, transfer_step
 from ros_difftransfer.tasks import get_task
@@ -23,16 +23,20 @@ def setup():
     return task, port, a0, space, np.array(task.hard_target)
 
 
-@pytest.mark.parametrize("sampler", [cem, mppi], ids=["cem", "mppi"])
-def test_a_sampler_solves_the_hard_target_where_the_gradient_is_zero(setup, sampler) -> None:
+@pytest.mark.parametrize("rule", [CEM(), MPPI()], ids=["cem", "mppi"])
+def test_a_sampler_solves_the_hard_target_where_the_gradient_is_zero(setup, rule) -> None:
     task, port, a0, space, target = setup
     assert transfer_step(port.sim, a0, target, n_epoch=5).reason == "zero gradient"
     eps = default_eps_t(task)
-    out = sampler(port.rollout_batch, space, target, eps, population=32, generations=30, rng=np.random.default_rng(0))
+    out = sample(
+        port.rollout_batch, space, target, eps, rule, population=32, generations=30, rng=np.random.default_rng(0)
+    )
     assert out.reason == "converged" and out.loss <= eps and out.rollouts == 32 * out.generations
     # the returned actions are the ones that scored: a fresh rollout agrees
     assert port.sim.rollout(out.actions, target).loss == pytest.approx(out.loss)
-    again = sampler(port.rollout_batch, space, target, eps, population=32, generations=30, rng=np.random.default_rng(0))
+    again = sample(
+        port.rollout_batch, space, target, eps, rule, population=32, generations=30, rng=np.random.default_rng(0)
+    )
     np.testing.assert_array_equal(again.actions, out.actions)
 
 
@@ -44,7 +48,9 @@ def test_the_mean_is_in_every_generation_so_the_best_never_worsens(setup) -> Non
         seen.append(actions[0].copy())
         return port.rollout_batch(actions, deltas)
 
-    out = cem(recording, space, target, 0.0, population=8, elites=2, generations=3, rng=np.random.default_rng(1))
+    out = sample(
+        recording, space, target, 0.0, CEM(elites=2), population=8, generations=3, rng=np.random.default_rng(1)
+    )
     np.testing.assert_allclose(seen[0], space.actions(np.zeros(space.shape)))  # generation 1 holds A_init itself
     assert out.generations == 3 and out.loss <= port.sim.rollout(a0, target).loss
 
@@ -52,6 +58,6 @@ def test_the_mean_is_in_every_generation_so_the_best_never_worsens(setup) -> Non
 def test_bad_sampler_settings_are_refused(setup) -> None:
     _, port, _, space, target = setup
     with pytest.raises(ValueError, match="elites"):
-        cem(port.rollout_batch, space, target, 1.0, population=4, elites=5, rng=np.random.default_rng(0))
+        sample(port.rollout_batch, space, target, 1.0, CEM(elites=5), population=4, rng=np.random.default_rng(0))
     with pytest.raises(ValueError, match="temperature"):
-        mppi(port.rollout_batch, space, target, 1.0, temperature=0.0, rng=np.random.default_rng(0))
+        sample(port.rollout_batch, space, target, 1.0, MPPI(temperature=0.0), rng=np.random.default_rng(0))
