@@ -34,36 +34,36 @@ from ros_difftransfer.sim.simulator import Trajectory
 
 
 @dataclass(frozen=True)
-class Gradient:
+class _Single:
+    """A request about one action sequence (T, m) at one Δs."""
+
+    actions: np.ndarray
+    delta: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """A request about B action sequences (B, T, m) at B deltas (B, 6)."""
+
+    actions: np.ndarray
+    deltas: np.ndarray
+
+
+class Gradient(_Single):
     """L_task and dL/dA of one action sequence (T, m) at Δs: answered with (loss, grad (T, m))."""
 
-    actions: np.ndarray
-    delta: np.ndarray
 
-
-@dataclass(frozen=True)
-class Gradients:
+class Gradients(_Batch):
     """L_task and dL/dA of B sequences (B, T, m) at B deltas: answered with (losses (B,), grads (B, T, m))."""
 
-    actions: np.ndarray
-    deltas: np.ndarray
 
-
-@dataclass(frozen=True)
-class Rollouts:
+class Rollouts(_Batch):
     """B forward rollouts (B, T, m) at B deltas: answered with (losses (B,), final object joint (B,))."""
 
-    actions: np.ndarray
-    deltas: np.ndarray
 
-
-@dataclass(frozen=True)
-class Judge:
+class Judge(_Single):
     """The replay that judges an optimiser's result: answered with its Trajectory (through a batch,
     with the object joint alone: robot_qpos then has no rows)."""
-
-    actions: np.ndarray
-    delta: np.ndarray
 
 
 SimRequest = Gradient | Gradients | Rollouts | Judge
@@ -235,7 +235,7 @@ class Job:
 
 def _rows(request: SimRequest) -> tuple[np.ndarray, np.ndarray]:
     """(actions (b, T, m), deltas (b, 6)) of a request."""
-    if isinstance(request, (Gradient, Judge)):
+    if isinstance(request, _Single):
         return np.asarray(request.actions, float)[None], np.asarray(request.delta, float)[None]
     return np.asarray(request.actions, float), np.asarray(request.deltas, float)
 
