@@ -6,7 +6,7 @@ gradients again."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,13 +16,7 @@ import optax
 from ros_difftransfer.sim.knots import KnotSpace
 from ros_difftransfer.sim.lockstep import Gradient, Judge, Rollouts, SimRequest, drive
 from ros_difftransfer.sim.simulator import Simulator
-from ros_difftransfer.sim.transfer_step import (
-    DEFAULT_KNOTS,
-    DEFAULT_N_EPOCH,
-    LOCAL_SIGMA,
-    TransferResult,
-    default_eps_t,
-)
+from ros_difftransfer.sim.transfer_step import LOCAL_SIGMA, StepOptions, TransferResult
 
 
 @dataclass(frozen=True)
@@ -51,11 +45,10 @@ class Sampling:
 
 
 def sampling_transfer_step(
-    sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarray, **options: Any
+    sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarray, *, sampling: Sampling = Sampling(), **options: Any
 ) -> TransferResult:
     """Adapt `actions_init` to `delta_next`: gradients where they inform, sampling where they are
-    zero; `options` are :func:`sampling_step`'s (n_epoch, learning_rate, eps_t, knots, sampling,
-    should_stop).
+    zero; `options` are :class:`StepOptions`' (n_epoch, learning_rate, eps_t, knots, should_stop).
 
     Every iteration is one simulator call, at most `n_epoch` of them, stopping as soon as the
     best L_task ≤ ε_t. The first is a batch of `population` rollouts: the initial actions and
@@ -70,29 +63,24 @@ def sampling_transfer_step(
     Only a batch's best sample can replace the best actions, and only when it lowers L_task, so
     the result never ends worse than `actions_init`; `success` comes from replaying it.
     """
-    return drive(sampling_step(sim, actions_init, delta_next, **options), sim)
+    return drive(sampling_step(sim, actions_init, delta_next, StepOptions(**options), sampling), sim)
 
 
 def sampling_step(
     sim: Any,
     actions_init: np.ndarray,
     delta_next: np.ndarray,
-    *,
-    n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float | None = None,
-    eps_t: float | None = None,
-    knots: int = DEFAULT_KNOTS,
+    options: StepOptions,
     sampling: Sampling = Sampling(),
-    should_stop: Callable[[], bool] | None = None,
 ) -> Generator[SimRequest, Any, TransferResult]:
     """`sampling_transfer_step` as a generator of its simulator requests (``lockstep``); `sim`
     gives the task, the actuator ranges and the action check, and is never called."""
-    eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
-    learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
-    if n_epoch < 1 or not math.isfinite(learning_rate) or learning_rate <= 0:
-        raise ValueError(f"n_epoch must be >= 1 and learning_rate > 0, got {n_epoch}, {learning_rate}")
+    eps, learning_rate = options.resolved(sim.task, 1)
+    n_epoch = options.n_epoch
     delta = np.asarray(delta_next, float)
-    space = KnotSpace.around(sim.check_actions(actions_init), knots, sim.ctrl_low, sim.ctrl_high, sim.task.robot.scale)
+    space = KnotSpace.around(
+        sim.check_actions(actions_init), options.knots, sim.ctrl_low, sim.ctrl_high, sim.task.robot.scale
+    )
     rng = np.random.default_rng(sampling.seed)
     deltas = np.repeat(delta[None], sampling.population, axis=0)
     shape = space.shape
@@ -120,7 +108,7 @@ def sampling_step(
     while loss > eps:
         if counts["calls"] >= n_epoch:
             break
-        if should_stop is not None and should_stop():
+        if options.stopped():
             reason = "stopped"
             break
         line = np.zeros((0, *shape))

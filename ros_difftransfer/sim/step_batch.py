@@ -3,6 +3,7 @@ batched gradient and one batched rollout per iteration for all."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Generator, Sequence
 from typing import Any
 
@@ -11,26 +12,30 @@ import numpy as np
 from ros_difftransfer.sim.lockstep import BatchShapes, Lockstep, LockstepStats, SimRequest, default_ratio
 from ros_difftransfer.sim.sampling_step import Sampling, sampling_step
 from ros_difftransfer.sim.simulator import Simulator
-from ros_difftransfer.sim.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, TransferResult, plain_step
+from ros_difftransfer.sim.transfer_step import (
+    DEFAULT_KNOTS,
+    DEFAULT_N_EPOCH,
+    StepOptions,
+    TransferResult,
+    plain_step,
+)
 
 
 def step_generator(
-    sim: Any,
-    actions_init: np.ndarray,
-    delta_next: np.ndarray,
-    *,
-    n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float | None = None,
-    eps_t: float | None = None,
-    knots: int = DEFAULT_KNOTS,
-    sampling: Sampling | None = None,
-    should_stop: Callable[[], bool] | None = None,
+    sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, *, sampling: Sampling | None = None, **options: Any
 ) -> Generator[SimRequest, Any, TransferResult]:
-    """The generator of one transfer step: the paper's (`sampling` None) or the sampling one."""
-    kwargs = dict(n_epoch=n_epoch, learning_rate=learning_rate, eps_t=eps_t, knots=knots, should_stop=should_stop)
+    """The generator of one transfer step: the paper's (`sampling` None) or the sampling one;
+    `options` are :class:`StepOptions`' (n_epoch, learning_rate, eps_t, knots, should_stop)."""
+    return _step(sim, actions_init, delta_next, StepOptions(**options), sampling)
+
+
+def _step(
+    sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, options: StepOptions, sampling: Sampling | None
+) -> Generator[SimRequest, Any, TransferResult]:
+    """`step_generator` with its options given as one StepOptions."""
     if sampling is None:
-        return plain_step(sim, actions_init, delta_next, **kwargs)
-    return sampling_step(sim, actions_init, delta_next, sampling=sampling, **kwargs)
+        return plain_step(sim, actions_init, delta_next, options)
+    return sampling_step(sim, actions_init, delta_next, options, sampling)
 
 
 def _per_element(value: Any, k: int, name: str, scalar: tuple[type, ...]) -> list[Any]:
@@ -82,18 +87,9 @@ def transfer_step_batch(
     if shapes is None:
         unit = max((s.population for s in samplings if s is not None), default=1)
         shapes = BatchShapes(k, unit, default_ratio(k))
+    shared = StepOptions(learning_rate=learning_rate, knots=knots, should_stop=should_stop)
     gens = [
-        step_generator(
-            sim,
-            a,
-            d,
-            n_epoch=int(n),
-            learning_rate=learning_rate,
-            eps_t=e,
-            knots=knots,
-            sampling=smp,
-            should_stop=should_stop,
-        )
+        _step(sim, a, d, dataclasses.replace(shared, n_epoch=int(n), eps_t=e), smp)
         for a, d, n, e, smp in zip(actions, deltas, epochs, epss, samplings, strict=True)
     ]
     engine = Lockstep(sim, shapes)

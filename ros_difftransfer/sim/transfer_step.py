@@ -63,9 +63,37 @@ class TransferResult:
             self.batched_calls = self.iterations + 1
 
 
+@dataclass(frozen=True)
+class StepOptions:
+    """What every kind of transfer step is told besides its actions and Δs: at most `n_epoch`
+    simulator calls, Adam's `learning_rate` and ε_t (None: the task's), the `knots` of its
+    basis, and `should_stop`, asked before each call."""
+
+    n_epoch: int = DEFAULT_N_EPOCH
+    learning_rate: float | None = None
+    eps_t: float | None = None
+    knots: int = DEFAULT_KNOTS
+    should_stop: Callable[[], bool] | None = None
+
+    def resolved(self, task: Task, least_epochs: int) -> tuple[float, float]:
+        """(ε_t, learning rate) for `task`, its defaults filled in; a ValueError unless n_epoch ≥
+        `least_epochs` and the learning rate is finite and > 0."""
+        eps = default_eps_t(task) if self.eps_t is None else float(self.eps_t)
+        learning_rate = task.learning_rate if self.learning_rate is None else float(self.learning_rate)
+        if self.n_epoch < least_epochs or not math.isfinite(learning_rate) or learning_rate <= 0:
+            raise ValueError(
+                f"n_epoch must be >= {least_epochs} and learning_rate > 0, got {self.n_epoch}, {learning_rate}"
+            )
+        return eps, learning_rate
+
+    def stopped(self) -> bool:
+        """Whether `should_stop` says to stop now."""
+        return self.should_stop is not None and self.should_stop()
+
+
 def transfer_step(sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarray, **options: Any) -> TransferResult:
     """Adapt `actions_init` (T, m) to the sub-task `delta_next` (Algorithm 1); `options` are
-    :func:`plain_step`'s (n_epoch, learning_rate, eps_t, knots, should_stop).
+    :class:`StepOptions`' (n_epoch, learning_rate, eps_t, knots, should_stop).
 
     Runs at most `n_epoch` Adam steps on L_task (in the knot basis, see `knot_basis`), stopping
     as soon as a rollout's L_task ≤ ε_t. A step into a zero or non-finite gradient is undone
@@ -74,40 +102,28 @@ def transfer_step(sim: Simulator, actions_init: np.ndarray, delta_next: np.ndarr
     The returned actions are the last ones whose rollout was evaluated (never an unevaluated
     update), and `success` comes from replaying them.
     """
-    return drive(plain_step(sim, actions_init, delta_next, **options), sim)
+    return drive(plain_step(sim, actions_init, delta_next, StepOptions(**options)), sim)
 
 
 def plain_step(
-    sim: Any,
-    actions_init: np.ndarray,
-    delta_next: np.ndarray,
-    *,
-    n_epoch: int = DEFAULT_N_EPOCH,
-    learning_rate: float | None = None,
-    eps_t: float | None = None,
-    knots: int = DEFAULT_KNOTS,
-    should_stop: Callable[[], bool] | None = None,
+    sim: Any, actions_init: np.ndarray, delta_next: np.ndarray, options: StepOptions
 ) -> Generator[SimRequest, Any, TransferResult]:
     """`transfer_step` as a generator of its simulator requests (``lockstep``); `sim` gives the
     task, the actuator ranges and the action check, and is never called."""
-    eps = default_eps_t(sim.task) if eps_t is None else float(eps_t)
-    learning_rate = sim.task.learning_rate if learning_rate is None else float(learning_rate)
-    if n_epoch < 0 or not math.isfinite(learning_rate) or learning_rate <= 0:
-        raise ValueError(f"n_epoch must be ≥ 0 and learning_rate > 0, got {n_epoch}, {learning_rate}")
+    eps, lr = options.resolved(sim.task, 0)
     delta = np.asarray(delta_next, float)
     base = sim.check_actions(actions_init).copy()
-    w = knot_basis(base.shape[0], min(knots, base.shape[0]))
+    w = knot_basis(base.shape[0], min(options.knots, base.shape[0]))
     scale = sim.task.robot.scale
     theta = np.zeros((w.shape[1], base.shape[1]))
     actions = base
-    lr = learning_rate
     opt = optax.adam(lr)
     state = opt.init(theta)
     iterations = nonfinite = backoffs = 0
     reason = "n_epoch reached"
     best = (math.inf, actions.copy(), theta.copy())
-    for _ in range(n_epoch):
-        if should_stop is not None and should_stop():
+    for _ in range(options.n_epoch):
+        if options.stopped():
             reason = "stopped"
             break
         loss, grad = yield Gradient(actions, delta)

@@ -8,7 +8,7 @@ import pytest
 from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.sim.simulator import Trajectory, get_simulator
-from ros_difftransfer.sim.transfer_step import default_eps_t, transfer_step
+from ros_difftransfer.sim.transfer_step import StepOptions, default_eps_t, transfer_step
 from ros_difftransfer.tasks import DEG, PAPER_TASKS, get_task
 
 # about 3 cm and 10 degrees; per task, the sign where the source actions lose most
@@ -154,7 +154,7 @@ def test_the_sampling_step_keeps_sigma_and_spends_no_gradient_where_every_sample
 
     sim = get_simulator(get_task("close_grill"))
     source = load_source(sim.task).actuator_targets
-    gen = sampling_step(sim, source, np.zeros(6), n_epoch=25, sampling=Sampling(seed=3))
+    gen = sampling_step(sim, source, np.zeros(6), StepOptions(n_epoch=25), Sampling(seed=3))
     request, spreads = next(gen), []
     while True:
         assert not isinstance(request, Gradient)
