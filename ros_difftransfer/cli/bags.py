@@ -12,6 +12,12 @@ from ros_difftransfer.cli.common import Parser, print_json, task_files_option
 PLOT_DEFAULT = "bag"
 
 
+def _given(args: argparse.Namespace, *names: str) -> dict[str, Any]:
+    """A command's options `names` by name: the keywords of the function it calls, which its
+    parser's dests are named after."""
+    return {name: getattr(args, name) for name in names}
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.bags import read_actions
     from ros_difftransfer.engine.replay import replay
@@ -79,14 +85,7 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
     from ros_difftransfer.nodes.player_node import format_result, play
 
     out = play(
-        args.bag,
-        rate=args.rate,
-        loop=args.loop,
-        topics=args.topics,
-        execute=args.execute,
-        timeout=args.timeout,
-        remap=args.remap,
-        wait_for_subscribers=args.wait_subscribers,
+        args.bag, **_given(args, "rate", "loop", "topics", "execute", "timeout", "remap", "wait_for_subscribers")
     )
     print_json(out) if args.json else print(format_result(out))
     return 0 if out.get("success", True) else 1
@@ -96,12 +95,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from ros_difftransfer.views.render import default_render_path, render_bag
 
     out = render_bag(
-        args.bag,
-        args.out or default_render_path(args.bag),
-        width=args.width,
-        height=args.height,
-        fps=args.fps,
-        frame=args.frame,
+        args.bag, args.out or default_render_path(args.bag), **_given(args, "width", "height", "fps", "frame")
     )
     print(out)
     return 0
@@ -157,6 +151,7 @@ def add_bag(sub: Any) -> None:
     )
     b.add_argument(
         "--wait-subscribers",
+        dest="wait_for_subscribers",
         type=int,
         default=0,
         metavar="N",

@@ -251,9 +251,29 @@ def _many_line(index: int, total: int, label: str, out: dict[str, Any] | None, e
     )
 
 
-def add_transfer(sub: Any) -> None:
+def _method_options(s: argparse.ArgumentParser, seed: str | None, budget: str) -> None:
+    """What `transfer` and `transfer-many` run: --method, --seed and --budget (`seed` and `budget`
+    their help)."""
     from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 
+    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
+    s.add_argument("--seed", type=int, default=0, help=seed)
+    s.add_argument("--budget", type=int, default=0, help=budget)
+
+
+def _io_options(s: argparse.ArgumentParser, out: str, json: str, via_ros: str, timeout: float) -> None:
+    """Where `transfer` and `transfer-many` start from and what they give: --source, --out, --json,
+    the library's options, --via-ros and --timeout (`out`, `json`, `via_ros` their help, `timeout`
+    the default seconds)."""
+    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
+    s.add_argument("--out", type=Path, default=None, help=out)
+    s.add_argument("--json", action="store_true", help=json)
+    add_library_options(s)
+    s.add_argument("--via-ros", action="store_true", help=via_ros)
+    s.add_argument("--timeout", type=float, default=timeout, help="seconds to wait for the nodes (--via-ros)")
+
+
+def add_transfer(sub: Any) -> None:
     s = sub.add_parser("transfer", help="transfer a task's source actions to a new Δs")
     task_choice(s, "transfer")
     target = s.add_mutually_exclusive_group()
@@ -273,21 +293,18 @@ def add_transfer(sub: Any) -> None:
         "in the task's frame (its task file's ros.frame; `world` by default)",
     )
     s.add_argument("--frame", default=None, help="the frame --pose is given in; it must be the task's")
-    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--budget", type=int, default=0, help="iterations over all hops (0: default)")
-    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
-    s.add_argument("--out", type=Path, default=None, help="directory for the result bag")
-    s.add_argument("--json", action="store_true", help="print one JSON object (and no progress)")
-    add_library_options(s)
-    s.add_argument("--via-ros", action="store_true", help="send the request to running nodes (difftransfer up)")
-    s.add_argument("--timeout", type=float, default=1800.0, help="seconds to wait for the nodes (--via-ros)")
+    _method_options(s, None, "iterations over all hops (0: default)")
+    _io_options(
+        s,
+        "directory for the result bag",
+        "print one JSON object (and no progress)",
+        "send the request to running nodes (difftransfer up)",
+        1800.0,
+    )
     s.set_defaults(fn=cmd_transfer)
 
 
 def add_transfer_many(sub: Any) -> None:
-    from ros_difftransfer.methods import DEFAULT_METHOD, method_names
-
     s = sub.add_parser("transfer-many", help="transfer to many targets at once, their hops batched")
     task_choice(s, "transfer")
     whence = s.add_mutually_exclusive_group(required=True)
@@ -305,9 +322,7 @@ def add_transfer_many(sub: Any) -> None:
         metavar="N",
         help="N targets uniform over the task's bounds in its vary dimensions, drawn from --seed",
     )
-    s.add_argument("--method", default=DEFAULT_METHOD, choices=method_names())
-    s.add_argument("--seed", type=int, default=0, help="every run's seed (and --random's draw)")
-    s.add_argument("--budget", type=int, default=0, help="iterations over all hops per target (0: default)")
+    _method_options(s, "every run's seed (and --random's draw)", "iterations over all hops per target (0: default)")
     s.add_argument(
         "--parallel-candidates",
         type=int,
@@ -321,10 +336,11 @@ def add_transfer_many(sub: Any) -> None:
         help="lockstep: every hop of every target one iteration a step (default); hops: a round "
         "of one hop per target at a time",
     )
-    s.add_argument("--source", type=Path, default=None, help="a recorded demonstration bag to start from")
-    s.add_argument("--out", type=Path, default=None, help="directory for the result bags (one per target)")
-    s.add_argument("--json", action="store_true", help="one JSON object a line per target (and no progress)")
-    add_library_options(s)
-    s.add_argument("--via-ros", action="store_true", help="send the targets to running nodes (difftransfer up)")
-    s.add_argument("--timeout", type=float, default=7200.0, help="seconds to wait for the nodes (--via-ros)")
+    _io_options(
+        s,
+        "directory for the result bags (one per target)",
+        "one JSON object a line per target (and no progress)",
+        "send the targets to running nodes (difftransfer up)",
+        7200.0,
+    )
     s.set_defaults(fn=cmd_transfer_many)

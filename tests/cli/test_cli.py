@@ -228,6 +228,26 @@ def test_render_and_plot_commands(tmp_path: Path, capsys, monkeypatch) -> None:
     assert len(err) == 1 and "cannot render" in err[0] and not (tmp_path / "g.gif").exists()
 
 
+def test_bag_play_passes_its_options_to_play_by_name(monkeypatch, capsys) -> None:
+    from ros_difftransfer.nodes import player_node
+
+    seen: dict = {}
+    monkeypatch.setattr(player_node, "play", lambda bag, **kw: seen.update(bag=bag, **kw) or {"published": 0})
+    argv = ["bag", "play", "b", "--rate", "2", "--loop", "--wait-subscribers", "1", "--remap", "/a:=/b", "--json"]
+    assert cli.main(argv) == 0
+    assert seen == {
+        "bag": Path("b"),
+        "rate": 2.0,
+        "loop": True,
+        "topics": None,
+        "execute": False,
+        "timeout": 120.0,
+        "remap": ["/a:=/b"],
+        "wait_for_subscribers": 1,
+    }
+    assert json.loads(capsys.readouterr().out) == {"published": 0}
+
+
 def test_bag_reindex_rebuilds_a_truncated_bag_and_reports_what_it_did(tmp_path: Path) -> None:
     import numpy as np
 
