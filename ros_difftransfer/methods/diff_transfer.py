@@ -25,7 +25,7 @@ from ros_difftransfer.methods.registry import Problem
 from ros_difftransfer.search.hops import HopOutcome, StepRequest
 from ros_difftransfer.search.path_search import path_search, subtask_bounds
 from ros_difftransfer.search.result import HopLog, RunResult
-from ros_difftransfer.sim.sampling_step import Sampling
+from ros_difftransfer.sim.sampling_settings import Sampling
 
 
 def sampling_of(problem: Problem, hop_index: int) -> Sampling:

@@ -49,7 +49,8 @@ from ros_difftransfer.nodes.remote_sim import RemoteSimulator
 from ros_difftransfer.nodes.sim_pool import SimPool
 from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.sim.lockstep import BatchShapes, LockstepStats
-from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
+from ros_difftransfer.sim.sampling_settings import Sampling
+from ros_difftransfer.sim.sampling_step import sampling_transfer_step
 from ros_difftransfer.sim.step_batch import transfer_step_batch
 from ros_difftransfer.sim.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, transfer_step
 from ros_difftransfer.tasks import Task

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ros_difftransfer.search.task_space import DEFAULT_SCALE, check_scale
+from ros_difftransfer.sim.sampling_settings import Sampling
 
 
 @dataclass(frozen=True)
@@ -59,12 +60,12 @@ class PathSearchConfig:
     knots: int = 16
     target_first: bool = True
     population: int = 64
-    elites: int = 8
-    sigma: float = 0.08
+    elites: int = Sampling.elites
+    sigma: float = Sampling.sigma
     generations: int = 100
     temperature: float = 0.1
-    hop_population: int = 32
-    line_steps: int = 8
+    hop_population: int = Sampling.population
+    line_steps: int = Sampling.line_steps
     probe_iterations: int = 30
     parallel_candidates: int = 1
     replans: int = 2

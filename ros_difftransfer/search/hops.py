@@ -16,7 +16,7 @@ from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.task_space import as_delta
 
 if TYPE_CHECKING:
-    from ros_difftransfer.sim.sampling_step import Sampling
+    from ros_difftransfer.sim.sampling_settings import Sampling
 
 METHOD_DIFF_TRANSFER = "diff-transfer"
 METHOD_LAMBDA0 = "diff-transfer-lambda0"

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Generator
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -15,33 +14,9 @@ import optax
 
 from ros_difftransfer.sim.knots import KnotSpace
 from ros_difftransfer.sim.lockstep import Gradient, Judge, Rollouts, SimRequest, drive
+from ros_difftransfer.sim.sampling_settings import Sampling
 from ros_difftransfer.sim.simulator import Simulator
 from ros_difftransfer.sim.transfer_step import LOCAL_SIGMA, StepOptions, TransferResult
-
-
-@dataclass(frozen=True)
-class Sampling:
-    """Settings of `sampling_transfer_step`: each batched rollout holds `population` sequences,
-    `line_steps` of them on the gradient's line; CEM keeps `elites`; σ in joint-target radians
-    per knot; `seed` makes the step reproducible."""
-
-    population: int = 32
-    elites: int = 8
-    sigma: float = 0.08
-    line_steps: int = 8
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not (
-            2 <= self.population
-            and 1 <= self.elites <= self.population
-            and 1 <= self.line_steps < self.population
-            and self.sigma > 0
-        ):
-            raise ValueError(
-                f"Sampling needs population >= 2, 1 <= elites <= population, "
-                f"1 <= line_steps < population and sigma > 0; got {self}"
-            )
 
 
 def sampling_transfer_step(

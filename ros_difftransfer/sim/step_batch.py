@@ -10,15 +10,10 @@ from typing import Any
 import numpy as np
 
 from ros_difftransfer.sim.lockstep import BatchShapes, Lockstep, LockstepStats, SimRequest, default_ratio
-from ros_difftransfer.sim.sampling_step import Sampling, sampling_step
+from ros_difftransfer.sim.sampling_settings import Sampling
+from ros_difftransfer.sim.sampling_step import sampling_step
 from ros_difftransfer.sim.simulator import Simulator
-from ros_difftransfer.sim.transfer_step import (
-    DEFAULT_KNOTS,
-    DEFAULT_N_EPOCH,
-    StepOptions,
-    TransferResult,
-    plain_step,
-)
+from ros_difftransfer.sim.transfer_step import DEFAULT_KNOTS, DEFAULT_N_EPOCH, StepOptions, TransferResult, plain_step
 
 
 def step_generator(

@@ -42,7 +42,7 @@ from ros_difftransfer.search.hops import StepRequest, check_outcome
 from ros_difftransfer.search.local_solver import LocalSolver
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.solver import SolverPort
-from ros_difftransfer.sim.sampling_step import Sampling
+from ros_difftransfer.sim.sampling_settings import Sampling
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.sim.transfer_step import default_eps_final, default_eps_t
 from ros_difftransfer.tasks import BAGS_DIR, Task, validate_delta

@@ -16,10 +16,7 @@ pytestmark = pytest.mark.ros
 if SKIP_REASON:
     pytest.skip(SKIP_REASON, allow_module_level=True)
 
-from ros_difftransfer.nodes import (
-    convert,  # noqa: E402
-    messages,  # noqa: E402
-)
+from ros_difftransfer.nodes import convert, messages  # noqa: E402
 from ros_difftransfer.tasks import get_task  # noqa: E402
 
 

@@ -129,7 +129,8 @@ def test_a_step_straight_to_the_hard_target_has_no_gradient(name: str) -> None:
 
 @pytest.mark.parametrize("name", ["open_door", "close_grill"])
 def test_the_sampling_step_regains_contact_where_the_gradient_is_zero(name: str) -> None:
-    from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
+    from ros_difftransfer.sim.sampling_settings import Sampling
+    from ros_difftransfer.sim.sampling_step import sampling_transfer_step
 
     task = get_task(name)
     source = load_source(task).actuator_targets
@@ -150,7 +151,8 @@ def test_the_sampling_step_keeps_sigma_and_spends_no_gradient_where_every_sample
     """Driven by hand in a world where nothing touches the object (every rollout scores 100): the
     flat first batch sends it straight to sampling, and the flat elites never narrow σ."""
     from ros_difftransfer.sim.lockstep import Gradient, Judge, Rollouts
-    from ros_difftransfer.sim.sampling_step import Sampling, sampling_step
+    from ros_difftransfer.sim.sampling_settings import Sampling
+    from ros_difftransfer.sim.sampling_step import sampling_step
 
     sim = get_simulator(get_task("close_grill"))
     source = load_source(sim.task).actuator_targets

@@ -5,7 +5,8 @@ import pytest
 
 from ros_difftransfer.engine.demos import load_source
 from ros_difftransfer.sim.lockstep import BatchShapes, Gradient, Judge, Lockstep, LockstepStats, Rollouts, drive
-from ros_difftransfer.sim.sampling_step import Sampling, sampling_transfer_step
+from ros_difftransfer.sim.sampling_settings import Sampling
+from ros_difftransfer.sim.sampling_step import sampling_transfer_step
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.sim.step_batch import transfer_step_batch
 from ros_difftransfer.sim.transfer_step import default_eps_t, transfer_step

@@ -163,7 +163,7 @@ def test_refine_target_checks_its_outcome_as_a_search_hop() -> None:
 
 
 def test_refine_target_refines_with_the_step_it_is_given() -> None:
-    from ros_difftransfer.sim.sampling_step import Sampling
+    from ros_difftransfer.sim.sampling_settings import Sampling
     from ros_difftransfer.transfer.run import refine_target
 
     cfg = resolve_config(get_task("change_clock"), None)
