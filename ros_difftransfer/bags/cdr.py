@@ -36,8 +36,12 @@ from ros_difftransfer.bags.records import (
 #: The project's interface definitions, found relative to the package (not installed ROS).
 MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schemas" / "difftransfer_interfaces" / "msg"
 MSG_PACKAGE = "difftransfer_interfaces"
-#: TransferSummary as it was before its benchmark fields, to read the bags recorded then.
-LEGACY_SUMMARY = f"{MSG_PACKAGE}/msg/TransferSummaryNoBenchmark"
+#: TransferSummary as it was before its limit fields and, before those, its benchmark fields
+#: (the words of the fields each lacks), to read the bags recorded then, newest first.
+LEGACY_SUMMARIES: dict[str, tuple[str, ...]] = {
+    f"{MSG_PACKAGE}/msg/TransferSummaryNoLimits": ("limit_",),
+    f"{MSG_PACKAGE}/msg/TransferSummaryNoBenchmark": ("limit_", "benchmark"),
+}
 
 _MSGTYPE_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/(msg|srv|action)/[A-Za-z][A-Za-z0-9_]*$")
 
@@ -64,9 +68,11 @@ def typestore() -> Typestore:
         except Exception as exc:  # rosbags' parser raises several error types
             raise BagError(f"{msg_file}: cannot parse the message definition: {exc}") from exc
     legacy = MSG_DIR / "TransferSummary.msg"
-    if legacy.is_file():  # summaries recorded before the benchmark fields: decoded by `deserialize`
-        text = "\n".join(line for line in legacy.read_text(encoding="utf-8").splitlines() if "benchmark" not in line)
-        types.update(get_types_from_msg(text, LEGACY_SUMMARY))
+    if legacy.is_file():  # summaries recorded before some of its fields: decoded by `deserialize`
+        lines = [line for line in legacy.read_text(encoding="utf-8").splitlines() if not line.lstrip().startswith("#")]
+        for name, lacks in LEGACY_SUMMARIES.items():
+            text = "\n".join(line for line in lines if not any(word in line for word in lacks))
+            types.update(get_types_from_msg(text, name))
     try:
         store.register(types)
     except Exception as exc:
@@ -160,13 +166,13 @@ def _to_msg(record: Record, stamp_ns: int) -> tuple[str, Any]:
     if isinstance(record, TrajectoryRecord):
         t, empty = store.types, np.zeros(0)
         points = []
-        for q, s in zip(record.positions, record.times, strict=True):
+        for k, (q, s) in enumerate(zip(record.positions, record.times, strict=True)):
             sec, nanosec = divmod(int(round(float(s) * 1e9)), 1_000_000_000)
             points.append(
                 t["trajectory_msgs/msg/JointTrajectoryPoint"](
                     positions=np.ascontiguousarray(q),
-                    velocities=empty,
-                    accelerations=empty,
+                    velocities=np.ascontiguousarray(record.velocities[k]) if len(record.velocities) else empty,
+                    accelerations=np.ascontiguousarray(record.accelerations[k]) if len(record.accelerations) else empty,
                     effort=empty,
                     time_from_start=t["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec),
                 )
@@ -285,25 +291,37 @@ def record_from_msg(msg: Any, msgtype: str, t: float = 0.0) -> Any:
     if msgtype == records.TYPE_JOINT_STATE:
         return JointStateFrame(t=t, names=list(msg.name), position=msg.position, velocity=msg.velocity)
     if msgtype == records.TYPE_JOINT_TRAJECTORY:
-        m = len(msg.joint_names)
+        m, n = len(msg.joint_names), len(msg.points)
+
+        def rows(name: str) -> np.ndarray:
+            values = [getattr(p, name) for p in msg.points]
+            return np.array(values, float).reshape(n, m) if all(len(v) for v in values) and n else np.zeros((0, m))
+
         return TrajectoryRecord(
             list(msg.joint_names),
-            np.array([p.positions for p in msg.points], float).reshape(len(msg.points), m),
+            rows("positions"),
             [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points],
+            rows("velocities"),
+            rows("accelerations"),
         )
     raise ValueError(f"no record type for {msgtype}")
 
 
 def deserialize(raw_cdr: bytes, msgtype: str) -> Any:
     """The rosbags message object of ``msgtype`` in ``raw_cdr`` (raises what rosbags raises); a
-    TransferSummary recorded before its benchmark fields is read by its older definition."""
+    TransferSummary recorded before its limit or benchmark fields is read by its older definition."""
     store = store_for(msgtype)
     try:
         return store.deserialize_cdr(raw_cdr, msgtype)
     except Exception:
         if msgtype != records.TYPE_TRANSFER_SUMMARY:
             raise
-        return store.deserialize_cdr(raw_cdr, LEGACY_SUMMARY)
+        for i, legacy in enumerate(LEGACY_SUMMARIES):
+            try:
+                return store.deserialize_cdr(raw_cdr, legacy)
+            except Exception:
+                if i == len(LEGACY_SUMMARIES) - 1:
+                    raise
 
 
 def decode_record(msgtype: str, raw_cdr: bytes) -> Any:

@@ -135,7 +135,8 @@ class SummaryRecord(_ArrayEq):
     optimiser's own (MJX) d of them; ``reason`` says why the run ended. The cost account
     (``forward_steps`` ... ``sim_s``, see ``result.Cost``) says what the run simulated;
     ``iterations_offline`` is N spent before the run and shared by many (MAML's meta-training);
-    ``resumed`` the attempts carried over from a checkpoint (a run that went on after a peer died).
+    ``resumed`` the attempts carried over from a checkpoint (a run that went on after a peer died);
+    ``limit_names`` and ``limit_ratios`` how near the robot's limits the final actions are.
     """
 
     task: str
@@ -163,8 +164,14 @@ class SummaryRecord(_ArrayEq):
     benchmark: str = ""  # the benchmark's element that also judged the run ("" when the task has no such judge)
     benchmark_success: bool = False
     benchmark_distance: float = math.nan
+    #: The robot's limits the final actions are measured against, and the largest ratio to each
+    #: (`engine.controller.limit_report`); empty in a summary recorded before they were.
+    limit_names: list[str] = field(default_factory=list)
+    limit_ratios: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
+        self.limit_names = [str(n) for n in self.limit_names]
+        self.limit_ratios = as_f64(self.limit_ratios, "SummaryRecord.limit_ratios", (len(self.limit_names),))
         self.resumed = int(self.resumed)
         self.benchmark, self.benchmark_success = str(self.benchmark), bool(self.benchmark_success)
         self.benchmark_distance = float(self.benchmark_distance)
@@ -214,12 +221,15 @@ class JointStateFrame(_ArrayEq):
 @dataclass(eq=False)
 class TrajectoryRecord(_ArrayEq):
     """Actions as a controller takes them (trajectory_msgs/JointTrajectory): the robot's joint
-    names, one point per control step with its positions (the actuators' targets) and
-    ``times`` (time_from_start, seconds). The header's stamp is zero: start on receipt."""
+    names, one point per control step with its positions (the actuators' targets), velocities
+    and accelerations (each empty, or one row per point) and ``times`` (time_from_start,
+    seconds). The header's stamp is zero: start on receipt."""
 
     joint_names: list[str]
     positions: np.ndarray
     times: np.ndarray
+    velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    accelerations: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __post_init__(self) -> None:
         self.joint_names = [str(n) for n in self.joint_names]
@@ -228,20 +238,39 @@ class TrajectoryRecord(_ArrayEq):
             raise ValueError(f"TrajectoryRecord.joint_names must be distinct, got {self.joint_names}")
         self.positions = as_f64(self.positions, f"TrajectoryRecord.positions (T, m={m} joints)", (None, m))
         self.times = as_f64(self.times, f"TrajectoryRecord.times (T={len(self.positions)})", (len(self.positions),))
+        for name in ("velocities", "accelerations"):
+            value = np.asarray(getattr(self, name), float)
+            rows = (len(self.positions), m) if value.size else (0, m)
+            setattr(self, name, as_f64(value.reshape(rows), f"TrajectoryRecord.{name} (empty or T x m)", rows))
         if len(self.times) and (self.times[0] <= 0 or np.any(np.diff(self.times) <= 0)):
             raise ValueError("TrajectoryRecord.times must increase from above 0 (time_from_start of each point)")
 
     @classmethod
-    def of_actions(cls, actions: ActionRecord, joint_names: list[str] | None = None) -> TrajectoryRecord:
+    def of_actions(
+        cls,
+        actions: ActionRecord,
+        joint_names: list[str] | None = None,
+        velocities: np.ndarray | None = None,
+        accelerations: np.ndarray | None = None,
+    ) -> TrajectoryRecord:
         """The trajectory of an action sequence: step k's targets at (k + 1) control steps,
-        under the robot's `joint_names` (default: the model's, ``actions.joint_names``)."""
+        under the robot's `joint_names` (default: the model's, ``actions.joint_names``), with the
+        velocities and accelerations of the motion they stand for where given
+        (:func:`ros_difftransfer.tasks.limits.joint_trajectory` gives them)."""
         names = list(actions.joint_names if not joint_names else joint_names)
         if len(names) != len(actions.joint_names):
             raise ValueError(
                 f"{len(names)} joint names for {len(actions.joint_names)} actuated joints "
                 f"({', '.join(actions.joint_names)}): give one robot name per joint, in their order"
             )
-        return cls(names, actions.actuator_targets, actions.control_dt * np.arange(1, actions.steps + 1))
+        empty = np.zeros((0, len(names)))
+        return cls(
+            names,
+            actions.actuator_targets,
+            actions.control_dt * np.arange(1, actions.steps + 1),
+            empty if velocities is None else velocities,
+            empty if accelerations is None else accelerations,
+        )
 
 
 @dataclass(eq=False)

@@ -102,11 +102,13 @@ def write_result_bag(
     scene_shapes: Sequence[SceneShape] = (),
     scene_frames: Sequence[SceneFrame] = (),
     robot_joint_names: Sequence[str] | None = None,
+    trajectory: TrajectoryRecord | None = None,
 ) -> Path:
     """Write the bag of one transfer run; returns its directory.
 
     Topics: TOPIC_ACTIONS (final actions), TOPIC_JOINT_TRAJECTORY (the final actions as one
-    trajectory_msgs/JointTrajectory under ``robot_joint_names``, default the model's names),
+    trajectory_msgs/JointTrajectory: ``trajectory``, default their positions alone under
+    ``robot_joint_names``, default the model's names),
     TOPIC_SOURCE_ACTIONS (if ``source``),
     TOPIC_PATH (one TransferPath with all hops), TOPIC_PROGRESS (one PathHop per
     hop), TOPIC_SUMMARY (if ``summary``), TOPIC_JOINT_STATES at start + t; with
@@ -144,7 +146,8 @@ def write_result_bag(
     if source is not None:
         add(records.TOPIC_SOURCE_ACTIONS, records.TYPE_ACTION_SEQUENCE, encode_record(source, start)[1])
     add(records.TOPIC_ACTIONS, records.TYPE_ACTION_SEQUENCE, encode_record(actions, start)[1])
-    trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
+    if trajectory is None:
+        trajectory = TrajectoryRecord.of_actions(actions, list(robot_joint_names or ()))
     add(records.TOPIC_JOINT_TRAJECTORY, records.TYPE_JOINT_TRAJECTORY, encode_record(trajectory, start)[1])
     add(
         records.TOPIC_PATH,

@@ -60,7 +60,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ros_difftransfer.bags import TrajectoryRecord, encode_record
+from ros_difftransfer.bags import encode_record
 from ros_difftransfer.engine.demos import action_record
 from ros_difftransfer.nodes.answers import clip, failure, finish_goal, guarded, refuse
 from ros_difftransfer.nodes.lifetime import spin
@@ -96,6 +96,7 @@ from ros_difftransfer.nodes.spec import PLANNER, SIM, TRANSFER
 from ros_difftransfer.search.config import PathSearchConfig
 from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task
+from ros_difftransfer.tasks.limits import joint_trajectory
 from ros_difftransfer.transfer.checkpoint import Checkpoint
 from ros_difftransfer.transfer.library import library_for
 from ros_difftransfer.transfer.many import run_transfer_many
@@ -307,11 +308,9 @@ class PlannerNode(Node):
         return names if len(names) == len(task.joint_names) else task.robot_joint_names
 
     def _publish_trajectory(self, task: Task, result: RunResult) -> None:
-        """The final actions on ``~/joint_trajectory``: the very CDR bytes of the bag's copy."""
-
-        record = TrajectoryRecord.of_actions(
-            action_record(task, result.actions, result.delta_target), self._joint_names(task)
-        )
+        """The final actions on ``~/joint_trajectory`` (positions, velocities, accelerations): the
+        very CDR bytes of the bag's copy."""
+        record = joint_trajectory(action_record(task, result.actions, result.delta_target), self._joint_names(task))
         self.trajectory_pub.publish(encode_record(record)[1])
 
     def _port(self, job: Job | ManyJob) -> RosSolver:

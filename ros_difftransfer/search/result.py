@@ -146,6 +146,10 @@ class RunResult:
     benchmark: str = ""  # the benchmark's element that also judged the final actions ("": no such judge)
     benchmark_success: bool = False  # that judge's verdict (judge.judge: the unmodified model, its own rule)
     benchmark_distance: float = math.nan
+    #: The largest ratio of the final actions to each of the robot's limits (`engine.controller.
+    #: limit_report`: the commanded motion's position, velocity, acceleration and jerk, the C
+    #: replay's arm velocity and acceleration), set when judged.
+    limits: dict[str, float] = field(default_factory=dict)
     # How the run used a library of solved transfers ({} without one): its path, the start
     # ("source", "checkpoint" or an entry id) with the start's Δs and scaled distance to the
     # target, the source's distance, the entry it was added as (None: not added) and an error
@@ -226,6 +230,8 @@ class RunResult:
             benchmark=self.benchmark,
             benchmark_success=self.benchmark_success,
             benchmark_distance=self.benchmark_distance,
+            limit_names=list(self.limits),
+            limit_ratios=np.array(list(self.limits.values()), float),
         )
 
     def line(self) -> str:
@@ -235,6 +241,7 @@ class RunResult:
             f"{self.reason}; d = {self.distance:.3g} {self.distance_unit} (MJX {self.distance_mjx:.3g}), "
             f"{self.iterations} iterations, {self.subtasks} sub-tasks, {self.rejected} rejected, {self.wall_s:.1f} s"
             + (f", resumed after {self.resumed} attempts" if self.resumed else "")
+            + (", {:.2g}x the {} limit".format(*max((v, k) for k, v in self.limits.items())) if self.limits else "")
             + (f", bag {self.bag}" if self.bag else "")
         )
 
@@ -273,6 +280,7 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
         "benchmark": summary.benchmark or None,
         "benchmark_success": summary.benchmark_success if summary.benchmark else None,
         "benchmark_distance": summary.benchmark_distance if summary.benchmark else None,
+        "limits": dict(zip(summary.limit_names, summary.limit_ratios.tolist(), strict=True)) or None,
         "cost": {
             "forward_steps": summary.forward_steps,
             "backward_steps": summary.backward_steps,

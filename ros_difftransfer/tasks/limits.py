@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.bags.records import ActionRecord, TrajectoryRecord
+
 
 @dataclass(frozen=True)
 class JointLimits:
@@ -257,3 +259,12 @@ def limit_ratios(actions: np.ndarray, q0: np.ndarray, limits: JointLimits, h: fl
         "acceleration": float(np.max(np.abs(ydd).max(axis=0) / amax)),
         "jerk": float(np.max(np.abs(jerk).max(axis=0) / jmax)),
     }
+
+
+def joint_trajectory(actions: ActionRecord, joint_names: list[str] | None = None) -> TrajectoryRecord:
+    """An action record as a JointTrajectory carries it: one point per control step with its
+    targets and the velocities and accelerations of the motion they stand for, under the robot's
+    `joint_names` (default the model's); a joint_trajectory_controller's splines through them
+    run exactly that motion."""
+    _, velocity, acceleration = spline_state(actions.actuator_targets, actions.initial_qpos, actions.control_dt)
+    return TrajectoryRecord.of_actions(actions, joint_names, velocity[1:], acceleration[1:])

@@ -46,6 +46,7 @@ from ros_difftransfer.sim.sampling_settings import Sampling
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.sim.transfer_step import default_eps_final, default_eps_t
 from ros_difftransfer.tasks import BAGS_DIR, Task, validate_delta
+from ros_difftransfer.tasks.limits import joint_trajectory
 from ros_difftransfer.transfer.checkpoint import Checkpoint, Tracker
 from ros_difftransfer.transfer.library_start import LibraryRun
 from ros_difftransfer.transfer.verdict import judged
@@ -269,9 +270,9 @@ def save_result_bag(
     tag: str = "",
     joint_names: list[str] | None = None,
 ) -> Path:
-    """The run as a rosbag2 MCAP bag: source and final actions (also as a JointTrajectory under the
-    robot's `joint_names`, default the task's), path, progress, summary, joint states, and the
-    final replay as markers and TF (scene_markers) for ROS viewers."""
+    """The run as a rosbag2 MCAP bag: source and final actions (also as a JointTrajectory with the
+    motion's velocities and accelerations, under the robot's `joint_names`, default the task's),
+    path, progress, summary, joint states, and the final replay as markers and TF (scene_markers) for ROS viewers."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S%f")
     name = "_".join(filter(None, (result.task, result.method, f"s{result.seed}", tag, stamp)))
     path = Path(out_dir or RESULTS_DIR) / name
@@ -290,5 +291,5 @@ def save_result_bag(
         delta_target=result.delta_target,
         scene_shapes=shapes,
         scene_frames=scene,
-        robot_joint_names=joint_names or spec.robot_joint_names,
+        trajectory=joint_trajectory(actions, joint_names or spec.robot_joint_names),
     )

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ros_difftransfer.engine.controller import limit_report
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.replay import Replay
 from ros_difftransfer.engine.scene import scene_facts
@@ -16,7 +17,8 @@ from ros_difftransfer.tasks import Task
 
 def judged(res: RunResult, spec: Task, target: np.ndarray, rep: Replay, distance_mjx: float, cost: Cost) -> RunResult:
     """`res` as the run's answer: successful only if its C replay `rep` at Δs_target is, with that
-    replay's d, the port's own d (`distance_mjx`), what it simulated and the benchmark's verdict."""
+    replay's d, the port's own d (`distance_mjx`), what it simulated, the benchmark's verdict and
+    how near the robot's limits its actions and the replayed arm come."""
     return dataclasses.replace(
         res,
         task=spec.name,
@@ -27,6 +29,7 @@ def judged(res: RunResult, spec: Task, target: np.ndarray, rep: Replay, distance
         replay=rep,
         cost=cost,
         rollouts=cost.rollouts,
+        limits=limit_report(spec, res.actions, robot_qvel=rep.robot_qvel),
         **benchmark_verdict(spec, res.actions, target),
     )
 

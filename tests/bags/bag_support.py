@@ -62,6 +62,8 @@ def make_summary() -> SummaryRecord:
         wall_s=12.25,
         reason="reached target",
         params_yaml="lr: 0.01\nhops: 4\n",
+        limit_names=["position", "velocity", "acceleration", "jerk"],
+        limit_ratios=np.array([0.5, 0.75, 1.0, 0.125]),
     )
 
 

@@ -12,7 +12,8 @@ import yaml
 from bag_support import START, make_actions, make_hops, make_joints, make_summary
 
 from ros_difftransfer import bags
-from ros_difftransfer.bags import HopRecord
+from ros_difftransfer.bags import HopRecord, cdr
+from ros_difftransfer.bags.records import TYPE_TRANSFER_SUMMARY, message_fields
 
 
 def test_encode_decode_every_record() -> None:
@@ -71,3 +72,24 @@ def test_rihs01_matches_rosidl(result_bag: dict, tmp_path: Path) -> None:
         assert bags.typestore().hash_rihs01(msgtype) == rihs
         if msgtype in in_bag:
             assert in_bag[msgtype] == rihs
+
+
+@pytest.mark.parametrize("older", list(cdr.LEGACY_SUMMARIES))
+def test_a_summary_recorded_before_its_newer_fields_is_read_with_their_defaults(older: str) -> None:
+    """A bag recorded before the limit fields (and, older still, the benchmark fields) reads back with
+    those fields at their defaults and every other field as it was."""
+    summary = make_summary()
+    store = cdr.typestore()
+    kept = {k: v for k, v in message_fields(summary).items() if k in store.types[older].__dataclass_fields__}
+    header = store.types["std_msgs/msg/Header"](
+        stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+    )
+    raw = store.serialize_cdr(store.types[older](header=header, **kept), older)
+    back = cdr.decode_record(TYPE_TRANSFER_SUMMARY, bytes(raw))
+    assert back.limit_names == [] and back.limit_ratios.size == 0
+    assert (back.task, back.iterations, back.reason, back.wall_s) == (
+        summary.task,
+        summary.iterations,
+        summary.reason,
+        summary.wall_s,
+    )

@@ -39,7 +39,26 @@ def _record(msg: JointTrajectory) -> TrajectoryRecord:
         list(msg.joint_names),
         [list(p.positions) for p in msg.points],
         [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points],
+        [list(p.velocities) for p in msg.points],
+        [list(p.accelerations) for p in msg.points],
     )
+
+
+def _check_one_smooth_motion(
+    got: TrajectoryRecord, limits: dict[str, float], vmax: np.ndarray, amax: np.ndarray
+) -> None:
+    """What a controller's spline makes of the points, worked out here on its own: the cubic through
+    each two points' positions and velocities has, at every inner point, the acceleration that point
+    carries from both sides (one C2 motion, which a quintic through them runs as it is), and the
+    points' speeds and accelerations are no higher than the result's `limits` say."""
+    h = np.diff(np.concatenate([[0.0], got.times]))[1:, None]
+    p0, p1, v0, v1 = got.positions[:-1], got.positions[1:], got.velocities[:-1], got.velocities[1:]
+    start = (6 * (p1 - p0) / h - 4 * v0 - 2 * v1) / h
+    end = (-6 * (p1 - p0) / h + 2 * v0 + 4 * v1) / h
+    np.testing.assert_allclose(start, got.accelerations[:-1], atol=1e-6 * max(1.0, np.abs(start).max()))
+    np.testing.assert_allclose(end, got.accelerations[1:], atol=1e-6 * max(1.0, np.abs(end).max()))
+    assert (np.abs(got.velocities).max(axis=0) / vmax).max() <= limits["velocity"] + 1e-9
+    assert (np.abs(got.accelerations).max(axis=0) / amax).max() <= limits["acceleration"] + 1e-9
 
 
 def _request(**fields) -> TransferToDelta.Request:
@@ -68,6 +87,9 @@ def test_a_pose_target_equals_its_delta_and_the_trajectory_reaches_it(ros_nodes,
     assert got.positions.shape == (task.steps, len(task.joint_names))
     assert got == read_joint_trajectory(by_pose.bag_path)
     assert np.array_equal(got.positions, read_actions(by_pose.bag_path).actuator_targets)
+    _, _, vmax, amax, _ = task.robot.limits.arrays()
+    limits = dict(zip(by_pose.summary.limit_names, by_pose.summary.limit_ratios, strict=True))
+    _check_one_smooth_motion(got, limits, vmax, amax)
     rep = replay(task, got.positions, np.asarray(NEAR))
     assert rep.success, f"the received trajectory misses the target: d = {rep.distance:.3g}"
 

@@ -86,10 +86,12 @@ def test_the_summary_holds_every_field_of_the_json() -> None:
         "benchmark",
         "benchmark_success",
         "benchmark_distance",
+        "limits",
         "start",
         "library",
     }
     assert out["start"] == {"from": "source"} and out["library"] is None  # a run without a library
+    assert out["limits"] is None  # judged here without a limit report
     assert (out["benchmark"], out["benchmark_success"], out["benchmark_distance"]) == (None, None, None)  # no judge
 
 

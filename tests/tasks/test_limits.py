@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ros_difftransfer.tasks.limits import JointLimits, limit_actions, limit_ratios, spline_state
+from ros_difftransfer.bags import ActionRecord
+from ros_difftransfer.tasks.limits import JointLimits, joint_trajectory, limit_actions, limit_ratios, spline_state
 from ros_difftransfer.tasks.robots import FRANKA_KITCHEN, PANDA_ARM, Robot
 
 KITCHEN_HOME = np.array([0.625, 0.659, 0.472, -1.625, -1.002, 0.854, 1.371, 0.04, 0.04])
@@ -101,3 +102,25 @@ def test_limits_that_cannot_be_kept_are_refused_with_the_reason() -> None:
         PANDA_ARM.limits.check_step(1.0)
     with pytest.raises(ValueError, match="7 joints but limits for 1"):
         Robot("arm", PANDA_ARM.joints, PANDA_ARM.home, "tip", JointLimits((0.0,), (1.0,), (1.0,), (1.0,), (1.0,)))
+
+
+def test_a_joint_trajectory_carries_the_motions_velocities_and_accelerations() -> None:
+    q0, h = np.array(PANDA_ARM.home), 0.01
+    targets = limit_actions(q0 + np.linspace(0.0, 0.4, 150)[:, None] * np.ones(7), q0, PANDA_ARM.limits, h)
+    record = ActionRecord(
+        task="t",
+        scene_file="s.xml",
+        scene_sha256="0" * 64,
+        delta=np.zeros(6),
+        control_dt=h,
+        joint_names=list(PANDA_ARM.joints),
+        actuator_targets=targets,
+        initial_qpos=q0,
+        initial_qvel=np.zeros(7),
+    )
+    trajectory = joint_trajectory(record, [f"fr3_joint{i}" for i in range(1, 8)])
+    _, velocity, acceleration = spline_state(targets, q0, h)
+    np.testing.assert_allclose(trajectory.velocities, velocity[1:])
+    np.testing.assert_allclose(trajectory.accelerations, acceleration[1:])
+    np.testing.assert_allclose(trajectory.times, h * np.arange(1, 151))
+    assert trajectory.joint_names[0] == "fr3_joint1" and np.abs(trajectory.velocities).max() > 0.1

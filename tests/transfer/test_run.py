@@ -5,6 +5,7 @@ import sys
 import numpy as np
 import pytest
 
+from ros_difftransfer.engine.controller import limit_report
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.search.config import PathSearchConfig
 from ros_difftransfer.search.path_search import subtask_bounds
@@ -318,3 +319,17 @@ def test_a_run_looks_its_task_up_once_and_compiles_its_scene_once(monkeypatch, t
         sys.setprofile(None)
     assert r.bag is not None and lookups == ["change_clock"]
     assert parses == ["_compiled"] and scene._compiled.cache_info().misses == 1
+
+
+def test_a_run_says_how_near_the_robots_limits_its_actions_come(runs) -> None:
+    """The result's `limits` are the final actions' own ratios (the commanded motion, and the arm in
+    the C replay), in its JSON and its summary alike."""
+    r = runs[0]
+    task = get_task("change_clock")
+    rep = replay(task, r.actions, np.array(TARGET))
+    want = limit_report(task, r.actions, robot_qvel=rep.robot_qvel)
+    assert r.limits == pytest.approx(want)
+    assert set(want) == {"position", "velocity", "acceleration", "jerk", "arm_velocity", "arm_acceleration"}
+    assert r.to_json()["limits"] == pytest.approx(want)
+    assert r.summary().limit_names == list(want)
+    assert "limit" in r.line()

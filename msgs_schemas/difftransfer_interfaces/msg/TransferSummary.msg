@@ -25,3 +25,7 @@ uint32 resumed              # attempts carried over from a checkpoint (the run w
 string benchmark            # the benchmark's element that also judged the run ("": the task has no such judge)
 bool benchmark_success      # the benchmark's own success rule on a replay in its unmodified model
 float64 benchmark_distance  # that replay's distance to the benchmark's goal (NaN without a judge)
+string[] limit_names        # the robot's limits the final actions are measured against (below)
+float64[] limit_ratios      # the largest ratio to each (1: at the limit; above 1: a real robot refuses
+                            # the motion): position, velocity, acceleration, jerk of the commanded
+                            # motion; arm_velocity, arm_acceleration of the arm in the C replay
