@@ -19,6 +19,7 @@ gradient goes through it and no optimiser can step outside the limits.
 from __future__ import annotations
 
 from collections.abc import Callable
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,6 +52,16 @@ class JointLimits:
             np.asarray(x, float) for x in (self.low, self.high, self.velocity, self.acceleration, self.jerk)
         )
         return low, high, v, a, j
+
+    def share(self, fraction: float) -> JointLimits:
+        """These limits with the velocity and acceleration bounds at `fraction` of theirs (0 < f <= 1)."""
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f"a share of the joint limits must be in (0, 1], got {fraction}")
+        return dataclasses.replace(
+            self,
+            velocity=tuple(fraction * v for v in self.velocity),
+            acceleration=tuple(fraction * a for a in self.acceleration),
+        )
 
     def check_step(self, h: float) -> None:
         """The filter brakes within one step and never needs more jerk than a step's worth of
@@ -162,7 +173,8 @@ def _position_bound(
     ops: ArrayOps, state: tuple[Any, Any, Any], lo: Any, hi: Any, limit: Any, amax: Any, h: float, sign: float
 ) -> Any:
     """The largest (sign 1) or smallest (sign -1) next acceleration in [lo, hi] from which the
-    joint still stops short of `limit`, by bisection (its reach grows with that acceleration)."""
+    joint still stops short of `limit`, by bisection (its reach grows with that acceleration);
+    the given bound, with its gradient, where that one already stops short."""
     xp, p, v, a = ops.xp, *state
 
     def safe(a_next: Any) -> Any:
@@ -178,10 +190,14 @@ def _position_bound(
         return xp.where(fine, mid, good), xp.where(fine, bad, mid)
 
     good, bad = (lo, hi) if sign > 0 else (hi, lo)
-    if xp is np and np.all(safe(bad)):
-        return bad
+    given = bad
+    free = safe(given)
+    if xp is np and np.all(free):
+        return given
     good, bad = ops.repeat(halve, BISECTIONS, (good, bad))
-    return ops.freeze(xp.where(safe(bad), bad, good))
+    # Where the position limit does not bind, the given bound (the velocity's, the rest's) keeps
+    # its gradient; where it binds, the bisection's bound stays out of it.
+    return xp.where(free, given, ops.freeze(xp.where(safe(bad), bad, good)))
 
 
 def filter_step(

@@ -45,3 +45,21 @@ def test_a_gradient_goes_through_the_filter_where_the_limits_leave_room() -> Non
     assert np.all(np.isfinite(grad)) and abs(grad[-1, 0]) > 0.1
     batch = jax.vmap(jax.grad(end))(jnp.asarray(np.stack([slow, slow])))
     np.testing.assert_allclose(np.asarray(batch[1]), grad, atol=1e-12)
+
+
+def test_the_gradient_is_the_filters_own_derivative_where_the_rest_at_the_end_binds() -> None:
+    """A sequence still moving at its end: the last steps' turn to rest is the filter's bound
+    there, and that bound's own derivative must reach the gradient (the position bounds' bisection,
+    which stays out of it, must not take the other bounds' gradient with it): the traced
+    directional derivative equals NumPy's central difference."""
+    lim = FRANKA_KITCHEN.limits
+    apply = limit_filter(lim, H, T)
+    moving = np.tile(Q0, (T, 1)) + np.sin(np.linspace(0.0, 3.0, T))[:, None] * 0.3 * np.r_[np.ones(7), np.zeros(2)]
+    direction = np.random.default_rng(1).standard_normal(moving.shape) * np.r_[np.ones(7), np.zeros(2)]
+    _, traced = jax.jvp(lambda x: apply(x, jnp.asarray(Q0)), (jnp.asarray(moving),), (jnp.asarray(direction),))
+    eps = 1e-6
+    central = (
+        limit_actions(moving + eps * direction, Q0, lim, H) - limit_actions(moving - eps * direction, Q0, lim, H)
+    ) / (2 * eps)
+    assert np.abs(central[-3:]).max() > 0.1  # the end moves with the sequence
+    np.testing.assert_allclose(np.asarray(traced), central, atol=1e-5)

@@ -124,3 +124,14 @@ def test_a_joint_trajectory_carries_the_motions_velocities_and_accelerations() -
     np.testing.assert_allclose(trajectory.accelerations, acceleration[1:])
     np.testing.assert_allclose(trajectory.times, h * np.arange(1, 151))
     assert trajectory.joint_names[0] == "fr3_joint1" and np.abs(trajectory.velocities).max() > 0.1
+
+
+def test_a_share_of_the_limits_scales_velocity_and_acceleration_only() -> None:
+    lim = PANDA_ARM.limits
+    part = lim.share(0.95)
+    np.testing.assert_allclose(part.velocity, 0.95 * np.asarray(lim.velocity))
+    np.testing.assert_allclose(part.acceleration, 0.95 * np.asarray(lim.acceleration))
+    assert (part.low, part.high, part.jerk) == (lim.low, lim.high, lim.jerk)
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match="share of the joint limits"):
+            lim.share(bad)
