@@ -12,7 +12,9 @@ it a task's source demonstration A_source (T x m):
    step k is the posture at start + (k+1) * control_dt; a recording shorter than the horizon
    T * control_dt holds its last posture, a longer one is refused;
 4. turn the postures into the position actuators' targets (`demos.gravity_targets`: the
-   posture plus its gravity load over the actuator's stiffness, zero without gravity);
+   posture plus its gravity load over the actuator's stiffness, zero without gravity), as the
+   robot's controller runs them (`controller.executed`: through its limit filter, which leaves
+   a motion inside the robot's limits as it is);
 5. replay it from the task's home posture at Δs = 0 in the C engine (and a Franka Kitchen
    task's also by the benchmark's judge), so that a demonstration that does not complete the
    task is known before a transfer starts from it.
@@ -33,6 +35,7 @@ import numpy as np
 
 from ros_difftransfer.bags import TYPE_JOINT_STATE, BagError, BagReader
 from ros_difftransfer.bags.cdr import deserialize
+from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.demos import save_demo
 from ros_difftransfer.engine.ik import gravity_targets
 from ros_difftransfer.engine.judge import judge
@@ -346,7 +349,7 @@ def import_demo(
     postures, stop, held = resample(task, recording, joints, start, end)
     first = np.array([np.interp(start, *recording.samples[joints[j]]) for j in task.joint_names])
     offset, joint, unit = _home_offset(task, first)
-    actions = actuator_targets(task, postures)
+    actions = executed(task, actuator_targets(task, postures))
     rep = replay(task, actions, np.zeros(6))
     verdict = None
     if task.benchmark is not None:

@@ -21,6 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from ros_difftransfer.engine.controller import executed, start_posture
 from ros_difftransfer.engine.kitchen_scene import build_spec, unmodified_model
 from ros_difftransfer.engine.scene import move_base
 from ros_difftransfer.tasks import Task
@@ -92,8 +93,8 @@ def _joint_value(m: mujoco.MjModel, d: mujoco.MjData, full: mujoco.MjModel, name
 def _verdict(
     task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float, robot_q0: np.ndarray | None
 ) -> Verdict:
-    """Replay `actions` in `m` (its base body already moved by Δs), each held for `control_dt`,
-    and judge the end by the benchmark's rule."""
+    """Replay `actions` in `m` (its base body already moved by Δs) as the robot's controller runs
+    them (`controller.executed`), each held for `control_dt`, and judge the end by the benchmark's rule."""
     if task.benchmark is None:
         raise ValueError(f"task {task.name} has no benchmark check")
     _, goals, threshold = benchmark_rule()
@@ -108,8 +109,8 @@ def _verdict(
             f"{m.opt.timestep} s steps"
         )
     d = mujoco.MjData(m)
-    d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = task.home if robot_q0 is None else robot_q0
-    actions = np.asarray(actions, float)
+    d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = start_posture(task, robot_q0)
+    actions = executed(task, np.asarray(actions, float), robot_q0)
     d.ctrl[:] = actions[0]
     mujoco.mj_forward(m, d)
     robot, mine = _body_roles(task, m)
@@ -155,6 +156,14 @@ def judge(
     """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
     (a whole number of its physics steps), and judge the end by the benchmark's rule."""
     return _verdict(task, benchmark_model(task, delta), actions, control_dt, robot_q0)
+
+
+def judge_in(
+    task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float, robot_q0: np.ndarray | None = None
+) -> Verdict:
+    """`judge` in a model of the caller's: `m`, e.g. a perturbed `benchmark_model` (:mod:`.perturb`),
+    its base body already moved by Δs, each action held for `control_dt` (a whole number of its steps)."""
+    return _verdict(task, m, actions, control_dt, robot_q0)
 
 
 #: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the

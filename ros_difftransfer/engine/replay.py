@@ -1,16 +1,19 @@
 """Independent check: replay an action sequence in the C MuJoCo engine (no JAX).
 
-Same MJCF, the object's base body moved by Δs, `mujoco.mj_step` per control step. This is the
-engine that users run, so a transfer's success is reported from here.
+Same MJCF, the object's base body moved by Δs, `mujoco.mj_step` per control step, the actions
+run as the robot's controller runs them (through its limit filter, :mod:`.controller`). This is
+the engine that users run, so a transfer's success is reported from here.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, scene_info
 from ros_difftransfer.tasks import Task
 
@@ -34,14 +37,20 @@ def replay(
     robot_q0: np.ndarray | None = None,
     robot_qd0: np.ndarray | None = None,
     solver_iterations: int | None = None,
+    *,
+    model: mujoco.MjModel | None = None,
+    substeps: int | None = None,
 ) -> Replay:
-    """Replay `actions` (T, m) at Δs in C MuJoCo, each held for the task's substeps;
-    `solver_iterations` overrides the scene's."""
+    """Replay `actions` (T, m) at Δs in C MuJoCo as the controller runs them, each held for the
+    task's substeps; `solver_iterations` overrides the scene's. `model` (a copy of the task's
+    scene, e.g. a perturbed one, :mod:`.perturb`; left as it is) and `substeps` stand in for the
+    task's own."""
     actions = np.asarray(actions, float)
-    m = load_model(task)
+    m = load_model(task) if model is None else copy.copy(model)
     info = scene_info(task, m)
     if actions.ndim != 2 or actions.shape[1] != len(task.robot.joints):
         raise ValueError(f"actions must be T x {len(task.robot.joints)}, got shape {actions.shape}")
+    actions = executed(task, actions, robot_q0)
     if solver_iterations is not None:
         m.opt.iterations = int(solver_iterations)
     move_base(m, info.base_body, info.base_pos0, info.base_quat0, np.asarray(delta, float))
@@ -57,7 +66,7 @@ def replay(
     qpos = np.empty((len(actions), m.nq))
     for t, a in enumerate(actions):
         d.ctrl[:] = a
-        mujoco.mj_step(m, d, nstep=task.substeps)
+        mujoco.mj_step(m, d, nstep=task.substeps if substeps is None else substeps)
         qpos[t] = d.qpos
         obj[t] = d.qpos[info.object_qpos]
         qr[t] = d.qpos[info.arm_qpos]

@@ -1,7 +1,8 @@
 """Differentiable rollouts of a task in MuJoCo MJX.
 
 Small pure functions in MJX's own style (`f(model, data) -> data`), static shapes, and one
-jit per task: Δs enters as a traced
+jit per task. Every action sequence runs through the robot's limit filter first (traced, so
+gradients go through it), as the controller and the C replay run it. Δs enters as a traced
 argument that moves the object's base body inside the jitted function, so a new Δs never
 recompiles. Everything is float64: float32 gives NaN gradients through the solver's line search.
 """
@@ -28,9 +29,12 @@ import ros_difftransfer  # noqa: F401  (sets JAX_ENABLE_X64 and XLA_FLAGS before
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
     from mujoco import mjx
 
+from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, scene_info
+from ros_difftransfer.sim import limits as sim_limits
 from ros_difftransfer.sim.exported import Exported
 from ros_difftransfer.tasks import Task
+from ros_difftransfer.tasks import limits as task_limits
 
 jax.config.update("jax_enable_x64", True)
 
@@ -175,10 +179,12 @@ class Simulator:
         goal = task.from_unit(task.goal)
         scale = task.to_unit(1.0)
         info, mx, base = self.info, self.mjx_model, self._d0
+        limit = sim_limits.limit_filter(task.robot.limits, self.control_dt, self.T)
 
         def simulate(actions: jnp.ndarray, delta: jnp.ndarray, q0: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
             mp = place_object(info, mx, delta)
             d0 = base.replace(qpos=q0, ctrl=q0[info.arm_qpos])
+            actions = limit(actions, q0[info.arm_qpos])
 
             def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
                 d = control_step(mp, d, a, substeps, passes)
@@ -213,6 +219,10 @@ class Simulator:
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         return check_actions(self.task, actions, self.T, self.m)
+
+    def executed(self, actions: np.ndarray, robot_q0: np.ndarray | None = None) -> np.ndarray:
+        """`actions` as the simulator (and the robot's controller) runs them: through the limit filter."""
+        return executed(self.task, self.check_actions(actions), robot_q0)
 
     def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
         """Simulate A at Δs: the trajectory per control step and L_task."""
@@ -264,6 +274,8 @@ def trace_key(task: Task, traced: mujoco.MjModel, constants: tuple, qpos0: np.nd
     for part in (
         Path(__file__).read_bytes(),
         Path(ros_difftransfer.__file__).read_bytes(),
+        Path(sim_limits.__file__).read_bytes(),
+        Path(task_limits.__file__).read_bytes(),
         model.tobytes(),
         np.asarray(qpos0, float).tobytes(),
     ):
@@ -278,6 +290,7 @@ def trace_key(task: Task, traced: mujoco.MjModel, constants: tuple, qpos0: np.nd
                 task.name,
                 task.steps,
                 constants,
+                task.robot.limits,
                 MJX_LS_ITERATIONS,
             )
         ).encode()

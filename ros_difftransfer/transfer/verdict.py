@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.engine.controller import limit_report
+from ros_difftransfer.engine.controller import executed, limit_report, within_limits
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.replay import Replay
 from ros_difftransfer.engine.scene import scene_facts
@@ -18,19 +18,26 @@ from ros_difftransfer.tasks import Task
 def judged(res: RunResult, spec: Task, target: np.ndarray, rep: Replay, distance_mjx: float, cost: Cost) -> RunResult:
     """`res` as the run's answer: successful only if its C replay `rep` at Δs_target is, with that
     replay's d, the port's own d (`distance_mjx`), what it simulated, the benchmark's verdict and
-    how near the robot's limits its actions and the replayed arm come."""
+    how near the robot's limits its actions and the replayed arm come. Its actions are those the
+    controller runs (the limit filter's, which leaves a method's own as they are): a motion past a
+    limit is no success, whatever the replay says."""
+    actions = executed(spec, res.actions)
+    limits = limit_report(spec, actions, robot_qvel=rep.robot_qvel)
+    kept = within_limits(limits)
     return dataclasses.replace(
         res,
         task=spec.name,
-        success=bool(res.success and rep.success),
+        actions=actions,
+        success=bool(res.success and rep.success and kept),
+        reason=res.reason if kept else f"{res.reason}; past the robot's joint limits",
         distance=rep.distance,
         distance_mjx=distance_mjx,
         distance_unit=spec.unit,
         replay=rep,
         cost=cost,
         rollouts=cost.rollouts,
-        limits=limit_report(spec, res.actions, robot_qvel=rep.robot_qvel),
-        **benchmark_verdict(spec, res.actions, target),
+        limits=limits,
+        **benchmark_verdict(spec, actions, target),
     )
 
 

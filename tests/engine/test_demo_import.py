@@ -18,6 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from ros_difftransfer import cli
 from ros_difftransfer.engine import demo_import, demos
+from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.tasks import get_task
@@ -103,8 +104,10 @@ def test_a_foreign_bag_at_another_rate_imports_with_a_joint_map(tmp_path: Path, 
     assert "250 Hz" in line and "success True" in line and line.endswith(str(out / f"{TASK}_source")), line
     record = demos.load_source(task, out / f"{TASK}_source")  # what --source and source_bag take
     assert record.joint_names == task.joint_names and record.actuator_targets.shape == (task.steps, 7)
-    # Step k's action is the posture recorded at (k+1) control steps: the replay's, to resampling error.
-    np.testing.assert_allclose(record.actuator_targets, recorded, atol=2e-3)
+    # Step k's action is the posture recorded at (k+1) control steps, as the robot's controller runs
+    # it (the limit filter): the replay's, to resampling error (which the filter carries on where
+    # the contacts jolt the arm).
+    np.testing.assert_allclose(record.actuator_targets, executed(task, recorded), atol=1e-2)
     # ... which is the original's targets but for the servo's lag.
     np.testing.assert_allclose(record.actuator_targets, demos.load_source(task).actuator_targets, atol=0.1)
     rep = replay(task, record.actuator_targets, np.zeros(6))
@@ -112,21 +115,25 @@ def test_a_foreign_bag_at_another_rate_imports_with_a_joint_map(tmp_path: Path, 
 
 
 def test_a_recording_longer_than_the_horizon_is_refused_and_cut_by_start_and_end(tmp_path: Path, capsys) -> None:
+    horizon = get_task(TASK).steps * scene_facts(get_task(TASK)).control_dt
     bag = _bag(tmp_path, lead_s=1.0, tail_s=0.5)
     args = ["demos", "import", str(bag), "--task", TASK, "--joint-map", JOINT_MAP, "--out", str(tmp_path / "d")]
     assert cli.main(args) == 2
     line = _one_line(capsys.readouterr().err)
-    assert "lasts 3 s" in line and "horizon of 1.5 s" in line and "--start/--end" in line, line
+    assert f"lasts {1.5 + horizon:g} s" in line and f"horizon of {horizon:g} s" in line, line
+    assert "--start/--end" in line, line
     hint = re.search(r"--start (\S+) --end (\S+)$", line)
     assert hint, line
     start, end = float(hint.group(1)), float(hint.group(2))
-    assert 0.9 <= start <= 1.0 and end == pytest.approx(start + 1.5)
+    assert 0.9 <= start <= 1.0 and end == pytest.approx(start + horizon)
     assert not (tmp_path / "d").exists()
-    assert cli.main([*args, "--start", "1.0", "--end", "2.5"]) == 0, capsys.readouterr().err
+    assert cli.main([*args, "--start", "1.0", "--end", f"{1.0 + horizon:g}"]) == 0, capsys.readouterr().err
     assert "success True" in capsys.readouterr().out
     _, _, recorded = foreign_recording(TASK)
     np.testing.assert_allclose(
-        demos.load_source(get_task(TASK), tmp_path / "d" / f"{TASK}_source").actuator_targets, recorded, atol=2e-3
+        demos.load_source(get_task(TASK), tmp_path / "d" / f"{TASK}_source").actuator_targets,
+        executed(get_task(TASK), recorded),
+        atol=1e-2,
     )
 
 
@@ -134,16 +141,18 @@ def test_a_recording_shorter_than_the_horizon_holds_its_last_posture(tmp_path: P
     task = get_task(TASK)
     bag = _bag(tmp_path)
     demo = demo_import.import_demo(bag, task, joint_map=demo_import.parse_joint_map(JOINT_MAP), end=1.0)
-    assert demo.held_steps == 50 and demo.stop == pytest.approx(1.0)
+    kept = int(round(1.0 / scene_facts(task).control_dt))
+    held = task.steps - kept
+    assert held > 0 and demo.held_steps == held and demo.stop == pytest.approx(1.0)
     _, _, recorded = foreign_recording(TASK)
-    np.testing.assert_allclose(demo.postures[:100], recorded[:100], atol=5e-3)
-    assert np.array_equal(demo.postures[100:], np.tile(demo.postures[99], (50, 1)))
-    assert demo.home_offset == pytest.approx(0.0, abs=1e-12) and "(50 held at the last posture)" in demo.summary(bag)
+    np.testing.assert_allclose(demo.postures[:kept], recorded[:kept], atol=5e-3)
+    assert np.array_equal(demo.postures[kept:], np.tile(demo.postures[kept - 1], (held, 1)))
+    assert demo.home_offset == pytest.approx(0.0, abs=1e-12) and f"({held} held at the last posture)" in demo.summary(bag)
 
 
 def test_a_recording_that_does_not_complete_the_task_is_refused_with_d_unless_forced(tmp_path: Path, capsys) -> None:
     task = get_task(TASK)
-    times = np.arange(0, 376) * 0.004
+    times = np.arange(0, int(round(task.steps * scene_facts(task).control_dt / 0.004)) + 1) * 0.004
     still = np.tile(np.append(task.home, 0.04), (len(times), 1))
     bag = write_joint_state_bag(tmp_path / "still", times, FR3 + ["fr3_finger_joint1"], still)
     out = tmp_path / "d"
@@ -161,10 +170,11 @@ def test_a_recording_that_does_not_complete_the_task_is_refused_with_d_unless_fo
 
 def test_a_kitchen_recording_is_held_against_gravity_and_judged_by_the_benchmark_too(tmp_path: Path, capsys) -> None:
     """Gravity on: each target is the posture plus its gravity load over kp, so a recording that
-    stays at home holds the arm there (without the offset it sags); and the benchmark's judge speaks."""
+    stays at home holds the arm there once the limit filter has eased that offset in (without the
+    offset it sags); and the benchmark's judge speaks."""
     task = get_task("kitchen_microwave")
     names = FR3 + ["fr3_finger_joint1", "fr3_finger_joint2"]
-    times = np.arange(241) * 0.01  # the horizon, 60 x 0.04 s, at 100 Hz
+    times = np.arange(int(round(task.steps * scene_facts(task).control_dt / 0.01)) + 1) * 0.01  # the horizon, at 100 Hz
     bag = write_joint_state_bag(tmp_path / "still", times, names, np.tile(task.home, (len(times), 1)))
     joint_map = ",".join(f"{r}:{m}" for r, m in zip(names, task.joint_names, strict=True))
     assert demo_import.parse_joint_map(joint_map, task.joint_names) == dict(zip(names, task.joint_names, strict=True))
@@ -172,7 +182,8 @@ def test_a_kitchen_recording_is_held_against_gravity_and_judged_by_the_benchmark
     demo = demo_import.import_demo(bag, task, joint_map=demo_import.parse_joint_map(joint_map, task.joint_names))
     held = replay(task, demo.actions, np.zeros(6)).robot_qpos
     sagged = replay(task, demo.postures, np.zeros(6)).robot_qpos
-    assert np.abs(held - task.home).max() < 1e-4 < 0.01 < np.abs(sagged - task.home).max()
+    settled = slice(task.steps // 2, None)  # after the limit filter has eased the first target in
+    assert np.abs(held[settled] - task.home).max() < 2e-3 < 0.01 < np.abs(sagged[settled] - task.home).max()
     assert demo.benchmark is not None and not demo.benchmark.success and not demo.completes
     assert (
         cli.main(
