@@ -11,7 +11,7 @@ bounds:
   low: [-0.15, -0.15, -0.05, -5 deg, -5 deg, 0 deg]
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 72 deg]
 hard_target: [0.06, -0.06, 0.0, 0.0, 0.0, 12 deg]
-steps: 150
+steps: 200                # 2 s at 10 ms: room for the script timed within the Panda's joint limits
 learning_rate: 0.02
 waypoints:
   - arc: {hinge: [-0.18, 0.0, 0.0], axis: x, radius: [0.0, 0.0, 0.09], angles_deg: [-20.0], steps: [30]}

@@ -12,7 +12,7 @@ bounds:
   low: [-0.15, -0.15, -0.05, -5 deg, -5 deg, -90 deg]
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 90 deg]
 hard_target: [0.12, -0.12, 0.0, 0.0, 0.0, -30 deg]   # the source actions never touch the lid there
-steps: 150
+steps: 200                # 2 s at 10 ms: room for the script timed within the Panda's joint limits
 learning_rate: 0.02
 # Fingertip waypoints in the object base's frame, at control steps; the demonstration is
 # inverse kinematics through them (`difftransfer demos`)

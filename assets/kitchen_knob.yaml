@@ -23,7 +23,7 @@ bounds:                         # kitchen.reach_bounds: 0.3 x (5 cm, 5 cm, 3 cm,
   high: [0.015, 0.015, 0.009, 1.5 deg, 1.5 deg, 3 deg]
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.012, -0.012, 0, 0, 0, 2.4 deg]
-steps: 60
+steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: knob 2

@@ -23,7 +23,7 @@ bounds:                         # kitchen.reach_bounds: 0.6 x (5 cm, 5 cm, 3 cm,
   high: [0.03, 0.03, 0.018, 3 deg, 3 deg, 6 deg]
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.024, -0.024, 0, 0, 0, 4.8 deg]
-steps: 60
+steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: lightswitchroot

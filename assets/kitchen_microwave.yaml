@@ -22,17 +22,18 @@ bounds:                         # kitchen.reach_bounds: 0.4 x (5 cm, 5 cm, 3 cm,
   high: [0.02, 0.02, 0.012, 2 deg, 2 deg, 4 deg]
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.016, -0.016, 0, 0, 0, 3.2 deg]
-steps: 60
+steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: microdoorroot
   position: [0.475, -0.108, 0.08]     # on the handle bar, 8 cm above its middle
   approach: [0.0, 0.5, -0.8660254]    # toward the door, tilted 60 degrees down (reach)
   fingers: [1.0, 0.0, 0.0]            # the fingers close along the door, around the vertical bar
-  follow: 0.3
+  follow: 0.0                         # the hand keeps its turn: the bar turns inside the closed fingers (the benchmark door then reaches 0.02 rad of its goal; at 0.3, 0.31)
   sweep: -0.85                        # rad: the door's angle at the end of the pull
   reach: 15
   close: 22
   sweep_step: 50
   standoff: 0.15
+  open: 0.03                          # m a finger: 6 cm around the bar, closed at the hand's 5 cm/s by the sweep
 camera: {lookat: [-0.6, 0.45, 1.9], distance: 1.6, azimuth: 60.0, elevation: -20.0}

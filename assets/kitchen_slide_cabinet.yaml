@@ -22,7 +22,7 @@ bounds:                         # kitchen.reach_bounds: 0.4 x (5 cm, 5 cm, 3 cm,
   high: [0.02, 0.02, 0.012, 2 deg, 2 deg, 4 deg]
 vary: [dx, dy, dz, droll, dpitch, dyaw]
 hard_target: [0.016, -0.016, 0, 0, 0, 3.2 deg]
-steps: 60
+steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: slidelink

@@ -11,7 +11,7 @@ bounds:
   low: [-0.15, -0.15, -0.05, -5 deg, -5 deg, -45 deg]
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 45 deg]
 hard_target: [0.0, 0.12, 0.0, 0.0, 0.0, 15 deg]
-steps: 150
+steps: 200                # 2 s at 10 ms: room for the script timed within the Panda's joint limits
 learning_rate: 0.02
 waypoints:
   - arc: {hinge: [0.0, 0.25, 0.0], axis: z, radius: [-0.10, -0.40, 0.0], angles_deg: [0.0], steps: [35]}

@@ -11,7 +11,7 @@ bounds:
   low: [-0.15, -0.15, -0.05, -5 deg, -5 deg, -45 deg]
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 45 deg]
 hard_target: [-0.03, 0.03, 0.0, 0.0, 0.0, 30 deg]
-steps: 150
+steps: 200                # 2 s at 10 ms: room for the script timed within the Panda's joint limits
 learning_rate: 0.005      # at 0.02 the first step pulls the fingertip out from behind the handle
 waypoints:
   - {step: 30, position: [-0.232, 0.0, 0.10]}

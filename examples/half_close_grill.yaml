@@ -12,7 +12,7 @@ bounds:
   low: [-0.15, -0.15, -0.05, -5 deg, -5 deg, -90 deg]
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 90 deg]
 hard_target: [0.1, -0.1, 0.0, 0.0, 0.0, -20 deg]
-steps: 150
+steps: 220                # 2.2 s at 10 ms: room for the script timed within the Panda's joint limits (2.04 s)
 learning_rate: 0.02
 waypoints:
   - {step: 20, position: [-0.05, 0.0, 0.40]}

@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     ros_difftransfer.kind: demo
     ros_difftransfer.task: open_drawer
   duration:
-    nanoseconds: 1500000000
+    nanoseconds: 2000000000
   files:
   - duration:
-      nanoseconds: 1500000000
-    message_count: 151
+      nanoseconds: 2000000000
+    message_count: 201
     path: open_drawer_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797366189624698055
-  message_count: 151
+      nanoseconds_since_epoch: 1798076298168828675
+  message_count: 201
   relative_file_paths:
   - open_drawer_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797366189624698055
+    nanoseconds_since_epoch: 1798076298168828675
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1
@@ -44,7 +44,7 @@ rosbag2_bagfile_information:
       type: difftransfer_interfaces/msg/ActionSequence
       type_description_hash: 
         RIHS01_6543369703e1d57609d1a97c1bd195b3d810669b37e3a1ea516dbf41ed4e30b6
-  - message_count: 150
+  - message_count: 200
     topic_metadata:
       name: /joint_states
       offered_qos_profiles:

@@ -1,8 +1,11 @@
-"""Source demonstrations: scripted fingertip waypoints or a grasp -> inverse kinematics -> PD targets.
+"""Source demonstrations: scripted fingertip waypoints or a grasp -> inverse kinematics -> PD targets
+-> timed for the robot.
 
 A demonstration A_source (T x m) holds the joint position targets of the robot's position
-actuators per control step. It is made in the C engine (no JAX) by damped least-squares IK,
-checked by replaying it, and saved as a rosbag2 MCAP bag under bags/.
+actuators per control step. It is made in the C engine (no JAX) by damped least-squares IK along
+the task file's script, timed within the robot's joint limits (:mod:`.timing`: the script's path,
+never faster than the script, slower where the limits need it), checked by replaying it, and saved
+as a rosbag2 MCAP bag under bags/.
 
 - Waypoints (the paper's tasks): fingertip positions in the object's frame, IK on the position.
 - A grasp (a gripper, the kitchen tasks; `tasks.Grasp`): a frame fixed on the handle's body,
@@ -25,7 +28,16 @@ from ros_difftransfer.bags import ActionRecord, JointStateFrame, read_actions, w
 from ros_difftransfer.engine.ik import gravity_targets, solve_ik, solve_pose_ik
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.replay import Replay, replay
-from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, move_base, scene_facts, scene_info
+from ros_difftransfer.engine.scene import (
+    SceneInfo,
+    control_dt,
+    initial_qpos,
+    load_model,
+    move_base,
+    scene_facts,
+    scene_info,
+)
+from ros_difftransfer.engine.timing import retime
 from ros_difftransfer.tasks import Task
 from ros_difftransfer.tasks.pose import object_to_world
 
@@ -46,10 +58,15 @@ def fingertip_path(task: Task, info: SceneInfo, delta: np.ndarray, home_tip: np.
 
 
 def make_demo(task: Task, delta: np.ndarray | None = None) -> np.ndarray:
-    """A_source (T, m) for `task` at Δs (default 0) from its scripted waypoints or grasp."""
-    delta = np.zeros(6) if delta is None else np.asarray(delta, float)
+    """A_source (T, m) for `task` at Δs (default 0): its script, timed within the robot's limits."""
+    script = scripted_demo(task, np.zeros(6) if delta is None else np.asarray(delta, float))
+    return retime(script, task.home, task.robot.limits, control_dt(task), task.steps)
+
+
+def scripted_demo(task: Task, delta: np.ndarray) -> np.ndarray:
+    """The joint targets (T, m) of `task`'s scripted waypoints or grasp at Δs, at the script's own pace."""
     if task.grasp is not None:
-        return grasp_demo(task, delta)
+        return grasp_ik(task, delta)[0]
     m = load_model(task)
     info = scene_info(task, m)
     d = mujoco.MjData(m)
@@ -107,11 +124,6 @@ def grasp_schedule(task: Task) -> np.ndarray:
     )
     t = np.arange(1, task.steps + 1)
     return np.stack([np.interp(t, marks, keys[:, k]) for k in range(3)], axis=1)
-
-
-def grasp_demo(task: Task, delta: np.ndarray) -> np.ndarray:
-    """A_source (T, m) of a grasp task at Δs: pose IK along the grasp schedule, gravity-loaded."""
-    return grasp_ik(task, delta)[0]
 
 
 def grasp_ik(task: Task, delta: np.ndarray, steps: int | None = None) -> tuple[np.ndarray, float]:

@@ -7,7 +7,8 @@ keeps the path and finds the fastest timing along it that never outruns the scri
 joints' velocities and accelerations inside 90% of their limits (time-optimal path
 parameterisation: the velocity ceiling of the limits, then a forward pass at the largest
 acceleration and a backward pass at the largest deceleration), then samples it at the control
-steps and runs it through the limit filter, which makes the last tenth exact.
+steps and runs it through the limit filter at 95% of the limits, so that the robot's own
+filter leaves a demonstration as it is.
 """
 
 from __future__ import annotations
@@ -17,8 +18,13 @@ from scipy.interpolate import CubicSpline
 
 from ros_difftransfer.tasks.limits import JointLimits, limit_actions
 
-#: The share of each velocity and acceleration limit the timing plans with (the filter keeps the rest).
+#: The share of each velocity and acceleration limit the timing plans with.
 PLAN_SHARE = 0.9
+#: The share of the limits the limit filter keeps the sampled motion to (the spline through the
+#: control steps may overshoot the plan where the path turns sharply): room for a transfer to
+#: adapt, and a demonstration the robot's own filter leaves as it is, away from its clipping
+#: (where a gradient is one-sided).
+FINAL_SHARE = 0.95
 #: Points of the path's grid the timing is worked out on.
 GRID = 2000
 
@@ -90,4 +96,5 @@ def retime(script: np.ndarray, q0: np.ndarray, limits: JointLimits, h: float, st
             f"task's {steps} steps of {h} s ({steps * h:.2f} s): give the task more steps"
         )
     at = np.interp(h * np.arange(1, steps + 1), t, s)
-    return limit_actions(path(at), q0, limits, h)
+    inside = limit_actions(path(at), q0, limits.share(FINAL_SHARE), h)
+    return limit_actions(inside, q0, limits, h)  # the robot's own position margins
