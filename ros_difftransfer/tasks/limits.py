@@ -18,8 +18,8 @@ gradient goes through it and no optimiser can step outside the limits.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 

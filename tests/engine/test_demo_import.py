@@ -147,7 +147,9 @@ def test_a_recording_shorter_than_the_horizon_holds_its_last_posture(tmp_path: P
     _, _, recorded = foreign_recording(TASK)
     np.testing.assert_allclose(demo.postures[:kept], recorded[:kept], atol=5e-3)
     assert np.array_equal(demo.postures[kept:], np.tile(demo.postures[kept - 1], (held, 1)))
-    assert demo.home_offset == pytest.approx(0.0, abs=1e-12) and f"({held} held at the last posture)" in demo.summary(bag)
+    assert demo.home_offset == pytest.approx(0.0, abs=1e-12) and f"({held} held at the last posture)" in demo.summary(
+        bag
+    )
 
 
 def test_a_recording_that_does_not_complete_the_task_is_refused_with_d_unless_forced(tmp_path: Path, capsys) -> None:
