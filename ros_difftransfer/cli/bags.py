@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ros_difftransfer.cli.common import Parser, print_json, task_files_option
+from ros_difftransfer.cli.common import Parser, UserError, print_json, task_files_option
+
+if TYPE_CHECKING:
+    from ros_difftransfer.bags import ActionRecord
+    from ros_difftransfer.tasks import Task
 
 #: The plot that `plot BAG` makes (`plot bag BAG`); other plots are other words after `plot`.
 PLOT_DEFAULT = "bag"
@@ -24,8 +28,12 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from ros_difftransfer.engine.scene import scene_facts
     from ros_difftransfer.tasks import get_task
 
+    if args.perturb is None and (args.seed is not None or args.min_rate is not None):
+        raise UserError("difftransfer verify: --seed and --min-rate belong to a sweep: add --perturb [N]")
     rec = read_actions(args.bag)
     task = get_task(rec.task)
+    if args.perturb is not None:
+        return _verify_perturbed(args, rec, task, rec.scene_sha256 == scene_facts(task).sha256)
     rep = replay(
         task,
         rec.actuator_targets,
@@ -51,6 +59,34 @@ def cmd_verify(args: argparse.Namespace) -> int:
             + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)")
         )
     return 0 if rep.success else 1
+
+
+def _verify_perturbed(args: argparse.Namespace, rec: ActionRecord, task: Task, scene_matches: bool) -> int:
+    """`verify --perturb`: the bag's actions over a seeded sweep of perturbed models (`engine.perturb`);
+    exit 0 when the nominal replay passes and at least --min-rate of the samples do."""
+    from ros_difftransfer.engine.perturb import MIN_RATE, sweep
+
+    min_rate = MIN_RATE if args.min_rate is None else args.min_rate
+    if not 0.0 <= min_rate <= 1.0:
+        raise UserError(f"difftransfer verify: --min-rate must be within [0, 1], got {min_rate}")
+    result = sweep(
+        task,
+        rec.actuator_targets,
+        rec.delta,
+        args.perturb,
+        0 if args.seed is None else args.seed,
+        robot_q0=rec.initial_qpos,
+        robot_qd0=rec.initial_qvel,
+        solver_iterations=args.solver_iterations,
+    )
+    if args.json:
+        head = {"bag": str(args.bag), "delta": rec.delta.tolist(), "scene_matches": scene_matches}
+        print_json(head | result.summary(min_rate) | {"rows": result.rows()})
+    else:
+        print(result.describe(min_rate))
+        if not scene_matches:
+            print("  (warning: the scene file changed since this bag was written)")
+    return 0 if result.passes(min_rate) else 1
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
@@ -120,6 +156,25 @@ def add_verify(sub: Any) -> None:
     s.add_argument("bag", type=Path)
     s.add_argument("--json", action="store_true")
     s.add_argument("--solver-iterations", type=int, default=None, help="override the MJCF's solver iterations")
+    s.add_argument(
+        "--perturb",
+        type=int,
+        nargs="?",
+        const=32,
+        default=None,
+        metavar="N",
+        help="replay over a seeded sweep of N perturbed models (default 32; sample 0 unperturbed): friction, "
+        "masses, servo gains, the object's pose, the physics step; print the success rate and d's spread",
+    )
+    s.add_argument("--seed", type=int, default=None, help="the sweep's seed (default 0)")
+    s.add_argument(
+        "--min-rate",
+        type=float,
+        default=None,
+        metavar="R",
+        help="a sweep exits 0 when the nominal replay and at least R of the samples succeed (default 0.9; "
+        "a kitchen task's: by the benchmark's judge)",
+    )
     task_files_option(s)
     s.set_defaults(fn=cmd_verify)
 

@@ -75,7 +75,7 @@ def test_direct_transfer_json_bag_and_verify(tmp_path: Path) -> None:
     bag = Path(result["bag"])
     assert bag.parent == tmp_path and (bag / "metadata.yaml").exists()
     rec = read_actions(bag)
-    assert rec.task == "open_door" and rec.delta[0] == pytest.approx(0.02) and rec.steps == 150
+    assert rec.task == "open_door" and rec.delta[0] == pytest.approx(0.02) and rec.steps == get_task("open_door").steps
     summary = read_summary(bag)
     assert summary is not None and summary.iterations == result["iterations"]
     topics = {t["name"] for t in bag_info(bag)["topics"]}
@@ -288,3 +288,42 @@ def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
     assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dz", "droll", "dpitch", "dyaw"]
     text = run_cli("tasks")
     assert text.returncode == 0 and "judged also by franka_kitchen's 'microwave'" in text.stdout
+
+
+# --------------------------------------------------------------------------- verify --perturb
+
+
+def test_verify_perturb_prints_the_success_rate_and_exits_by_the_nominal_and_min_rate(capsys) -> None:
+    from ros_difftransfer.engine.perturb import SAMPLES
+    from ros_difftransfer.tasks.paths import BAGS_DIR
+
+    bag = str(BAGS_DIR / "close_grill_source")
+    assert cli.parse_args(["verify", bag, "--perturb"]).perturb == SAMPLES  # a bare --perturb: the default N
+    code = cli.main(["verify", bag, "--perturb", "3", "--seed", "1", "--min-rate", "1", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["samples"] == 3 and out["seed"] == 1 and len(out["rows"]) == 3 and 0.0 <= out["success_rate"] <= 1.0
+    assert out["passed"] == (out["nominal_success"] and out["success_rate"] == 1.0)
+    assert code == (0 if out["passed"] else 1)
+    plain = cli.main(["verify", bag, "--json"])
+    nominal = json.loads(capsys.readouterr().out)
+    assert out["rows"][0]["distance"] == nominal["distance"] == out["nominal_distance"]
+    assert cli.main(["verify", bag, "--perturb", "3", "--seed", "1", "--min-rate", "0"]) == plain
+    text = capsys.readouterr().out
+    assert f"success rate {round(out['success_rate'] * 3)}/3" in text and "median" in text
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--perturb", "0"], "N >= 1"),
+        (["--seed", "1"], "add --perturb"),
+        (["--perturb", "2", "--min-rate", "1.5"], "--min-rate must be within [0, 1]"),
+        (["--perturb", "2", "--seed", "-1"], "seed must be a whole number >= 0"),
+    ],
+)
+def test_verify_perturb_refuses_what_is_no_sweep_in_one_line(args: list[str], words: str, capsys) -> None:
+    from ros_difftransfer.tasks.paths import BAGS_DIR
+
+    assert cli.main(["verify", str(BAGS_DIR / "close_grill_source"), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
