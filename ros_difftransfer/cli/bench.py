@@ -12,8 +12,6 @@ from ros_difftransfer.tasks import KITCHEN_TASKS, PAPER_TASKS, TASK_NAMES
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from ros_difftransfer.experiments import benchmark
-
     names = (args.tasks or []) + [t.name for t in args.loaded_tasks]
     if args.what == "paper":
         from ros_difftransfer.experiments import protocol, traces
@@ -83,6 +81,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
             out_dir=Path(args.out) if args.out else None,
         )
         return 0
+    from ros_difftransfer.experiments import benchmark  # the node benchmarks' interfaces: not for paper
+
     if args.what == "via-ros":
         return benchmark.main(args.what, names or list(KITCHEN_TASKS), out=args.out, targets=args.targets)
     return benchmark.main(
