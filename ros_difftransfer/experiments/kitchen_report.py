@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from ros_difftransfer.engine.judge import CHAIN, CHANGES
 from ros_difftransfer.experiments.records import deciding
-from ros_difftransfer.experiments.tables import LABEL, Runs, machine_label, main_machine, mean_cell, table
+from ros_difftransfer.experiments.tables import LABEL, Runs, limits_cell, machine_label, main_machine, mean_cell, table
 from ros_difftransfer.tasks import KITCHEN_TASKS
 
 KITCHEN_METHODS = ("diff-transfer", "diff-transfer-paper", "direct", "dmp", "cem", "mppi")
@@ -18,7 +18,8 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
     """Per Franka Kitchen task and method: the runs, how many each judge passed (the project's C
     replay of its own scene; the benchmark's rule on its unmodified model), both, where they
     disagree, N̄ over the runs both passed and their wall time on the machine most runs ran on
-    (other machines' times are in `kitchen_machine_table`). Empty without kitchen runs."""
+    (other machines' times are in `kitchen_machine_table`), and how near the robot's limits the
+    runs' motions come. Empty without kitchen runs."""
     main = main_machine(r for r in runs.all if r["task"] in KITCHEN_TASKS)
     head = [
         "task",
@@ -31,6 +32,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
         "own × benchmark ✓",
         "N̄ (both ✓)",
         f"wall s (both ✓, {main})",
+        "limits v / a (max)",
     ]
     rows = []
     for task in KITCHEN_TASKS:
@@ -53,6 +55,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
                     f"{sum(b and not a for a, b in zip(own, bench, strict=True))}",
                     mean_cell([r["iterations"] for r in both]),
                     mean_cell([r["wall_s"] for r in both if machine_label(r) == main]),
+                    limits_cell(rs),
                 ]
             )
     return table(head, rows) if rows else []

@@ -14,6 +14,7 @@ from ros_difftransfer.experiments.tables import (
     STATS_HEAD,
     Run,
     Runs,
+    limits_cell,
     mean_cell,
     per_solved,
     row_stats,
@@ -67,8 +68,9 @@ def paper_t2(task: str, method: str) -> str:
 
 
 def method_table(runs: Runs, methods: Sequence[str], paper: Callable[[str, str], str] | None) -> list[str]:
-    """One row per task and method: success, N̄ and d̄ over successes and over all runs, wall time."""
-    head = ["task", "method", *STATS_HEAD, "wall s (mean)"] + (["the paper"] if paper else [])
+    """One row per task and method: success, N̄ and d̄ over successes and over all runs, wall time,
+    and how near the robot's velocity and acceleration limits its runs' motions come."""
+    head = ["task", "method", *STATS_HEAD, "wall s (mean)", "limits v / a (max)"] + (["the paper"] if paper else [])
     rows = []
     for task in runs.tasks:
         for m in methods:
@@ -80,6 +82,7 @@ def method_table(runs: Runs, methods: Sequence[str], paper: Callable[[str, str],
                 LABEL.get(m, m),
                 *row_stats(rs, runs.unit(task)),
                 mean_cell(r["wall_s"] for r in rs),
+                limits_cell(rs),
             ]
             if m == "maml":
                 row[5] += f" (+ {mean_cell((r.get('iterations_offline', 0) for r in rs), '{:.0f}')} meta-training)"

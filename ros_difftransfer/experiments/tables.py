@@ -45,6 +45,15 @@ def mean_cell(values: Iterable[float], fmt: str = "{:.1f}") -> str:
     return fmt.format(float(np.mean(v))) if v else "–"
 
 
+def limits_cell(runs: Iterable[Run]) -> str:
+    """The largest velocity / acceleration ratio to the robot's limits of the runs' commanded
+    motions (1: at the limit); "–" where a run recorded none (it ran before the limits)."""
+    ratios = [r.get("limits") for r in runs]
+    if not ratios or any(not x for x in ratios):
+        return "–"
+    return f"{max(x['velocity'] for x in ratios):.2f} / {max(x['acceleration'] for x in ratios):.2f}"
+
+
 def tick(ok: bool) -> str:
     return "✓" if ok else "×"
 

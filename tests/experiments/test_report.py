@@ -86,8 +86,8 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     gpu = dict(runs[0], seed=3, wall_s=1.0, machine={"backend": "gpu", "device": "NVIDIA H200", "cpus": 16})
     mixed = tables.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
     table = kitchen_report.kitchen_table(mixed)
-    assert table[0].endswith("| wall s (both ✓, 2-core CPU) |")
-    assert table[2].endswith("| 10.0 |")  # the GPU run's 1.0 s is not averaged in
+    assert table[0].endswith("| wall s (both ✓, 2-core CPU) | limits v / a (max) |")
+    assert table[2].endswith("| 10.0 | – |")  # the GPU run's 1.0 s is not averaged in; no limits recorded
     by_machine = "\n".join(kitchen_report.kitchen_machine_table(mixed))
     assert "| kitchen_microwave | Diff-Transfer (default) | NVIDIA H200 GPU | 3 | 1 | 1 | 1.0 |" in by_machine
     assert kitchen_report.kitchen_machine_table(r) == []  # one machine: no table
@@ -129,3 +129,11 @@ def test_a_slice_of_the_protocol_renders_the_committed_tables_against_the_whole_
         protocol.Slice(["open_door"], ["diff-transfer"], out=other, n_targets=1, seeds=2), render_only=True
     )
     assert "| 5/5 | 5 / 8 (partial) |" in (other.parent / "README.md").read_text()
+
+
+def test_the_limits_column_is_the_runs_largest_ratios_and_unknown_before_the_limits() -> None:
+    def run(v: float, a: float) -> dict:
+        return {"limits": {"position": 0.5, "velocity": v, "acceleration": a, "jerk": 0.1}}
+
+    assert tables.limits_cell([run(0.4, 0.9), run(0.95, 0.3)]) == "0.95 / 0.90"
+    assert tables.limits_cell([run(0.4, 0.9), {"success": True}]) == "–"  # a run from before the limits
