@@ -10,7 +10,8 @@ from ros_difftransfer.bags import HopRecord, SummaryRecord, write_result_bag
 from ros_difftransfer.engine.demos import action_record, load_source
 from ros_difftransfer.tasks import get_task
 
-STEPS = 12
+#: Long enough (0.4 s) for the Panda's limit filter to let the base joint turn by 0.4 rad and stop.
+STEPS = 40
 
 
 def short_result_bag(path: Path, task_name: str = "close_grill", steps: int = STEPS) -> Path:

@@ -26,7 +26,8 @@ def _same(batched, separate) -> None:
             s.gradient_evals,
             s.rollouts,
         )
-        np.testing.assert_allclose(b.actions, s.actions, rtol=0, atol=1e-9)
+        # the limit filter inside each rollout, vmapped or not, rounds apart by a few 1e-9 over 12 steps
+        np.testing.assert_allclose(b.actions, s.actions, rtol=0, atol=1e-7)
         assert b.loss == pytest.approx(s.loss, rel=1e-6, abs=1e-12)
         assert b.distance == pytest.approx(s.distance, rel=1e-6, abs=1e-9)
 

@@ -353,7 +353,8 @@ def test_an_entry_that_already_reaches_the_target_is_the_answer_when_the_c_repla
     hit = run_module.run_transfer(get_task(TASK), SOLVED, config=config, write_bag=False, library=path)
     assert hit.success and hit.iterations == 1 and hit.library["start"] == real and hit.library["answered"]
     assert hit.cost.rollouts == config.hop_population and hit.replay is not None and hit.replay.success
-    np.testing.assert_array_equal(hit.actions, first.actions)
+    # the stored actions, as the robot's limit filter runs them: the same to rounding
+    np.testing.assert_allclose(hit.actions, first.actions, rtol=0, atol=1e-9)
     assert hit.to_json()["start"]["answered"] is True
     assert hit.library["added"] is None  # the same actions at the same Δs are not stored twice
     import ros_difftransfer.transfer.library_start as library_start
