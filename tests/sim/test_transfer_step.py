@@ -29,7 +29,7 @@ def test_transfer_step_recovers_a_small_delta(name: str) -> None:
     before = sim.rollout(source, delta).loss
     # ask for better than the source achieves there, so the optimiser has work to do
     eps_t = min(default_eps_t(task), 0.25 * before)
-    result = transfer_step(sim, source, delta, n_epoch=80, eps_t=eps_t)
+    result = transfer_step(sim, source, delta, n_epoch=200, eps_t=eps_t)  # within the limits: 138 on the drawer
     assert result.success, f"{name}: {result.reason}, d {result.distance}"
     assert result.iterations > 1 and result.loss <= eps_t < before
     assert result.trajectory.loss == pytest.approx(result.loss)

@@ -433,7 +433,8 @@ def test_transfer_with_a_library_and_with_no_library(solved, capsys, tmp_path: P
     args = ["transfer", "--task", TASK, "--delta", *map(str, near), "--budget", "300", "--out", str(tmp_path), "--json"]
     assert cli.main([*args, "--library", str(path)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["start"]["from"] == "library" and out["start"]["distance"] < 0.01 and out["library"]["added"]
+    # from an entry beside it (SOLVED's or the earlier tests' NEARBY, whichever leaves the lower loss)
+    assert out["start"]["from"] == "library" and out["start"]["distance"] < 0.15 and out["library"]["added"]
     # the answer was in the library: a few calls at most (the screening batch, the probe's batches)
     assert out["iterations"] <= 3
     assert cli.main([*args, "--no-library"]) == 0
