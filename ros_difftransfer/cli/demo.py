@@ -69,6 +69,7 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     from ros_difftransfer.methods.maml.config import MAMLConfig
     from ros_difftransfer.methods.maml.train import meta_train
     from ros_difftransfer.search.local_solver import LocalSolver
+    from ros_difftransfer.sim.simulator import get_simulator
     from ros_difftransfer.tasks import get_task
 
     task = get_task(task_of(args))
@@ -107,7 +108,7 @@ def cmd_maml_train(args: argparse.Namespace) -> int:
     ckpt = meta_train(
         task,
         load_source(task),
-        LocalSolver(task.name, knots=config.knots),
+        LocalSolver(get_simulator(task), knots=config.knots),
         config,
         save_to=out,
         on_epoch=on_epoch,

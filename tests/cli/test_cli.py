@@ -327,3 +327,24 @@ def test_verify_perturb_refuses_what_is_no_sweep_in_one_line(args: list[str], wo
     assert cli.main(["verify", str(BAGS_DIR / "close_grill_source"), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0], err
+
+
+def test_maml_train_meta_trains_the_task_through_its_simulator(tmp_path: Path, monkeypatch, capsys) -> None:
+    """`maml-train` hands meta_train the task, its source and a solver port over the task's own
+    simulator (the training itself, minutes of it, is tests/methods/test_maml.py's)."""
+    from types import SimpleNamespace
+
+    import ros_difftransfer.methods.maml.train as train
+    from ros_difftransfer.sim.simulator import get_simulator
+
+    seen = {}
+
+    def fake(task, source, port, config, **kwargs):
+        seen.update(task=task, port=port, save_to=kwargs["save_to"])
+        return SimpleNamespace(epochs=1, wall_s=1.0, stopped="", meta_loss=[0.5])
+
+    monkeypatch.setattr(train, "meta_train", fake)
+    out = tmp_path / "close_grill.pt"
+    assert cli.main(["maml-train", "--task", "close_grill", "--epochs", "1", "--out", str(out)]) == 0
+    assert seen["task"] is get_task("close_grill") and seen["port"].sim is get_simulator(get_task("close_grill"))
+    assert Path(seen["save_to"]) == out and "1 epochs" in capsys.readouterr().out
