@@ -25,7 +25,12 @@ def start_posture(task: Task, robot_q0: np.ndarray | None = None) -> np.ndarray:
 
 
 def executed(task: Task, actions: np.ndarray, robot_q0: np.ndarray | None = None) -> np.ndarray:
-    """`actions` (T, m) as the robot's controller runs them: through its limit filter."""
+    """`actions` (T, m) as the robot's controller runs them: through its limit filter. A caller
+    that replays or judges one sequence more than once filters it here once and hands the result
+    to `replay.replay_executed` / `judge.judge_in` (the filter costs most of a replay)."""
+    actions = np.asarray(actions, float)
+    if actions.ndim != 2 or actions.shape[1] != len(task.robot.joints):
+        raise ValueError(f"actions must be T x {len(task.robot.joints)}, got shape {actions.shape}")
     return limit_actions(actions, start_posture(task, robot_q0), task.robot.limits, control_dt(task))
 
 

@@ -90,11 +90,13 @@ def _joint_value(m: mujoco.MjModel, d: mujoco.MjData, full: mujoco.MjModel, name
     raise ValueError(f"the scene has no joint {name} and the benchmark couples it to none")
 
 
-def _verdict(
-    task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float, robot_q0: np.ndarray | None
+def judge_in(
+    task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float, robot_q0: np.ndarray | None = None
 ) -> Verdict:
-    """Replay `actions` in `m` (its base body already moved by Δs) as the robot's controller runs
-    them (`controller.executed`), each held for `control_dt`, and judge the end by the benchmark's rule."""
+    """Replay `actions`, already as the robot's controller runs them (`controller.executed`), in
+    `m` (the benchmark's model or another, e.g. a perturbed one, its base body already moved by
+    Δs), each held for `control_dt` (a whole number of its steps), and judge the end by the
+    benchmark's rule."""
     if task.benchmark is None:
         raise ValueError(f"task {task.name} has no benchmark check")
     _, goals, threshold = benchmark_rule()
@@ -110,7 +112,7 @@ def _verdict(
         )
     d = mujoco.MjData(m)
     d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = start_posture(task, robot_q0)
-    actions = executed(task, np.asarray(actions, float), robot_q0)
+    actions = np.asarray(actions, float)
     d.ctrl[:] = actions[0]
     mujoco.mj_forward(m, d)
     robot, mine = _body_roles(task, m)
@@ -153,17 +155,10 @@ def _struck(m: mujoco.MjModel, d: mujoco.MjData, robot: np.ndarray, mine: np.nda
 def judge(
     task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float, robot_q0: np.ndarray | None = None
 ) -> Verdict:
-    """Replay `actions` (T, 9) at Δs in the benchmark's own model, each held for `control_dt`
-    (a whole number of its physics steps), and judge the end by the benchmark's rule."""
-    return _verdict(task, benchmark_model(task, delta), actions, control_dt, robot_q0)
-
-
-def judge_in(
-    task: Task, m: mujoco.MjModel, actions: np.ndarray, control_dt: float, robot_q0: np.ndarray | None = None
-) -> Verdict:
-    """`judge` in a model of the caller's: `m`, e.g. a perturbed `benchmark_model` (:mod:`.perturb`),
-    its base body already moved by Δs, each action held for `control_dt` (a whole number of its steps)."""
-    return _verdict(task, m, actions, control_dt, robot_q0)
+    """Replay `actions` (T, 9) at Δs in the benchmark's own model as the robot's controller runs
+    them, each held for `control_dt` (a whole number of its physics steps), and judge the end by
+    the benchmark's rule."""
+    return judge_in(task, benchmark_model(task, delta), executed(task, actions, robot_q0), control_dt, robot_q0)
 
 
 #: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the
@@ -199,12 +194,12 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     the pairs, with every collision of the benchmark for the pairs, and in the benchmark's model.
     Between two stages exactly one change is undone, so the first stage whose verdict is the
     benchmark's names the change that decides it."""
+    commanded = executed(task, actions)
+    models = {stage: _moved(m, task, delta) for stage, m in _chain_models(task).items()}
     out = {}
-    for stage, m in _chain_models(task).items():
-        v = _verdict(task, _moved(m, task, delta), actions, control_dt, None)
+    for stage, m in (models | {"benchmark": benchmark_model(task, delta)}).items():
+        v = judge_in(task, m, commanded, control_dt)
         out[stage] = {"success": v.success, "distance": v.distance, "touched": list(v.touched)}
-    v = judge(task, actions, delta, control_dt)
-    out["benchmark"] = {"success": v.success, "distance": v.distance, "touched": list(v.touched)}
     return out
 
 

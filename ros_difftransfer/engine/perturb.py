@@ -3,10 +3,11 @@
 What a user about to run a trajectory on hardware asks: does it still succeed when the world is
 not quite the model? Each sample scales the contacts' sliding friction, every body's mass and
 inertia, the position servos' stiffness and the physics step, and offsets the object's pose from
-the Δs the actions were solved for. The actions are replayed in the perturbed scene
-(`replay.replay`) and, for a task with a benchmark, also judged by the benchmark in its perturbed
-unmodified model (`judge.judge_in`), the same perturbation applied to both. Sample 0 is
-unperturbed, so the nominal result is always among the samples. No JAX, no ROS.
+the Δs the actions were solved for. The actions, filtered once as the robot's controller runs
+them, are replayed in the perturbed scene (`replay.replay_executed`) and, for a task with a
+benchmark, also judged by the benchmark in its perturbed unmodified model (`judge.judge_in`),
+the same perturbation applied to both. Sample 0 is unperturbed, so the nominal result is always
+among the samples. No JAX, no ROS.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.judge import benchmark_model, judge_in
-from ros_difftransfer.engine.replay import replay
+from ros_difftransfer.engine.replay import replay_executed
 from ros_difftransfer.engine.scene import control_dt, load_model
 from ros_difftransfer.tasks import Task
 
@@ -346,15 +348,16 @@ def sweep(
     if task.benchmark is not None:
         bench = benchmark_model(task, delta)
         keys += [k for k in (body_key(bench, b) for b in range(bench.nbody)) if k not in keys]
+    commanded = executed(task, actions, robot_q0)
     samples = []
     for p in draw(n, seed, keys, ranges):
         moved = delta + np.asarray(p.pose)
         m, k = apply(scene, p, period)
-        rep = replay(task, actions, moved, robot_q0, robot_qd0, solver_iterations, model=m, substeps=k)
+        rep = replay_executed(task, commanded, moved, robot_q0, robot_qd0, solver_iterations, model=m, substeps=k)
         extra: dict[str, Any] = {}
         if task.benchmark is not None:
             b, kb = apply(benchmark_model(task, moved), p, period)
-            v = judge_in(task, b, actions, kb * float(b.opt.timestep), robot_q0)
+            v = judge_in(task, b, commanded, kb * float(b.opt.timestep), robot_q0)
             extra = {
                 "benchmark_distance": v.distance,
                 "benchmark_success": v.success,

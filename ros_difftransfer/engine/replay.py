@@ -20,13 +20,15 @@ from ros_difftransfer.tasks import Task
 
 @dataclass(frozen=True)
 class Replay:
-    """A C-engine replay: the object joint and robot joints per control step, and the verdict."""
+    """A C-engine replay: the object joint and robot joints per control step, the verdict, and
+    the actions as the controller ran them."""
 
     object_joint: np.ndarray  # (T,) rad or m
     robot_qpos: np.ndarray  # (T, m)
     robot_qvel: np.ndarray  # (T, m)
     distance: float  # task unit
     success: bool
+    actions: np.ndarray  # (T, m): the actions as the controller ran them (`controller.executed`)
     qpos: np.ndarray | None = None  # (T, nq): the whole scene's joints, for drawing it (render, bag markers)
 
 
@@ -45,12 +47,34 @@ def replay(
     task's substeps; `solver_iterations` overrides the scene's. `model` (a copy of the task's
     scene, e.g. a perturbed one, :mod:`.perturb`; left as it is) and `substeps` stand in for the
     task's own."""
+    return replay_executed(
+        task,
+        executed(task, actions, robot_q0),
+        delta,
+        robot_q0,
+        robot_qd0,
+        solver_iterations,
+        model=model,
+        substeps=substeps,
+    )
+
+
+def replay_executed(
+    task: Task,
+    actions: np.ndarray,
+    delta: np.ndarray,
+    robot_q0: np.ndarray | None = None,
+    robot_qd0: np.ndarray | None = None,
+    solver_iterations: int | None = None,
+    *,
+    model: mujoco.MjModel | None = None,
+    substeps: int | None = None,
+) -> Replay:
+    """`replay` of actions already as the controller runs them (`controller.executed`), for a
+    caller that replays one sequence more than once."""
     actions = np.asarray(actions, float)
     m = load_model(task) if model is None else copy.copy(model)
     info = scene_info(task, m)
-    if actions.ndim != 2 or actions.shape[1] != len(task.robot.joints):
-        raise ValueError(f"actions must be T x {len(task.robot.joints)}, got shape {actions.shape}")
-    actions = executed(task, actions, robot_q0)
     if solver_iterations is not None:
         m.opt.iterations = int(solver_iterations)
     move_base(m, info.base_body, info.base_pos0, info.base_quat0, np.asarray(delta, float))
@@ -71,4 +95,4 @@ def replay(
         obj[t] = d.qpos[info.object_qpos]
         qr[t] = d.qpos[info.arm_qpos]
         qv[t] = d.qvel[info.arm_dof]
-    return Replay(obj, qr, qv, task.distance(obj[-1]), task.succeeded(obj[-1]), qpos)
+    return Replay(obj, qr, qv, task.distance(obj[-1]), task.succeeded(obj[-1]), actions, qpos)

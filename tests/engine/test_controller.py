@@ -36,3 +36,24 @@ def test_a_sequence_past_the_limits_is_reported_so_and_its_filtered_form_is_with
     report = limit_report(task, fine, robot_qvel=replay(task, fine, np.zeros(6)).robot_qvel)
     assert within_limits(report)
     assert {"arm_velocity", "arm_acceleration"} <= set(report) and report["arm_velocity"] > 0
+
+
+def test_a_replay_runs_what_the_controller_runs_and_says_so() -> None:
+    """`replay` filters once and keeps what it ran (`Replay.actions`, what a result hands on);
+    `replay_executed` runs a sequence as it is given, so a caller that filtered it once replays
+    the same motion."""
+    from ros_difftransfer.engine.replay import replay_executed
+
+    task = get_task("close_grill")
+    raw = start_posture(task) + np.linspace(0.0, 0.6, task.steps)[:, None] * np.ones(len(task.robot.joints))
+    fine = executed(task, raw)
+    assert not np.allclose(fine, raw)  # the raw ramp is past the limits: the filter changes it
+    rep = replay(task, raw, np.zeros(6))
+    np.testing.assert_array_equal(rep.actions, fine)
+    again = replay_executed(task, fine, np.zeros(6))
+    np.testing.assert_array_equal(again.actions, fine)
+    np.testing.assert_array_equal(again.robot_qpos, rep.robot_qpos)
+    unfiltered = replay_executed(task, raw, np.zeros(6))
+    assert not np.allclose(unfiltered.robot_qpos, rep.robot_qpos)
+    with pytest.raises(ValueError, match="actions must be T x 7"):
+        executed(task, raw[:, :3])
