@@ -29,7 +29,6 @@ import ros_difftransfer  # noqa: F401  (sets JAX_ENABLE_X64 and XLA_FLAGS before
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import warp" (optional GPU backend)
     from mujoco import mjx
 
-from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, scene_info
 from ros_difftransfer.sim import limits as sim_limits
 from ros_difftransfer.sim.exported import Exported
@@ -219,10 +218,6 @@ class Simulator:
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         return check_actions(self.task, actions, self.T, self.m)
-
-    def executed(self, actions: np.ndarray, robot_q0: np.ndarray | None = None) -> np.ndarray:
-        """`actions` as the simulator (and the robot's controller) runs them: through the limit filter."""
-        return executed(self.task, self.check_actions(actions), robot_q0)
 
     def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
         """Simulate A at Δs: the trajectory per control step and L_task."""
