@@ -9,8 +9,7 @@ scene:
     iterations: 4
     near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
 robot: franka_kitchen
-home: [2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.040, 0.040]   # the grasp's IK 0.15 m back (demos.ready_posture finds no posture 0.1 rad clear of the joint limits)
-base_body: ovenroot             # Δs moves the stove, its knobs with it
+base_body: panda0_mount            # Δs moves the robot's mount: the pose error of its docking at the kitchen
 substeps: 5
 benchmark: bottom burner
 object_joint: knob_Joint_2
@@ -18,12 +17,12 @@ unit: deg
 initial: 0.0
 goal: -50.4203                  # -0.88 rad, the benchmark's goal
 success_threshold: 17.1887      # 0.3 rad, the benchmark's BONUS_THRESH
-bounds:                         # kitchen.reach_bounds: 0.3 x (5 cm, 5 cm, 3 cm, 5°, 5°, 10°)
-  low: [-0.015, -0.015, -0.009, -1.5 deg, -1.5 deg, -3 deg]
-  high: [0.015, 0.015, 0.009, 1.5 deg, 1.5 deg, 3 deg]
-vary: [dx, dy, dz, droll, dpitch, dyaw]
-hard_target: [0.012, -0.012, 0, 0, 0, 2.4 deg]
-steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
+bounds:                         # engine.reach: every corner reached from the benchmark's start posture
+  low: [-0.05, -0.05, 0, 0, 0, -10 deg]
+  high: [0.05, 0.05, 0, 0, 0, 10 deg]
+vary: [dx, dy, dyaw]            # a wheeled base's docking error on a flat floor: planar
+hard_target: [0.04, -0.04, 0, 0, 0, 8 deg]
+steps: 150                      # 6 s: the move from the benchmark's start posture, then the grasp, timed within the Franka's joint limits
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: knob 2
@@ -31,8 +30,10 @@ grasp:
   approach: [0.0, 0.0, -1.0]          # along the knob's axis, toward the stove
   fingers: [1.0, 0.0, 0.0]            # across the grip's narrow side
   sweep: -1.0                         # rad
-  reach: 15
-  close: 22
-  sweep_step: 50
+  ready: [-0.867, -1.161, 1.285, -2.291, -2.788, 1.481, -2.416]   # the arm's ready posture's IK seed (difftransfer tasks --ready-posture, margin 0.1 rad: none keeps 0.3 clear)
+  ready_step: 50                      # the straight joint-space move from the start posture to it, 2 s (the benchmark's servos lag a faster one by up to 1.3 rad)
+  reach: 80
+  close: 87
+  sweep_step: 115
   standoff: 0.15
 camera: {lookat: [-0.25, 0.55, 2.2], distance: 1.5, azimuth: 60.0, elevation: -20.0}

@@ -9,8 +9,7 @@ scene:
     iterations: 4
     near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
 robot: franka_kitchen
-home: [-1.688, 0.314, 2.563, -2.376, -2.083, 0.488, 2.181, 0.000, 0.000]   # demos.ready_posture (margin 0.3 rad)
-base_body: lightswitchbaseroot
+base_body: panda0_mount            # Δs moves the robot's mount: the pose error of its docking at the kitchen
 substeps: 5
 benchmark: light switch
 object_joint: light_switch
@@ -18,12 +17,12 @@ unit: deg
 initial: 0.0
 goal: -39.5341                  # -0.69 rad, the benchmark's goal
 success_threshold: 17.1887      # 0.3 rad, the benchmark's BONUS_THRESH
-bounds:                         # kitchen.reach_bounds: 0.6 x (5 cm, 5 cm, 3 cm, 5°, 5°, 10°)
-  low: [-0.03, -0.03, -0.018, -3 deg, -3 deg, -6 deg]
-  high: [0.03, 0.03, 0.018, 3 deg, 3 deg, 6 deg]
-vary: [dx, dy, dz, droll, dpitch, dyaw]
-hard_target: [0.024, -0.024, 0, 0, 0, 4.8 deg]
-steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
+bounds:                         # engine.reach: every corner reached from the benchmark's start posture
+  low: [-0.05, -0.05, 0, 0, 0, -10 deg]
+  high: [0.05, 0.05, 0, 0, 0, 10 deg]
+vary: [dx, dy, dyaw]            # a wheeled base's docking error on a flat floor: planar
+hard_target: [0.04, -0.04, 0, 0, 0, 8 deg]
+steps: 150                      # 6 s: the move from the benchmark's start posture, then the grasp, timed within the Franka's joint limits
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: lightswitchroot
@@ -33,8 +32,10 @@ grasp:
   sweep: -0.75                        # rad
   open: 0.0                           # the fingers stay shut: a push
   closed: 0.0
-  reach: 15
-  close: 22
-  sweep_step: 50
+  ready: [0.572, -0.261, 0.220, -2.354, -1.999, 0.685, 2.277]   # the arm's ready posture's IK seed (difftransfer tasks --ready-posture, margin 0.3 rad)
+  ready_step: 50                      # the straight joint-space move from the start posture to it, 2 s (the benchmark's servos lag a faster one by up to 1.3 rad)
+  reach: 80
+  close: 87
+  sweep_step: 115
   standoff: 0.15
 camera: {lookat: [-0.35, 0.5, 2.3], distance: 1.6, azimuth: 60.0, elevation: -20.0}

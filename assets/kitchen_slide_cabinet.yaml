@@ -8,8 +8,7 @@ scene:
     timestep: 0.008
     iterations: 4
 robot: franka_kitchen
-home: [1.209, -0.677, -0.504, -1.833, -1.000, 0.486, 0.750, 0.040, 0.040]   # demos.ready_posture (margin 0.3 rad)
-base_body: slidecabinet
+base_body: panda0_mount            # Δs moves the robot's mount: the pose error of its docking at the kitchen
 substeps: 5
 benchmark: slide cabinet
 object_joint: slide_cabinet
@@ -17,12 +16,12 @@ unit: m
 initial: 0.0
 goal: 0.37                      # the benchmark's goal
 success_threshold: 0.3          # the benchmark's BONUS_THRESH
-bounds:                         # kitchen.reach_bounds: 0.4 x (5 cm, 5 cm, 3 cm, 5°, 5°, 10°)
-  low: [-0.02, -0.02, -0.012, -2 deg, -2 deg, -4 deg]
-  high: [0.02, 0.02, 0.012, 2 deg, 2 deg, 4 deg]
-vary: [dx, dy, dz, droll, dpitch, dyaw]
-hard_target: [0.016, -0.016, 0, 0, 0, 3.2 deg]
-steps: 80                       # 3.2 s: room for the script timed within the Franka's joint limits (fingers at 5 cm/s)
+bounds:                         # engine.reach: every corner reached from the benchmark's start posture
+  low: [-0.05, -0.05, 0, 0, 0, -10 deg]
+  high: [0.05, 0.05, 0, 0, 0, 10 deg]
+vary: [dx, dy, dyaw]            # a wheeled base's docking error on a flat floor: planar
+hard_target: [0.04, -0.04, 0, 0, 0, 8 deg]
+steps: 150                      # 6 s: the move from the benchmark's start posture, then the grasp, timed within the Franka's joint limits
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:
   body: slidelink
@@ -30,8 +29,10 @@ grasp:
   approach: [0.0, 0.8660254, -0.5]    # toward the door, tilted 30 degrees down
   fingers: [1.0, 0.0, 0.0]            # along the slide: the fingers push the bar
   sweep: 0.42                         # m
-  reach: 15
-  close: 22
-  sweep_step: 50
+  ready: [-0.459, -0.642, 0.46, -1.897, 0.291, 0.793, -0.014]   # the arm's ready posture's IK seed (difftransfer tasks --ready-posture, margin 0.3 rad)
+  ready_step: 50                      # the straight joint-space move from the start posture to it, 2 s (the benchmark's servos lag a faster one by up to 1.3 rad)
+  reach: 80
+  close: 87
+  sweep_step: 115
   standoff: 0.15
 camera: {lookat: [0.0, 0.55, 2.4], distance: 1.6, azimuth: 60.0, elevation: -20.0}

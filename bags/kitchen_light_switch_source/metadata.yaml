@@ -5,20 +5,20 @@ rosbag2_bagfile_information:
     ros_difftransfer.kind: demo
     ros_difftransfer.task: kitchen_light_switch
   duration:
-    nanoseconds: 3200000000
+    nanoseconds: 6000000000
   files:
   - duration:
-      nanoseconds: 3200000000
-    message_count: 81
+      nanoseconds: 6000000000
+    message_count: 151
     path: kitchen_light_switch_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798076314961841435
-  message_count: 81
+      nanoseconds_since_epoch: 1798088577740354919
+  message_count: 151
   relative_file_paths:
   - kitchen_light_switch_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1798076314961841435
+    nanoseconds_since_epoch: 1798088577740354919
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1
@@ -44,7 +44,7 @@ rosbag2_bagfile_information:
       type: difftransfer_interfaces/msg/ActionSequence
       type_description_hash: 
         RIHS01_6543369703e1d57609d1a97c1bd195b3d810669b37e3a1ea516dbf41ed4e30b6
-  - message_count: 80
+  - message_count: 150
     topic_metadata:
       name: /joint_states
       offered_qos_profiles:

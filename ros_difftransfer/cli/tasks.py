@@ -40,6 +40,14 @@ def describe(task: Task) -> dict[str, Any]:
 
 
 def cmd_tasks(args: argparse.Namespace) -> int:
+    if args.ready_posture:
+        from ros_difftransfer.engine.reach import REACH_HALF, corners
+        from ros_difftransfer.engine.ready import ready_posture
+
+        task = get_task(args.ready_posture)
+        q, travel = ready_posture(task, margin=args.margin, deltas=corners(-REACH_HALF, REACH_HALF))
+        print(f"{task.name}: ready: [{', '.join(f'{v:.3f}' for v in q[:7])}]   # travel {travel:.3f} rad")
+        return 0
     if args.reach_bounds:
         from ros_difftransfer.engine.reach import REACH_HALF, reach_bounds
 
@@ -89,6 +97,17 @@ def add_tasks(sub: Any) -> None:
         choices=KITCHEN_TASKS,
         default=None,
         help="instead, the reachability check that chose a kitchen task's bounds (minutes)",
+    )
+    s.add_argument(
+        "--ready-posture",
+        metavar="TASK",
+        choices=KITCHEN_TASKS,
+        default=None,
+        help="instead, search the ready posture of a kitchen task's grasp (its task file's grasp.ready), "
+        "its move from the start clear at every corner of the reach box (minutes)",
+    )
+    s.add_argument(
+        "--margin", type=float, default=0.3, help="rad the ready posture keeps from the joint limits (default 0.3)"
     )
     task_files_option(s, "also list the task in this YAML file")
     s.set_defaults(fn=cmd_tasks)

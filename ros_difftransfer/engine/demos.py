@@ -108,13 +108,15 @@ def grasp_frame(
 
 def grasp_schedule(task: Task) -> np.ndarray:
     """Per control step (T, 3): the object joint value the grasp frame is at, the standoff back
-    along the approach (m), and the fingers' target (m), from the grasp's phases."""
+    along the approach (m), and the fingers' target (m), from the grasp's phases (before
+    `ready_step` the arm is on its way to the ready posture, which this schedule's first row holds)."""
     g = task.grasp
     assert g is not None
     v0 = task.from_unit(task.initial)
-    marks = [0, g.reach, g.close, g.sweep_step, task.steps]
+    marks = [0, g.ready_step, g.reach, g.close, g.sweep_step, task.steps]
     keys = np.array(
         [
+            [v0, g.standoff, g.open],
             [v0, g.standoff, g.open],
             [v0, 0.0, g.open],
             [v0, 0.0, g.closed],
@@ -126,9 +128,30 @@ def grasp_schedule(task: Task) -> np.ndarray:
     return np.stack([np.interp(t, marks, keys[:, k]) for k in range(3)], axis=1)
 
 
+def ready_path(task: Task, q_ready: np.ndarray) -> np.ndarray:
+    """The joint postures (ready_step, m) of the move from the task's home to `q_ready`: a
+    straight line in joint space, reached at step `ready_step`."""
+    g = task.grasp
+    assert g is not None
+    s = np.arange(1, g.ready_step + 1)[:, None] / max(g.ready_step, 1)
+    return task.home + s * (q_ready - task.home)
+
+
 def grasp_ik(task: Task, delta: np.ndarray, steps: int | None = None) -> tuple[np.ndarray, float]:
     """A grasp task's demonstration at Δs (its first `steps` control steps; all by default) and
     the largest position error (m) its IK left."""
+    return _grasp_ik(task, delta, steps)[:2]
+
+
+def ready_at(task: Task, delta: np.ndarray) -> tuple[np.ndarray, float]:
+    """The ready posture (m,) at Δs, the gripper `standoff` back from its grasp (IK seeded from
+    the grasp's `ready`; the task's home when it has no `ready_step`), and its IK's position error (m)."""
+    return _grasp_ik(task, delta, 0)[2:]
+
+
+def _grasp_ik(task: Task, delta: np.ndarray, steps: int | None) -> tuple[np.ndarray, float, np.ndarray, float]:
+    g = task.grasp
+    assert g is not None
     m = load_model(task)
     info = scene_info(task, m)
     move_base(m, info.base_body, info.base_pos0, info.base_quat0, delta)
@@ -137,86 +160,36 @@ def grasp_ik(task: Task, delta: np.ndarray, steps: int | None = None) -> tuple[n
     arm, fingers = info.arm_qpos[:-2], info.arm_qpos[-2:]
     arm_dof = info.arm_dof[:-2]
     site = m.site(task.robot.tip_site).id
+    schedule = grasp_schedule(task)
     q = task.home.copy()
-    actions = np.empty((task.steps, len(q)))
-    worst = 0.0
-    for t, (value, standoff, finger) in enumerate(grasp_schedule(task)[:steps]):
+    worst = ready_err = 0.0
+    if g.ready_step:
+        value, standoff, finger = schedule[0]
         position, rotation = grasp_frame(task, m, d, info, value, q0)
         d.qpos[:] = q0
-        q_arm, err = solve_pose_ik(
-            m, d, arm_dof, arm, site, position - rotation.apply([0.0, 0.0, standoff]), rotation, q[:-2], q[:-2]
+        seed = np.asarray(g.ready, float)
+        q_arm, ready_err = solve_pose_ik(
+            m, d, arm_dof, arm, site, position - rotation.apply([0.0, 0.0, standoff]), rotation, seed, seed, iters=400
         )
-        worst = max(worst, err)
         q = np.concatenate([q_arm, [finger, finger]])
-        d.qpos[:] = q0
-        actions[t] = gravity_targets(m, d, np.concatenate([arm, fingers]), info.arm_dof, q)
-    return actions[:steps], worst
-
-
-def ready_posture(task: Task, candidates: int = 60, seed: int = 0, margin: float = 0.3) -> tuple[np.ndarray, float]:
-    """A start posture for a grasp task: the gripper `standoff` back from its grasp at Δs = 0, in
-    the arm configuration (of IK solutions from `candidates` seeded random starts) that moves
-    its joints least along the sweep while keeping `margin` rad from every joint limit (room to
-    reach a moved object); and that travel (rad, summed over 15 points of the sweep).
-
-    What its task file's `home` holds: `difftransfer demos --task T --ready-posture` prints it."""
-    g = task.grasp
-    if g is None:
-        raise ValueError(f"task {task.name} has no grasp")
-    m = load_model(task)
-    info = scene_info(task, m)
-    d = mujoco.MjData(m)
-    q0 = initial_qpos(task, m, info)
-    arm, arm_dof = info.arm_qpos[:-2], info.arm_dof[:-2]
-    site = m.site(task.robot.tip_site).id
-    low, high = m.jnt_range[m.dof_jntid[arm_dof]].T
-    rng = np.random.default_rng(seed)
-    sweep = np.linspace(task.from_unit(task.initial), g.sweep, 15)
-    best: tuple[float, np.ndarray] | None = None
-    for k in range(candidates):
-        start = task.home[:-2] if k == 0 else rng.uniform(0.9 * low, 0.9 * high)
-        q = start
-        travel, worst = 0.0, 0.0
-        for i, value in enumerate(sweep):
+        worst = ready_err
+    q_ready = q.copy()
+    path = ready_path(task, q_ready)
+    actions = np.empty((task.steps, len(q)))
+    for t, (value, standoff, finger) in enumerate(schedule[:steps]):
+        if t < g.ready_step:
+            q = path[t]
+        else:
             position, rotation = grasp_frame(task, m, d, info, value, q0)
             d.qpos[:] = q0
-            q_new, err = solve_pose_ik(
-                m,
-                d,
-                arm_dof,
-                arm,
-                site,
-                position,
-                rotation,
-                q,
-                q,
-                iters=400 if i == 0 else 300,
-                posture_gain=0.0 if i == 0 else 0.2,
+            q_arm, err = solve_pose_ik(
+                m, d, arm_dof, arm, site, position - rotation.apply([0.0, 0.0, standoff]), rotation, q[:-2], q[:-2]
             )
-            travel += 0.0 if i == 0 else float(np.abs(q_new - q).max())
-            near = float(np.min(np.minimum(q_new - low, high - q_new)))
-            worst, q = max(worst, err, 1.0 if near < margin else 0.0), q_new
-            if i == 0:
-                grasp = q
-        if worst < 3e-3 and (best is None or travel < best[0]):
-            best = (travel, grasp)
-    if best is None:
-        raise RuntimeError(f"{task.name}: no arm configuration reaches the grasp along the whole sweep")
-    position, rotation = grasp_frame(task, m, d, info, task.from_unit(task.initial), q0)
-    d.qpos[:] = q0
-    q_ready, _ = solve_pose_ik(
-        m,
-        d,
-        arm_dof,
-        arm,
-        site,
-        position - rotation.apply([0.0, 0.0, g.standoff]),
-        rotation,
-        best[1],
-        best[1],
-        iters=400,
-    )
-    return np.concatenate([q_ready, [g.open, g.open]]), best[0]
+            worst = max(worst, err)
+            q = np.concatenate([q_arm, [finger, finger]])
+        d.qpos[:] = q0
+        actions[t] = gravity_targets(m, d, np.concatenate([arm, fingers]), info.arm_dof, q)
+    return actions[:steps], worst, q_ready, ready_err
 
 
 def action_record(

@@ -36,6 +36,10 @@ import numpy as np
 from ros_difftransfer.tasks import Task, kitchen_model_path
 
 FINGER_BODIES = ("panda0_leftfinger", "panda0_rightfinger")
+#: The body the robot's base (panda0_link0) hangs from: where the benchmark mounts the robot in
+#: the kitchen, unnamed in its model and given this name here (a name changes no physics). A
+#: kitchen task's Δs moves it: the robot docked at the kitchen with that pose error.
+MOUNT = "panda0_mount"
 #: The collision meshes of the hand and the wrist (both on panda0_link7), which the scene gives
 #: as their oriented bounding boxes.
 HAND_MESHES = ("hand_col", "link7_col")
@@ -43,6 +47,11 @@ HAND_MESHES = ("hand_col", "link7_col")
 #: tip (every pad would cost 10x a light switch rollout here, these 3.4x).
 TIP_PADS = (0, 1, 2, 3)
 _PAD_TYPES = (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX)
+
+
+def _name_mount(spec: mujoco.MjSpec) -> None:
+    """Name the body the robot's base hangs from `MOUNT`, so that a task file can name it."""
+    spec.body("panda0_link0").parent.name = MOUNT
 
 
 def _collides(g: mujoco.MjsGeom) -> bool:
@@ -178,6 +187,7 @@ def build_spec(
     if every_contact and not visual:
         raise ValueError("every_contact needs visual=True: the stripped scene has lost the other geoms")
     spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    _name_mount(spec)
     collision = [(g.contype, g.conaffinity) for g in spec.geoms]
     for k, b in enumerate(spec.bodies):
         if not b.name:
@@ -267,5 +277,8 @@ def _strip(spec: mujoco.MjSpec, task: Task) -> None:
 @functools.cache
 def unmodified_model() -> mujoco.MjModel:
     """The benchmark's own model as the package installs it, compiled once per process (the
-    judge replays in it; the scene reads which bodies lie near the element from it at Δs = 0)."""
-    return mujoco.MjModel.from_xml_path(str(kitchen_model_path()))
+    judge replays in it; the scene reads which bodies lie near the element from it at Δs = 0),
+    with only the robot's mount named (`MOUNT`): the same model to the last bit, its Δs movable."""
+    spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    _name_mount(spec)
+    return spec.compile()

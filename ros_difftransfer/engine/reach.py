@@ -4,43 +4,45 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 
-from ros_difftransfer.engine.demos import grasp_ik
+from ros_difftransfer.engine.demos import grasp_ik, ready_at
 from ros_difftransfer.engine.judge import benchmark_model
+from ros_difftransfer.engine.ready import approach_problem, touching
 from ros_difftransfer.tasks import Task
 
 
 def reach_problem(task: Task, delta: np.ndarray) -> str:
-    """Why the robot cannot reach the task's handle at Δs ('' when it can): its start posture
-    must touch nothing in the benchmark's full model, and the demonstration's IK must put the
-    gripper within 3 mm of its grasp schedule until the fingers have closed on the handle
-    (`demos.grasp_ik`). Whether the rest of the motion can be done is the transfer's question."""
-    m = benchmark_model(task, delta)
-    d = mujoco.MjData(m)
-    d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = task.home
-    mujoco.mj_forward(m, d)
-    robot = {b for b in range(m.nbody) if m.body(b).name.startswith("panda0_")}
-    for c in d.contact[: d.ncon]:
-        bodies = {int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])}
-        if bodies & robot and c.dist < 0:
-            names = sorted(m.body(b).name for b in bodies)
-            return f"the start posture touches {names[0]} and {names[1]}"
+    """Why the robot cannot reach the task's handle at Δs ('' when it can): in the benchmark's
+    full model its start posture and its straight move to the ready posture must touch
+    nothing (`ready.approach_problem`), and the demonstration's IK must put the gripper within
+    3 mm of its grasp schedule until the fingers have closed on the handle (`demos.grasp_ik`).
+    Whether the rest of the motion can be done is the transfer's question."""
+    hit = touching(task, benchmark_model(task, delta), task.home)
+    if hit:
+        return f"the start posture touches {hit[1]} with {hit[0]}"
+    if task.grasp is not None and task.grasp.ready_step:
+        q_ready, err = ready_at(task, delta)
+        if err > 3e-3:
+            return f"the ready posture misses its pose by {1000 * err:.0f} mm"
+        problem = approach_problem(task, delta, q_ready)
+        if problem:
+            return problem
     _, err = grasp_ik(task, delta, task.grasp.close if task.grasp else None)
     return f"the gripper misses the handle by {1000 * err:.0f} mm" if err > 3e-3 else ""
 
 
-#: The box a kitchen task's bounds are a fraction of: 5 cm, 5 cm, 3 cm, 5°, 5°, 10°.
-REACH_HALF = np.array([0.05, 0.05, 0.03, np.radians(5), np.radians(5), np.radians(10)])
+#: The box a kitchen task's bounds are a multiple of: a wheeled base's docking error, 5 cm in x
+#: and y and 10° in yaw (z, roll and pitch stay 0 on a flat floor).
+REACH_HALF = np.array([0.05, 0.05, 0.0, 0.0, 0.0, np.radians(10)])
 
 
-REACH_FACTORS = (1.0, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+REACH_FACTORS = (2.0, 1.6, 1.4, 1.2, 1.0, 0.8, 0.6, 0.4)
 
 
 def corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """The 64 corners (64, 6) of a box of Δs."""
-    return np.array([[high[k] if (i >> k) & 1 else low[k] for k in range(6)] for i in range(64)])
+    """The corners (at most 64, 6) of a box of Δs, each once (a flat side gives fewer)."""
+    return np.unique([[high[k] if (i >> k) & 1 else low[k] for k in range(6)] for i in range(64)], axis=0)
 
 
 def reach_bounds(

@@ -7,7 +7,9 @@ primitive, moved into the object's new frame, reproduced and turned into joint t
    (``movement_primitives.dmp.DMP``, whose forcing term does not scale with the goal).
 3. In the object's frame at Δs_target keep the goal and the shape (both are the object's) and
    start from the robot's actual fingertip start, which does not move with the object; reproduce
-   the motion and map it back to the world by the target's base pose.
+   the motion and map it back to the world by the target's base pose. Where Δs moves the
+   robot instead (a kitchen task's docking error), the object's frame is the world's and the
+   start is the fingertip's with the robot moved.
 4. Turn each point into joint targets by the demonstrations' damped least-squares IK
    (``demos.solve_ik``), warm-started from the previous step. For a gripper (the kitchen
    tasks) the tip's orientation at each step is the source's, turned with the object, the IK
@@ -109,10 +111,17 @@ def dmp_transfer(
     rep = replay(task, source.actuator_targets, source.delta, source.initial_qpos, source.initial_qvel)
     q0 = np.asarray(source.initial_qpos, float)
     site = task.robot.tip_site
-    world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
-    in_object = to_object_frame(info, source.delta, world)
-    start = to_object_frame(info, target, world[:1])[0]
-    path = to_world_frame(info, target, reproduce(in_object, start, source.control_dt, n_weights))
+    if task.moves_robot:  # the kitchen stays put: its frame is the world's, the robot's start moves
+        move_base(m, info.base_body, info.base_pos0, info.base_quat0, source.delta)
+        world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
+        move_base(m, info.base_body, info.base_pos0, info.base_quat0, target)
+        start = tip_poses(m, d, info, q0[None], site)[0][0]
+        path = reproduce(world, start, source.control_dt, n_weights)
+    else:
+        world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
+        in_object = to_object_frame(info, source.delta, world)
+        start = to_object_frame(info, target, world[:1])[0]
+        path = to_world_frame(info, target, reproduce(in_object, start, source.control_dt, n_weights))
     q = q0.copy()
     actions = np.empty_like(source.actuator_targets)
     if task.grasp is None:
@@ -121,6 +130,8 @@ def dmp_transfer(
             actions[k] = q
         return DMPTransfer(actions=actions, path=path, source_path=world)
     turn = base_rotation(info.base_quat0, target) * base_rotation(info.base_quat0, source.delta).inv()
+    if task.moves_robot:
+        turn = Rotation.identity()
 
     move_base(m, info.base_body, info.base_pos0, info.base_quat0, target)
     arm, arm_dof, sid = info.arm_qpos[:-2], info.arm_dof[:-2], m.site(site).id

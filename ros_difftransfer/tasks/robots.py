@@ -43,6 +43,9 @@ class Robot:
     #: knot offsets are multiplied by it): a finger's whole stroke is 4 cm, so a radian-sized
     #: step would throw the gripper open or shut.
     action_scale: tuple[float, ...] = ()
+    #: The body the robot's base hangs from ('' for none named): a task whose Δs moves it
+    #: (`Task.moves_robot`) has the robot docked with that pose error, the scene staying put.
+    mount: str = ""
 
     def __post_init__(self) -> None:
         if len(self.limits.low) != len(self.joints):
@@ -66,14 +69,17 @@ PANDA_ARM = Robot(
 
 #: Franka Kitchen's Franka Panda: seven arm joints and the gripper's two fingers (slides of
 #: 0-4 cm), in the order of the benchmark's nine position actuators. Its start posture is the
-#: task's (`home` in the task file). Its position limits are the benchmark model's joint ranges,
-#: which the simulation enforces: the published ones but for joint 4's upper end (-0.4 rad, not
-#: -0.07) and joint 6, whose zero the model puts 1.63 rad from Franka's ([-1.6573, 2.1127]);
-#: velocity, acceleration and jerk are the published ones.
+#: benchmark's own (`KitchenEnv`'s `init_qpos`, its first nine values) inside the model's joint
+#: ranges: joint 2 at -1.7628 for -1.76849 and the first finger at 0.04 for 0.0479, the only
+#: values outside (`tests/tasks/test_robots.py` reads them from the installed package). Its
+#: position limits are the benchmark model's joint ranges, which the simulation enforces: the
+#: published ones but for joint 4's upper end (-0.4 rad, not -0.07) and joint 6, whose zero the
+#: model puts 1.63 rad from Franka's ([-1.6573, 2.1127]); velocity, acceleration and jerk are
+#: the published ones. Its base hangs from the kitchen's `panda0_mount` (`kitchen_scene.MOUNT`).
 FRANKA_KITCHEN = Robot(
     "franka_kitchen",
     tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2"),
-    (0.148, -1.768, 1.844, -2.477, 0.260, 0.713, 1.595, 0.04, 0.04),
+    (0.148388023, -1.7628, 1.84390296, -2.4768576, 0.260252026, 0.712533105, 1.59515394, 0.04, 0.0371350919),
     "end_effector",
     JointLimits(
         (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973) + FINGER_LOW,
@@ -83,5 +89,6 @@ FRANKA_KITCHEN = Robot(
         PANDA_JERK + FINGER_JERK,
     ),
     (1.0,) * 7 + (0.05, 0.05),
+    "panda0_mount",
 )
 ROBOTS: dict[str, Robot] = {r.name: r for r in (PANDA_ARM, FRANKA_KITCHEN)}

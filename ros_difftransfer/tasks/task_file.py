@@ -113,6 +113,8 @@ class _Fields(Fields):
             "follow",
             "open",
             "closed",
+            "ready",
+            "ready_step",
         )
         g = self.mapping(value, "grasp", keys, keys[:8])
         approach = np.asarray(self.vector(g["approach"], "grasp.approach", 3))
@@ -128,6 +130,12 @@ class _Fields(Fields):
             raise self.error(
                 "grasp.sweep_step", f"reach < close < sweep_step <= steps ({steps}) must hold, got {marks}"
             )
+        ready_step = self.integer(g.get("ready_step", 0), "grasp.ready_step", low=0)
+        if not 0 <= ready_step < marks[0]:
+            raise self.error("grasp.ready_step", f"0 <= ready_step < reach ({marks[0]}) must hold, got {ready_step}")
+        if ready_step and "ready" not in g:
+            raise self.error("grasp.ready", "missing: a ready_step needs the ready posture's seven arm joints")
+        ready = tuple(self.vector(g["ready"], "grasp.ready", 7)) if "ready" in g else ()
         return Grasp(
             body=self.text(g["body"], "grasp.body"),
             position=self.vector(g["position"], "grasp.position", 3),  # type: ignore[arg-type]
@@ -141,6 +149,8 @@ class _Fields(Fields):
             follow=self.number(g.get("follow", 1.0), "grasp.follow"),
             open=self.number(g.get("open", 0.04), "grasp.open"),
             closed=self.number(g.get("closed", 0.0), "grasp.closed"),
+            ready=ready,
+            ready_step=ready_step,
         )
 
     def robot(self, value: Any, home: Any) -> Robot:

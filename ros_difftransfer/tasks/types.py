@@ -51,11 +51,14 @@ class KitchenScene:
 class Grasp:
     """A gripper demonstration: a grasp frame fixed on the handle's body, swept with the object joint.
 
-    The gripper starts `standoff` m back along its approach axis (its start posture is the task's
-    `home`), moves in by step `reach`, closes its fingers by step `close`, then follows the frame
-    as the object joint goes from its initial value to `sweep` (rad or m) by step `sweep_step`,
-    and holds. `approach` and `fingers` are the gripper's axes in the body's frame; `follow` is how
-    much of the handle's rotation the gripper's orientation follows (1: all of it)."""
+    With `ready_step` > 0 the arm first moves in a straight line in joint space from the task's
+    `home` to its ready posture, the gripper `standoff` m back along its approach axis from the
+    grasp (IK seeded from `ready`, the arm's seven joints), reached at step `ready_step`; with 0
+    it starts there (the task's `home` is then the ready posture). It moves in by step `reach`,
+    closes its fingers by step `close`, then follows the frame as the object joint goes from its
+    initial value to `sweep` (rad or m) by step `sweep_step`, and holds. `approach` and
+    `fingers` are the gripper's axes in the body's frame; `follow` is how much of the handle's
+    rotation the gripper's orientation follows (1: all of it)."""
 
     body: str
     position: tuple[float, float, float]
@@ -69,6 +72,8 @@ class Grasp:
     follow: float = 1.0
     open: float = 0.04
     closed: float = 0.0
+    ready: tuple[float, ...] = ()
+    ready_step: int = 0
 
 
 @dataclass(frozen=True)
@@ -169,6 +174,12 @@ class Task:
     def home(self) -> np.ndarray:
         """The robot's joint positions at t = 0."""
         return np.asarray(self.robot.home, float)
+
+    @property
+    def moves_robot(self) -> bool:
+        """Whether Δs moves the robot's mount (its docking error) instead of the object: the
+        object's frame is then the world's."""
+        return bool(self.robot.mount) and self.base_body == self.robot.mount
 
     @property
     def source_bag(self) -> Path:
