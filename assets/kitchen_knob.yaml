@@ -17,11 +17,11 @@ unit: deg
 initial: 0.0
 goal: -50.4203                  # -0.88 rad, the benchmark's goal
 success_threshold: 17.1887      # 0.3 rad, the benchmark's BONUS_THRESH
-bounds:                         # engine.reach: every corner reached from the benchmark's start posture
-  low: [-0.05, -0.05, 0, 0, 0, -10 deg]
-  high: [0.05, 0.05, 0, 0, 0, 10 deg]
+bounds:                         # tasks --reach-bounds: ±1.6 x (5 cm, 5 cm, 10° yaw), the most the check reaches
+  low: [-0.08, -0.08, 0, 0, 0, -16 deg]
+  high: [0.08, 0.08, 0, 0, 0, 16 deg]
 vary: [dx, dy, dyaw]            # a wheeled base's docking error on a flat floor: planar
-hard_target: [0.04, -0.04, 0, 0, 0, 8 deg]
+hard_target: [0.064, -0.064, 0, 0, 0, 12.8 deg]   # 0.8 of the bounds
 steps: 150                      # 6 s: the move from the benchmark's start posture, then the grasp, timed within the Franka's joint limits
 budget: 60                      # iterations N a run may spend: a kitchen gradient costs 1-4 s here, not 0.1
 grasp:

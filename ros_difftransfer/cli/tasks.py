@@ -14,8 +14,10 @@ from ros_difftransfer.tasks import DELTA_NAMES, KITCHEN_TASKS, TASK_NAMES, TASKS
 
 
 def describe(task: Task) -> dict[str, Any]:
-    """What `difftransfer tasks` lists of a task: description, robot, control step, bounds (Δs
-    names, metres and radians), which dimensions random targets vary, and its benchmark judge."""
+    """What `difftransfer tasks` lists of a task: description, robot, control step, what Δs moves
+    (`moves`: "object", its base body; or "robot", its mount: a docking error) and which body,
+    bounds (Δs names, metres and radians), which dimensions random targets vary, and its
+    benchmark judge."""
     from ros_difftransfer.engine.scene import control_dt  # MuJoCo: only for the commands that list tasks
 
     low, high = task.bounds
@@ -30,6 +32,8 @@ def describe(task: Task) -> dict[str, Any]:
         "unit": task.unit,
         "goal": task.goal,
         "success_threshold": task.success_threshold,
+        "moves": "robot" if task.moves_robot else "object",
+        "base_body": task.base_body,
         "bounds": {n: (float(lo), float(hi)) for n, lo, hi in zip(DELTA_NAMES, low, high, strict=True)},
         "vary": [DELTA_NAMES[i] for i in task.vary],
         "hard_target": list(task.hard_target),
@@ -73,7 +77,8 @@ def cmd_tasks(args: argparse.Namespace) -> int:
             )
             print(
                 f"{task.name:22s} {task.description}\n{'':22s} robot {task.robot.name}, "
-                f"{len(task.robot.joints)} actuators, T = {task.steps} x {row['control_dt']:g} s{judge}; bounds "
+                f"{len(task.robot.joints)} actuators, T = {task.steps} x {row['control_dt']:g} s{judge}; "
+                f"Δs moves the {'robot (its docking error)' if task.moves_robot else 'object'}; bounds "
                 + " ".join(f"{k} [{lo:.3g}, {hi:.3g}]" for k, (lo, hi) in row["bounds"].items())
             )
     return 0

@@ -285,7 +285,8 @@ def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
         assert row["bounds"]["dyaw"] == [task.bounds_low[5], task.bounds_high[5]]
         assert (row["benchmark"] is not None) == (name in KITCHEN_TASKS) and row["description"] == task.description
     assert rows["kitchen_knob"]["benchmark"] == {"suite": "franka_kitchen", "element": "bottom burner"}
-    assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dz", "droll", "dpitch", "dyaw"]
+    assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dyaw"]
+    assert rows["kitchen_knob"]["moves"] == "robot" and rows["close_grill"]["moves"] == "object"
     text = run_cli("tasks")
     assert text.returncode == 0 and "judged also by franka_kitchen's 'microwave'" in text.stdout
 

@@ -6,6 +6,7 @@ import pytest
 
 from ros_difftransfer.engine import judge as kitchen
 from ros_difftransfer.engine.demos import load_source
+from ros_difftransfer.engine.ready import touching
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 
@@ -19,20 +20,24 @@ def test_the_benchmark_judge_fails_a_robot_that_does_nothing() -> None:
 
 
 def test_the_benchmark_judge_names_the_bodies_the_robot_strikes() -> None:
-    """A posture with the third joint 0.6 rad past the knob's home puts the forearm into the
-    kettle: the verdict names it; the home posture strikes nothing."""
+    """Held on the straight move from the start to a ready posture 3-4 rad away (the knob's
+    before the start was the benchmark's), the hand is in the kettle: the verdict names it;
+    the start posture strikes nothing."""
     task = get_task("kitchen_knob")
     dt = scene_facts(task).control_dt
-    leaning = np.array(task.home, float)
-    leaning[2] += 0.6
-    hit = kitchen.judge(task, np.tile(leaning, (3, 1)), np.zeros(6), dt, robot_q0=leaning)
-    assert hit.touched == ("kettleroot",)
+    old = np.array([2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.04, 0.04])
+    m = kitchen.benchmark_model(task, np.zeros(6))
+    line = [task.home + s * (old - task.home) for s in np.linspace(0.0, 1.0, 41)]
+    inside = next(q for q in line if touching(task, m, q))
+    hit = kitchen.judge(task, np.tile(inside, (3, 1)), np.zeros(6), dt, robot_q0=inside)
+    assert "kettleroot" in hit.touched
     still = kitchen.judge(task, np.tile(task.home, (3, 1)), np.zeros(6), dt)
     assert still.touched == ()
 
 
 def test_the_benchmark_judge_moves_the_element_by_the_delta() -> None:
     task = get_task("kitchen_microwave")
+    assert task.base_body == "panda0_mount"  # the robot docked with Δs's pose error
     m0, m1 = kitchen.benchmark_model(task, np.zeros(6)), kitchen.benchmark_model(task, [0.02, -0.01, 0, 0, 0, 0.1])
     b = m0.body(task.base_body).id
     np.testing.assert_allclose(m1.body_pos[b] - m0.body_pos[b], [0.02, -0.01, 0.0])
@@ -50,7 +55,8 @@ def test_the_judge_chain_ends_where_the_benchmark_is(name: str) -> None:
     assert list(chain) == list(kitchen.CHAIN)
     assert all(stage["success"] for stage in chain.values())
     assert all(stage["touched"] == [] for stage in chain.values())  # the demonstration strikes no neighbour
-    assert chain["every contact"]["distance"] == pytest.approx(chain["benchmark"]["distance"], abs=0.01)
+    # what the other elements' joints leave (the light's lamp, coupled to its switch: 0.07 rad)
+    assert chain["every contact"]["distance"] == pytest.approx(chain["benchmark"]["distance"], abs=0.1)
 
 
 def test_the_deciding_change_is_the_first_stage_with_the_benchmarks_verdict() -> None:

@@ -74,7 +74,7 @@ def test_the_fingertips_touch_the_neighbours_a_transfer_struck_in_the_benchmark(
 @pytest.mark.parametrize("name", KITCHEN_TASKS)
 def test_the_scene_keeps_the_benchmarks_masses(name: str) -> None:
     task = get_task(name)
-    ours, theirs = load_model(task), mujoco.MjModel.from_xml_path(str(kitchen_model_path()))
+    ours, theirs = load_model(task), kitchen.unmodified_model()
     for b in range(1, ours.nbody):
         name_b = ours.body(b).name
         if name_b.startswith("_"):

@@ -4,19 +4,34 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.engine import reach as kitchen
+from ros_difftransfer.engine.demos import ready_at
+from ros_difftransfer.engine.ready import approach_problem
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 
 
 @pytest.mark.parametrize("name", KITCHEN_TASKS)
 def test_the_robot_reaches_the_handle_at_the_bounds_corners(name: str) -> None:
-    """Two opposite corners of the task's bounds (all 64 in the slow run) pass the reachability
-    check that chose them; a handle moved 30 cm away and 30 cm up, out of the arm's reach, does not."""
+    """Two opposite corners of the task's bounds (all in the slow run) pass the reachability
+    check that chose them; the robot docked 30 cm farther off does not."""
     task = get_task(name)
     low, high = task.bounds
-    for corner in kitchen.corners(low, high)[[0, 63]]:
+    for corner in kitchen.corners(low, high)[[0, -1]]:
         assert kitchen.reach_problem(task, corner) == "", corner
-    far = np.array([0.0, 0.3, 0.3, 0.0, 0.0, 0.0])
-    assert "misses the handle" in kitchen.reach_problem(task, far)
+    assert kitchen.reach_problem(task, np.array([0.3, -0.3, 0.0, 0.0, 0.0, 0.0])) != ""
+
+
+def test_the_approach_check_finds_the_kettle_in_the_way() -> None:
+    """The knob's ready posture before the start posture was the benchmark's (its joints 3-4
+    rad from it) sweeps the hand through the kettle on the straight move; the chosen one does not."""
+    task = get_task("kitchen_knob")
+    old = np.array([2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.04, 0.04])
+    assert "strikes kettleroot" in approach_problem(task, np.zeros(6), old)
+    q_ready, err = ready_at(task, np.zeros(6))
+    assert err < 1e-3 and approach_problem(task, np.zeros(6), q_ready) == ""
+
+
+def test_the_corners_of_a_flat_box_are_counted_once() -> None:
+    assert kitchen.corners(-kitchen.REACH_HALF, kitchen.REACH_HALF).shape == (8, 6)
 
 
 @pytest.mark.slow
