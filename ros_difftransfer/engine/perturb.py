@@ -2,12 +2,12 @@
 
 What a user about to run a trajectory on hardware asks: does it still succeed when the world is
 not quite the model? Each sample scales the contacts' sliding friction, every body's mass and
-inertia, the position servos' stiffness and the physics step, and offsets the object's pose from
-the Δs the actions were solved for. The actions, filtered once as the robot's controller runs
-them, are replayed in the perturbed scene (`replay.replay_executed`) and, for a task with a
-benchmark, also judged by the benchmark in its perturbed unmodified model (`judge.judge_in`),
-the same perturbation applied to both. Sample 0 is unperturbed, so the nominal result is always
-among the samples. No JAX, no ROS.
+inertia, the position servos' stiffness and the physics step, and offsets the pose Δs moves (the
+object's, or a kitchen robot's docking) from the Δs the actions were solved for. The actions,
+filtered once as the robot's controller runs them, are replayed in the perturbed scene
+(`replay.replay_executed`) and, for a task with a benchmark, also judged by the benchmark in its
+perturbed unmodified model (`judge.judge_in`), the same perturbation applied to both. Sample 0 is
+unperturbed, so the nominal result is always among the samples. No JAX, no ROS.
 """
 
 from __future__ import annotations

@@ -40,3 +40,14 @@ def test_dmp_solves_a_small_target_with_no_gradient_iteration() -> None:
     assert r.cost.rollouts == 0 and r.cost.gradient_evals == 0  # nothing through the port
     assert r.distance == pytest.approx(replay(get_task(TASK), r.actions, np.array(NEAR)).distance)
     assert r.config["dmp"]["ik_solves"] == get_task(TASK).steps
+
+
+def test_where_the_robot_docks_off_the_path_starts_with_it_and_ends_where_the_kitchen_is() -> None:
+    """A kitchen Δs moves the robot, not the handle: the DMP's path starts at the moved robot's
+    fingertip and ends at the source's goal in the kitchen, which stays put."""
+    task = get_task("kitchen_slide_cabinet")
+    docked = np.array([0.06, -0.04, 0.0, 0.0, 0.0, 12 * DEG])
+    at_source = dmp_transfer(task, load_source(task), np.zeros(6))
+    moved = dmp_transfer(task, load_source(task), docked)
+    assert np.linalg.norm(moved.path[0] - at_source.path[0]) > 0.05  # the start went with the robot
+    assert np.linalg.norm(moved.path[-1] - at_source.source_path[-1]) < 0.01  # the goal stayed
