@@ -22,9 +22,9 @@ def test_targets_are_seeded_uniform_over_the_bounds_plus_the_hard_one() -> None:
         deltas = np.array([t.delta for t in targets[:-1]])
         low, high = task.bounds
         assert np.all(deltas >= low) and np.all(deltas <= high)
-        fixed = [k for k in range(6) if k not in task.vary]  # the paper's: z, roll, pitch; a kitchen task's: none
+        fixed = [k for k in range(6) if k not in task.vary]  # z, roll, pitch (a kitchen robot docks on a flat floor)
         assert np.all(deltas[:, fixed] == 0) and all(len(np.unique(deltas[:, k])) == 20 for k in task.vary)
-        assert task.vary == ((0, 1, 2, 3, 4, 5) if task.kitchen else (0, 1, 5))
+        assert task.vary == (0, 1, 5)
         assert targets[-1].delta == tuple(task.hard_target)
     grill, clock = (protocol.held_out_targets(get_task(n), 3) for n in ("close_grill", "change_clock"))
     assert grill[0].delta != clock[0].delta  # each task its own draw
