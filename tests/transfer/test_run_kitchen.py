@@ -8,7 +8,6 @@ from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 from ros_difftransfer.transfer.run import run_transfer
 
-
 #: Measured on the docking bounds: the light switch's transfer passes its own judge and ends 0.36
 #: from the benchmark's goal (threshold 0.3); its source push passes 21 of 32 perturbed worlds.
 NOT_YET_ROBUST = {
