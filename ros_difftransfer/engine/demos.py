@@ -128,28 +128,31 @@ def grasp_schedule(task: Task) -> np.ndarray:
     return np.stack([np.interp(t, marks, keys[:, k]) for k in range(3)], axis=1)
 
 
-def ready_path(task: Task, q_ready: np.ndarray) -> np.ndarray:
-    """The joint postures (ready_step, m) of the move from the task's home to `q_ready`: a
-    straight line in joint space, reached at step `ready_step`."""
-    g = task.grasp
-    assert g is not None
-    s = np.arange(1, g.ready_step + 1)[:, None] / max(g.ready_step, 1)
+def ready_path(task: Task, q_ready: np.ndarray, n: int | None = None) -> np.ndarray:
+    """The joint postures (n, m; by default the grasp's `ready_step`) of the move from the
+    task's home to `q_ready`: a straight line in joint space, the last at `q_ready`."""
+    if n is None:
+        assert task.grasp is not None
+        n = task.grasp.ready_step
+    s = np.arange(1, n + 1)[:, None] / max(n, 1)
     return task.home + s * (q_ready - task.home)
 
 
 def grasp_ik(task: Task, delta: np.ndarray, steps: int | None = None) -> tuple[np.ndarray, float]:
     """A grasp task's demonstration at Δs (its first `steps` control steps; all by default) and
     the largest position error (m) its IK left."""
-    return _grasp_ik(task, delta, steps)[:2]
+    return grasp_plan(task, delta, steps)[:2]
 
 
 def ready_at(task: Task, delta: np.ndarray) -> tuple[np.ndarray, float]:
     """The ready posture (m,) at Δs, the gripper `standoff` back from its grasp (IK seeded from
     the grasp's `ready`; the task's home when it has no `ready_step`), and its IK's position error (m)."""
-    return _grasp_ik(task, delta, 0)[2:]
+    return grasp_plan(task, delta, 0)[2:]
 
 
-def _grasp_ik(task: Task, delta: np.ndarray, steps: int | None) -> tuple[np.ndarray, float, np.ndarray, float]:
+def grasp_plan(task: Task, delta: np.ndarray, steps: int | None) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """`grasp_ik` and `ready_at` in one pass: the first `steps` actions, their IK's largest
+    error (m, the ready posture's included), the ready posture and its IK's error."""
     g = task.grasp
     assert g is not None
     m = load_model(task)

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ros_difftransfer.engine.demos import grasp_ik, ready_at
+from ros_difftransfer.engine.demos import grasp_plan
 from ros_difftransfer.engine.judge import benchmark_model
 from ros_difftransfer.engine.ready import approach_problem, touching
 from ros_difftransfer.tasks import Task
@@ -18,17 +18,18 @@ def reach_problem(task: Task, delta: np.ndarray) -> str:
     nothing (`ready.approach_problem`), and the demonstration's IK must put the gripper within
     3 mm of its grasp schedule until the fingers have closed on the handle (`demos.grasp_ik`).
     Whether the rest of the motion can be done is the transfer's question."""
+    if task.grasp is None:
+        raise ValueError(f"task {task.name} has no grasp: the reach check is a grasp's")
     hit = touching(task, benchmark_model(task, delta), task.home)
     if hit:
         return f"the start posture touches {hit[1]} with {hit[0]}"
-    if task.grasp is not None and task.grasp.ready_step:
-        q_ready, err = ready_at(task, delta)
-        if err > 3e-3:
-            return f"the ready posture misses its pose by {1000 * err:.0f} mm"
+    _, err, q_ready, ready_err = grasp_plan(task, delta, task.grasp.close)
+    if task.grasp.ready_step:
+        if ready_err > 3e-3:
+            return f"the ready posture misses its pose by {1000 * ready_err:.0f} mm"
         problem = approach_problem(task, delta, q_ready)
         if problem:
             return problem
-    _, err = grasp_ik(task, delta, task.grasp.close if task.grasp else None)
     return f"the gripper misses the handle by {1000 * err:.0f} mm" if err > 3e-3 else ""
 
 

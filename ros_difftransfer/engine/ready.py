@@ -13,7 +13,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from ros_difftransfer.engine.demos import grasp_frame, ready_at
+from ros_difftransfer.engine.demos import grasp_frame, ready_at, ready_path
 from ros_difftransfer.engine.ik import solve_pose_ik
 from ros_difftransfer.engine.judge import benchmark_model
 from ros_difftransfer.engine.scene import initial_qpos, load_model, scene_info
@@ -40,9 +40,7 @@ def approach_problem(task: Task, delta: np.ndarray, q_ready: np.ndarray) -> str:
     """Why the straight move from the start posture to `q_ready` at Δs cannot be run ('' when
     it can): the robot must touch nothing of the benchmark's model along it, start included."""
     m = benchmark_model(task, delta)
-    assert task.grasp is not None
-    s = np.linspace(0.0, 1.0, APPROACH_SAMPLES + 1)[:, None]
-    for q in task.home + s * (q_ready - task.home):
+    for q in [task.home, *ready_path(task, q_ready, APPROACH_SAMPLES)]:
         hit = touching(task, m, q)
         if hit:
             return f"the move to the ready posture strikes {hit[1]} with {hit[0]}"
@@ -73,8 +71,8 @@ def ready_posture(
     rng = np.random.default_rng(seed)
     sweep = np.linspace(task.from_unit(task.initial), g.sweep, 15)
     found: list[tuple[float, np.ndarray]] = []
+    first = np.asarray(g.ready, float) if g.ready else task.home[:-2]
     for k in range(candidates):
-        first = np.asarray(g.ready, float) if g.ready else task.home[:-2]
         q = first if k == 0 else rng.uniform(0.9 * low, 0.9 * high)
         travel, worst = 0.0, 0.0
         for i, value in enumerate(sweep):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.engine import judge as kitchen
-from ros_difftransfer.engine.demos import load_source
+from ros_difftransfer.engine.demos import load_source, ready_path
 from ros_difftransfer.engine.ready import touching
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
@@ -27,7 +27,7 @@ def test_the_benchmark_judge_names_the_bodies_the_robot_strikes() -> None:
     dt = scene_facts(task).control_dt
     old = np.array([2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.04, 0.04])
     m = kitchen.benchmark_model(task, np.zeros(6))
-    line = [task.home + s * (old - task.home) for s in np.linspace(0.0, 1.0, 41)]
+    line = [task.home, *ready_path(task, old, 40)]
     inside = next(q for q in line if touching(task, m, q))
     hit = kitchen.judge(task, np.tile(inside, (3, 1)), np.zeros(6), dt, robot_q0=inside)
     assert "kettleroot" in hit.touched

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ros_difftransfer.tasks import get_task
+from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 from ros_difftransfer.tasks.robots import FRANKA_KITCHEN
 
 
@@ -28,6 +28,6 @@ def test_kitchen_start_is_the_benchmarks_inside_the_joint_ranges() -> None:
     start = benchmark_init_qpos()[:9]
     assert np.allclose(FRANKA_KITCHEN.home, np.clip(start, low, high), atol=1e-8)
     assert np.count_nonzero(np.abs(FRANKA_KITCHEN.home - start) > 1e-8) == 2  # joint 2 and a finger
-    for name in ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob"):
+    for name in KITCHEN_TASKS:
         task = get_task(name)
         assert task.moves_robot and np.array_equal(task.home, FRANKA_KITCHEN.home)
