@@ -117,11 +117,11 @@ def _pair(spec: mujoco.MjSpec, g1: mujoco.MjsGeom, g2: mujoco.MjsGeom) -> None:
 @functools.cache
 def neighbours(contact: tuple[str, ...], near: float) -> tuple[str, ...]:
     """The bodies, other than the robot's and `contact`, with a collision geom within `near` m
-    of one of the `contact` bodies' in the benchmark's model (as it stands, Δs = 0); computed
+    of one of the `contact` bodies' in the kitchen at rest (`kitchen_at_rest`, Δs = 0); computed
     once per task scene, though every scene build asks for them twice."""
     if near <= 0:
         return ()
-    m = unmodified_model()
+    m = kitchen_at_rest()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
@@ -272,6 +272,15 @@ def _strip(spec: mujoco.MjSpec, task: Task) -> None:
     used = {g.meshname for g in spec.geoms}
     for mesh in [mesh for mesh in spec.meshes if mesh.name not in used]:
         spec.delete(mesh)
+
+
+@functools.cache
+def kitchen_at_rest() -> mujoco.MjModel:
+    """The kitchen's asset file compiled as it is, for its geometry at rest: what a robot's map
+    of the kitchen holds. The scene's build reads from it which bodies lie near its element; the
+    benchmark's unmodified model (`unmodified_model`, from the same file) stands for the real
+    world, and only the judge reads that."""
+    return mujoco.MjSpec.from_file(str(kitchen_model_path())).compile()
 
 
 @functools.cache

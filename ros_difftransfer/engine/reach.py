@@ -7,20 +7,20 @@ from typing import Any
 import numpy as np
 
 from ros_difftransfer.engine.demos import grasp_plan
-from ros_difftransfer.engine.judge import benchmark_model
-from ros_difftransfer.engine.ready import approach_problem, touching
+from ros_difftransfer.engine.ready import approach_problem, clearance_model, touching
 from ros_difftransfer.tasks import Task
 
 
 def reach_problem(task: Task, delta: np.ndarray) -> str:
-    """Why the robot cannot reach the task's handle at Δs ('' when it can): in the benchmark's
-    full model its start posture and its straight move to the ready posture must touch
-    nothing (`ready.approach_problem`), and the demonstration's IK must put the gripper within
-    3 mm of its grasp schedule until the fingers have closed on the handle (`demos.grasp_ik`).
+    """Why the robot cannot reach the task's handle at Δs ('' when it can): in the scene with
+    every collision geom (`ready.clearance_model`) its start posture and its straight move to
+    the ready posture must touch nothing (`ready.approach_problem`), and the demonstration's IK
+    must put the gripper within 3 mm of its grasp schedule until the fingers have closed on the
+    handle (`demos.grasp_ik`).
     Whether the rest of the motion can be done is the transfer's question."""
     if task.grasp is None:
         raise ValueError(f"task {task.name} has no grasp: the reach check is a grasp's")
-    hit = touching(task, benchmark_model(task, delta), task.home)
+    hit = touching(task, clearance_model(task, delta), task.home)
     if hit:
         return f"the start posture touches {hit[1]} with {hit[0]}"
     _, err, q_ready, ready_err = grasp_plan(task, delta, task.grasp.close)

@@ -2,12 +2,17 @@
 
 The ready posture holds the gripper `standoff` back from its grasp; a demonstration moves to it
 from the robot's start posture (the benchmark's own) in a straight line in joint space
-(`demos.ready_path`). `approach_problem` checks that line in the benchmark's full model, where
-the scene's contact pairs would miss a kettle the arm sweeps through on the way.
+(`demos.ready_path`). `approach_problem` checks that line against every collision geom of the
+kitchen as the scene's own build draws it (`clearance_model`), where the scene's contact pairs
+would miss a kettle the arm sweeps through on the way. It is a static check of the geometry at
+rest, what a robot's map of the kitchen holds; the benchmark's unmodified model stands for the
+real world, and only the judge reads it.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import replace
 
 import mujoco
@@ -15,16 +20,31 @@ import numpy as np
 
 from ros_difftransfer.engine.demos import grasp_frame, ready_at, ready_path
 from ros_difftransfer.engine.ik import solve_pose_ik
-from ros_difftransfer.engine.judge import benchmark_model
-from ros_difftransfer.engine.scene import initial_qpos, load_model, scene_info
+from ros_difftransfer.engine.kitchen_scene import build_spec
+from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, scene_info
 from ros_difftransfer.tasks import Task
 
 #: Postures checked along the move to the ready posture.
 APPROACH_SAMPLES = 40
 
 
+@functools.cache
+def _clearance_model(task: Task) -> mujoco.MjModel:
+    return build_spec(task, visual=True, hand_meshes=True, every_contact=True).compile()
+
+
+def clearance_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
+    """The kitchen task's scene with every collision geom (the hand's meshes, the elements'
+    own shapes; compiled once per task), its robot's mount moved by Δs: what the start, the
+    approach and the reach are checked against."""
+    m = copy.copy(_clearance_model(task))
+    b = m.body(task.base_body).id
+    move_base(m, b, np.array(m.body_pos[b]), np.array(m.body_quat[b]), np.asarray(delta, float))
+    return m
+
+
 def touching(task: Task, m: mujoco.MjModel, q: np.ndarray) -> tuple[str, str] | None:
-    """The robot body and the other body it penetrates in `m` (the benchmark's model) at the
+    """The robot body and the other body it penetrates in `m` (a `clearance_model`) at the
     robot's joints `q`, or None."""
     d = mujoco.MjData(m)
     d.qpos[[m.joint(j).qposadr[0] for j in task.robot.joints]] = q
@@ -38,8 +58,8 @@ def touching(task: Task, m: mujoco.MjModel, q: np.ndarray) -> tuple[str, str] | 
 
 def approach_problem(task: Task, delta: np.ndarray, q_ready: np.ndarray) -> str:
     """Why the straight move from the start posture to `q_ready` at Δs cannot be run ('' when
-    it can): the robot must touch nothing of the benchmark's model along it, start included."""
-    m = benchmark_model(task, delta)
+    it can): the robot must touch nothing of the `clearance_model` along it, start included."""
+    m = clearance_model(task, delta)
     for q in [task.home, *ready_path(task, q_ready, APPROACH_SAMPLES)]:
         hit = touching(task, m, q)
         if hit:

@@ -111,14 +111,13 @@ def dmp_transfer(
     rep = replay(task, source.actuator_targets, source.delta, source.initial_qpos, source.initial_qvel)
     q0 = np.asarray(source.initial_qpos, float)
     site = task.robot.tip_site
+    move_base(m, info.base_body, info.base_pos0, info.base_quat0, source.delta)
+    world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
     if task.moves_robot:  # the kitchen stays put: its frame is the world's, the robot's start moves
-        move_base(m, info.base_body, info.base_pos0, info.base_quat0, source.delta)
-        world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
         move_base(m, info.base_body, info.base_pos0, info.base_quat0, target)
         start = tip_poses(m, d, info, q0[None], site)[0][0]
         path = reproduce(world, start, source.control_dt, n_weights)
     else:
-        world, turns = tip_poses(m, d, info, np.vstack([q0[None], rep.robot_qpos]), site)
         in_object = to_object_frame(info, source.delta, world)
         start = to_object_frame(info, target, world[:1])[0]
         path = to_world_frame(info, target, reproduce(in_object, start, source.control_dt, n_weights))
