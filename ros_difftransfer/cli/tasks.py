@@ -16,8 +16,9 @@ from ros_difftransfer.tasks import DELTA_NAMES, KITCHEN_TASKS, TASK_NAMES, TASKS
 def describe(task: Task) -> dict[str, Any]:
     """What `difftransfer tasks` lists of a task: description, robot, control step, what Δs moves
     (`moves`: "object", its base body; or "robot", its mount: a docking error) and which body,
-    bounds (Δs names, metres and radians), which dimensions random targets vary, and its
-    benchmark judge."""
+    bounds (Δs names, metres and radians), which dimensions random targets vary, its benchmark
+    judge, and its shape parameters (`shape`: by name, unit, bounds, description, hard target
+    and effects; empty for a pose-only task). `hard_target` is Δs, then the shape's values."""
     from ros_difftransfer.engine.scene import control_dt  # MuJoCo: only for the commands that list tasks
 
     low, high = task.bounds
@@ -40,6 +41,16 @@ def describe(task: Task) -> dict[str, Any]:
         "budget": task.budget or None,
         "benchmark": {"suite": "franka_kitchen", "element": task.benchmark} if task.benchmark else None,
         "task_file": str(task.task_file) if task.task_file else None,
+        "shape": {
+            p.name: {
+                "unit": p.unit,
+                "bounds": (p.low, p.high),
+                "description": p.description,
+                "hard_target": p.hard_target,
+                "effects": [{e.kind: e.name, e.field: list(e.coefficients)} for e in p.effects],
+            }
+            for p in task.shape
+        },
     }
 
 
@@ -81,6 +92,9 @@ def cmd_tasks(args: argparse.Namespace) -> int:
                 f"Δs moves the {'robot (its docking error)' if task.moves_robot else 'object'}; bounds "
                 + " ".join(f"{k} [{lo:.3g}, {hi:.3g}]" for k, (lo, hi) in row["bounds"].items())
             )
+            for name, p in row["shape"].items():
+                low, high = p["bounds"]
+                print(f"{'':22s} shape {name} [{low:.3g}, {high:.3g}] {p['unit']}: {p['description']}")
     return 0
 
 

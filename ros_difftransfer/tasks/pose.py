@@ -123,7 +123,7 @@ def task_delta_of_pose(
     except ValueError as exc:
         which, _, why = str(exc).partition(": ")
         raise ValueError(f"{fields[1] if which == 'position' else fields[2]}: {why}") from None
-    low, high = task.bounds
+    low, high = (b[:6] for b in task.bounds)  # a pose is Δs alone: a shape parameter is no pose
     bad = [i for i in range(6) if not low[i] - 1e-9 <= delta[i] <= high[i] + 1e-9]
     if bad:
         parts = [f"{DELTA_NAMES[i]}={delta[i]:.4g} not in [{low[i]:.4g}, {high[i]:.4g}]" for i in bad]

@@ -18,8 +18,10 @@ from ros_difftransfer.tasks.types import Task
 PAPER_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "open_drawer")
 #: Franka Kitchen's elements, the Franka Panda with its gripper (scenes from gymnasium-robotics).
 KITCHEN_TASKS: tuple[str, ...] = ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob")
+#: Shape transfer on the paper's scenes: the object's geometry changes (issue #40's tasks).
+SHAPE_TASKS: tuple[str, ...] = ("open_drawer_handle", "open_door_width")
 #: The built-in tasks, in this order: each is assets/<name>.yaml.
-BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS
+BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS
 
 TASKS: dict[str, Task] = {}
 
@@ -56,16 +58,17 @@ def get_task(name: str) -> Task:
 
 
 def random_targets(task: Task, n: int, seed: int = 0) -> np.ndarray:
-    """`n` targets (n, 6) uniform over the bounds of the task's `vary` dimensions from `seed`
-    (by default RLBench's variations x, y and yaw; z, roll and pitch held at 0), the same draws
-    for the same task and seed."""
+    """`n` task points (n, 6 + k) uniform over the bounds of the task's `vary` dimensions of Δs
+    (by default RLBench's variations x, y and yaw; z, roll and pitch held at 0) and of every
+    shape parameter, from `seed`: the same draws for the same task and seed."""
     if n < 0:
         raise ValueError(f"the number of random targets must be >= 0, got {n}")
     low, high = task.bounds
     rng = np.random.default_rng([seed, sum(map(ord, task.name))])
-    out = np.zeros((n, 6))
+    out = np.zeros((n, task.dim))
+    dims = (*task.vary, *range(6, task.dim))
     for i in range(n):
-        for k in task.vary:
+        for k in dims:
             out[i, k] = rng.uniform(low[k], high[k])
     return out
 

@@ -26,6 +26,8 @@ from ros_difftransfer.tasks.types import (
     Grasp,
     KitchenScene,
     RosFrame,
+    ShapeEffect,
+    ShapeParameter,
     Task,
     Waypoint,
     validate_delta,
@@ -60,6 +62,7 @@ _OPTIONAL = (
     "vary",
     "budget",
     "ros",
+    "shape",
 )
 
 
@@ -193,9 +196,80 @@ class _Fields(Fields):
             )
         return RosFrame(frame, position, orientation, tuple(names))  # type: ignore[arg-type]
 
-    def vary(self, value: Any) -> tuple[int, ...]:
-        if not isinstance(value, list) or not value or any(v not in DELTA_NAMES for v in value):
-            raise self.error("vary", f"must be a list of Δs names ({', '.join(DELTA_NAMES)}), got {value!r}")
+    def shape(self, value: Any) -> tuple[ShapeParameter, ...]:
+        """`shape: {NAME: {unit, bounds: [low, high], description, effects, hard_target, scale}}`:
+        each effect `{geom: NAME}` or `{body: NAME}` with `size` and/or `pos`, 3 coefficients each
+        (the field += coefficient × σ; a body has no size)."""
+        if not isinstance(value, Mapping) or not value:
+            raise self.error("shape", f"must be a mapping of shape parameters by name, got {value!r}")
+        out = []
+        for name, entry in value.items():
+            where = f"shape.{name}"
+            if not isinstance(name, str) or not _NAME_RE.match(name) or name in DELTA_NAMES:
+                raise self.error(
+                    where, "a shape parameter's name must be lower case letters, digits and _, and not a Δs name"
+                )
+            p = self.mapping(
+                entry,
+                where,
+                ("unit", "bounds", "description", "effects", "hard_target", "scale"),
+                ("unit", "bounds", "description", "effects"),
+            )
+            if p["unit"] != "m":
+                raise self.error(f"{where}.unit", f"must be m (a length change), got {p['unit']!r}")
+            low, high = self.vector(p["bounds"], f"{where}.bounds", 2)
+            if not low <= 0.0 <= high or low == high:
+                raise self.error(
+                    f"{where}.bounds",
+                    "must be [low, high] with low <= 0 <= high and low < high (the source shape is 0), "
+                    f"got {p['bounds']!r}",
+                )
+            hard = self.number(p.get("hard_target", 0.0), f"{where}.hard_target")
+            if not low <= hard <= high:
+                raise self.error(f"{where}.hard_target", f"{hard:.4g} is not in the bounds [{low:.4g}, {high:.4g}]")
+            effects = p["effects"]
+            if not isinstance(effects, list) or not effects:
+                raise self.error(f"{where}.effects", f"must be a non-empty list of edits, got {effects!r}")
+            out.append(
+                ShapeParameter(
+                    name=name,
+                    unit="m",
+                    low=low,
+                    high=high,
+                    description=self.text(p["description"], f"{where}.description"),
+                    effects=tuple(
+                        e for i, raw in enumerate(effects) for e in self.effect(raw, f"{where}.effects[{i}]")
+                    ),
+                    hard_target=hard,
+                    scale=self.positive(p.get("scale", 0.1), f"{where}.scale"),
+                )
+            )
+        return tuple(out)
+
+    def effect(self, value: Any, where: str) -> tuple[ShapeEffect, ...]:
+        """One entry of a shape parameter's `effects`: a geom or a body, and its fields' coefficients."""
+        e = self.mapping(value, where, ("geom", "body", "size", "pos"))
+        kinds = [k for k in ("geom", "body") if k in e]
+        if len(kinds) != 1:
+            raise self.error(where, "must name exactly one geom or one body (geom: NAME or body: NAME)")
+        kind = kinds[0]
+        fields = [f for f in ("size", "pos") if f in e]
+        if not fields:
+            raise self.error(where, "must change size or pos (3 coefficients: the field += coefficient x value)")
+        if kind == "body" and "size" in e:
+            raise self.error(f"{where}.size", "a body has no size; resize its geoms")
+        name = self.text(e[kind], f"{where}.{kind}")
+        return tuple(
+            ShapeEffect(kind, name, f, self.vector(e[f], f"{where}.{f}", 3))  # type: ignore[arg-type]
+            for f in fields
+        )
+
+    def vary(self, value: Any, shape: bool = False) -> tuple[int, ...]:
+        if not isinstance(value, list) or (not value and not shape) or any(v not in DELTA_NAMES for v in value):
+            raise self.error(
+                "vary",
+                f"must be a list of Δs names ({', '.join(DELTA_NAMES)}; empty only with shape), got {value!r}",
+            )
         return tuple(sorted({DELTA_NAMES.index(v) for v in value}))
 
     def waypoints(self, value: Any, steps: int) -> tuple[Waypoint, ...]:
@@ -308,6 +382,13 @@ def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
             azimuth=f.number(c.get("azimuth", camera.azimuth), "camera.azimuth"),
             elevation=f.number(c.get("elevation", camera.elevation), "camera.elevation"),
         )
+    shape = f.shape(doc["shape"]) if "shape" in doc else ()
+    if shape and kitchen is not None:
+        raise f.error("shape", "shape parameters need an MJCF scene (not a franka_kitchen one)")
+    base = f.text(doc.get("base_body", "object_base"), "base_body")
+    for p in shape:
+        if any(e.kind == "body" and e.name == base for e in p.effects):
+            raise f.error(f"shape.{p.name}.effects", f"body {base!r} is the base that Δs moves; move its geoms instead")
     task = Task(
         name=name,
         scene=scene,
@@ -318,24 +399,25 @@ def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
         success_threshold=f.positive(doc["success_threshold"], "success_threshold"),
         bounds_low=low,
         bounds_high=high,
-        hard_target=f.delta(doc["hard_target"], "hard_target"),
+        hard_target=f.delta(doc["hard_target"], "hard_target") + tuple(p.hard_target for p in shape),
         steps=steps,
         learning_rate=f.positive(doc.get("learning_rate", 0.02), "learning_rate"),
         waypoints=waypoints,
         description=str(doc.get("description", "")).strip(),
         camera=camera,
         robot=robot,
-        base_body=f.text(doc.get("base_body", "object_base"), "base_body"),
+        base_body=base,
         substeps=f.integer(doc.get("substeps", 1), "substeps"),
         kitchen=kitchen,
         benchmark=benchmark,
         grasp=grasp,
-        vary=f.vary(doc["vary"]) if "vary" in doc else (0, 1, 5),
+        vary=f.vary(doc["vary"], bool(shape)) if "vary" in doc else (0, 1, 5),
         budget=f.integer(doc["budget"], "budget") if "budget" in doc else 0,
         scene_dir=scene_dir,
         source_bag_path=source_bag,
         task_file=path,
         ros=f.ros(doc["ros"], len(robot.joints)) if "ros" in doc else RosFrame(),
+        shape=shape,
     )
     try:
         validate_delta(task, task.hard_target)

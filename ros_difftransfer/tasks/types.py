@@ -10,6 +10,11 @@ next to its MJCF (:mod:`.task_file` reads it); the registry of tasks is :mod:`.r
 change relative to its source pose, translation in the world frame, rotation about the base
 origin (R = Rz(yaw) Ry(pitch) Rx(roll) applied before the source orientation). In a task file an
 angle may also be written in degrees, as `"15 deg"`.
+
+A task may also have shape parameters σ (:class:`ShapeParameter`, the task file's `shape`): its
+object's geometry changed from the source object's (σ = 0) by affine edits of named geoms and
+bodies. A task point is then x = (Δs, σ), 6 + k numbers, source at 0; a task without shape
+parameters has k = 0 and its points are Δs alone.
 """
 
 from __future__ import annotations
@@ -114,6 +119,35 @@ class RosFrame:
 
 
 @dataclass(frozen=True)
+class ShapeEffect:
+    """One affine edit of a shape parameter: `field` ("size" or "pos") of the geom or body `name`
+    (`kind`: "geom" or "body") += `coefficients` × σ, in the compiled model's terms (a capsule
+    written with fromto: its pos and size, size[1] its half-length)."""
+
+    kind: str
+    name: str
+    field: str
+    coefficients: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ShapeParameter:
+    """A named change σ of the object's shape from the source object (σ = 0), in `unit` (m),
+    within [`low`, `high`] (which hold 0); `effects` are what it moves or resizes; `hard_target`
+    is its value at the task's default target; `scale` is how much of it is 1 of the scaled
+    task-space norm (default 0.1 m, as 10 cm of Δs)."""
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    description: str
+    effects: tuple[ShapeEffect, ...]
+    hard_target: float = 0.0
+    scale: float = 0.1
+
+
+@dataclass(frozen=True)
 class Task:
     """One manipulation task: scene, manipulated joint, goal and task space."""
 
@@ -126,7 +160,7 @@ class Task:
     success_threshold: float  # success iff |q_T - goal| <= this, task unit
     bounds_low: tuple[float, ...]
     bounds_high: tuple[float, ...]
-    hard_target: tuple[float, ...]  # default target: the source actions never touch the object there
+    hard_target: tuple[float, ...]  # default target (Δs, then σ): the source actions never touch the object there
     steps: int  # T control steps
     # transferStep's default Adam step, in joint-target radians per knot: a step that moves the
     # fingertip further than the contact it relies on loses the object (zero gradient).
@@ -148,6 +182,7 @@ class Task:
     source_bag_path: Path | None = None  # the source demonstration; None: BAGS_DIR/<name>_source
     task_file: Path | None = field(default=None, compare=False)  # the YAML file it was loaded from
     ros: RosFrame = field(default_factory=RosFrame)  # target-pose frame, source pose, the robot's joint names
+    shape: tuple[ShapeParameter, ...] = ()  # the object's shape parameters σ (none: pose transfer only)
 
     @property
     def scene_path(self) -> Path:
@@ -187,7 +222,24 @@ class Task:
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(self.bounds_low, float), np.asarray(self.bounds_high, float)
+        """The task space's bounds (low, high): Δs's six, then each shape parameter's."""
+        low = [*self.bounds_low, *(p.low for p in self.shape)]
+        high = [*self.bounds_high, *(p.high for p in self.shape)]
+        return np.asarray(low, float), np.asarray(high, float)
+
+    @property
+    def shape_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.shape)
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        """The names of a task point's numbers: Δs's six, then the shape parameters'."""
+        return DELTA_NAMES + self.shape_names
+
+    @property
+    def dim(self) -> int:
+        """A task point's length, 6 + k (k shape parameters)."""
+        return 6 + len(self.shape)
 
     def to_unit(self, q: float | np.ndarray) -> float | np.ndarray:
         """Object joint value (rad or m) in the task's unit (deg or m)."""
@@ -205,18 +257,25 @@ class Task:
 
 
 def validate_delta(task: Task, delta: object) -> np.ndarray:
-    """Δs as a float64 (6,) array inside the task's bounds, or ValueError saying what is wrong."""
+    """A task point (Δs, then σ) as a float64 (6 + k,) array inside the task's bounds, or
+    ValueError saying what is wrong. Δs alone (6 values) is taken as the source shape, σ = 0."""
+    k = len(task.shape)
+    shape = f" + {k} shape values ({' '.join(task.shape_names)})" if k else ""
     try:
         arr = np.asarray(delta, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"Δs must be 6 numbers (dx dy dz droll dpitch dyaw), got {delta!r}") from None
-    if arr.shape != (6,):
-        raise ValueError(f"Δs must have 6 values (dx dy dz [m] droll dpitch dyaw [rad]), got {arr.size}")
+        raise ValueError(f"Δs must be 6 numbers (dx dy dz droll dpitch dyaw){shape}, got {delta!r}") from None
+    if k and arr.shape == (6,):
+        arr = np.concatenate([arr, np.zeros(k)])
+    if arr.shape != (task.dim,):
+        raise ValueError(f"Δs must have 6 values (dx dy dz [m] droll dpitch dyaw [rad]){shape}, got {arr.size}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"Δs must be finite, got {arr.tolist()}")
     low, high = task.bounds
-    bad = [i for i in range(6) if not low[i] - 1e-12 <= arr[i] <= high[i] + 1e-12]
+    names = task.point_names
+    bad = [i for i in range(task.dim) if not low[i] - 1e-12 <= arr[i] <= high[i] + 1e-12]
     if bad:
-        parts = [f"{DELTA_NAMES[i]}={arr[i]:.4g} not in [{low[i]:.4g}, {high[i]:.4g}]" for i in bad]
-        raise ValueError(f"Δs outside the bounds of task {task.name}: " + "; ".join(parts))
+        parts = [f"{names[i]}={arr[i]:.4g} not in [{low[i]:.4g}, {high[i]:.4g}]" for i in bad]
+        what = "Δs" if all(i < 6 for i in bad) else "the target"
+        raise ValueError(f"{what} outside the bounds of task {task.name}: " + "; ".join(parts))
     return arr

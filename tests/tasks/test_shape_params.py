@@ -1,0 +1,105 @@
+"""Shape parameters in a task file: parsed into `Task.shape`, every field checked, and the task
+point (Δs, then σ) validated and drawn over their bounds."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ros_difftransfer.tasks import (
+    ASSETS_DIR,
+    PAPER_TASKS,
+    SHAPE_TASKS,
+    TaskFileError,
+    get_task,
+    parse_task,
+    random_targets,
+    validate_delta,
+)
+
+
+def test_the_drawer_handle_task_has_its_two_shape_parameters() -> None:
+    task = get_task("open_drawer_handle")
+    assert task.shape_names == ("standoff", "length") and task.dim == 8
+    standoff = task.shape[0]
+    assert (standoff.unit, standoff.low, standoff.high) == ("m", -0.03, 0.10)
+    effects = {(e.kind, e.name, e.field): e.coefficients for e in standoff.effects}
+    assert effects[("geom", "drawer_middle_handle", "pos")] == (-1.0, 0.0, 0.0)
+    assert effects[("geom", "handle_post_left", "size")] == (0.5, 0.0, 0.0)
+    low, high = task.bounds
+    assert low.shape == high.shape == (8,) and (low[6], high[7]) == (-0.03, 0.1)
+    assert len(task.hard_target) == 8 and task.hard_target[6] == 0.08
+
+
+@pytest.mark.parametrize("name", PAPER_TASKS)
+def test_a_pose_task_has_no_shape_and_six_numbers_a_point(name: str) -> None:
+    task = get_task(name)
+    assert task.shape == () and task.dim == 6 and task.bounds[0].shape == (6,)
+
+
+def test_a_task_point_is_delta_then_shape_and_delta_alone_is_the_source_shape() -> None:
+    task = get_task("open_drawer_handle")
+    assert validate_delta(task, [0.1, 0, 0, 0, 0, 0]).tolist() == [0.1, 0, 0, 0, 0, 0, 0, 0]
+    assert validate_delta(task, [0, 0, 0, 0, 0, 0, 0.05, -0.02])[6:].tolist() == [0.05, -0.02]
+    with pytest.raises(ValueError, match=r"standoff=0\.2 not in \[-0\.03, 0\.1\]"):
+        validate_delta(task, [0, 0, 0, 0, 0, 0, 0.2, 0])
+    with pytest.raises(ValueError, match="6 values .* \\+ 2 shape values \\(standoff length\\), got 7"):
+        validate_delta(task, [0, 0, 0, 0, 0, 0, 0.05])
+
+
+@pytest.mark.parametrize("name", SHAPE_TASKS)
+def test_random_targets_of_a_shape_task_vary_its_shape_within_the_bounds(name: str) -> None:
+    task = get_task(name)
+    targets = random_targets(task, 50, seed=3)
+    low, high = task.bounds
+    assert targets.shape == (50, task.dim) and np.all(targets[:, :6] == 0)  # vary: [] (shape alone)
+    assert np.all((targets >= low) & (targets <= high))
+    assert np.ptp(targets[:, 6:], axis=0).min() > 0.5 * (high[6:] - low[6:]).min()
+    assert np.array_equal(targets, random_targets(task, 50, seed=3))
+
+
+def _doc(**shape_changes) -> dict:
+    doc = yaml.safe_load((ASSETS_DIR / "open_drawer_handle.yaml").read_text())
+    doc["shape"]["standoff"].update(shape_changes)
+    return doc
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"unit": "cm"}, r"field 'shape.standoff.unit': must be m"),
+        ({"bounds": [0.01, 0.1]}, r"field 'shape.standoff.bounds': must be \[low, high\] with low <= 0 <= high"),
+        ({"bounds": [0.0]}, r"field 'shape.standoff.bounds': must be a list of 2 numbers"),
+        ({"hard_target": 0.5}, r"field 'shape.standoff.hard_target': 0.5 is not in the bounds"),
+        ({"effects": []}, r"field 'shape.standoff.effects': must be a non-empty list"),
+        ({"effects": [{"geom": "a", "body": "b", "pos": [1, 0, 0]}]}, r"effects\[0\]': must name exactly one geom"),
+        ({"effects": [{"body": "drawer_middle", "size": [1, 0, 0]}]}, r"effects\[0\].size': a body has no size"),
+        ({"effects": [{"geom": "drawer_middle_handle"}]}, r"effects\[0\]': must change size or pos"),
+        ({"effects": [{"geom": "drawer_middle_handle", "pos": [1, 0]}]}, r"effects\[0\].pos': must be a list of 3"),
+        ({"effects": [{"geom": "x", "radius": 1}]}, r"effects\[0\].radius': unknown field"),
+        ({"effects": [{"body": "object_base", "pos": [1, 0, 0]}]}, r"is the base that Δs moves"),
+        ({"colour": "red"}, r"field 'shape.standoff.colour': unknown field"),
+    ],
+)
+def test_a_bad_shape_parameter_is_refused_naming_its_field(changes: dict, words: str) -> None:
+    with pytest.raises(TaskFileError, match=words):
+        parse_task(_doc(**changes), Path("my_task.yaml"), None)
+
+
+def test_a_shape_parameter_named_as_delta_or_a_kitchen_scene_with_shape_is_refused() -> None:
+    doc = _doc()
+    doc["shape"]["dx"] = doc["shape"].pop("standoff")
+    with pytest.raises(TaskFileError, match=r"field 'shape.dx': .*not a Δs name"):
+        parse_task(doc, Path("t.yaml"), None)
+    kitchen = yaml.safe_load((ASSETS_DIR / "kitchen_knob.yaml").read_text())
+    kitchen["shape"] = _doc()["shape"]
+    with pytest.raises(TaskFileError, match="field 'shape': shape parameters need an MJCF scene"):
+        parse_task(kitchen, Path("k.yaml"), None)
+
+
+def test_an_empty_vary_is_for_shape_tasks_only() -> None:
+    doc = yaml.safe_load((ASSETS_DIR / "open_drawer.yaml").read_text())
+    doc["vary"] = []
+    with pytest.raises(TaskFileError, match="field 'vary': .*empty only with shape"):
+        parse_task(doc, Path("t.yaml"), None)
