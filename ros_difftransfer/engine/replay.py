@@ -1,6 +1,7 @@
 """Independent check: replay an action sequence in the C MuJoCo engine (no JAX).
 
-Same MJCF, the object's base body moved by Δs, `mujoco.mj_step` per control step, the actions
+Same MJCF (a shape task's at its target shape σ, compiled exactly: :mod:`.shape`), the object's
+base body moved by Δs, `mujoco.mj_step` per control step, the actions
 run as the robot's controller runs them (through its limit filter, :mod:`.controller`). This is
 the engine that users run, so a transfer's success is reported from here.
 """
@@ -14,7 +15,8 @@ import mujoco
 import numpy as np
 
 from ros_difftransfer.engine.controller import executed
-from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, scene_info
+from ros_difftransfer.engine.scene import initial_qpos, move_base, scene_info
+from ros_difftransfer.engine.shape import model_at
 from ros_difftransfer.tasks import Task
 
 
@@ -43,7 +45,8 @@ def replay(
     model: mujoco.MjModel | None = None,
     substeps: int | None = None,
 ) -> Replay:
-    """Replay `actions` (T, m) at Δs in C MuJoCo as the controller runs them, each held for the
+    """Replay `actions` (T, m) at the task point `delta` (Δs, then a shape task's σ) in C MuJoCo
+    as the controller runs them, each held for the
     task's substeps; `solver_iterations` overrides the scene's. `model` (a copy of the task's
     scene, e.g. a perturbed one, :mod:`.perturb`; left as it is) and `substeps` stand in for the
     task's own."""
@@ -73,7 +76,7 @@ def replay_executed(
     """`replay` of actions already as the controller runs them (`controller.executed`), for a
     caller that replays one sequence more than once."""
     actions = np.asarray(actions, float)
-    m = load_model(task) if model is None else copy.copy(model)
+    m = model_at(task, delta) if model is None else copy.copy(model)
     info = scene_info(task, m)
     if solver_iterations is not None:
         m.opt.iterations = int(solver_iterations)

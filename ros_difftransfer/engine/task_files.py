@@ -13,11 +13,14 @@ from pathlib import Path
 import mujoco
 
 from ros_difftransfer.engine.scene import base_body_problem, load_model
+from ros_difftransfer.engine.shape import shape_map, shape_problem
 from ros_difftransfer.tasks import Task, TaskFileError, parse_task, read_yaml, register
 
 
 def check_scene(task: Task, path: Path) -> None:
-    """The scene compiles, has the robot's joints, a movable base body and the object joint, of the task's unit."""
+    """The scene compiles, has the robot's joints, a movable base body and the object joint, of
+    the task's unit; its shape effects name geoms and bodies it has, and the shapes at their
+    bounds compile (their inertia in the source's principal frames)."""
     try:
         m = load_model(task)
     except Exception as exc:  # MuJoCo's compiler raises ValueError with its own message
@@ -48,6 +51,14 @@ def check_scene(task: Task, path: Path) -> None:
     problem = base_body_problem(m, task.base_body)
     if problem:
         raise TaskFileError(f"{path}: field 'base_body': {problem}")
+    problem = shape_problem(task, m)
+    if problem:
+        raise TaskFileError(f"{path}: field '{problem.split(':')[0]}': {problem.partition(': ')[2]}")
+    if task.shape:
+        try:
+            shape_map(task)
+        except ValueError as exc:
+            raise TaskFileError(f"{path}: field 'shape': {exc}") from None
 
 
 def load_task_file(path: str | Path) -> Task:
