@@ -50,6 +50,14 @@ def as_f64(value: Any, name: str, shape: tuple[int | None, ...] | None = None) -
     return arr
 
 
+def _point(value: Any, name: str) -> np.ndarray:
+    """A task point: Δs (6 values), then a shape task's k shape values."""
+    arr = as_f64(value, name, (None,))
+    if arr.size < 6:
+        raise ValueError(f"{name} must have 6 values (Δs), then any shape values, got {arr.size}")
+    return arr
+
+
 class _ArrayEq:
     """Field-wise equality that compares numpy arrays by value (dataclass eq cannot), a NaN
     equal to a NaN (a record's "not measured")."""
@@ -91,7 +99,7 @@ class ActionRecord(_ArrayEq):
         self.task, self.scene_file, self.scene_sha256 = (str(self.task), str(self.scene_file), str(self.scene_sha256))
         self.joint_names = [str(n) for n in self.joint_names]
         m = len(self.joint_names)
-        self.delta = as_f64(self.delta, "ActionRecord.delta", (6,))
+        self.delta = _point(self.delta, "ActionRecord.delta")
         self.control_dt = float(self.control_dt)
         if not (math.isfinite(self.control_dt) and self.control_dt > 0):
             raise ValueError(f"ActionRecord.control_dt must be > 0 seconds, got {self.control_dt}")
@@ -121,7 +129,7 @@ class HopRecord(_ArrayEq):
 
     def __post_init__(self) -> None:
         self.hop_index = int(self.hop_index)
-        self.delta = as_f64(self.delta, "HopRecord.delta", (6,))
+        self.delta = _point(self.delta, "HopRecord.delta")
         self.iterations = int(self.iterations)
         self.loss, self.distance, self.q_value = (float(self.loss), float(self.distance), float(self.q_value))
         self.accepted = bool(self.accepted)

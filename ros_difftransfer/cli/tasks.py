@@ -21,7 +21,7 @@ def describe(task: Task) -> dict[str, Any]:
     and effects; empty for a pose-only task). `hard_target` is Δs, then the shape's values."""
     from ros_difftransfer.engine.scene import control_dt  # MuJoCo: only for the commands that list tasks
 
-    low, high = task.bounds
+    low, high = (b[:6] for b in task.bounds)  # Δs's; the shape's bounds are under `shape`
     return {
         "name": task.name,
         "description": task.description,

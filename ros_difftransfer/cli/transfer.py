@@ -19,6 +19,8 @@ def print_result(r: dict[str, Any]) -> None:
         f"  Δs_target  x {d[0]:+.3f} m  y {d[1]:+.3f} m  z {d[2]:+.3f} m  "
         f"roll {d[3] / DEG:+.1f}°  pitch {d[4] / DEG:+.1f}°  yaw {d[5] / DEG:+.1f}°"
     )
+    if r.get("shape"):
+        print("  shape      " + "  ".join(f"{k} {v:+.3f} m" for k, v in r["shape"].items()))
     print(f"  success    {r['success']}   ({r.get('reason', '')})")
     print(f"  d          {r['distance']:.4g} {r['distance_unit']} (C MuJoCo replay)")
     print(
@@ -88,7 +90,12 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
         world = scene_facts(task).base_pose0
         delta = task_delta_of_pose(task, world, *pose, fields=("--frame", "--pose X Y Z", "--pose QX QY QZ QW"))
     else:
-        delta = validate_delta(task, task.hard_target if getattr(args, "delta", None) is None else args.delta)
+        delta = getattr(args, "delta", None)
+        if delta is None:
+            delta = task.hard_target if getattr(args, "shape", None) is None else [0.0] * 6
+        delta = validate_delta(task, delta)
+    if getattr(args, "shape", None) is not None:
+        delta = validate_delta(task, [*delta[:6], *shape_of(args.shape, task)])
     overrides: dict[str, Any] = {}
     if args.budget:
         overrides["budget"] = args.budget
@@ -130,6 +137,34 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
     if pose is not None:
         out["target_pose"] = {"frame": pose[0], "position": pose[1], "orientation": pose[2]}
     return out
+
+
+def shape_of(pairs: list[str], task: Any) -> list[float]:
+    """`--shape NAME=VALUE ...` as σ, one value per shape parameter of the task (0 for those not
+    named); a malformed pair, an unknown or repeated name is a UserError naming it (bounds are
+    validate_delta's)."""
+    if not task.shape:
+        raise UserError(f"difftransfer transfer: --shape: task {task.name} has no shape parameters")
+    names = task.shape_names
+    values = dict.fromkeys(names, 0.0)
+    seen: set[str] = set()
+    for pair in pairs:
+        name, eq, text = pair.partition("=")
+        if not eq:
+            raise UserError(f"difftransfer transfer: --shape: {pair!r} is not NAME=VALUE")
+        if name not in values:
+            raise UserError(
+                f"difftransfer transfer: --shape: task {task.name} has no shape parameter {name!r} "
+                f"(its parameters: {', '.join(names)})"
+            )
+        if name in seen:
+            raise UserError(f"difftransfer transfer: --shape: {name} is given twice")
+        seen.add(name)
+        try:
+            values[name] = float(text)
+        except ValueError:
+            raise UserError(f"difftransfer transfer: --shape: {name}={text!r} is not a number (metres)") from None
+    return list(values.values())
 
 
 def _pose_of(args: argparse.Namespace, task: Any) -> tuple[str, list[float], list[float]] | None:
@@ -293,6 +328,14 @@ def add_transfer(sub: Any) -> None:
         "in the task's frame (its task file's ros.frame; `world` by default)",
     )
     s.add_argument("--frame", default=None, help="the frame --pose is given in; it must be the task's")
+    s.add_argument(
+        "--shape",
+        nargs="+",
+        metavar="NAME=VALUE",
+        default=None,
+        help="a shape task's target shape: its parameters' changes from the source object [m] "
+        "(those not named stay 0); with --delta or --pose for both, without them Δs = 0",
+    )
     _method_options(s, None, "iterations over all hops (0: default)")
     _io_options(
         s,

@@ -105,6 +105,10 @@ def check_search_inputs(
     """Source, target and source actions as validated float arrays."""
     source = as_delta(delta_source, "Δs_source")
     target = as_delta(delta_target, "Δs_target")
+    if source.shape != target.shape:
+        raise ValueError(
+            f"Δs_source and Δs_target must be task points of one length, got {source.size} and {target.size}"
+        )
     actions = np.array(actions_source, dtype=float)
     if actions.ndim != 2:
         raise ValueError(f"actions_source must be a (T, m) array, got shape {actions.shape}")

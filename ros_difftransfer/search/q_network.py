@@ -28,7 +28,6 @@ from torch import nn
 
 from ros_difftransfer.search.task_space import (
     DEFAULT_SCALE,
-    DIM,
     Bounds,
     as_delta,
     check_bounds,
@@ -145,12 +144,12 @@ class QNetwork(nn.Module):
         if not hidden or any(h < 1 for h in hidden):
             raise ValueError(f"hidden must be a non-empty sequence of positive layer sizes, got {hidden}")
         half = (high - low) / 2.0
-        inv_half = np.divide(1.0, half, out=np.zeros(DIM), where=half > 0)
+        inv_half = np.divide(1.0, half, out=np.zeros(low.size), where=half > 0)
         self.register_buffer("center", torch.tensor((high + low) / 2.0, dtype=torch.float32))
         self.register_buffer("inv_half_width", torch.tensor(inv_half, dtype=torch.float32))
         self.register_buffer("out_shift", torch.zeros((), dtype=torch.float32))
         self.register_buffer("out_scale", torch.ones((), dtype=torch.float32))
-        sizes = (DIM, *hidden)
+        sizes = (low.size, *hidden)
         layers: list[nn.Module] = []
         with _INIT, torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
@@ -208,7 +207,7 @@ def pretrain(
             f"pretrain needs n_samples >= 1, epochs >= 0, batch_size >= 1 and lr > 0; got "
             f"n_samples={n_samples}, epochs={epochs}, batch_size={batch_size}, lr={lr}"
         )
-    xs = rng.uniform(low, high, size=(n_samples, DIM))
+    xs = rng.uniform(low, high, size=(n_samples, low.size))
     labels = np.array([-reward(c_t, x, target, lambda_t, lambda_d, scale) for x in xs])
     std = float(labels.std())
     mean = float(labels.mean())

@@ -155,6 +155,9 @@ class RunResult:
     # target, the source's distance, the entry it was added as (None: not added) and an error
     # that stopped the library's use ("" none). Kept in the summary's params_yaml as `library`.
     library: dict[str, Any] = field(default_factory=dict)
+    #: A shape task's target shape σ by parameter name (empty: a pose-only task); the summary's
+    #: params record it under `shape`, beside `delta_target`'s last k numbers.
+    shape: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def of_hops(
@@ -218,7 +221,12 @@ class RunResult:
             wall_s=self.wall_s,
             reason=self.reason,
             params_yaml=yaml.safe_dump(
-                {**self.config, **({"library": self.library} if self.library else {})}, sort_keys=True
+                {
+                    **self.config,
+                    **({"library": self.library} if self.library else {}),
+                    **({"shape": self.shape} if self.shape else {}),
+                },
+                sort_keys=True,
             ),
             forward_steps=self.cost.forward_steps,
             backward_steps=self.cost.backward_steps,
@@ -260,6 +268,7 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
     `library` key, which `params` leaves out."""
     params = yaml.safe_load(summary.params_yaml) or {}
     library = params.pop("library", None)
+    shape = params.pop("shape", None)
     return {
         "task": summary.task,
         "method": summary.method,
@@ -290,6 +299,7 @@ def run_json(summary: SummaryRecord, hops: Sequence[HopRecord], bag: str | Path 
             "sim_s": round(summary.sim_s, 3),
         },
         "bag": str(bag) if bag else None,
+        **({"shape": shape} if shape else {}),
         "path": [
             {
                 "hop": h.hop_index,

@@ -4,7 +4,10 @@ Small pure functions in MJX's own style (`f(model, data) -> data`), static shape
 jit per task. Every action sequence runs through the robot's limit filter first (traced, so
 gradients go through it), as the controller and the C replay run it. Δs enters as a traced
 argument that moves the object's base body inside the jitted function, so a new Δs never
-recompiles. Everything is float64: float32 gives NaN gradients through the solver's line search.
+recompiles; a shape task's σ (the task point's last k numbers) is traced too, and sets the
+model's geometry and inertia fields by the task's affine shape map
+(:mod:`ros_difftransfer.engine.shape`). Everything is float64: float32 gives NaN gradients
+through the solver's line search.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ with contextlib.redirect_stdout(io.StringIO()):  # mjx prints "Failed to import 
     from mujoco import mjx
 
 from ros_difftransfer.engine.scene import SceneInfo, initial_qpos, load_model, scene_info
+from ros_difftransfer.engine.shape import ShapeMap, shape_map
 from ros_difftransfer.sim import limits as sim_limits
 from ros_difftransfer.sim.exported import Exported
 from ros_difftransfer.tasks import Task
@@ -98,7 +102,7 @@ def base_pose(pos0: np.ndarray, quat0: np.ndarray, delta: jnp.ndarray) -> tuple[
     """The object's base pose after the change Δs from its source pose, traced (no recompile per Δs).
 
     The NumPy one that the C-engine replay uses is :func:`ros_difftransfer.tasks.pose.base_pose`."""
-    return pos0 + delta[:3], quat_mul(rpy_to_quat(delta[3:]), quat0)
+    return pos0 + delta[:3], quat_mul(rpy_to_quat(delta[3:6]), quat0)
 
 
 def place_object(info: SceneInfo, m: mjx.Model, delta: jnp.ndarray) -> mjx.Model:
@@ -107,6 +111,34 @@ def place_object(info: SceneInfo, m: mjx.Model, delta: jnp.ndarray) -> mjx.Model
     return m.replace(
         body_pos=m.body_pos.at[info.base_body].set(pos), body_quat=m.body_quat.at[info.base_body].set(quat)
     )
+
+
+@dataclass(frozen=True)
+class TracedShape:
+    """A task's affine shape map as constants of the traced functions: per field, its value at
+    σ = 0 and its slope per shape parameter (k, ...)."""
+
+    base: dict[str, jnp.ndarray]
+    slopes: dict[str, jnp.ndarray]
+
+    @staticmethod
+    def of(shape: ShapeMap, m: mjx.Model) -> TracedShape:
+        """The map's fields that the MJX model has (the others do not enter a rollout)."""
+        names = [f for f in shape.base if hasattr(m, f)]
+        return TracedShape(
+            {f: jnp.asarray(shape.base[f]) for f in names}, {f: jnp.asarray(shape.slopes[f]) for f in names}
+        )
+
+
+def shape_object(shape: TracedShape, m: mjx.Model, sigma: jnp.ndarray) -> mjx.Model:
+    """The model at shape σ: each mapped field = its source value + Σ_i σ_i · slope_i, the
+    principal inertia frames' quaternions normalised (traced: no recompile per σ). Call it before
+    `place_object`, whose base pose it must not undo (the base body is no shape effect's)."""
+    fields = {f: shape.base[f] + jnp.tensordot(sigma, shape.slopes[f], axes=1) for f in shape.base}
+    if "body_iquat" in fields:
+        q = fields["body_iquat"]
+        fields["body_iquat"] = q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+    return m.replace(**fields)
 
 
 def physics_step(m: mjx.Model, d: mjx.Data, passes: int = 1) -> mjx.Data:
@@ -179,9 +211,11 @@ class Simulator:
         scale = task.to_unit(1.0)
         info, mx, base = self.info, self.mjx_model, self._d0
         limit = sim_limits.limit_filter(task.robot.limits, self.control_dt, self.T)
+        self.dim = task.dim
+        shape = TracedShape.of(shape_map(task), mx) if task.shape else None
 
         def simulate(actions: jnp.ndarray, delta: jnp.ndarray, q0: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
-            mp = place_object(info, mx, delta)
+            mp = place_object(info, mx if shape is None else shape_object(shape, mx, delta[6:]), delta)
             d0 = base.replace(qpos=q0, ctrl=q0[info.arm_qpos])
             actions = limit(actions, q0[info.arm_qpos])
 
@@ -199,7 +233,11 @@ class Simulator:
             return ((qo[-1] - goal) * scale) ** 2, (qr, qo)
 
         vg = jax.value_and_grad(loss_fn, has_aux=True)
-        key = trace_key(task, traced, (goal, scale, substeps, passes), self.qpos0)
+        shape_key = None
+        if shape is not None:
+            slopes = b"".join(np.asarray(v).tobytes() for v in shape.slopes.values())
+            shape_key = hashlib.sha256(repr(task.shape).encode() + slopes).hexdigest()
+        key = trace_key(task, traced, (goal, scale, substeps, passes, shape_key), self.qpos0)
         where = cache_dir()
         where = where / "exported" if where is not None else None
         self._rollout = Exported(loss_fn, f"{task.name}-rollout", key, where)
@@ -219,38 +257,47 @@ class Simulator:
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         return check_actions(self.task, actions, self.T, self.m)
 
+    def point(self, delta: np.ndarray) -> jnp.ndarray:
+        """Task points (..., 6 + k) of Δs or (Δs, σ): Δs alone (6) is at the source shape, σ = 0."""
+        d = np.asarray(delta, float)
+        if d.shape[-1] == 6 and self.dim > 6:
+            d = np.concatenate([d, np.zeros((*d.shape[:-1], self.dim - 6))], axis=-1)
+        return jnp.asarray(d)
+
     def rollout(self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None) -> Trajectory:
         """Simulate A at Δs: the trajectory per control step and L_task."""
         a = self.check_actions(actions)
-        loss, (qr, qo) = self._rollout(jnp.asarray(a), jnp.asarray(delta, float), self._q0_for(robot_q0))
-        return Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
+        loss, (qr, qo) = self._rollout(jnp.asarray(a), self.point(delta), self._q0_for(robot_q0))
+        pose = np.tile(np.asarray(delta, float)[:6], (self.T, 1))
+        return Trajectory(np.asarray(qr), np.asarray(qo), pose, float(loss))
 
     def value_and_grad(
         self, actions: np.ndarray, delta: np.ndarray, robot_q0: np.ndarray | None = None
     ) -> tuple[float, np.ndarray, Trajectory]:
         """L_task, dL_task/dA and the trajectory, in one pass."""
         a = self.check_actions(actions)
-        (loss, (qr, qo)), g = self._value_and_grad(jnp.asarray(a), jnp.asarray(delta, float), self._q0_for(robot_q0))
-        traj = Trajectory(np.asarray(qr), np.asarray(qo), np.tile(np.asarray(delta, float), (self.T, 1)), float(loss))
+        (loss, (qr, qo)), g = self._value_and_grad(jnp.asarray(a), self.point(delta), self._q0_for(robot_q0))
+        pose = np.tile(np.asarray(delta, float)[:6], (self.T, 1))
+        traj = Trajectory(np.asarray(qr), np.asarray(qo), pose, float(loss))
         return float(loss), np.asarray(g), traj
 
     def rollout_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and object joint (B, T) for B action sequences at B deltas."""
-        loss, (_, qo) = self._rollout_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._q0)
+        loss, (_, qo) = self._rollout_batch(jnp.asarray(actions, float), self.point(deltas), self._q0)
         return np.asarray(loss), np.asarray(qo)
 
     def value_and_grad_batch(self, actions: np.ndarray, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """L_task (B,) and gradients (B, T, m) for B action sequences at B deltas."""
-        (loss, _), g = self._value_and_grad_batch(jnp.asarray(actions, float), jnp.asarray(deltas, float), self._q0)
+        (loss, _), g = self._value_and_grad_batch(jnp.asarray(actions, float), self.point(deltas), self._q0)
         return np.asarray(loss), np.asarray(g)
 
     def warm(self, rollout_batches: Sequence[int] = (), gradient_batches: Sequence[int] = ()) -> None:
         """Compile (or load from the caches) the rollout, the gradient and the batched forms of these
         sizes, so that the first request pays for none of them."""
-        a, d = jnp.zeros((self.T, self.m)), jnp.zeros(6)
+        a, d = jnp.zeros((self.T, self.m)), jnp.zeros(self.dim)
         jobs = [(self._rollout, (a, d, self._q0)), (self._value_and_grad, (a, d, self._q0))]
         for fn, sizes in ((self._rollout_batch, rollout_batches), (self._value_and_grad_batch, gradient_batches)):
-            jobs += [(fn, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, 6)), self._q0)) for b in sizes]
+            jobs += [(fn, (jnp.zeros((b, self.T, self.m)), jnp.zeros((b, self.dim)), self._q0)) for b in sizes]
         for fn, args in jobs:
             jax.block_until_ready(fn(*args))
 

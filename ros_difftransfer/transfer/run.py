@@ -42,6 +42,7 @@ from ros_difftransfer.search.hops import StepRequest, check_outcome
 from ros_difftransfer.search.local_solver import LocalSolver
 from ros_difftransfer.search.result import HopLog, RunResult
 from ros_difftransfer.search.solver import SolverPort
+from ros_difftransfer.search.task_space import point_scale
 from ros_difftransfer.sim.sampling_settings import Sampling
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.sim.transfer_step import default_eps_final, default_eps_t
@@ -57,9 +58,11 @@ _log = logging.getLogger(__name__)
 
 def resolve_config(task: Task, config: PathSearchConfig | None) -> PathSearchConfig:
     """The run's hyper-parameters: defaults, the task's ε_t, ε_final and learning rate when unset,
-    the task's budget where the run keeps the default one, and L_task's scale in the reward (an
-    untouched object costs 1)."""
+    the task's budget where the run keeps the default one, L_task's scale in the reward (an
+    untouched object costs 1), and for a shape task the scale of each shape parameter after Δs's."""
     cfg = config or PathSearchConfig()
+    if task.shape:
+        cfg = dataclasses.replace(cfg, scale=point_scale(cfg.scale, [p.scale for p in task.shape]))
     if task.budget and cfg.budget == PathSearchConfig.budget:
         cfg = dataclasses.replace(cfg, budget=task.budget)
     if cfg.eps_t <= 0:
@@ -173,6 +176,11 @@ def run_transfer(
     target = validate_delta(spec, delta_target)
     cfg = resolve_config(spec, config)
     source = load_source(spec, source_bag)
+    if spec.shape:
+        # The source is on the source shape (σ = 0); the library's entries are Δs alone, so a
+        # shape task runs without one.
+        source = dataclasses.replace(source, delta=validate_delta(spec, source.delta))
+        library = None
     port = port or local_port(spec, cfg, should_stop)
     with contextlib.closing(LibraryRun(library, spec)) as shelf:
         start = shelf.start(source, target, cfg, resume, chosen.from_library, port)
@@ -186,6 +194,7 @@ def run_transfer(
         shelf.add(result, source, source_bag)
         result.library = dict(shelf.record)
     result.wall_s = time.perf_counter() - t0
+    result.shape = {p.name: float(v) for p, v in zip(spec.shape, target[6:], strict=True)}
     if write_bag:
         result.bag = save_result_bag(result, spec, source, out_dir, bag_tag, joint_names)
     return result

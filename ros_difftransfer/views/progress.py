@@ -25,9 +25,10 @@ T = TypeVar("T")
 
 
 def left_to_target(target: Sequence[float], delta: Sequence[float]) -> tuple[float, float]:
-    """Task-space distance from Δs `delta` to `target`: (translation in m, rotation in rad)."""
+    """Task-space distance from task point `delta` to `target`: (translation and a shape task's
+    shape change together, in m; rotation in rad)."""
     diff = np.asarray(target, float) - np.asarray(delta, float)
-    return float(np.linalg.norm(diff[:3])), float(np.linalg.norm(diff[3:]))
+    return float(np.linalg.norm(np.concatenate([diff[:3], diff[6:]]))), float(np.linalg.norm(diff[3:6]))
 
 
 def hop_line(
