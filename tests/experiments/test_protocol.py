@@ -22,10 +22,16 @@ def test_targets_are_seeded_uniform_over_the_bounds_plus_the_hard_one() -> None:
         deltas = np.array([t.delta for t in targets[:-1]])
         low, high = task.bounds
         assert np.all(deltas >= low) and np.all(deltas <= high)
-        fixed = [k for k in range(6) if k not in task.vary]  # z, roll, pitch (a kitchen robot docks on a flat floor)
-        assert np.all(deltas[:, fixed] == 0) and all(len(np.unique(deltas[:, k])) == 20 for k in task.vary)
-        assert task.vary == (0, 1, 5)
-        assert targets[-1].delta == tuple(task.hard_target)
+        # A task point is Δs then a shape task's σ: the varied dimensions are its vary (x, y, yaw
+        # for a pose task; a kitchen robot docks on a flat floor) and every shape parameter.
+        assert deltas.shape == (20, task.dim)
+        varied = (*task.vary, *range(6, task.dim))
+        fixed = [k for k in range(task.dim) if k not in varied]
+        assert np.all(deltas[:, fixed] == 0) and all(len(np.unique(deltas[:, k])) == 20 for k in varied)
+        assert task.vary == (0, 1, 5) if not task.shape else varied
+        assert targets[-1].delta == tuple(task.hard_target) and len(targets[-1].delta) == task.dim
+    shaped = [get_task(n) for n in TASK_NAMES if get_task(n).shape]
+    assert shaped and all(len(protocol.held_out_targets(t, 1)[0].delta) == 6 + len(t.shape) for t in shaped)
     grill, clock = (protocol.held_out_targets(get_task(n), 3) for n in ("close_grill", "change_clock"))
     assert grill[0].delta != clock[0].delta  # each task its own draw
 
