@@ -355,8 +355,9 @@ def add_transfer_many(sub: Any) -> None:
         "--targets",
         type=Path,
         default=None,
-        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]), "
-        "commas or spaces, # comments; bad rows are reported by line and skipped",
+        help="a file of targets: 6 numbers a line (dx dy dz [m] droll dpitch dyaw [rad]; a shape task's "
+        "parameters after them), commas or spaces, # comments; or a first row naming the columns "
+        "(e.g. 'dx dy standoff'; the others 0); bad rows are reported by line and skipped",
     )
     whence.add_argument(
         "--random",
