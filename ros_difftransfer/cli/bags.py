@@ -51,14 +51,32 @@ def cmd_verify(args: argparse.Namespace) -> int:
         "success": rep.success,
         "scene_matches": rec.scene_sha256 == scene_facts(task).sha256,
     }
+    out |= _shape_of(task, rec)
     if args.json:
         print_json(out)
     else:
         print(
             f"{rec.task}: d = {rep.distance:.4g} {task.unit}, success {rep.success}"
+            + _shape_words(out)
             + ("" if out["scene_matches"] else "  (warning: the scene file changed since this bag was written)")
         )
     return 0 if rep.success else 1
+
+
+def _shape_of(task: Task, rec: ActionRecord) -> dict[str, Any]:
+    """A shape task's target shape as the bag's actions record it ({} for a pose task): the
+    replay is on that shape's exact model."""
+    import numpy as np
+
+    if not task.shape:
+        return {}
+    sigma = np.pad(rec.delta[6:], (0, len(task.shape) - rec.delta[6:].size))  # a demonstration's Δs alone: σ = 0
+    return {"shape": {name: float(v) for name, v in zip(task.shape_names, sigma, strict=True)}}
+
+
+def _shape_words(out: dict[str, Any]) -> str:
+    shape = out.get("shape")
+    return "" if not shape else "  on shape " + " ".join(f"{k} {v:+.3f}" for k, v in shape.items())
 
 
 def _verify_perturbed(args: argparse.Namespace, rec: ActionRecord, task: Task, scene_matches: bool) -> int:
@@ -81,9 +99,9 @@ def _verify_perturbed(args: argparse.Namespace, rec: ActionRecord, task: Task, s
     )
     if args.json:
         head = {"bag": str(args.bag), "delta": rec.delta.tolist(), "scene_matches": scene_matches}
-        print_json(head | result.summary(min_rate) | {"rows": result.rows()})
+        print_json(head | _shape_of(task, rec) | result.summary(min_rate) | {"rows": result.rows()})
     else:
-        print(result.describe(min_rate))
+        print(result.describe(min_rate) + _shape_words(_shape_of(task, rec)))
         if not scene_matches:
             print("  (warning: the scene file changed since this bag was written)")
     return 0 if result.passes(min_rate) else 1

@@ -24,7 +24,8 @@ import numpy as np
 from ros_difftransfer.engine.controller import executed
 from ros_difftransfer.engine.judge import benchmark_model, judge_in
 from ros_difftransfer.engine.replay import replay_executed
-from ros_difftransfer.engine.scene import control_dt, load_model
+from ros_difftransfer.engine.scene import control_dt
+from ros_difftransfer.engine.shape import model_at
 from ros_difftransfer.tasks import Task
 
 #: Samples of a sweep unless told: a success rate near 90 % to about ±10 % (two standard errors), in
@@ -339,11 +340,15 @@ def sweep(
     """Replay `actions` (T, m), solved for Δs `delta`, in `n` perturbed copies of the task's scene
     (`draw`, `apply`; the pose's offset added to Δs), and for a task with a benchmark judge each in
     the benchmark's unmodified model under the same perturbation; `solver_iterations` overrides
-    the scene's."""
+    the scene's. A shape task's `delta` is its task point (Δs, then σ): the sweep perturbs the
+    target shape's exact model."""
     delta = np.asarray(delta, float)
-    if delta.shape != (6,):
-        raise ValueError(f"Δs must be 6 numbers (dx, dy, dz, droll, dpitch, dyaw), got shape {delta.shape}")
-    scene, period = load_model(task), control_dt(task)
+    if delta.shape != (task.dim,) and delta.shape != (6,):
+        raise ValueError(
+            f"Δs must be 6 numbers (dx, dy, dz, droll, dpitch, dyaw){', then the shape' if task.shape else ''},"
+            f" got shape {delta.shape}"
+        )
+    scene, period = model_at(task, delta), control_dt(task)
     keys = [body_key(scene, b) for b in range(scene.nbody)]
     if task.benchmark is not None:
         bench = benchmark_model(task, delta)
@@ -351,7 +356,7 @@ def sweep(
     commanded = executed(task, actions, robot_q0)
     samples = []
     for p in draw(n, seed, keys, ranges):
-        moved = delta + np.asarray(p.pose)
+        moved = delta + np.pad(np.asarray(p.pose, float), (0, delta.size - 6))
         m, k = apply(scene, p, period)
         rep = replay_executed(task, commanded, moved, robot_q0, robot_qd0, solver_iterations, model=m, substeps=k)
         extra: dict[str, Any] = {}

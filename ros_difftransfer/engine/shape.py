@@ -91,16 +91,22 @@ def model_at(task: Task, point: object) -> mujoco.MjModel:
     return shape_model(task, sigma)
 
 
+def shape_spec_at(task: Task, sigma: object) -> mujoco.MjSpec:
+    """The task's scene spec with its shape effects applied at σ, not yet compiled (a drawing
+    adds its floor and lights to it)."""
+    spec = shape_spec(task)
+    for p, value in zip(task.shape, _sigma(task, sigma), strict=True):
+        for e in p.effects:
+            thing = spec.geom(e.name) if e.kind == "geom" else spec.body(e.name)
+            setattr(thing, e.field, np.asarray(getattr(thing, e.field), float) + np.asarray(e.coefficients) * value)
+    return spec
+
+
 @functools.lru_cache(maxsize=64)
 def _compiled_at(task: Task, sigma: tuple[float, ...]) -> mujoco.MjModel:
     if not any(sigma):
         return load_model(task)
-    spec = shape_spec(task)
-    for p, value in zip(task.shape, sigma, strict=True):
-        for e in p.effects:
-            thing = spec.geom(e.name) if e.kind == "geom" else spec.body(e.name)
-            setattr(thing, e.field, np.asarray(getattr(thing, e.field), float) + np.asarray(e.coefficients) * value)
-    return spec.compile()
+    return shape_spec_at(task, sigma).compile()
 
 
 @dataclass(frozen=True)

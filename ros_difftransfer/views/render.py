@@ -24,6 +24,7 @@ from ros_difftransfer.bags import TOPIC_SOURCE_ACTIONS, ActionRecord, BagError, 
 from ros_difftransfer.engine.kitchen_scene import build_spec
 from ros_difftransfer.engine.replay import Replay, replay
 from ros_difftransfer.engine.scene import scene_info
+from ros_difftransfer.engine.shape import shape_spec_at
 from ros_difftransfer.tasks import Task, get_task
 from ros_difftransfer.tasks.pose import base_pose
 
@@ -46,10 +47,12 @@ class RenderError(RuntimeError):
 
 @dataclass(frozen=True)
 class Panel:
-    """One side of the picture: a title and the replay it shows."""
+    """One side of the picture: a title, the replay it shows and the task point whose object it
+    draws (None: the picture's; a shape task's source and target objects differ)."""
 
     title: str
     replay: Replay
+    point: tuple[float, ...] | None = None
 
 
 def _gl_context(width: int, height: int):
@@ -82,13 +85,16 @@ def _gl_context(width: int, height: int):
 
 
 def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndarray]:
-    """The task's scene for drawing, its base moved by Δs: with a floor, a sky and a key light,
-    and the geoms of the object's moving part (the object joint's subtree) also in GHOST_GROUP.
+    """The task's scene for drawing at the task point `delta` (its base moved by Δs, a shape
+    task's object at σ): with a floor, a sky and a key light, and the geoms of the object's
+    moving part (the object joint's subtree) also in GHOST_GROUP.
 
     The additions are visual only (no joints, no contacts), so the physics replay's qpos fits it.
     Returns the model and the ids of the moving part's geoms."""
     if task.kitchen is not None:
         spec = build_spec(task, visual=True)
+    elif task.shape:
+        spec = shape_spec_at(task, np.pad(delta[6:], (0, task.dim - max(delta.size, 6))))
     else:
         spec = mujoco.MjSpec.from_file(str(task.scene_path))
     for name, kind, builtin, rgb1, rgb2, size in _TEXTURES:
@@ -116,7 +122,7 @@ def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndar
     m.vis.headlight.diffuse = [0.45, 0.45, 0.45]
     m.vis.headlight.specular = [0.1, 0.1, 0.1]
     info = scene_info(task, m)
-    m.body_pos[info.base_body], m.body_quat[info.base_body] = base_pose(info.base_pos0, info.base_quat0, delta)
+    m.body_pos[info.base_body], m.body_quat[info.base_body] = base_pose(info.base_pos0, info.base_quat0, delta[:6])
     root = int(m.jnt_bodyid[m.joint(task.object_joint).id])
     moving = [b for b in range(m.nbody) if _descends(m, b, root)]
     geoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in moving and m.geom_rgba[g][3] > 0], int)
@@ -161,33 +167,40 @@ def render_frames(
     labels: bool = True,
 ) -> np.ndarray:
     """RGB frames (F, height, width x panels, 3) uint8: the panels' replays at the given control
-    steps, side by side, each with the object's goal pose ghosted and (with `labels`) its title."""
+    steps, side by side, each with the object's goal pose ghosted and (with `labels`) its title;
+    each panel's object at its own task point where it has one, else at `delta`."""
     if width < 16 or height < 16 or width % 2 or height % 2:
         raise RenderError(f"cannot render {width}x{height}: width and height must be even and at least 16")
-    m, ghost_geoms = render_model(task, np.asarray(delta, float))
-    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
-    m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
-    for g in ghost_geoms:  # drawn twice: as themselves (group 5 is shown) and as the ghost
-        m.geom_group[g] = GHOST_GROUP
-    obj = m.joint(task.object_joint)
     goal_q = task.from_unit(task.goal)
     context = _gl_context(width, height)
     con = None
+    option = mujoco.MjvOption()
+    option.geomgroup[GHOST_GROUP] = 1
+    ghost_option = mujoco.MjvOption()
+    ghost_option.geomgroup[:] = 0
+    ghost_option.geomgroup[GHOST_GROUP] = 1
+    camera = _camera(task)
+    rect = mujoco.MjrRect(0, 0, width, height)
+    pixels = np.empty((height, width, 3), np.uint8)
+    out = np.empty((len(steps), height, width * len(panels), 3), np.uint8)
+    models: dict[tuple[float, ...], tuple[mujoco.MjModel, np.ndarray]] = {}
     try:
-        con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, con)
-        scene = mujoco.MjvScene(m, maxgeom=2 * m.ngeom + 100)
-        option = mujoco.MjvOption()
-        option.geomgroup[GHOST_GROUP] = 1
-        ghost_option = mujoco.MjvOption()
-        ghost_option.geomgroup[:] = 0
-        ghost_option.geomgroup[GHOST_GROUP] = 1
-        camera = _camera(task)
-        data, ghost = mujoco.MjData(m), mujoco.MjData(m)
-        rect = mujoco.MjrRect(0, 0, width, height)
-        pixels = np.empty((height, width, 3), np.uint8)
-        out = np.empty((len(steps), height, width * len(panels), 3), np.uint8)
         for p, panel in enumerate(panels):
+            point = tuple(float(v) for v in (delta if panel.point is None else panel.point))
+            if point not in models:  # panels at one task point share its model
+                models[point] = render_model(task, np.asarray(point))
+            m, ghost_geoms = models[point]
+            m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
+            m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
+            for g in ghost_geoms:  # drawn twice: as themselves (group 5 is shown) and as the ghost
+                m.geom_group[g] = GHOST_GROUP
+            obj = m.joint(task.object_joint)
+            if con is not None:
+                con.free()
+            con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, con)
+            scene = mujoco.MjvScene(m, maxgeom=2 * m.ngeom + 100)
+            data, ghost = mujoco.MjData(m), mujoco.MjData(m)
             if panel.replay.qpos is None or panel.replay.qpos.shape[1] != m.nq:
                 raise ValueError(f"panel {panel.title!r}: its replay has no qpos of this scene")
             for f, t in enumerate(steps):
@@ -232,8 +245,9 @@ def _label(frames: np.ndarray, task: Task, panels: Sequence[Panel], steps: Seque
 
 
 def bag_panels(bag: str | Path) -> tuple[Task, np.ndarray, list[Panel], ActionRecord]:
-    """A result bag's task, Δs_target, its two panels (source and final actions replayed at Δs_target)
-    and its final actions; ValueError when the bag holds no source actions (a demonstration bag)."""
+    """A result bag's task, Δs_target, its panels (source and final actions replayed at Δs_target;
+    a shape task's demonstration on the source object first) and its final actions; a
+    demonstration bag's actions alone."""
     final = read_actions(bag)
     task = get_task(final.task)
     try:
@@ -242,7 +256,26 @@ def bag_panels(bag: str | Path) -> tuple[Task, np.ndarray, list[Panel], ActionRe
         source = None
     delta = final.delta
     panels = []
-    if source is not None:
+    if source is not None and task.shape:
+        # A shape task: the demonstration on its own (source) object, then the target object
+        # with the source actions and with the transferred ones.
+        home = tuple(np.pad(source.delta, (0, task.dim - source.delta.size)))
+        panels += [
+            Panel(
+                "source object: demonstration",
+                replay(task, source.actuator_targets, home, source.initial_qpos, source.initial_qvel),
+                home,
+            ),
+            Panel(
+                "target object: source actions",
+                replay(task, source.actuator_targets, delta, source.initial_qpos, source.initial_qvel),
+            ),
+            Panel(
+                "target object: transferred",
+                replay(task, final.actuator_targets, delta, final.initial_qpos, final.initial_qvel),
+            ),
+        ]
+    elif source is not None:
         panels.append(
             Panel(
                 "source actions", replay(task, source.actuator_targets, delta, source.initial_qpos, source.initial_qvel)
