@@ -1,8 +1,9 @@
 # Open Drawer Handle: Open Drawer's skill transferred to a drawer whose handle bar has another
-# standoff (how far it stands out from the drawer front) and length (issue #40, shape transfer).
+# standoff (how far it stands out from the drawer front), length and height on the front (issue
+# #40, shape transfer).
 # The scene is open_drawer.xml; `shape` says what each parameter moves or stretches.
 name: open_drawer_handle
-description: Hook the middle drawer's handle bar, of another standoff and length, and pull the drawer out 15 cm.
+description: Hook the middle drawer's handle bar, of another standoff, length and height, and pull the drawer out 15 cm.
 scene: open_drawer.xml
 object_joint: drawer_middle_slide
 unit: m
@@ -14,10 +15,23 @@ bounds:                   # Δs as Open Drawer's
   high: [0.15, 0.15, 0.05, 5 deg, 5 deg, 45 deg]
 hard_target: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 vary: []                  # random targets vary the shape alone
+# How the shape bounds were chosen (#40): the source's fingertip hooks the bar only while the
+# bar stays within its reach, 2.8 cm above or below the fingertip's path (its 1.8 cm radius and
+# the bar's 1 cm) and less than 15.3 cm farther out than the source's (the pull ends 41.5 cm in
+# front of the chest). Direct, which needs that contact for a gradient, fails beyond it; the path
+# search reaches the bar through shapes in between. Measured on the hard target and the 8
+# random targets of seed 0 (`difftransfer transfer --task open_drawer_handle [--method direct]`
+# and `difftransfer transfer-many --task open_drawer_handle --random 8 --seed 0 [--method
+# direct]`), on a shared 2-core CPU: the default 9/9 (16 min for the 9 together); Direct 1/9
+# (7 end at once with a zero gradient, the fingertip never touching the bar; one succeeds; one,
+# in contact, had not ended after 17 min, which the default solved in N = 3). Over the first
+# slice's bounds (standoff to 0.10, no height) Direct solved 9/9; with the height to +-4.5 cm,
+# 5/9. Height +-5 cm is the drawer front's own; a standoff of 25 cm brings the pulled bar to 2 cm
+# in front of the robot's base, which the default still reached (N = 28 and 45 at 0.24, 0.23).
 shape:
   standoff:
     unit: m
-    bounds: [-0.03, 0.10]   # the source actions (Direct) pull it within 2 cm for about -0.008..0.028 only
+    bounds: [-0.03, 0.25]   # -0.03: the gap behind the bar still takes the fingertip
     hard_target: 0.08
     description: the handle bar farther from the drawer front; its two posts stretch to reach it
     effects:
@@ -32,6 +46,15 @@ shape:
       - {geom: drawer_middle_handle, size: [0, 0.5, 0]}
       - {geom: handle_post_left, pos: [0, 0.5, 0]}
       - {geom: handle_post_right, pos: [0, -0.5, 0]}
+  height:
+    unit: m
+    bounds: [-0.05, 0.05]   # the drawer front's half-height: the bar stays on the front
+    hard_target: 0.04
+    description: the handle bar higher on the drawer front (its posts with it)
+    effects:
+      - {geom: drawer_middle_handle, pos: [0, 0, 1]}
+      - {geom: handle_post_left, pos: [0, 0, 1]}
+      - {geom: handle_post_right, pos: [0, 0, 1]}
 steps: 200
 learning_rate: 0.005
 waypoints:                # Open Drawer's demonstration, on the source handle

@@ -26,7 +26,7 @@ def _tensor(m, b: int) -> np.ndarray:
 
 def test_the_drawer_at_a_standoff_has_its_handle_moved_its_posts_stretched_and_another_inertia() -> None:
     task = get_task("open_drawer_handle")
-    m0, m = load_model(task), shape_model(task, [0.08, 0.04])
+    m0, m = load_model(task), shape_model(task, [0.08, 0.04, 0.0])
     handle, post = m0.geom("drawer_middle_handle").id, m0.geom("handle_post_left").id
     assert np.allclose(m.geom_pos[handle] - m0.geom_pos[handle], [-0.08, 0, 0], atol=1e-12)
     assert np.isclose(m.geom_size[handle, 1] - m0.geom_size[handle, 1], 0.02, atol=1e-12)
@@ -41,20 +41,31 @@ def test_the_drawer_at_a_standoff_has_its_handle_moved_its_posts_stretched_and_a
 def test_the_source_shape_compiled_from_the_spec_is_the_scene() -> None:
     task = get_task("open_drawer_handle")
     m0 = load_model(task)
-    m = shape_model(task, [1e-15, 0.0])  # compiled from the spec, fromto turned into pos and size
+    m = shape_model(task, [1e-15, 0.0, 0.0])  # compiled from the spec, fromto turned into pos and size
     for field in ("geom_pos", "geom_size", "body_inertia", "body_ipos", "body_mass"):
         assert np.allclose(getattr(m, field), getattr(m0, field), atol=1e-12), field
-    assert model_at(task, np.zeros(8)).nbody == m0.nbody and model_at(task, np.zeros(6)).ngeom == m0.ngeom
+    assert model_at(task, np.zeros(9)).nbody == m0.nbody and model_at(task, np.zeros(6)).ngeom == m0.ngeom
 
 
-def test_a_wider_door_moves_its_hinge_out_and_keeps_its_handle_in_the_world() -> None:
+def test_a_wider_door_keeps_its_hinge_and_moves_its_free_edge_and_handle_out() -> None:
     task = get_task("open_door_width")
-    m0, m = load_model(task), shape_model(task, [0.2])
+    m0, m = load_model(task), shape_model(task, [0.2, 0.0])
     door, handle, panel = m0.body("door").id, m0.geom("door_handle").id, m0.geom("door_panel").id
-    assert np.isclose(m.body_pos[door, 1] - m0.body_pos[door, 1], 0.2)
-    assert np.isclose(m.body_pos[door, 1] + m.geom_pos[handle, 1], m0.body_pos[door, 1] + m0.geom_pos[handle, 1])
-    assert np.isclose(m.geom_size[panel, 1], m0.geom_size[panel, 1] + 0.1)
+    assert np.allclose(m.body_pos[door], m0.body_pos[door])  # the hinge stays
+    edge0 = m0.geom_pos[panel, 1] - m0.geom_size[panel, 1]
+    assert np.isclose(m.geom_pos[panel, 1] - m.geom_size[panel, 1], edge0 - 0.2)  # the free edge 20 cm out
+    assert np.isclose(m.geom_pos[panel, 1] + m.geom_size[panel, 1], m0.geom_pos[panel, 1] + m0.geom_size[panel, 1])
+    assert np.isclose(m.geom_pos[handle, 1], m0.geom_pos[handle, 1] - 0.2)
     assert not np.allclose(_tensor(m, door), _tensor(m0, door), atol=1e-6)
+
+
+def test_a_taller_door_reaches_lower_under_the_same_top() -> None:
+    task = get_task("open_door_width")
+    m0, m = load_model(task), shape_model(task, [0.0, -0.4])
+    panel = m0.geom("door_panel").id
+    top = m0.geom_pos[panel, 2] + m0.geom_size[panel, 2]
+    assert np.isclose(m.geom_pos[panel, 2] + m.geom_size[panel, 2], top)
+    assert np.isclose(m.geom_size[panel, 2], m0.geom_size[panel, 2] - 0.2)  # 40 cm shorter
 
 
 @pytest.mark.parametrize("name", SHAPE_TASKS)
@@ -66,7 +77,8 @@ def test_the_affine_map_is_exact_at_the_source_and_at_each_bound_and_its_geometr
     for field, value in at0.items():
         assert np.allclose(value, getattr(m0, field), atol=1e-12), field
     for i, p in enumerate(task.shape):
-        for value, exact_inertia in ((p.high, True), (0.5 * p.low + 0.25 * p.high, False)):
+        far = p.high if abs(p.high) >= abs(p.low) else p.low  # the bound the map's slopes go to
+        for value, exact_inertia in ((far, True), (0.5 * p.low + 0.25 * p.high, False)):
             sigma = np.zeros(k)
             sigma[i] = value
             mapped, exact = sm.at(sigma), shape_model(task, sigma)
@@ -85,8 +97,8 @@ def test_the_source_actions_fail_a_far_standoff_when_replayed_on_its_exact_model
 
     task = get_task("open_drawer_handle")
     actions = load_source(task).actuator_targets
-    assert replay(task, actions, np.zeros(8)).success
-    far = replay(task, actions, [0, 0, 0, 0, 0, 0, 0.08, 0])
+    assert replay(task, actions, np.zeros(9)).success
+    far = replay(task, actions, [0, 0, 0, 0, 0, 0, 0.08, 0, 0])
     assert not far.success and far.distance > 0.05  # the fingertip pulls the far handle 8 cm short
 
 

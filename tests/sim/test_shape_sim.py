@@ -39,9 +39,9 @@ def test_a_rollout_at_another_shape_moves_the_drawer_less_and_does_not_recompile
     task = get_task("open_drawer_handle")
     sim = get_simulator(task)
     actions = load_source(task).actuator_targets
-    source = sim.rollout(actions, np.zeros(8))
+    source = sim.rollout(actions, np.zeros(9))
     sizes = sim.jit_cache_sizes()
-    far_point = np.array([0, 0, 0, 0, 0, 0, 0.08, 0.0])
+    far_point = np.array([0, 0, 0, 0, 0, 0, 0.08, 0.0, 0.0])
     far = sim.rollout(actions, far_point)
     assert sim.jit_cache_sizes() == sizes
     assert np.isclose(sim.rollout(actions, np.zeros(6)).loss, source.loss)  # Δs alone: the source shape

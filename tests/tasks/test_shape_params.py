@@ -19,17 +19,18 @@ from ros_difftransfer.tasks import (
 )
 
 
-def test_the_drawer_handle_task_has_its_two_shape_parameters() -> None:
+def test_the_drawer_handle_task_has_its_three_shape_parameters() -> None:
     task = get_task("open_drawer_handle")
-    assert task.shape_names == ("standoff", "length") and task.dim == 8
-    standoff = task.shape[0]
-    assert (standoff.unit, standoff.low, standoff.high) == ("m", -0.03, 0.10)
+    assert task.shape_names == ("standoff", "length", "height") and task.dim == 9
+    standoff, height = task.shape[0], task.shape[2]
+    assert (standoff.unit, standoff.low, standoff.high) == ("m", -0.03, 0.25)
     effects = {(e.kind, e.name, e.field): e.coefficients for e in standoff.effects}
     assert effects[("geom", "drawer_middle_handle", "pos")] == (-1.0, 0.0, 0.0)
     assert effects[("geom", "handle_post_left", "size")] == (0.5, 0.0, 0.0)
+    assert {e.coefficients for e in height.effects} == {(0.0, 0.0, 1.0)}  # the bar and its posts move up
     low, high = task.bounds
-    assert low.shape == high.shape == (8,) and (low[6], high[7]) == (-0.03, 0.1)
-    assert len(task.hard_target) == 8 and task.hard_target[6] == 0.08
+    assert low.shape == high.shape == (9,) and (low[6], high[7], high[8]) == (-0.03, 0.1, 0.05)
+    assert len(task.hard_target) == 9 and task.hard_target[6:] == (0.08, 0.0, 0.04)
 
 
 @pytest.mark.parametrize("name", PAPER_TASKS)
@@ -40,11 +41,11 @@ def test_a_pose_task_has_no_shape_and_six_numbers_a_point(name: str) -> None:
 
 def test_a_task_point_is_delta_then_shape_and_delta_alone_is_the_source_shape() -> None:
     task = get_task("open_drawer_handle")
-    assert validate_delta(task, [0.1, 0, 0, 0, 0, 0]).tolist() == [0.1, 0, 0, 0, 0, 0, 0, 0]
-    assert validate_delta(task, [0, 0, 0, 0, 0, 0, 0.05, -0.02])[6:].tolist() == [0.05, -0.02]
-    with pytest.raises(ValueError, match=r"standoff=0\.2 not in \[-0\.03, 0\.1\]"):
-        validate_delta(task, [0, 0, 0, 0, 0, 0, 0.2, 0])
-    with pytest.raises(ValueError, match="6 values .* \\+ 2 shape values \\(standoff length\\), got 7"):
+    assert validate_delta(task, [0.1, 0, 0, 0, 0, 0]).tolist() == [0.1, 0, 0, 0, 0, 0, 0, 0, 0]
+    assert validate_delta(task, [0, 0, 0, 0, 0, 0, 0.05, -0.02, 0.01])[6:].tolist() == [0.05, -0.02, 0.01]
+    with pytest.raises(ValueError, match=r"standoff=0\.3 not in \[-0\.03, 0\.25\]"):
+        validate_delta(task, [0, 0, 0, 0, 0, 0, 0.3, 0, 0])
+    with pytest.raises(ValueError, match="6 values .* \\+ 3 shape values \\(standoff length height\\), got 7"):
         validate_delta(task, [0, 0, 0, 0, 0, 0, 0.05])
 
 
