@@ -65,6 +65,7 @@ def test_every_command_of_the_readme_parses() -> None:
         "render",
         "transfer-many",
         "--task-file",
+        "--shape",
     ):
         assert any(words in line for line in lines), f"the README's walk-through has no `{words}` command"
 
