@@ -28,6 +28,7 @@ from ros_difftransfer.experiments.paper_report import (
     summary_table,
     target_table,
 )
+from ros_difftransfer.experiments.shape_report import shape_section, shape_table
 from ros_difftransfer.experiments.tables import Run, Runs, machines
 
 
@@ -79,6 +80,7 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
         "",
         *target_table(r, every),
         *kitchen_section(r),
+        *shape_section(r),
         "## Where these numbers come from",
         "",
         *machines(r),
@@ -87,7 +89,7 @@ def render(runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
 
 
 #: The README's blocks that :func:`fill_readme` writes: marker name -> what goes between the markers.
-README_BLOCKS = ("summary", "peers", "kitchen")
+README_BLOCKS = ("summary", "peers", "kitchen", "shape")
 
 
 def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: int = 5) -> str:
@@ -100,6 +102,7 @@ def fill_readme(text: str, runs: Iterable[Run], *, n_targets: int = 20, seeds: i
         "summary": summary_table(r, every, n_targets, seeds),
         "peers": peers_table(r),
         "kitchen": [*kitchen_table(r), *kitchen_machine_table(r), *judges_table(r)],
+        "shape": shape_table(r),
     }
     for name in README_BLOCKS:
         start, end = f"<!-- protocol:{name} -->", f"<!-- /protocol:{name} -->"

@@ -137,3 +137,31 @@ def test_the_limits_column_is_the_runs_largest_ratios_and_unknown_before_the_lim
 
     assert tables.limits_cell([run(0.4, 0.9), run(0.95, 0.3)]) == "0.95 / 0.90"
     assert tables.limits_cell([run(0.4, 0.9), {"success": True}]) == "–"  # a run from before the limits
+
+
+def test_the_shape_rows_count_the_target_shapes_replays() -> None:
+    """Shape runs get their own rows (successes, targets, N̄ over successes, wall per solved run
+    with failures' time counted) and leave the paper's tables alone; no shape runs, no section."""
+    runs = protocol.read_runs(FIXTURES / "report_runs.jsonl")
+    base = runs[0]
+
+    def run(target: str, method: str, ok: bool, n: int, wall: float) -> dict:
+        return dict(base, task="open_drawer_handle", method=method, target=target, success=ok, iterations=n) | {
+            "wall_s": wall
+        }
+
+    shaped = [
+        run("t00", "diff-transfer", True, 4, 2.0),
+        run("hard", "diff-transfer", True, 8, 4.0),
+        run("t00", "direct", False, 60, 9.0),
+        run("hard", "direct", True, 10, 3.0),
+    ]
+    text = report.render([*runs, *shaped], n_targets=1, seeds=2)
+    cpu, limits = tables.machine_label(base), tables.limits_cell([base])
+    assert "## Object shape transfer" in text
+    assert f"| open_drawer_handle | Diff-Transfer (default) | 2/2 | 2 | 6.0 | 3.0 | {limits} |" in text
+    assert f"| open_drawer_handle | Direct Transfer | 1/2 | 2 | 10.0 | 12.0 | {limits} |" in text
+    assert f"wall s per solved run ({cpu})" in text
+    assert report.render(runs, n_targets=1, seeds=2) == (FIXTURES / "report_expected.md").read_text()
+    filled = report.fill_readme("<!-- protocol:shape -->\nold\n<!-- /protocol:shape -->\n", [*runs, *shaped])
+    assert "old" not in filled and "| open_drawer_handle | Direct Transfer | 1/2 |" in filled
