@@ -116,6 +116,7 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
                 use_action=True,
                 on_hop=progress.on_feedback,
                 pose=pose,
+                shape=dict(zip(task.shape_names, map(float, delta[6:]), strict=True)) or None,
             )
     else:
         from ros_difftransfer.transfer.run import run_transfer
@@ -238,6 +239,7 @@ def cmd_transfer_many(args: argparse.Namespace) -> int:
                 timeout=args.timeout,
                 on_done=done,
                 source_bag=str(args.source.resolve()) if args.source else "",
+                shape_names=task.shape_names,
             )
         else:
             from ros_difftransfer.transfer.many import run_transfer_many

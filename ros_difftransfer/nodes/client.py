@@ -13,7 +13,7 @@ import contextlib
 import itertools
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import rclpy
@@ -122,11 +122,14 @@ def transfer_via_ros(
     peer_wait: float = 10.0,
     planner: str = "/" + PLANNER.name,
     pose: tuple[str, Sequence[float], Sequence[float]] | None = None,
+    shape: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Ask the running planner (``difftransfer up``) for a transfer; the JSON of ``RunResult.to_json()``.
 
     The target is ``delta``, or with ``pose`` (frame, position, orientation x y z w) the object
-    base's target pose, sent as a PoseStamped (``delta`` is then not sent).
+    base's target pose, sent as a PoseStamped (``delta`` is then not sent); a shape task's target
+    shape ``shape`` (parameter name -> value) goes in the shape fields, Δs alone in
+    ``delta_target``.
 
     By service (TransferToDelta), or with ``use_action`` by the Transfer action, whose feedback
     goes to ``on_hop`` (a Transfer.Feedback per hop) and which is canceled on Ctrl-C. The JSON is
@@ -138,11 +141,13 @@ def transfer_via_ros(
 
     fields = dict(
         task=task,
-        delta_target=f64([] if pose is not None else delta),
+        delta_target=f64([] if pose is not None else (list(delta)[:6] if shape else delta)),
         method=method or "",
         seed=int(seed),
         budget=int(budget or 0),
         source_bag=str(source_bag or ""),
+        shape_names=list(shape or {}),
+        shape_values=f64(list((shape or {}).values())),
     )
     if pose is not None:
         fields["target_pose"] = pose_stamped(*pose)
@@ -224,8 +229,12 @@ def transfer_many_via_ros(
     planner: str = "/" + PLANNER.name,
     poses: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
     source_bag: str = "",
+    shape_names: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Ask the running planner for transfers to many targets (the TransferMany action).
+
+    With ``shape_names`` (a shape task's parameters), each target is Δs then those parameters'
+    values: Δs goes in ``targets``, the rest in ``shapes``.
 
     `on_feedback` gets every feedback message (a hop of a target, or a target's end); once the
     goal ends, `on_done(index, json, error)` gets each target's JSON (``RunResult.to_json()``'s
@@ -234,8 +243,12 @@ def transfer_many_via_ros(
     as PoseStamped and ``targets`` must be empty; ``source_bag`` is a demonstration bag on the
     planner's machine to start from. Raises as :func:`transfer_via_ros` does."""
 
-    flat = [float(v) for t in targets for v in t]
+    k = len(shape_names)
+    flat = [float(v) for t in targets for v in (list(t)[:6] if k else t)]
+    shapes = [float(v) for t in targets for v in list(t)[6 : 6 + k]] if k else []
     goal = TransferMany.Goal(
+        shape_names=list(shape_names),
+        shapes=f64(shapes),
         task=task,
         targets=f64(flat),
         method=method or "",

@@ -73,6 +73,57 @@ def check_target(
     )  # type: ignore[arg-type]
 
 
+def check_shape(
+    task: Task,
+    names: Any,
+    values: Any,
+    names_field: str = "shape_names",
+    values_field: str = "shape_values",
+    offset: int = 0,
+) -> np.ndarray:
+    """A request's target shape σ (k values, the task's parameters in order; 0 where not named)
+    from its parallel name and value fields; ValueError naming the field: a name the task does
+    not have or one given twice, a count that differs, a value not finite or outside the
+    parameter's bounds (``values_field[offset + i]``: where the values are one row of a longer
+    field). Both empty: the source shape."""
+    names = [str(n) for n in names]
+    flat = from_f64(values)
+    sigma = np.zeros(len(task.shape))
+    if not names and flat.size == 0:
+        return sigma
+    if not task.shape:
+        raise ValueError(f"{names_field}: task {task.name} has no shape parameters; leave it and {values_field} empty")
+    if flat.size != len(names):
+        raise ValueError(f"{values_field}: {flat.size} values for the {len(names)} names of {names_field}")
+    seen: set[str] = set()
+    for i, (name, value) in enumerate(zip(names, flat, strict=True)):
+        if name not in task.shape_names:
+            raise ValueError(
+                f"{names_field}[{i}]: task {task.name} has no shape parameter {short(name)} "
+                f"(its parameters: {', '.join(task.shape_names)})"
+            )
+        if name in seen:
+            raise ValueError(f"{names_field}[{i}]: {name} is given twice")
+        seen.add(name)
+        p = task.shape[task.shape_names.index(name)]
+        if not math.isfinite(value) or not p.low - 1e-12 <= value <= p.high + 1e-12:
+            raise ValueError(
+                f"{values_field}[{offset + i}]: {name}={value:.4g} not in [{p.low:.4g}, {p.high:.4g}] {p.unit}"
+            )
+        sigma[task.shape_names.index(name)] = value
+    return sigma
+
+
+def with_shape(task: Task, delta: np.ndarray, sigma: np.ndarray, field: str = "delta_target") -> np.ndarray:
+    """The task point of a request's Δs (or a whole task point) and its shape fields' σ; a
+    whole task point in ``field`` and a shape in the shape fields too is refused naming both."""
+    if not task.shape:
+        return delta
+    if np.any(sigma) and np.any(delta[6:]):
+        raise ValueError(f"{field} and shape_names: give the shape one way, not both")
+    return delta if not np.any(sigma) else np.concatenate([delta[:6], sigma])
+
+
 def check_scene(task: Task, msg: Any, what: str) -> None:
     """An ActionSequence's scene_file, scene_sha256 and control_dt against the task's scene.
 
@@ -165,12 +216,14 @@ def check_source_bag(task: Task, path: str | None, field: str = "source_bag") ->
 
 
 def deltas_from(values: Any, task: Task, count: int, what: str = "deltas") -> np.ndarray:
-    """``count`` Δs (count, 6) from a flat float64[] field, each validated against the task."""
+    """``count`` task points (count, 6 + k) from a flat float64[] field, each validated against
+    the task: Δs, then a shape task's σ (k = 0 for a pose task)."""
     flat = from_f64(values)
-    if flat.size != 6 * count:
-        raise ValueError(f"{what}: expected {count} x 6 = {6 * count} values, got {flat.size}")
-    rows = flat.reshape(count, 6)
-    return np.stack([check_delta(task, rows[i], f"{what}[{i}]") for i in range(count)]) if count else np.zeros((0, 6))
+    n = task.dim
+    if flat.size != n * count:
+        raise ValueError(f"{what}: expected {count} x {n} = {n * count} values, got {flat.size}")
+    rows = flat.reshape(count, n)
+    return np.stack([check_delta(task, rows[i], f"{what}[{i}]") for i in range(count)]) if count else np.zeros((0, n))
 
 
 # --------------------------------------------------------------------------- hops and summaries

@@ -20,7 +20,14 @@ from difftransfer_interfaces.msg import TransferSummary
 
 from ros_difftransfer.methods import DEFAULT_METHOD, method_names
 from ros_difftransfer.nodes.answers import failure
-from ros_difftransfer.nodes.convert import actions_msg, check_source_bag, check_target, check_task
+from ros_difftransfer.nodes.convert import (
+    actions_msg,
+    check_shape,
+    check_source_bag,
+    check_target,
+    check_task,
+    with_shape,
+)
 from ros_difftransfer.nodes.messages import (
     STATUS_BUSY,
     STATUS_CANCELED,
@@ -165,7 +172,10 @@ class Outcome:
 def parse_transfer(request: Any, goal_handle: Any, config_of: ConfigOf) -> Job:
     """The job a Transfer goal or a TransferToDelta request asks for; ValueError naming the first bad field."""
     task = check_task(request.task)
-    delta = check_target(task, request.delta_target, request.target_pose)
+    sigma = check_shape(task, request.shape_names, request.shape_values)
+    shape_only = len(request.shape_names) and not len(request.delta_target) and not request.target_pose.header.frame_id
+    delta = np.zeros(6) if shape_only else check_target(task, request.delta_target, request.target_pose)
+    delta = with_shape(task, validate_delta(task, delta), sigma)
     overrides = {"budget": int(request.budget)} if request.budget else {}
     return Job(task, *_run_fields(request, task, config_of, overrides), delta, goal_handle=goal_handle)
 
@@ -178,7 +188,10 @@ def parse_many(request: Any, goal_handle: Any, config_of: ConfigOf) -> ManyJob:
         overrides["budget"] = int(request.budget)
     if request.parallel_candidates:
         overrides["parallel_candidates"] = int(request.parallel_candidates)
-    targets = many_targets(task, from_f64(request.targets), request.target_poses)
+    flat, shapes, names = from_f64(request.targets), from_f64(request.shapes), list(request.shape_names)
+    if names and not flat.size and not len(request.target_poses):  # shape-only targets: Δs = 0
+        flat = np.zeros(6 * (shapes.size // len(names)))
+    targets = many_shapes(task, many_targets(task, flat, request.target_poses), names, shapes)
     return ManyJob(task, *_run_fields(request, task, config_of, overrides), targets, goal_handle=goal_handle)
 
 
@@ -205,6 +218,25 @@ def many_targets(task: Task, flat: np.ndarray, poses: Any) -> list[np.ndarray]:
         except ValueError as exc:
             raise ValueError(f"target {i}: {exc}") from None
     return targets
+
+
+def many_shapes(task: Task, targets: list[np.ndarray], names: list[str], flat: np.ndarray) -> list[np.ndarray]:
+    """The targets with a TransferMany request's shapes: len(names) values per target, each row
+    checked as a Transfer goal's shape fields are (the refusal names the target's row)."""
+    if not names and flat.size == 0:
+        return targets
+    k = len(names)
+    if not task.shape:
+        check_shape(task, names, flat, "shape_names", "shapes")  # refused: the task has none
+    if k == 0 or flat.size != k * len(targets):
+        raise ValueError(
+            f"shapes: expected {len(targets)} targets x {k} shape_names = {k * len(targets)} values, got {flat.size}"
+        )
+    rows = flat.reshape(len(targets), k)
+    return [
+        with_shape(task, t, check_shape(task, names, rows[i], "shape_names", "shapes", i * k), f"targets[{i}]")
+        for i, t in enumerate(targets)
+    ]
 
 
 def _run_fields(
