@@ -1,10 +1,15 @@
 """A Franka Kitchen transfer to a held-out Δs, passed by the scene's judge and the benchmark's own."""
 
+import gc
+from collections.abc import Iterator
+
+import jax
 import numpy as np
 import pytest
 
 from ros_difftransfer.engine.judge import judge
 from ros_difftransfer.engine.scene import scene_facts
+from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 from ros_difftransfer.transfer.run import run_transfer
 
@@ -15,6 +20,22 @@ NOT_YET_ROBUST = {
         strict=True, reason="the light switch's push is not yet robust under the benchmark's judge (#39 part 2)"
     )
 }
+
+
+def _release_compiled() -> None:
+    get_simulator.cache_clear()
+    jax.clear_caches()
+    gc.collect()
+
+
+@pytest.fixture(autouse=True)
+def _one_compiled_kitchen_at_a_time() -> Iterator[None]:
+    """A kitchen task's compiled gradient takes up to 7 GB, and the suite runs in one process
+    beside the earlier tests' compiled tasks (24 GB in CI): each kitchen transfer starts and
+    ends with the process's simulators and JAX's compiled functions released."""
+    _release_compiled()
+    yield
+    _release_compiled()
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=NOT_YET_ROBUST.get(n, ())) for n in KITCHEN_TASKS])
