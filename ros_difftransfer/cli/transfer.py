@@ -9,7 +9,7 @@ from typing import Any
 
 from ros_difftransfer.cli.common import UserError, print_json, task_choice, task_of
 from ros_difftransfer.cli.library import add_library_options, run_library
-from ros_difftransfer.tasks import DEG
+from ros_difftransfer.tasks import DEG, shape_point
 
 
 def print_result(r: dict[str, Any]) -> None:
@@ -142,30 +142,23 @@ def run_one(args: argparse.Namespace) -> dict[str, Any]:
 
 def shape_of(pairs: list[str], task: Any) -> list[float]:
     """`--shape NAME=VALUE ...` as σ, one value per shape parameter of the task (0 for those not
-    named); a malformed pair, an unknown or repeated name is a UserError naming it (bounds are
-    validate_delta's)."""
-    if not task.shape:
-        raise UserError(f"difftransfer transfer: --shape: task {task.name} has no shape parameters")
-    names = task.shape_names
-    values = dict.fromkeys(names, 0.0)
-    seen: set[str] = set()
+    named); a malformed pair, an unknown or repeated name, a value out of its bounds is a
+    UserError naming it (the checks are `shape_point`'s, a request's shape fields' too)."""
+    names: list[str] = []
+    values: list[float] = []
     for pair in pairs:
         name, eq, text = pair.partition("=")
         if not eq:
             raise UserError(f"difftransfer transfer: --shape: {pair!r} is not NAME=VALUE")
-        if name not in values:
-            raise UserError(
-                f"difftransfer transfer: --shape: task {task.name} has no shape parameter {name!r} "
-                f"(its parameters: {', '.join(names)})"
-            )
-        if name in seen:
-            raise UserError(f"difftransfer transfer: --shape: {name} is given twice")
-        seen.add(name)
         try:
-            values[name] = float(text)
+            values.append(float(text))
         except ValueError:
             raise UserError(f"difftransfer transfer: --shape: {name}={text!r} is not a number (metres)") from None
-    return list(values.values())
+        names.append(name)
+    try:
+        return shape_point(task, names, values).tolist()
+    except ValueError as exc:
+        raise UserError(f"difftransfer transfer: --shape: {exc}") from None
 
 
 def _pose_of(args: argparse.Namespace, task: Any) -> tuple[str, list[float], list[float]] | None:

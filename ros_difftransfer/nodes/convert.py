@@ -19,7 +19,7 @@ from ros_difftransfer.bags import ActionRecord, BagError
 from ros_difftransfer.engine.demos import action_record, load_source
 from ros_difftransfer.engine.scene import scene_facts
 from ros_difftransfer.nodes.messages import from_f64, record_to_msg, short
-from ros_difftransfer.tasks import TASK_NAMES, Task, get_task, validate_delta
+from ros_difftransfer.tasks import TASK_NAMES, ShapeError, Task, get_task, shape_point, validate_delta
 from ros_difftransfer.tasks.pose import POSE_FIELDS, task_delta_of_pose
 
 # --------------------------------------------------------------------------- action sequences
@@ -81,37 +81,22 @@ def check_shape(
     values_field: str = "shape_values",
     offset: int = 0,
 ) -> np.ndarray:
-    """A request's target shape σ (k values, the task's parameters in order; 0 where not named)
-    from its parallel name and value fields; ValueError naming the field: a name the task does
-    not have or one given twice, a count that differs, a value not finite or outside the
-    parameter's bounds (``values_field[offset + i]``: where the values are one row of a longer
-    field). Both empty: the source shape."""
-    names = [str(n) for n in names]
-    flat = from_f64(values)
-    sigma = np.zeros(len(task.shape))
-    if not names and flat.size == 0:
-        return sigma
-    if not task.shape:
-        raise ValueError(f"{names_field}: task {task.name} has no shape parameters; leave it and {values_field} empty")
-    if flat.size != len(names):
-        raise ValueError(f"{values_field}: {flat.size} values for the {len(names)} names of {names_field}")
-    seen: set[str] = set()
-    for i, (name, value) in enumerate(zip(names, flat, strict=True)):
-        if name not in task.shape_names:
-            raise ValueError(
-                f"{names_field}[{i}]: task {task.name} has no shape parameter {short(name)} "
-                f"(its parameters: {', '.join(task.shape_names)})"
-            )
-        if name in seen:
-            raise ValueError(f"{names_field}[{i}]: {name} is given twice")
-        seen.add(name)
-        p = task.shape[task.shape_names.index(name)]
-        if not math.isfinite(value) or not p.low - 1e-12 <= value <= p.high + 1e-12:
-            raise ValueError(
-                f"{values_field}[{offset + i}]: {name}={value:.4g} not in [{p.low:.4g}, {p.high:.4g}] {p.unit}"
-            )
-        sigma[task.shape_names.index(name)] = value
-    return sigma
+    """A request's target shape σ from its parallel name and value fields (``shape_point``: the
+    task's parameters in order, 0 where not named; both empty: the source shape); ValueError
+    naming the field (``values_field[offset + i]``: where the values are one row of a longer
+    field)."""
+    try:
+        return shape_point(task, [str(n) for n in names], from_f64(values))
+    except ShapeError as exc:
+        if exc.where == "task":
+            where, tail = names_field, f"; leave it and {values_field} empty"
+        elif exc.where == "count":
+            where, tail = values_field, f" of {names_field}"
+        elif exc.where == "name":
+            where, tail = f"{names_field}[{exc.index}]", ""
+        else:
+            where, tail = f"{values_field}[{offset + (exc.index or 0)}]", ""
+        raise ValueError(f"{where}: {exc}{tail}") from None
 
 
 def with_shape(task: Task, delta: np.ndarray, sigma: np.ndarray, field: str = "delta_target") -> np.ndarray:

@@ -26,9 +26,11 @@ from ros_difftransfer.tasks.types import (
     KitchenScene,
     RosFrame,
     ShapeEffect,
+    ShapeError,
     ShapeParameter,
     Task,
     Waypoint,
+    shape_point,
     validate_delta,
 )
 
@@ -54,6 +56,7 @@ __all__ = [
     "Robot",
     "RosFrame",
     "ShapeEffect",
+    "ShapeError",
     "ShapeParameter",
     "Task",
     "TaskFileError",
@@ -64,5 +67,6 @@ __all__ = [
     "random_targets",
     "read_yaml",
     "register",
+    "shape_point",
     "validate_delta",
 ]

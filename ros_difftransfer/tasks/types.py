@@ -20,8 +20,10 @@ parameters has k = 0 and its points are Δs alone.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -279,3 +281,53 @@ def validate_delta(task: Task, delta: object) -> np.ndarray:
         what = "Δs" if all(i < 6 for i in bad) else "the target"
         raise ValueError(f"{what} outside the bounds of task {task.name}: " + "; ".join(parts))
     return arr
+
+
+class ShapeError(ValueError):
+    """A target shape :func:`shape_point` refuses: what is wrong (its text, which names no field:
+    the caller knows how its user gave the shape), and where. `where` is "task" (the task has no
+    shape parameters), "count" (not one value per name), "name" or "value" (the pair at `index`
+    of the names and values)."""
+
+    def __init__(
+        self, message: str, where: Literal["task", "count", "name", "value"], index: int | None = None
+    ) -> None:
+        super().__init__(message)
+        self.where = where
+        self.index = index
+
+
+def shape_point(task: Task, names: Sequence[str], values: Sequence[float] | np.ndarray) -> np.ndarray:
+    """A target shape σ (k float64 values, the task's parameters in order; 0 where a parameter is
+    not named) from parallel names and values, or ShapeError: a name the task does not have or
+    one given twice, not one value per name, a value not finite or outside its parameter's
+    bounds. Both empty: the source shape. The command line's ``--shape`` and a request's shape
+    fields both come through here, so that they refuse the same targets."""
+    flat = np.asarray(values, dtype=float).reshape(-1)
+    sigma = np.zeros(len(task.shape))
+    if not len(names) and flat.size == 0:
+        return sigma
+    if not task.shape:
+        raise ShapeError(f"task {task.name} has no shape parameters", "task")
+    if flat.size != len(names):
+        raise ShapeError(f"{flat.size} values for the {len(names)} names", "count")
+    seen: set[str] = set()
+    for i, (name, value) in enumerate(zip(names, flat, strict=True)):
+        if name not in task.shape_names:
+            known = f"(its parameters: {', '.join(task.shape_names)})"
+            raise ShapeError(f"task {task.name} has no shape parameter {_echo(name)} {known}", "name", i)
+        if name in seen:
+            raise ShapeError(f"{name} is given twice", "name", i)
+        seen.add(name)
+        j = task.shape_names.index(name)
+        p = task.shape[j]
+        if not math.isfinite(value) or not p.low - 1e-12 <= value <= p.high + 1e-12:
+            raise ShapeError(f"{name}={value:.4g} not in [{p.low:.4g}, {p.high:.4g}] {p.unit}", "value", i)
+        sigma[j] = value
+    return sigma
+
+
+def _echo(value: object, limit: int = 200) -> str:
+    """``repr(value)`` cut to ``limit`` characters: what a refusal echoes of what it was sent."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
