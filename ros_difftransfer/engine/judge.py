@@ -23,7 +23,7 @@ import numpy as np
 
 from ros_difftransfer.engine.controller import executed, start_posture
 from ros_difftransfer.engine.kitchen_scene import build_spec, unmodified_model
-from ros_difftransfer.engine.scene import move_base
+from ros_difftransfer.engine.scene import move_base, per_task
 from ros_difftransfer.tasks import Task
 
 
@@ -166,6 +166,7 @@ def judge(
 CHAIN = ("scene", "benchmark step", "hand meshes", "true shapes", "every contact", "benchmark")
 
 
+@per_task
 @functools.lru_cache(maxsize=8)
 def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
     """`judge_chain`'s models before the benchmark's, at Δs = 0, compiled once per task."""

@@ -21,13 +21,14 @@ import numpy as np
 from ros_difftransfer.engine.demos import grasp_frame, ready_at, ready_path
 from ros_difftransfer.engine.ik import solve_pose_ik
 from ros_difftransfer.engine.kitchen_scene import build_spec
-from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, scene_info
+from ros_difftransfer.engine.scene import initial_qpos, load_model, move_base, per_task, scene_info
 from ros_difftransfer.tasks import Task
 
 #: Postures checked along the move to the ready posture.
 APPROACH_SAMPLES = 40
 
 
+@per_task
 @functools.cache
 def _clearance_model(task: Task) -> mujoco.MjModel:
     return build_spec(task, visual=True, hand_meshes=True, every_contact=True).compile()

@@ -4,7 +4,8 @@ that every action sequence of the task carries (control dt, scene hash).
 No JAX: the replay, the demonstrations and the ROS nodes use it without compiling anything.
 A task's scene is compiled once per process (:func:`load_model` hands each caller its own
 copy) and :func:`scene_facts` hashes it once, so labelling the actions of every hop and
-replaying every result costs neither an MJCF parse nor a hash.
+replaying every result costs neither an MJCF parse nor a hash; :func:`clear_caches` drops
+what the engine compiled, for a process that changes a task's files.
 """
 
 from __future__ import annotations
@@ -15,13 +16,46 @@ import hashlib
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol, TypeVar
 
 import mujoco
 import numpy as np
 
-from ros_difftransfer.engine.kitchen_scene import build_spec
+from ros_difftransfer.engine.kitchen_scene import build_spec, neighbours
 from ros_difftransfer.tasks import Task
 from ros_difftransfer.tasks.pose import base_pose
+
+
+class _Cache(Protocol):
+    """A functools cache, as far as clearing it goes."""
+
+    def cache_clear(self) -> None: ...
+
+
+_C = TypeVar("_C", bound=_Cache)
+
+#: The engine's caches keyed by a task (`per_task` adds one); `neighbours` is keyed by a
+#: kitchen task's contact bodies.
+_PER_TASK: list[_Cache] = [neighbours]
+
+
+def per_task(cache: _C) -> _C:
+    """Marks a functools cache of what the engine made of a task for :func:`clear_caches`: the
+    engine modules that import this one mark theirs (this one cannot import them: no circles)."""
+    _PER_TASK.append(cache)
+    return cache
+
+
+def clear_caches() -> None:
+    """Drop every model, spec-derived map and fact the engine layer keeps per task.
+
+    They are keyed by the Task (its fields, not its files), so a process that changes a task's
+    MJCF or mesh files, or registers a task again under a name, must call this, or it goes on
+    replaying and labelling with what it compiled before. The process-wide ones that no task
+    changes (the installed Franka Kitchen model, the benchmark's rule) and the simulators (the
+    sim layer's) stay."""
+    for cache in _PER_TASK:
+        cache.cache_clear()
 
 
 @dataclass(frozen=True)
@@ -50,6 +84,7 @@ def visual_model(task: Task) -> mujoco.MjModel:
     return copy.copy(_compiled(task, visual=task.kitchen is not None))
 
 
+@per_task
 @functools.cache
 def _compiled(task: Task, visual: bool) -> mujoco.MjModel:
     if task.kitchen is not None:
@@ -138,6 +173,7 @@ def control_dt(task: Task) -> float:
     return step * task.substeps
 
 
+@per_task
 @functools.cache
 def scene_facts(task: Task) -> SceneFacts:
     """The SceneFacts of `task`, computed on first use and kept for the process."""

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ros_difftransfer.engine.scene import load_model
+from ros_difftransfer.engine.scene import load_model, per_task
 from ros_difftransfer.tasks import Task
 
 #: Fields whose slopes are the effects themselves (exact), and the principal inertia (moments
@@ -102,6 +102,7 @@ def shape_spec_at(task: Task, sigma: object) -> mujoco.MjSpec:
     return spec
 
 
+@per_task
 @functools.lru_cache(maxsize=64)
 def _compiled_at(task: Task, sigma: tuple[float, ...]) -> mujoco.MjModel:
     if not any(sigma):
@@ -160,6 +161,7 @@ def _numeric_fields(m: mujoco.MjModel) -> list[str]:
     ]
 
 
+@per_task
 @functools.cache
 def shape_map(task: Task) -> ShapeMap:
     """The affine map of the task's model over σ (see the module's docstring)."""

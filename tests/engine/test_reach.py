@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ros_difftransfer.engine import judge, kitchen_scene, ready, scene
+from ros_difftransfer.engine import judge, kitchen_scene, scene
 from ros_difftransfer.engine import reach as kitchen
 from ros_difftransfer.engine.demos import ready_at
 from ros_difftransfer.engine.ready import approach_problem
@@ -41,16 +41,14 @@ def test_the_start_and_reach_checks_never_read_the_benchmarks_model(monkeypatch:
 
     monkeypatch.setattr(kitchen_scene, "unmodified_model", gone)
     monkeypatch.setattr(judge, "unmodified_model", gone)
-    for cached in (kitchen_scene.neighbours, ready._clearance_model, scene._compiled, scene.scene_facts):
-        cached.cache_clear()
+    scene.clear_caches()
     task = get_task("kitchen_knob")
     try:
         assert kitchen.reach_problem(task, np.array([0.05, -0.05, 0.0, 0.0, 0.0, 0.1])) == ""
         old = np.array([2.269, 1.179, -1.847, -2.287, -2.833, 1.487, -2.353, 0.04, 0.04])
         assert "strikes kettleroot" in approach_problem(task, np.zeros(6), old)
     finally:
-        for cached in (kitchen_scene.neighbours, ready._clearance_model, scene._compiled, scene.scene_facts):
-            cached.cache_clear()
+        scene.clear_caches()
 
 
 def test_the_corners_of_a_flat_box_are_counted_once() -> None:

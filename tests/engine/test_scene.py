@@ -26,8 +26,7 @@ def test_labelling_actions_parses_and_hashes_the_scene_once(monkeypatch: pytest.
     hashed = []
     real = scene.scene_sha256
     monkeypatch.setattr(scene, "scene_sha256", lambda task: hashed.append(task.name) or real(task))
-    scene.scene_facts.cache_clear()
-    scene._compiled.cache_clear()
+    scene.clear_caches()
     try:
         task = get_task("open_door")
         actions = np.zeros((task.steps, 7))
@@ -38,5 +37,22 @@ def test_labelling_actions_parses_and_hashes_the_scene_once(monkeypatch: pytest.
         assert {r.control_dt for r in records} == {scene.scene_facts(task).control_dt}
         assert {r.scene_sha256 for r in records} == {real(task)}
     finally:
-        scene.scene_facts.cache_clear()
-        scene._compiled.cache_clear()
+        scene.clear_caches()
+
+
+def test_clear_caches_drops_what_the_engine_compiled_of_every_task() -> None:
+    """A process that changes a task's files calls it: nothing compiled before is handed out again."""
+    from ros_difftransfer.engine import shape
+
+    task = get_task("open_drawer_handle")
+    scene.scene_facts(task)
+    sigma = np.zeros(len(task.shape))
+    sigma[0] = 0.05
+    shape.shape_model(task, sigma)
+    shape.shape_map(task)
+    caches = (scene._compiled, scene.scene_facts, shape._compiled_at, shape.shape_map)
+    assert all(c.cache_info().currsize for c in caches)
+    scene.clear_caches()
+    assert not any(c.cache_info().currsize for c in caches)
+    scene.load_model(task)
+    assert scene._compiled.cache_info().misses == 1  # compiled anew

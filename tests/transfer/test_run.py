@@ -309,8 +309,7 @@ def test_a_run_looks_its_task_up_once_and_compiles_its_scene_once(monkeypatch, t
             parses.append(frame.f_code.co_name)
 
     monkeypatch.setattr(registry, "TASKS", Counted(registry.TASKS))
-    scene._compiled.cache_clear()
-    scene.scene_facts.cache_clear()
+    scene.clear_caches()
     task = get_task("change_clock")
     sys.setprofile(profile)
     try:
