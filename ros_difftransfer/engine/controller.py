@@ -42,14 +42,21 @@ def limit_report(
 ) -> dict[str, float]:
     """The largest ratio to each of the robot's limits (1: at it) of the motion `actions` stand
     for (position, velocity, acceleration, jerk), and, given a replay's joint velocities per
-    control step, of the simulated arm's velocity and its acceleration between control steps."""
+    control step, of the simulated arm's velocity and its acceleration between control steps
+    (`arm_*`, the arm's joints) and of the gripper's fingers (`finger_*`, a robot with fingers:
+    what contacts push them, apart, since the arm's joints are what a controller's limits stop)."""
     h = control_dt(task)
     out = limit_ratios(actions, start_posture(task, robot_q0), task.robot.limits, h)
     if robot_qvel is not None:
         _, _, vmax, amax, _ = task.robot.limits.arrays()
         qv = np.concatenate([np.zeros((1, len(vmax))), np.asarray(robot_qvel, float)])
-        out["arm_velocity"] = float(np.max(np.abs(qv) / vmax))
-        out["arm_acceleration"] = float(np.max(np.abs(np.diff(qv, axis=0)) / h / amax))
+        v, a = np.abs(qv) / vmax, np.abs(np.diff(qv, axis=0)) / h / amax
+        arm = task.robot.arm
+        out["arm_velocity"] = float(np.max(v[:, arm]))
+        out["arm_acceleration"] = float(np.max(a[:, arm]))
+        if task.robot.fingers:
+            out["finger_velocity"] = float(np.max(v[:, arm.stop :]))
+            out["finger_acceleration"] = float(np.max(a[:, arm.stop :]))
     return out
 
 

@@ -8,7 +8,16 @@ from collections.abc import Sequence
 
 from ros_difftransfer.engine.judge import CHAIN, CHANGES
 from ros_difftransfer.experiments.records import deciding
-from ros_difftransfer.experiments.tables import LABEL, Runs, limits_cell, machine_label, main_machine, mean_cell, table
+from ros_difftransfer.experiments.tables import (
+    LABEL,
+    Runs,
+    arm_state_cell,
+    limits_cell,
+    machine_label,
+    main_machine,
+    mean_cell,
+    table,
+)
 from ros_difftransfer.tasks import KITCHEN_TASKS
 
 KITCHEN_METHODS = ("diff-transfer", "diff-transfer-paper", "direct", "dmp", "cem", "mppi")
@@ -19,7 +28,9 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
     replay of its own scene; the benchmark's rule on its unmodified model), both, where they
     disagree, N̄ over the runs both passed and their wall time on the machine most runs ran on
     (other machines' times are in `kitchen_machine_table`), and how near the robot's limits the
-    runs' motions come. Empty without kitchen runs."""
+    runs' commanded motions come and the simulated arm's joints (fingers apart: runs recorded
+    before the split read them with the arm and are left out of that column). Empty without
+    kitchen runs."""
     main = main_machine(r for r in runs.all if r["task"] in KITCHEN_TASKS)
     head = [
         "task",
@@ -33,6 +44,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
         "N̄ (both ✓)",
         f"wall s (both ✓, {main})",
         "limits v / a (max)",
+        "arm state v / a (max)",
     ]
     rows = []
     for task in KITCHEN_TASKS:
@@ -56,6 +68,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
                     mean_cell([r["iterations"] for r in both]),
                     mean_cell([r["wall_s"] for r in both if machine_label(r) == main]),
                     limits_cell(rs),
+                    arm_state_cell(r for r in rs if "finger_velocity" in (r.get("limits") or {})),
                 ]
             )
     return table(head, rows) if rows else []

@@ -54,6 +54,18 @@ def limits_cell(runs: Iterable[Run]) -> str:
     return f"{max(x['velocity'] for x in ratios):.2f} / {max(x['acceleration'] for x in ratios):.2f}"
 
 
+def arm_state_cell(runs: Iterable[Run]) -> str:
+    """The largest velocity / acceleration ratio of the simulated arm's joints (the C replay's,
+    per control step) over the runs, and how many kept both within the limits; "–" without runs
+    that recorded it."""
+    ratios = [x for x in (r.get("limits") or {} for r in runs) if "arm_velocity" in x]
+    if not ratios:
+        return "–"
+    inside = sum(x["arm_velocity"] <= 1.0 + 1e-6 and x["arm_acceleration"] <= 1.0 + 1e-6 for x in ratios)
+    v, a = max(x["arm_velocity"] for x in ratios), max(x["arm_acceleration"] for x in ratios)
+    return f"{v:.2f} / {a:.2f} ({inside}/{len(ratios)} within)"
+
+
 def tick(ok: bool) -> str:
     return "✓" if ok else "×"
 

@@ -46,10 +46,20 @@ class Robot:
     #: The body the robot's base hangs from ('' for none named): a task whose Δs moves it
     #: (`Task.moves_robot`) has the robot docked with that pose error, the scene staying put.
     mount: str = ""
+    #: How many of the last joints are the gripper's fingers: contacts push them open against
+    #: their actuators, so their simulated motion is reported apart from the arm's.
+    fingers: int = 0
 
     def __post_init__(self) -> None:
         if len(self.limits.low) != len(self.joints):
             raise ValueError(f"robot {self.name}: {len(self.joints)} joints but limits for {len(self.limits.low)}")
+        if not 0 <= self.fingers < len(self.joints):
+            raise ValueError(f"robot {self.name}: {self.fingers} fingers of {len(self.joints)} joints")
+
+    @property
+    def arm(self) -> slice:
+        """The arm's joints among the actuated ones (all but the fingers)."""
+        return slice(0, len(self.joints) - self.fingers)
 
     @property
     def scale(self) -> np.ndarray:
@@ -90,5 +100,6 @@ FRANKA_KITCHEN = Robot(
     ),
     (1.0,) * 7 + (0.05, 0.05),
     "panda0_mount",
+    fingers=2,
 )
 ROBOTS: dict[str, Robot] = {r.name: r for r in (PANDA_ARM, FRANKA_KITCHEN)}

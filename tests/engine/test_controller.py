@@ -38,6 +38,19 @@ def test_a_sequence_past_the_limits_is_reported_so_and_its_filtered_form_is_with
     assert {"arm_velocity", "arm_acceleration"} <= set(report) and report["arm_velocity"] > 0
 
 
+def test_the_simulated_fingers_are_reported_apart_from_the_arm() -> None:
+    """A contact that pushes a finger open at 4x its speed limit is the finger's ratio, not the
+    arm's; the paper scenes' arm has no fingers and reports none."""
+    task = get_task("kitchen_knob")
+    actions = np.tile(start_posture(task), (task.steps, 1))
+    qvel = np.zeros_like(actions)
+    qvel[10, 8] = 4 * task.robot.limits.velocity[8]
+    qvel[20, 2] = 0.5 * task.robot.limits.velocity[2]
+    report = limit_report(task, actions, robot_qvel=qvel)
+    assert report["finger_velocity"] == pytest.approx(4.0) and report["arm_velocity"] == pytest.approx(0.5)
+    assert "finger_velocity" not in limit_report(get_task("open_door"), actions[:, :7], robot_qvel=qvel[:, :7])
+
+
 def test_a_replay_runs_what_the_controller_runs_and_says_so() -> None:
     """`replay` filters once and keeps what it ran (`Replay.actions`, what a result hands on);
     `replay_executed` runs a sequence as it is given, so a caller that filtered it once replays

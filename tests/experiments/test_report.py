@@ -86,8 +86,17 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     gpu = dict(runs[0], seed=3, wall_s=1.0, machine={"backend": "gpu", "device": "NVIDIA H200", "cpus": 16})
     mixed = tables.Runs([dict(x, wall_s=10.0) for x in runs] + [gpu])
     table = kitchen_report.kitchen_table(mixed)
-    assert table[0].endswith("| wall s (both ✓, 2-core CPU) | limits v / a (max) |")
-    assert table[2].endswith("| 10.0 | – |")  # the GPU run's 1.0 s is not averaged in; no limits recorded
+    assert table[0].endswith("| wall s (both ✓, 2-core CPU) | limits v / a (max) | arm state v / a (max) |")
+    assert table[2].endswith("| 10.0 | – | – |")  # the GPU run's 1.0 s is not averaged in; no limits recorded
+    commanded = {"position": 1.0, "velocity": 1.0, "acceleration": 0.9, "jerk": 0.5}
+    split = dict(commanded, arm_velocity=0.8, arm_acceleration=1.5, finger_velocity=4.0, finger_acceleration=9.0)
+    limited = [
+        dict(runs[0], limits=dict(commanded, arm_velocity=9.0, arm_acceleration=20.0)),  # fingers read with the arm
+        dict(runs[1], limits=split),
+        dict(runs[2], limits=dict(split, arm_acceleration=0.7)),
+    ]
+    row = kitchen_report.kitchen_table(tables.Runs(limited))[2]
+    assert row.endswith("| 1.00 / 0.90 | 0.80 / 1.50 (1/2 within) |")
     by_machine = "\n".join(kitchen_report.kitchen_machine_table(mixed))
     assert "| kitchen_microwave | Diff-Transfer (default) | NVIDIA H200 GPU | 3 | 1 | 1 | 1.0 |" in by_machine
     assert kitchen_report.kitchen_machine_table(r) == []  # one machine: no table
