@@ -19,7 +19,7 @@ PAPER_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "ope
 #: Franka Kitchen's elements, the Franka Panda with its gripper (scenes from gymnasium-robotics).
 KITCHEN_TASKS: tuple[str, ...] = ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob")
 #: Shape transfer on the paper's scenes: the object's geometry changes (issue #40's tasks).
-SHAPE_TASKS: tuple[str, ...] = ("open_drawer_handle", "open_door_width")
+SHAPE_TASKS: tuple[str, ...] = ("open_drawer_handle", "open_door_width", "open_drawer_handle_pose")
 #: The built-in tasks, in this order: each is assets/<name>.yaml.
 BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS
 

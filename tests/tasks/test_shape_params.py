@@ -51,10 +51,14 @@ def test_a_task_point_is_delta_then_shape_and_delta_alone_is_the_source_shape() 
 
 @pytest.mark.parametrize("name", SHAPE_TASKS)
 def test_random_targets_of_a_shape_task_vary_its_shape_within_the_bounds(name: str) -> None:
+    """And Δs only in the task's `vary` dimensions: none for a shape alone, x, y and yaw where
+    shape and pose change together."""
     task = get_task(name)
     targets = random_targets(task, 50, seed=3)
     low, high = task.bounds
-    assert targets.shape == (50, task.dim) and np.all(targets[:, :6] == 0)  # vary: [] (shape alone)
+    fixed = [k for k in range(6) if k not in task.vary]
+    assert targets.shape == (50, task.dim) and np.all(targets[:, fixed] == 0)
+    assert all(np.ptp(targets[:, k]) > 0.5 * (high[k] - low[k]) for k in task.vary)
     assert np.all((targets >= low) & (targets <= high))
     assert np.ptp(targets[:, 6:], axis=0).min() > 0.5 * (high[6:] - low[6:]).min()
     assert np.array_equal(targets, random_targets(task, 50, seed=3))
