@@ -96,13 +96,14 @@ def _print_entries(entries: list[Any]) -> None:
         return
     print(
         f"{'id':>5}  {'task':<20} {'created (UTC)':<20} {'dx':>7} {'dy':>7} {'dz':>7} {'yaw°':>6} "
-        f"{'N':>5} {'d':>8}  method"
+        f"{'N':>5} {'d':>8}  method  shape σ (m)"
     )
     for e in entries:
         d = e.delta
         print(
             f"{e.id:>5}  {e.key.task:<20} {e.created[:19]:<20} {d[0]:+7.3f} {d[1]:+7.3f} {d[2]:+7.3f} "
             f"{d[5] / DEG:+6.1f} {e.iterations:>5} {e.distance:>8.3g}  {e.method}"
+            + ("  " + " ".join(f"{v:+.3f}" for v in d[6:]) if d.size > 6 else "")
         )
 
 

@@ -1,5 +1,6 @@
-"""A library of solved transfers: every successful run's Δs and final actions, so a later request
-to a nearby target can start from the nearest one instead of the task's source demonstration.
+"""A library of solved transfers: every successful run's task point (Δs, and a shape task's σ) and
+final actions, so a later request to a nearby target can start from the nearest one instead of the
+task's source demonstration.
 
 One embedded SQLite file (Python's sqlite3, no server), shared by the CLI, ``transfer-many``
 and the planner node. It runs in WAL mode with a busy timeout, every write is its own
@@ -42,11 +43,14 @@ from ros_difftransfer.transfer.library_sql import (
     APPLICATION_ID,
     DATA_COLUMNS,
     ENTRY_COLUMNS,
+    MIGRATIONS,
     SCHEMA,
     SCHEMA_VERSION,
     Transaction,
     entry_of_row,
     key_filter,
+    point_of,
+    shape_blob,
 )
 
 __all__ = [
@@ -113,7 +117,8 @@ class Library:
     # ------------------------------------------------------------------ schema
 
     def _prepare(self) -> None:
-        """WAL mode and the schema: created in a new file, checked in an existing one."""
+        """WAL mode and the schema: created in a new file, checked in an existing one and brought
+        up to this version when older."""
         self._retry(lambda: self._db.execute("PRAGMA journal_mode=WAL").fetchone())
         self._db.execute(f"PRAGMA busy_timeout={int(BUSY_TIMEOUT_S * 1000)}")
         app, version, tables = self._identity()
@@ -136,6 +141,19 @@ class Library:
                 f"library {self.path} has schema version {version}, newer than this ros_difftransfer's "
                 f"{SCHEMA_VERSION}: upgrade ros_difftransfer or give another --library"
             )
+        if version < SCHEMA_VERSION:
+            self._migrate()
+
+    def _migrate(self) -> None:
+        """Bring an older file to SCHEMA_VERSION, one version a transaction (another process may be
+        migrating it too: the version is read again under the write lock)."""
+        while True:
+            with self._write():
+                version = self._identity()[1]
+                if version >= SCHEMA_VERSION:
+                    return
+                self._db.execute(MIGRATIONS[version + 1])
+                self._db.execute(f"PRAGMA user_version={version + 1}")
 
     def _identity(self) -> tuple[int, int, int]:
         """The file's application id, schema version and number of schema objects (all 0: new)."""
@@ -179,11 +197,12 @@ class Library:
         source_actions: Any = None,
         created: str | None = None,
     ) -> int:
-        """Store one solved transfer; its id. `created` (UTC ISO, default now) is for imports and tests."""
+        """Store one solved transfer at the task point `delta` (Δs, then a shape task's σ); its id.
+        `created` (UTC ISO, default now) is for imports and tests."""
         d = np.asarray(delta, float).reshape(-1)
         a = np.ascontiguousarray(actions, dtype="<f8")
-        if d.shape != (6,) or not np.all(np.isfinite(d)):
-            raise ValueError(f"an entry's Δs must be 6 finite numbers, got {d.tolist()}")
+        if d.size < 6 or not np.all(np.isfinite(d)):
+            raise ValueError(f"an entry's task point must be 6 finite numbers (Δs), then its shape's, got {d.tolist()}")
         if a.ndim != 2 or a.size == 0 or not np.all(np.isfinite(a)):
             raise ValueError(f"an entry's actions must be a finite T x m array, got shape {a.shape}")
         row = (
@@ -192,7 +211,7 @@ class Library:
             key.task_file,
             key.task_sha256,
             key.robot,
-            *map(float, d),
+            *map(float, d[:6]),
             int(a.shape[0]),
             int(a.shape[1]),
             sqlite3.Binary(a.tobytes()),
@@ -204,6 +223,7 @@ class Library:
             created or utc_now(),
             str(Path(source_bag).resolve()) if source_bag else "",
             source_sha256(source_actions) if source_actions is not None else "",
+            sqlite3.Binary(shape_blob(d)),
         )
         with self._write():
             cur = self._db.execute(
@@ -264,19 +284,22 @@ class Library:
     def nearest_k(
         self, key: Key, target: Any, scale: Sequence[float], k: int, shape: tuple[int, int] | None = None
     ) -> list[tuple[Entry, float]]:
-        """The `k` entries of `key` (and `shape`) nearest to `target` in the scaled norm, nearest
-        first (ties: the newest first), each with its distance."""
+        """The `k` entries of `key` (and `shape`) nearest to `target` (a task point) in the scaled
+        norm, nearest first (ties: the newest first), each with its distance; entries of another
+        number of shape values are not of this task."""
         where, args = key_filter(key, shape)
         rows = self._db.execute(
-            f"SELECT id, {', '.join(DELTA_NAMES)} FROM transfers WHERE {where} ORDER BY id DESC", args
+            f"SELECT id, {', '.join(DELTA_NAMES)}, shape FROM transfers WHERE {where} ORDER BY id DESC", args
         ).fetchall()
-        if not rows:
+        target = np.asarray(target, float).reshape(-1)
+        points = [(int(r[0]), point_of(r[1:7], r[7])) for r in rows]
+        points = [(i, p) for i, p in points if p.size == target.size]
+        if not points:
             return []
-        table = np.asarray(rows, float)
-        dist = scaled_distance(table[:, 1:], target, scale)
+        dist = scaled_distance(np.stack([p for _, p in points]), target, scale)
         out = []
         for i in np.argsort(dist, kind="stable")[: max(1, int(k))]:
-            entry = self.get(int(table[i, 0]))
+            entry = self.get(points[i][0])
             assert entry is not None
             out.append((entry, float(dist[i])))
         return out

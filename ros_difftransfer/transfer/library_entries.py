@@ -82,9 +82,10 @@ class Key:
 
 @dataclass(frozen=True)
 class Entry:
-    """One solved transfer: where to (Δs), the final actions (T x m) that solve it, its N and d
-    (in `unit`, from the C replay), how and when it was made, and the source it started from
-    (`source_bag`: '' for the task's own demonstration; `source_sha256` hashes its actions)."""
+    """One solved transfer: where to (`delta`: the task point, Δs then a shape task's σ), the
+    final actions (T x m) that solve it, its N and d (in `unit`, from the C replay), how and when
+    it was made, and the source it started from (`source_bag`: '' for the task's own
+    demonstration; `source_sha256` hashes its actions)."""
 
     id: int
     key: Key

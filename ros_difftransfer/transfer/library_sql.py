@@ -11,8 +11,9 @@ import numpy as np
 from ros_difftransfer.tasks import DELTA_NAMES
 from ros_difftransfer.transfer.library_entries import Entry, Key
 
-#: The schema this module writes (the file's ``PRAGMA user_version``); a newer file is refused.
-SCHEMA_VERSION = 1
+#: The schema this module writes (the file's ``PRAGMA user_version``); a newer file is refused,
+#: an older one brought up to it (:data:`MIGRATIONS`). 2: an entry's shape σ (a shape task's).
+SCHEMA_VERSION = 2
 
 
 #: The file's ``PRAGMA application_id`` ("DTLB"): tells a library from another program's database.
@@ -38,11 +39,15 @@ CREATE TABLE transfers (
     seed INTEGER NOT NULL,
     created TEXT NOT NULL,
     source_bag TEXT NOT NULL,
-    source_sha256 TEXT NOT NULL
+    source_sha256 TEXT NOT NULL,
+    shape BLOB NOT NULL DEFAULT x''
 );
 CREATE INDEX transfers_key ON transfers (task, scene_sha256, task_file, task_sha256, robot);
 CREATE INDEX transfers_created ON transfers (task, created);
 """
+
+#: What brings a file of schema version v - 1 to v: its entries are of tasks without a shape.
+MIGRATIONS: dict[int, str] = {2: "ALTER TABLE transfers ADD COLUMN shape BLOB NOT NULL DEFAULT x''"}
 
 
 class Transaction:
@@ -78,9 +83,20 @@ DATA_COLUMNS = (
     "created",
     "source_bag",
     "source_sha256",
+    "shape",
 )
 #: Every column of a row, as a SELECT names them.
 ENTRY_COLUMNS = ", ".join(("id", *DATA_COLUMNS))
+
+
+def point_of(delta: Sequence[float], shape: bytes) -> np.ndarray:
+    """An entry's task point: its Δs columns, then its shape σ (none for a task without one)."""
+    return np.concatenate([np.asarray(delta, float), np.frombuffer(shape, dtype="<f8")])
+
+
+def shape_blob(point: np.ndarray) -> bytes:
+    """The shape column of a task point (6 + k numbers): σ as little-endian doubles."""
+    return np.ascontiguousarray(point[6:], dtype="<f8").tobytes()
 
 
 def entry_of_row(row: Sequence[Any]) -> Entry:
@@ -89,7 +105,7 @@ def entry_of_row(row: Sequence[Any]) -> Entry:
     return Entry(
         id=int(row[0]),
         key=Key(*row[1:6]),
-        delta=np.asarray(row[6:12], float),
+        delta=point_of(row[6:12], row[23]),
         actions=actions,
         iterations=int(row[15]),
         distance=float(row[16]),

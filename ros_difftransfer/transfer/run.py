@@ -176,11 +176,8 @@ def run_transfer(
     target = validate_delta(spec, delta_target)
     cfg = resolve_config(spec, config)
     source = load_source(spec, source_bag)
-    if spec.shape:
-        # The source is on the source shape (σ = 0); the library's entries are Δs alone, so a
-        # shape task runs without one.
+    if spec.shape:  # the source is on the source shape: σ = 0
         source = dataclasses.replace(source, delta=validate_delta(spec, source.delta))
-        library = None
     port = port or local_port(spec, cfg, should_stop)
     with contextlib.closing(LibraryRun(library, spec)) as shelf:
         start = shelf.start(source, target, cfg, resume, chosen.from_library, port)

@@ -4,6 +4,7 @@ request starts from, and the `difftransfer library` commands. No DDS."""
 
 import json
 import re
+import sqlite3
 import subprocess
 import sys
 import textwrap
@@ -41,6 +42,39 @@ def add(lib: Library, key: Key, delta, value: float = 0.0, **kw) -> int:
 # --------------------------------------------------------------------------- storing and finding
 
 
+def test_a_shape_tasks_entry_keeps_its_shape_and_is_found_by_it(tmp_path: Path) -> None:
+    """A task point is Δs then σ: the shape comes back, counts in the distance, and an entry of
+    another number of shape values is not this task's."""
+    scale = (*DEFAULT_SCALE, 0.05, 0.05)
+    with Library(tmp_path / "lib.sqlite3") as lib:
+        wide = add(lib, KEY, [0, 0, 0, 0, 0, 0, 0.10, 0.0])
+        narrow = add(lib, KEY, [0, 0, 0, 0, 0, 0, -0.10, 0.0])
+        add(lib, KEY, [0, 0, 0, 0, 0, 0])  # Δs alone: not a point of this task
+        np.testing.assert_array_equal(lib.get(wide).delta, [0, 0, 0, 0, 0, 0, 0.10, 0.0])
+        entry, distance = lib.nearest(KEY, [0, 0, 0, 0, 0, 0, 0.08, 0.0], scale, SHAPE)
+        assert entry.id == wide and distance == pytest.approx(0.4)
+        assert lib.nearest(KEY, [0, 0, 0, 0, 0, 0, -0.05, 0.0], scale, SHAPE)[0].id == narrow
+        assert lib.nearest(KEY, [0, 0, 0, 0, 0, 0.1], DEFAULT_SCALE, SHAPE)[0].delta.size == 6
+
+
+def test_a_schema_1_file_is_brought_to_2_and_keeps_its_entries(tmp_path: Path) -> None:
+    path = tmp_path / "old.sqlite3"
+    with Library(path) as lib:
+        add(lib, KEY, [0.01, 0, 0, 0, 0, 0.2], value=1.5)
+    db = sqlite3.connect(path)  # as schema 1 wrote it: no shape column
+    db.execute("ALTER TABLE transfers DROP COLUMN shape")
+    db.execute("PRAGMA user_version=1")
+    db.commit()
+    db.close()
+    with Library(path) as lib:
+        assert lib.schema_version == 2
+        (entry,) = lib.entries()
+        np.testing.assert_array_equal(entry.delta, [0.01, 0, 0, 0, 0, 0.2])
+        assert np.all(entry.actions == 1.5)
+        add(lib, KEY, [0, 0, 0, 0, 0, 0, 0.05])
+        assert lib.count() == 2
+
+
 def test_an_entry_comes_back_as_stored(tmp_path: Path) -> None:
     actions = np.random.default_rng(0).normal(size=SHAPE)
     with open_library(tmp_path / "sub" / "lib.sqlite3") as lib:  # a missing file (and folder) is created
@@ -63,7 +97,7 @@ def test_an_entry_comes_back_as_stored(tmp_path: Path) -> None:
     assert e.source_bag == str((tmp_path / "src").resolve()) and len(e.source_sha256) == 64
     assert e.created.endswith("Z") and e.created[:4].isdigit()
     with Library(tmp_path / "sub" / "lib.sqlite3") as again:  # reopened: the schema is checked, not remade
-        assert again.count() == 1 and again.schema_version == 1
+        assert again.count() == 1 and again.schema_version == 2
 
 
 def test_nearest_is_in_the_path_searchs_scaled_norm_and_only_of_the_same_key(tmp_path: Path) -> None:

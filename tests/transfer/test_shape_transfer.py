@@ -19,8 +19,9 @@ def test_a_far_handle_is_reached_by_the_default_where_the_source_actions_fail(tm
     task = get_task("open_drawer_handle")
     source = replay(task, load_source(task).actuator_targets, FAR_HANDLE)
     assert not source.success  # measured: d = 0.069 m, the source pulls the far handle 7 cm short
-    r = run_transfer(task, FAR_HANDLE, seed=0, out_dir=tmp_path)
+    r = run_transfer(task, FAR_HANDLE, seed=0, out_dir=tmp_path, library=tmp_path / "lib.sqlite3")
     assert r.success and r.distance <= task.success_threshold
+    assert r.library["start"] == "source" and r.library["added"] > 0
     judged = replay(task, r.actions, FAR_HANDLE)  # the run's verdict is this replay's
     assert judged.success and np.isclose(judged.distance, r.distance)
     on_source_shape = replay(task, r.actions, np.zeros(9)).object_joint[-1]
@@ -30,6 +31,10 @@ def test_a_far_handle_is_reached_by_the_default_where_the_source_actions_fail(tm
     assert yaml.safe_load(summary.params_yaml)["shape"] == {"standoff": 0.08, "length": 0.0, "height": 0.0}
     assert len(yaml.safe_load(summary.params_yaml)["scale"]) == 9
     assert r.to_json()["shape"] == {"standoff": 0.08, "length": 0.0, "height": 0.0}
+    nearby = [*FAR_HANDLE[:6], 0.085, 0.0, 0.0]  # the library's entry is nearer than the source's shape
+    again = run_transfer(task, nearby, seed=0, write_bag=False, library=tmp_path / "lib.sqlite3")
+    assert again.library["start"] == r.library["added"] and again.library["start_delta"] == FAR_HANDLE
+    assert again.success == replay(task, again.actions, nearby).success
 
 
 def test_direct_takes_a_shape_target_through_the_registry() -> None:
