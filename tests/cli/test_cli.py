@@ -101,49 +101,6 @@ from ros_difftransfer.engine.scene import scene_facts  # noqa: E402
 from ros_difftransfer.tasks import get_task  # noqa: E402
 
 
-class _FakeRun:
-    """Stands in for run_transfer: reports two hops through on_hop, records what it was asked."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[str, list[float]]] = []
-
-    def __call__(self, task, delta, *, on_hop=None, **_kwargs):
-        from types import SimpleNamespace
-
-        from ros_difftransfer.bags import HopRecord
-
-        self.calls.append((task.name, list(delta)))
-        for i in range(2):
-            on_hop(
-                HopRecord(hop_index=i, delta=delta, iterations=3, loss=0.1, distance=0.5, accepted=True, q_value=0.0)
-            )
-        json_out = {
-            "task": task.name,
-            "method": "diff-transfer",
-            "seed": 0,
-            "delta_target": list(delta),
-            "success": True,
-            "reason": "reached target",
-            "distance": 0.5,
-            "distance_unit": "deg",
-            "iterations": 6,
-            "subtasks": 2,
-            "path": [],
-            "wall_s": 0.1,
-            "bag": "none",
-        }
-        return SimpleNamespace(to_json=lambda: json_out)
-
-
-@pytest.fixture()
-def fake_run(monkeypatch: pytest.MonkeyPatch) -> _FakeRun:
-    import ros_difftransfer.transfer.run
-
-    fake = _FakeRun()
-    monkeypatch.setattr(ros_difftransfer.transfer.run, "run_transfer", fake)
-    return fake
-
-
 def test_transfer_shows_a_line_per_hop_on_stderr_and_none_with_json(fake_run, capsys) -> None:
     assert cli.main(["transfer", "--task", "open_door"]) == 0
     out = capsys.readouterr()

@@ -9,41 +9,16 @@ from ros_difftransfer import cli
 from ros_difftransfer.tasks import get_task
 
 
-class _Recorder:
-    """Stands in for run_transfer: records the task point it was asked for."""
-
-    def __init__(self) -> None:
-        self.points: list[list[float]] = []
-
-    def __call__(self, task, delta, **_kwargs):
-        from types import SimpleNamespace
-
-        self.points.append([float(v) for v in delta])
-        out = {"task": task.name, "method": "diff-transfer", "seed": 0, "delta_target": list(delta), "success": True}
-        out |= {"reason": "reached target", "distance": 0.0, "distance_unit": "m", "iterations": 1, "path": []}
-        out |= {"wall_s": 0.1, "bag": "none", "shape": dict(zip(task.shape_names, delta[6:], strict=True))}
-        return SimpleNamespace(to_json=lambda: out)
-
-
-@pytest.fixture()
-def recorder(monkeypatch: pytest.MonkeyPatch) -> _Recorder:
-    import ros_difftransfer.transfer.run
-
-    fake = _Recorder()
-    monkeypatch.setattr(ros_difftransfer.transfer.run, "run_transfer", fake)
-    return fake
-
-
-def test_shape_alone_is_at_delta_zero_and_with_delta_both(recorder, capsys) -> None:
+def test_shape_alone_is_at_delta_zero_and_with_delta_both(fake_run, capsys) -> None:
     assert cli.main(["transfer", "--task", "open_drawer_handle", "--shape", "standoff=0.05", "--json"]) == 0
-    assert recorder.points[-1] == [0, 0, 0, 0, 0, 0, 0.05, 0, 0]
+    assert fake_run.calls[-1][1] == [0, 0, 0, 0, 0, 0, 0.05, 0, 0]
     assert json.loads(capsys.readouterr().out)["shape"] == {"standoff": 0.05, "length": 0.0, "height": 0.0}
     args = ["--delta", "0.05", "0", "0", "0", "0", "0.1", "--shape", "length=-0.02", "standoff=0.01"]
     assert cli.main(["transfer", "--task", "open_drawer_handle", *args]) == 0
-    assert recorder.points[-1] == [0.05, 0, 0, 0, 0, 0.1, 0.01, -0.02, 0]
+    assert fake_run.calls[-1][1] == [0.05, 0, 0, 0, 0, 0.1, 0.01, -0.02, 0]
     assert "standoff +0.010 m" in capsys.readouterr().out
     assert cli.main(["transfer", "--task", "open_door_width", "--json"]) == 0  # no target: the hard one
-    assert recorder.points[-1] == list(get_task("open_door_width").hard_target)
+    assert fake_run.calls[-1][1] == list(get_task("open_door_width").hard_target)
 
 
 @pytest.mark.parametrize(
@@ -57,10 +32,10 @@ def test_shape_alone_is_at_delta_zero_and_with_delta_both(recorder, capsys) -> N
         ("open_drawer", ["standoff=0.05"], "task open_drawer has no shape parameters"),
     ],
 )
-def test_a_bad_shape_is_refused_in_one_line_naming_it(recorder, capsys, task: str, pairs: list, words: str) -> None:
+def test_a_bad_shape_is_refused_in_one_line_naming_it(fake_run, capsys, task: str, pairs: list, words: str) -> None:
     assert cli.main(["transfer", "--task", task, "--shape", *pairs]) == 2
     err = capsys.readouterr().err
-    assert words in err and len(err.strip().splitlines()) == 1 and not recorder.points
+    assert words in err and len(err.strip().splitlines()) == 1 and not fake_run.calls
 
 
 def test_tasks_json_lists_the_shape_parameters(capsys) -> None:

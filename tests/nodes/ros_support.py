@@ -3,7 +3,7 @@
 Importing this module pins every process of the tests (this one and the nodes it starts) to
 localhost-only discovery and a DDS domain of this run's own: DIFFTRANSFER_TEST_DOMAIN_ID, else
 one derived from the pid, in 1..98; OTHER_DOMAIN_ID (+1) is for tests that start a node set of
-their own.
+their own (:func:`own_nodes`, and :func:`own_client` to talk to it).
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -120,3 +122,34 @@ class RosClient:
             if time.monotonic() > deadline:
                 raise TimeoutError(f"{what} within {timeout} s")
             time.sleep(0.05)
+
+
+@contextmanager
+def own_nodes(base: Path, task: str, *, planner: dict[str, Any] | None = None, sims: int = 1) -> Iterator[Any]:
+    """A node set of a test module's own, in OTHER_DOMAIN_ID (apart from the session's nodes):
+    ``sims`` sim nodes warm for ``task``, the planner with TEST_PLANNER and ``planner`` over it,
+    its bags and the nodes' logs under ``base``; ready on entry, stopped on exit."""
+    from ros_difftransfer.nodes.supervisor import start
+
+    params = write_params(
+        base / "params.yaml",
+        sim={"tasks": [task], "warmup": True},
+        planner={**TEST_PLANNER, "out_dir": str(base / "bags"), **(planner or {})},
+    )
+    env = {"ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}
+    group = start(params_file=params, log_dir=base / "logs", env=env, sims=sims, ready_timeout=900.0)
+    group.base = base
+    try:
+        yield group
+    finally:
+        group.stop()
+
+
+@contextmanager
+def own_client() -> Iterator[RosClient]:
+    """A test-side client in OTHER_DOMAIN_ID, where :func:`own_nodes` runs; closed on exit."""
+    client = RosClient(domain_id=OTHER_DOMAIN_ID)
+    try:
+        yield client
+    finally:
+        client.close()

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_support import FAR, LINE, NEAR, OTHER_DOMAIN_ID, SKIP_REASON, TASK, TEST_PLANNER, RosClient, write_params
+from ros_support import FAR, LINE, NEAR, SKIP_REASON, TASK, TEST_PLANNER, own_client, own_nodes
 
 pytestmark = pytest.mark.ros
 if SKIP_REASON:
@@ -37,31 +37,14 @@ ITERATIONS = 12
 
 @pytest.fixture(scope="module")
 def pool(tmp_path_factory):
-    from ros_difftransfer.nodes.supervisor import start
-
-    base = tmp_path_factory.mktemp("pool")
-    params = write_params(
-        base / "params.yaml",
-        sim={"tasks": [TASK], "warmup": True},
-        planner={**TEST_PLANNER, "out_dir": str(base / "bags"), "transfer_timeout_s": 300.0},
-    )
-    group = start(
-        params_file=params,
-        log_dir=base / "logs",
-        env={"ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)},
-        sims=2,
-        ready_timeout=900.0,
-    )
-    group.base = base
-    yield group
-    group.stop()
+    with own_nodes(tmp_path_factory.mktemp("pool"), TASK, planner={"transfer_timeout_s": 300.0}, sims=2) as group:
+        yield group
 
 
 @pytest.fixture(scope="module")
 def ros(pool):
-    client = RosClient(domain_id=OTHER_DOMAIN_ID)
-    yield client
-    client.close()
+    with own_client() as client:
+        yield client
 
 
 def _source():

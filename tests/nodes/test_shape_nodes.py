@@ -12,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from ros_support import OTHER_DOMAIN_ID, SKIP_REASON, TEST_PLANNER, RosClient, write_params
+from ros_support import SKIP_REASON, RosClient, own_client, own_nodes
 
 pytestmark = pytest.mark.ros
 if SKIP_REASON:
@@ -38,26 +38,14 @@ STANDOFF = 0.05
 
 @pytest.fixture(scope="module")
 def shape_nodes(tmp_path_factory):
-    from ros_difftransfer.nodes.supervisor import start
-
-    base = tmp_path_factory.mktemp("shape_nodes")
-    params = write_params(
-        base / "params.yaml",
-        sim={"tasks": [TASK], "warmup": True},
-        planner={**TEST_PLANNER, "budget": 300, "n_epoch": 300, "out_dir": str(base / "bags")},
-    )
-    group = start(
-        params_file=params, log_dir=base / "logs", env={"ROS_DOMAIN_ID": str(OTHER_DOMAIN_ID)}, ready_timeout=900.0
-    )
-    yield group
-    group.stop()
+    with own_nodes(tmp_path_factory.mktemp("shape_nodes"), TASK, planner={"budget": 300, "n_epoch": 300}) as group:
+        yield group
 
 
 @pytest.fixture(scope="module")
 def ros(shape_nodes):
-    client = RosClient(domain_id=OTHER_DOMAIN_ID)
-    yield client
-    client.close()
+    with own_client() as client:
+        yield client
 
 
 def _goal(ros: RosClient, **fields) -> Transfer.Result:
