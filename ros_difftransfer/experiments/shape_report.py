@@ -6,7 +6,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ros_difftransfer.experiments.tables import LABEL, Runs, limits_cell, machine_label, main_machine, mean_cell, table
+from ros_difftransfer.experiments.tables import (
+    LABEL,
+    Runs,
+    limits_cell,
+    machine_label,
+    main_machine,
+    mean_cell,
+    per_solved,
+    table,
+)
 from ros_difftransfer.tasks import SHAPE_TASKS
 
 SHAPE_METHODS = ("diff-transfer", "direct", "dmp", "cem", "mppi")
@@ -28,9 +37,6 @@ def shape_table(runs: Runs, methods: Sequence[str] = SHAPE_METHODS) -> list[str]
             if not rs:
                 continue
             ok = [r for r in rs if r["success"]]
-            here = [r for r in rs if machine_label(r) == main]
-            solved = sum(bool(r["success"]) for r in here)
-            wall = f"{sum(r['wall_s'] for r in here) / solved:.1f}" if solved else "–"
             rows.append(
                 [
                     task,
@@ -38,7 +44,7 @@ def shape_table(runs: Runs, methods: Sequence[str] = SHAPE_METHODS) -> list[str]
                     f"{len(ok)}/{len(rs)}",
                     str(len({r["target"] for r in rs})),
                     mean_cell([r["iterations"] for r in ok]),
-                    wall,
+                    per_solved([r for r in rs if machine_label(r) == main], digits=1),
                     limits_cell(rs),
                 ]
             )
@@ -53,8 +59,9 @@ def shape_section(runs: Runs) -> list[str]:
     return [
         "## Object shape transfer",
         "",
-        "The shape tasks' targets are drawn uniformly over their shape bounds (their Δs stays 0) with the "
-        "protocol's seed, plus the hard target; a run succeeds when the C MuJoCo replay of its final actions on "
+        "The shape tasks' targets are drawn uniformly over their shape bounds with the protocol's seed (their "
+        "Δs stays 0 but in open_drawer_handle_pose, whose x, y and yaw are drawn too), plus the hard target; "
+        "a run succeeds when the C MuJoCo replay of its final actions on "
         "the target object's exact model does.",
         "",
         *rows,

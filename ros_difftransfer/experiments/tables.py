@@ -171,7 +171,7 @@ def main_machine(runs: Iterable[Run]) -> str:
     return max(sorted(counts), key=counts.__getitem__) if counts else "–"
 
 
-def per_solved(rs: Sequence[Run]) -> str:
+def per_solved(rs: Sequence[Run], digits: int = 2) -> str:
     """All the runs' wall time over their successes, in seconds ("–" without a success)."""
     solved = sum(bool(r["success"]) for r in rs)
-    return f"{sum(r['wall_s'] for r in rs) / solved:.2f}" if solved else "–"
+    return f"{sum(r['wall_s'] for r in rs) / solved:.{digits}f}" if solved else "–"

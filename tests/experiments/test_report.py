@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from ros_difftransfer.engine import judge as kitchen
-from ros_difftransfer.experiments import kitchen_report, protocol, report, tables
+from ros_difftransfer.experiments import kitchen_report, protocol, report, shape_report, tables
 
 FIXTURES = Path(__file__).parents[1] / "fixtures"
 
@@ -174,3 +174,17 @@ def test_the_shape_rows_count_the_target_shapes_replays() -> None:
     assert report.render(runs, n_targets=1, seeds=2) == (FIXTURES / "report_expected.md").read_text()
     filled = report.fill_readme("<!-- protocol:shape -->\nold\n<!-- /protocol:shape -->\n", [*runs, *shaped])
     assert "old" not in filled and "| open_drawer_handle | Direct Transfer | 1/2 |" in filled
+
+
+def test_the_shape_rows_count_successes_and_time_per_solved_run() -> None:
+    base = protocol.read_runs(FIXTURES / "report_runs.jsonl")[0]
+    shaped = [
+        dict(base, task="open_drawer_handle", method="diff-transfer", target="t00", success=True, wall_s=4.0),
+        dict(base, task="open_drawer_handle", method="diff-transfer", target="t01", success=False, wall_s=2.0),
+        dict(base, task="open_drawer_handle_pose", method="cem", target="t00", success=False, wall_s=1.0),
+    ]
+    rows = "\n".join(shape_report.shape_table(tables.Runs(shaped)))
+    assert f"| open_drawer_handle | Diff-Transfer (default) | 1/2 | 2 | {base['iterations']:.1f} | 6.0 |" in rows
+    assert "| open_drawer_handle_pose | CEM | 0/1 | 1 | – | – |" in rows
+    assert shape_report.shape_table(tables.Runs([base])) == []
+    assert shape_report.shape_section(tables.Runs(shaped))[0] == "## Object shape transfer"
