@@ -4,8 +4,9 @@
 solver iterations; the task's base body moved by Δs) and applies the benchmark's own rule, read
 from the package: an element is done when its joint state is within `BONUS_THRESH` of
 `OBS_ELEMENT_GOALS[element]`. This model stands for the real world: only the judge reads it,
-never an optimiser. `judge_chain` measures why the scene's judge and the benchmark's part.
-No JAX, no ROS.
+never an optimiser. A shape task's object at σ is the benchmark's model with the same shape
+edit as the scene's (`kitchen_scene.apply_shape`): the real object has the new shape.
+`judge_chain` measures why the scene's judge and the benchmark's part. No JAX, no ROS.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import mujoco
 import numpy as np
 
 from ros_difftransfer.engine.controller import executed, start_posture
-from ros_difftransfer.engine.kitchen_scene import build_spec, unmodified_model
+from ros_difftransfer.engine.kitchen_scene import apply_shape, build_spec, unmodified_model, unmodified_spec
 from ros_difftransfer.engine.scene import move_base, per_task
 from ros_difftransfer.tasks import Task
 
@@ -53,16 +54,33 @@ def benchmark_rule() -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], floa
 
 
 def _moved(m: mujoco.MjModel, task: Task, delta: np.ndarray) -> mujoco.MjModel:
-    """A copy of `m` with the task's base body moved by Δs."""
+    """A copy of `m` with the task's base body moved by Δs (a task point's first six values)."""
     m = copy.copy(m)
     b = m.body(task.base_body).id
-    move_base(m, b, np.array(m.body_pos[b]), np.array(m.body_quat[b]), delta)
+    move_base(m, b, np.array(m.body_pos[b]), np.array(m.body_quat[b]), np.asarray(delta, float).reshape(-1)[:6])
     return m
 
 
+def _sigma(task: Task, point: np.ndarray) -> tuple[float, ...]:
+    """A task point's shape σ (Δs alone: the source shape), one value per shape parameter."""
+    sigma = np.asarray(point, float).reshape(-1)[6:]
+    return tuple(float(v) for v in (sigma if sigma.size else np.zeros(len(task.shape))))
+
+
 def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
-    """The benchmark's unmodified model with the task's base body moved by Δs."""
-    return _moved(unmodified_model(), task, delta)
+    """The benchmark's unmodified model with the task's base body moved by Δs; at a shape task's
+    point (Δs, then σ) its object at σ (`kitchen_scene.apply_shape`), the rest unmodified."""
+    sigma = _sigma(task, delta)
+    return _moved(_benchmark_at(task, sigma) if any(sigma) else unmodified_model(), task, delta)
+
+
+@per_task
+@functools.lru_cache(maxsize=16)
+def _benchmark_at(task: Task, sigma: tuple[float, ...]) -> mujoco.MjModel:
+    """The benchmark's model with the task's object at shape σ, compiled once per task and σ."""
+    spec = unmodified_spec()
+    apply_shape(spec, task, sigma)
+    return spec.compile()
 
 
 def _element_state(m: mujoco.MjModel, d: mujoco.MjData, element: str) -> np.ndarray:
@@ -168,8 +186,9 @@ CHAIN = ("scene", "benchmark step", "hand meshes", "true shapes", "every contact
 
 @per_task
 @functools.lru_cache(maxsize=8)
-def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
-    """`judge_chain`'s models before the benchmark's, at Δs = 0, compiled once per task."""
+def _chain_models(task: Task, sigma: tuple[float, ...] = ()) -> dict[str, mujoco.MjModel]:
+    """`judge_chain`'s models before the benchmark's, at Δs = 0 and a shape task's σ (empty: the
+    source shape), compiled once per task and σ."""
     if task.kitchen is None:
         raise ValueError(f"task {task.name} has no franka_kitchen scene")
     bench = unmodified_model()
@@ -179,12 +198,13 @@ def _chain_models(task: Task) -> dict[str, mujoco.MjModel]:
             task.kitchen, timestep=float(bench.opt.timestep), iterations=int(bench.opt.iterations)
         ),
     )
+    shape = sigma if any(sigma) else None
     return {
-        "scene": build_spec(task, visual=True).compile(),
-        "benchmark step": build_spec(fine, visual=True).compile(),
-        "hand meshes": build_spec(fine, visual=True, hand_meshes=True).compile(),
-        "true shapes": build_spec(fine, visual=True, hand_meshes=True, true_shapes=True).compile(),
-        "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True).compile(),
+        "scene": build_spec(task, visual=True, sigma=shape).compile(),
+        "benchmark step": build_spec(fine, visual=True, sigma=shape).compile(),
+        "hand meshes": build_spec(fine, visual=True, hand_meshes=True, sigma=shape).compile(),
+        "true shapes": build_spec(fine, visual=True, hand_meshes=True, true_shapes=True, sigma=shape).compile(),
+        "every contact": build_spec(fine, visual=True, hand_meshes=True, every_contact=True, sigma=shape).compile(),
     }
 
 
@@ -194,9 +214,12 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     with the hand's meshes for its boxes, with the element's and neighbours' own cylinders in
     the pairs, with every collision of the benchmark for the pairs, and in the benchmark's model.
     Between two stages exactly one change is undone, so the first stage whose verdict is the
-    benchmark's names the change that decides it."""
+    benchmark's names the change that decides it. `delta` is Δs or a shape task's task point
+    (Δs, then σ): every stage's object is at σ."""
     commanded = executed(task, actions)
-    models = {stage: _moved(m, task, delta) for stage, m in _chain_models(task).items()}
+    sigma = _sigma(task, delta)
+    chain = _chain_models(task, sigma) if any(sigma) else _chain_models(task)
+    models = {stage: _moved(m, task, delta) for stage, m in chain.items()}
     out = {}
     for stage, m in (models | {"benchmark": benchmark_model(task, delta)}).items():
         v = judge_in(task, m, commanded, control_dt)

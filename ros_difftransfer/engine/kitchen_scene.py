@@ -23,12 +23,19 @@ differentiates (`build_spec`):
   kept joint nor carries the base or the robot is removed, with each body's inertia frozen
   first, so the dynamics are those of the full scene (`visual=True` keeps them for drawing).
 
+A kitchen shape task (`shape:`, :mod:`.shape`) edits the benchmark's model by its effects first
+(`apply_shape`: the element's collision geoms by their scene names, `{body}_col{i}`, and each
+one's visual twin with them), then makes the scene from it: the frozen inertias are those of the
+object at σ. The judge applies the same edit to the benchmark's own model, since the real object
+has the new shape.
+
 The benchmark's own judge, on its unmodified model, is :mod:`.judge`. No JAX, no ROS.
 """
 
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -56,6 +63,61 @@ def _name_mount(spec: mujoco.MjSpec) -> None:
 
 def _collides(g: mujoco.MjsGeom) -> bool:
     return bool(g.contype or g.conaffinity)
+
+
+def geom_name(body: str, index: int) -> str:
+    """The name the scene gives an unnamed collision geom of `body`, the `index`-th geom of the
+    benchmark's file: what a kitchen task's shape effects name (`{body}_col{index}`)."""
+    return f"{body}_col{index}"
+
+
+def _twins(index: int) -> list[int]:
+    """The visual geoms (colliding with nothing) that draw collision geom `index` of the
+    benchmark's file: on its body, of its type, pose and size (the benchmark draws each handle
+    part twice), which a shape effect moves with it."""
+    m = kitchen_at_rest()
+    return [
+        j
+        for j in range(m.ngeom)
+        if j != index
+        and not (m.geom_contype[j] or m.geom_conaffinity[j])
+        and m.geom_bodyid[j] == m.geom_bodyid[index]
+        and m.geom_type[j] == m.geom_type[index]
+        and np.allclose(m.geom_pos[j], m.geom_pos[index])
+        and np.allclose(m.geom_quat[j], m.geom_quat[index])
+        and np.allclose(m.geom_size[j], m.geom_size[index])
+    ]
+
+
+def apply_shape(spec: mujoco.MjSpec, task: Task, sigma: Sequence[float]) -> None:
+    """Edit `spec`, the benchmark's file as read (before any geom is removed), by the task's
+    shape effects at σ: a geom effect names a collision geom as the scene names it (`geom_name`;
+    that geom is given the name here) and also moves its visual twins (`_twins`); a body effect
+    names a body. The benchmark's model and the scene made from it (`build_spec`) take the same
+    edit, so the judge's object is the scene's."""
+    values = np.asarray(sigma, float).reshape(-1)
+    if values.shape != (len(task.shape),):
+        raise ValueError(f"task {task.name} has {len(task.shape)} shape parameters, got {values.size} values")
+    if not np.any(values):
+        return
+    geoms = list(spec.geoms)
+    names = {
+        geom_name(g.parent.name, i): i for i, g in enumerate(geoms) if not g.name and g.parent.name and _collides(g)
+    }
+    names.update({g.name: i for i, g in enumerate(geoms) if g.name})
+    for p, value in zip(task.shape, values, strict=True):
+        for e in p.effects:
+            if e.kind == "body":
+                things = [spec.body(e.name)]
+            elif e.name in names:
+                i = names[e.name]
+                geoms[i].name = e.name
+                things = [geoms[i]] + [geoms[j] for j in _twins(i)]
+            else:
+                raise ValueError(f"{task.name}: shape.{p.name}: the kitchen has no geom {e.name!r}")
+            for thing in things:
+                old = np.asarray(getattr(thing, e.field), float)
+                setattr(thing, e.field, old + np.asarray(e.coefficients) * value)
 
 
 def _primitive(g: mujoco.MjsGeom) -> None:
@@ -175,8 +237,10 @@ def build_spec(
     hand_meshes: bool = False,
     true_shapes: bool = False,
     every_contact: bool = False,
+    sigma: Sequence[float] | None = None,
 ) -> mujoco.MjSpec:
-    """The task's scene made from the benchmark's model (see the module's docstring); with
+    """The task's scene made from the benchmark's model (see the module's docstring), a shape
+    task's object at `sigma` (default: the source's, σ = 0); with
     `visual`, every geom and body kept for drawing (the same joints, so a replay's qpos fits).
     `hand_meshes` keeps the hand's collision meshes, `true_shapes` the pairs' cylinders (no
     capsule or box for them), and `every_contact` (with `visual`) every collision of the
@@ -188,6 +252,8 @@ def build_spec(
         raise ValueError("every_contact needs visual=True: the stripped scene has lost the other geoms")
     spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
     _name_mount(spec)
+    if sigma is not None:
+        apply_shape(spec, task, sigma)
     collision = [(g.contype, g.conaffinity) for g in spec.geoms]
     for k, b in enumerate(spec.bodies):
         if not b.name:
@@ -212,7 +278,7 @@ def build_spec(
     for i, g in enumerate(spec.geoms):
         body = g.parent.name
         if g.name not in HAND_MESHES and _collides(g) and (body in FINGER_BODIES or body in contact):
-            g.name = g.name or f"{body}_col{i}"
+            g.name = g.name or geom_name(body, i)
             if body in FINGER_BODIES:
                 if g.type in _PAD_TYPES and (not scene.pads or count[body] in scene.pads):
                     pads.append(g)
@@ -283,11 +349,17 @@ def kitchen_at_rest() -> mujoco.MjModel:
     return mujoco.MjSpec.from_file(str(kitchen_model_path())).compile()
 
 
+def unmodified_spec() -> mujoco.MjSpec:
+    """The benchmark's own model as the package installs it, as a spec, with only the robot's
+    mount named (`MOUNT`); for the judge alone (a shape task's real object: `apply_shape`)."""
+    spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    _name_mount(spec)
+    return spec
+
+
 @functools.cache
 def unmodified_model() -> mujoco.MjModel:
     """The benchmark's own model as the package installs it, compiled once per process (the
-    judge replays in it; the scene reads which bodies lie near the element from it at Δs = 0),
-    with only the robot's mount named (`MOUNT`): the same model to the last bit, its Δs movable."""
-    spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
-    _name_mount(spec)
-    return spec.compile()
+    judge replays in it), with only the robot's mount named (`MOUNT`): the same model to the
+    last bit, its Δs movable."""
+    return unmodified_spec().compile()

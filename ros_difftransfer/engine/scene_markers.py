@@ -17,7 +17,7 @@ from ros_difftransfer.bags import SceneFrame, SceneShape
 from ros_difftransfer.bags.records import MARKER_CUBE, MARKER_CYLINDER, MARKER_SPHERE
 from ros_difftransfer.engine.replay import Replay
 from ros_difftransfer.engine.scene import scene_info, visual_model
-from ros_difftransfer.engine.shape import model_at
+from ros_difftransfer.engine.shape import visual_model_at
 from ros_difftransfer.tasks import Task
 from ros_difftransfer.tasks.pose import base_pose
 
@@ -130,7 +130,7 @@ def replay_scene(task: Task, rep: Replay, delta: np.ndarray) -> tuple[list[Scene
     a shape task's geoms at its target shape σ (`delta`'s last values)."""
     if rep.qpos is None:
         raise ValueError("the replay has no qpos (made by an older replay): replay the actions again")
-    m = model_at(task, delta) if task.shape else visual_model(task)
+    m = visual_model_at(task, delta) if task.shape else visual_model(task)
     info = scene_info(task, m)
     m.body_pos[info.base_body], m.body_quat[info.base_body] = base_pose(
         info.base_pos0, info.base_quat0, np.asarray(delta, float)

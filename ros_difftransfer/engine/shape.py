@@ -16,11 +16,16 @@ source and target are judged in exact models). A body's principal inertia (momen
 goes linearly from the source's to the bound's, the bound's frame chosen nearest the source's
 (axes matched in order and sign); the traced model normalises the frame's quaternion, so the
 inertia is exact at the bound too, as the tensor MuJoCo computes.
+
+A Franka Kitchen task's scene at σ is made by `kitchen_scene.build_spec` from the benchmark's
+model edited by the effects (`kitchen_scene.apply_shape`), so its frozen inertias are the
+object's at σ; the benchmark's judge edits its own model the same way (:mod:`.judge`).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import itertools
 from dataclasses import dataclass
@@ -28,7 +33,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ros_difftransfer.engine.scene import load_model, per_task
+from ros_difftransfer.engine.kitchen_scene import build_spec
+from ros_difftransfer.engine.scene import load_model, per_task, visual_model
 from ros_difftransfer.tasks import Task
 
 #: Fields whose slopes are the effects themselves (exact), and the principal inertia (moments
@@ -65,7 +71,10 @@ def _sigma(task: Task, sigma: object) -> np.ndarray:
 def shape_spec(task: Task) -> mujoco.MjSpec:
     """The task's scene as a spec whose edited geoms are written as the compiled model holds them:
     a geom given by fromto gets its compiled pos, orientation and size instead (so that an
-    effect on pos or size means what it says)."""
+    effect on pos or size means what it says). An MJCF scene only: a kitchen task's scene at σ
+    is `kitchen_scene.build_spec`'s (`shape_spec_at`)."""
+    if task.kitchen is not None:
+        raise ValueError(f"{task.name}: a franka_kitchen scene is made at σ by kitchen_scene.build_spec")
     spec = mujoco.MjSpec.from_file(str(task.scene_path))
     m0 = load_model(task)
     for name in {e.name for p in task.shape for e in p.effects if e.kind == "geom"}:
@@ -91,15 +100,61 @@ def model_at(task: Task, point: object) -> mujoco.MjModel:
     return shape_model(task, sigma)
 
 
-def shape_spec_at(task: Task, sigma: object) -> mujoco.MjSpec:
+def visual_model_at(task: Task, point: object) -> mujoco.MjModel:
+    """The model that draws a task point (Δs, then σ): an MJCF scene's `model_at` (drawn as it
+    is simulated), a kitchen task's drawn scene (every visual geom) at σ; not yet moved by Δs."""
+    sigma = np.asarray(point, float).reshape(-1)[6:]
+    if task.kitchen is None:
+        return model_at(task, point)
+    if not task.shape or not np.any(sigma):
+        return visual_model(task)
+    return copy.copy(_visual_at(task, tuple(float(v) for v in _sigma(task, sigma))))
+
+
+@per_task
+@functools.lru_cache(maxsize=16)
+def _visual_at(task: Task, sigma: tuple[float, ...]) -> mujoco.MjModel:
+    return shape_spec_at(task, sigma, visual=True).compile()
+
+
+def shape_spec_at(task: Task, sigma: object, visual: bool = False) -> mujoco.MjSpec:
     """The task's scene spec with its shape effects applied at σ, not yet compiled (a drawing
-    adds its floor and lights to it)."""
+    adds its floor and lights to it). A kitchen task's is the scene made from the benchmark's
+    model at σ (`kitchen_scene.build_spec`), with `visual` its drawn scene (an MJCF scene is
+    drawn as it is simulated)."""
+    if task.kitchen is not None:
+        return build_spec(task, visual=visual, sigma=tuple(float(v) for v in _sigma(task, sigma)))
     spec = shape_spec(task)
     for p, value in zip(task.shape, _sigma(task, sigma), strict=True):
         for e in p.effects:
             thing = spec.geom(e.name) if e.kind == "geom" else spec.body(e.name)
             setattr(thing, e.field, np.asarray(getattr(thing, e.field), float) + np.asarray(e.coefficients) * value)
     return spec
+
+
+def grasp_at(task: Task, sigma: object) -> Task:
+    """The task with its grasp (a kitchen task's `grasp:`, given on its body) at the object's
+    shape σ: the grasp point moved with the geom on the grasp's body nearest it in the source
+    scene, by that geom's pos effects (a handle moved along its door takes the grasp with it;
+    other effects leave it). The source demonstration is made at σ = 0 and does not change; this
+    is for what a grasp at the target shape needs (its reach, a demonstration there)."""
+    values = _sigma(task, sigma)
+    g = task.grasp
+    if g is None or not np.any(values):
+        return task
+    m = load_model(task)
+    body = m.body(g.body).id
+    mine = [i for i in range(m.ngeom) if m.geom_bodyid[i] == body]
+    if not mine:
+        return task
+    nearest = m.geom(min(mine, key=lambda i: float(np.linalg.norm(m.geom_pos[i] - np.asarray(g.position))))).name
+    shift = np.zeros(3)
+    for p, value in zip(task.shape, values, strict=True):
+        for e in p.effects:
+            if e.kind == "geom" and e.field == "pos" and e.name == nearest:
+                shift += np.asarray(e.coefficients) * value
+    position = tuple(float(v) for v in np.asarray(g.position, float) + shift)
+    return dataclasses.replace(task, grasp=dataclasses.replace(g, position=position))
 
 
 @per_task

@@ -383,8 +383,6 @@ def parse_task(doc: Any, path: Path, scene_dir: Path | None) -> Task:
             elevation=f.number(c.get("elevation", camera.elevation), "camera.elevation"),
         )
     shape = f.shape(doc["shape"]) if "shape" in doc else ()
-    if shape and kitchen is not None:
-        raise f.error("shape", "shape parameters need an MJCF scene (not a franka_kitchen one)")
     base = f.text(doc.get("base_body", "object_base"), "base_body")
     for p in shape:
         if any(e.kind == "body" and e.name == base for e in p.effects):

@@ -91,10 +91,10 @@ def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndar
 
     The additions are visual only (no joints, no contacts), so the physics replay's qpos fits it.
     Returns the model and the ids of the moving part's geoms."""
-    if task.kitchen is not None:
+    if task.shape:
+        spec = shape_spec_at(task, np.pad(delta[6:], (0, task.dim - max(delta.size, 6))), visual=True)
+    elif task.kitchen is not None:
         spec = build_spec(task, visual=True)
-    elif task.shape:
-        spec = shape_spec_at(task, np.pad(delta[6:], (0, task.dim - max(delta.size, 6))))
     else:
         spec = mujoco.MjSpec.from_file(str(task.scene_path))
     for name, kind, builtin, rgb1, rgb2, size in _TEXTURES:

@@ -41,6 +41,8 @@ def test_the_start_and_reach_checks_never_read_the_benchmarks_model(monkeypatch:
 
     monkeypatch.setattr(kitchen_scene, "unmodified_model", gone)
     monkeypatch.setattr(judge, "unmodified_model", gone)
+    monkeypatch.setattr(kitchen_scene, "unmodified_spec", gone)
+    monkeypatch.setattr(judge, "unmodified_spec", gone)
     scene.clear_caches()
     task = get_task("kitchen_knob")
     try:

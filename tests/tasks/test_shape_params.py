@@ -92,15 +92,14 @@ def test_a_bad_shape_parameter_is_refused_naming_its_field(changes: dict, words:
         parse_task(_doc(**changes), Path("my_task.yaml"), None)
 
 
-def test_a_shape_parameter_named_as_delta_or_a_kitchen_scene_with_shape_is_refused() -> None:
+def test_a_shape_parameter_named_as_delta_is_refused_and_a_kitchen_scene_may_have_one() -> None:
     doc = _doc()
     doc["shape"]["dx"] = doc["shape"].pop("standoff")
     with pytest.raises(TaskFileError, match=r"field 'shape.dx': .*not a Δs name"):
         parse_task(doc, Path("t.yaml"), None)
     kitchen = yaml.safe_load((ASSETS_DIR / "kitchen_knob.yaml").read_text())
     kitchen["shape"] = _doc()["shape"]
-    with pytest.raises(TaskFileError, match="field 'shape': shape parameters need an MJCF scene"):
-        parse_task(kitchen, Path("k.yaml"), None)
+    assert parse_task(kitchen, Path("k.yaml"), None).shape_names == ("standoff", "length", "height")
 
 
 def test_an_empty_vary_is_for_shape_tasks_only() -> None:
