@@ -7,6 +7,7 @@ from ros_difftransfer.tasks.fields import TaskFileError
 from ros_difftransfer.tasks.paths import ASSETS_DIR, BAGS_DIR, kitchen_model_path
 from ros_difftransfer.tasks.registry import (
     BUILTIN_TASKS,
+    KITCHEN_SHAPE_TASKS,
     KITCHEN_TASKS,
     PAPER_TASKS,
     SHAPE_TASKS,
@@ -41,6 +42,7 @@ __all__ = [
     "DEG",
     "DELTA_NAMES",
     "FRANKA_KITCHEN",
+    "KITCHEN_SHAPE_TASKS",
     "KITCHEN_TASKS",
     "PANDA_ARM",
     "PAPER_TASKS",

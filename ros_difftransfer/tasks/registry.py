@@ -20,8 +20,11 @@ PAPER_TASKS: tuple[str, ...] = ("close_grill", "change_clock", "open_door", "ope
 KITCHEN_TASKS: tuple[str, ...] = ("kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob")
 #: Shape transfer on the paper's scenes: the object's geometry changes (issue #40's tasks).
 SHAPE_TASKS: tuple[str, ...] = ("open_drawer_handle", "open_door_width", "open_drawer_handle_pose")
+#: Shape transfer on a Franka Kitchen element (#40): apart from SHAPE_TASKS, whose MJX tests
+#: compile every one (a kitchen scene's MJX compile takes 7-15 GB and minutes).
+KITCHEN_SHAPE_TASKS: tuple[str, ...] = ("kitchen_microwave_handle",)
 #: The built-in tasks, in this order: each is assets/<name>.yaml.
-BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS
+BUILTIN_TASKS: tuple[str, ...] = PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS + KITCHEN_SHAPE_TASKS
 
 TASKS: dict[str, Task] = {}
 

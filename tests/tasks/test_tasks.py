@@ -4,13 +4,23 @@ import numpy as np
 import pytest
 
 from ros_difftransfer.engine.scene import scene_sha256
-from ros_difftransfer.tasks import DEG, KITCHEN_TASKS, PAPER_TASKS, SHAPE_TASKS, TASK_NAMES, get_task, validate_delta
+from ros_difftransfer.tasks import (
+    DEG,
+    KITCHEN_SHAPE_TASKS,
+    KITCHEN_TASKS,
+    PAPER_TASKS,
+    SHAPE_TASKS,
+    TASK_NAMES,
+    get_task,
+    validate_delta,
+)
 
 
 def test_the_paper_tasks_and_the_kitchen_tasks_are_registered() -> None:
     assert set(PAPER_TASKS) == {"close_grill", "change_clock", "open_door", "open_drawer"}
     assert set(KITCHEN_TASKS) == {"kitchen_microwave", "kitchen_slide_cabinet", "kitchen_light_switch", "kitchen_knob"}
-    assert TASK_NAMES == PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS
+    assert KITCHEN_SHAPE_TASKS == ("kitchen_microwave_handle",)
+    assert TASK_NAMES == PAPER_TASKS + KITCHEN_TASKS + SHAPE_TASKS + KITCHEN_SHAPE_TASKS
 
 
 @pytest.mark.parametrize("name", PAPER_TASKS)
