@@ -7,16 +7,17 @@
 # - Up or down the door (along the bar) changes nothing the grasp needs: at -5..+5 cm the
 #   source still swings the door to 45-47 deg (benchmark 0.78-0.81 rad, goal 0.75): no transfer
 #   to make. Across the door (its x, toward the hinge) the fingers, 3 cm a side of the bar,
-#   lose it: at -2 cm the door reaches 13.7 deg in the scene (fails) and 0.64 rad by the
-#   benchmark (passes), at -3 cm 5.0 deg / 0.26 rad, at -4 cm 2.6 deg / 0.14 rad, at -6 cm and
-#   -10 cm 0 / 0 (both fail).
+#   lose it: at -2 cm the door reaches 12.5 deg in the scene (fails) and 0.64 rad by the
+#   benchmark (passes: the judges part), at -3 cm about 5 deg / 0.26 rad, at -4 cm 2.6 deg /
+#   0.14 rad, at -5 cm 1.8 deg / 0.08 rad, at -6 cm 0 / 0 (both fail).
 # - Low bound -6 cm: a demonstration scripted on the moved handle (the grasp moved with it,
-#   shape.grasp_at) still passes both judges there (39.4 deg, 0.63 rad; at -5 cm 39.1 deg, 0.65
-#   rad); at -7 cm the script no longer fits the task's 150 steps within the Franka's limits, and
+#   shape.grasp_at) still passes both judges there (the door to about 40 deg in the scene, 0.63 rad by the
+#   benchmark; at -5 cm 0.65 rad); at -7 cm the script no longer fits the task's 150 steps within the Franka's limits, and
 #   the IK misses the sweep by 1.6 cm at -8 cm, the grasp itself by 1.1 cm at -12 cm.
 # - High bound +2 cm: the bar (2 cm radius) then ends 2 mm inside the door's free edge (0.518 m
 #   from the hinge); the source still passes there (48.3 deg, 0.82 rad).
-# - Hard target -5 cm: the source fails by both judges there.
+# - Hard target -5 cm: the source fails by both judges there (1.8 deg, 0.08 rad; at σ = 0 it
+#   passes both, 46.7 deg and 0.81 rad).
 name: kitchen_microwave_handle
 description: Grasp the microwave's handle, moved along the door toward its hinge, and swing the door open to the benchmark's 0.75 rad.
 scene:

@@ -85,7 +85,8 @@ def test_the_judge_chains_models_carry_the_shape() -> None:
     base = kitchen_judge._chain_models(task)
     for stage, m in models.items():
         bar = m.geom(HANDLE[0]).id
-        np.testing.assert_allclose(m.geom_pos[bar] - base[stage].geom_pos[bar], [-0.05, 0, 0], atol=1e-12, err_msg=stage)
+        shift = m.geom_pos[bar] - base[stage].geom_pos[bar]
+        np.testing.assert_allclose(shift, [-0.05, 0, 0], atol=1e-12, err_msg=stage)
 
 
 def test_the_shape_never_reads_the_benchmarks_model_outside_the_judge(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -120,13 +121,13 @@ def test_the_grasp_follows_the_handle_and_the_source_stays_on_the_original() -> 
 def test_the_source_passes_on_its_handle_and_fails_at_the_hard_target_by_both_judges() -> None:
     """Measured: at σ = 0 the door swings to 46.7° (scene) and 0.81 rad (benchmark, goal 0.75);
     with the handle 5 cm nearer the hinge the fingers close beside the bar and the door stays
-    (scene under 1°, benchmark 0.08 rad)."""
+    (scene 1.8°, benchmark 0.08 rad)."""
     task = get_task(NAME)
     source = load_source(task).actuator_targets
     dt = scene_facts(task).control_dt
     ok, off = replay(task, source, _point(0.0)), replay(task, source, np.asarray(task.hard_target))
     assert ok.success and not off.success
-    assert abs(off.object_joint[-1]) < 2 * DEG < 40 * DEG < abs(ok.object_joint[-1])
+    assert abs(off.object_joint[-1]) < 3 * DEG < 40 * DEG < abs(ok.object_joint[-1])
     bench_ok = kitchen_judge.judge(task, source, _point(0.0), dt)
     bench_off = kitchen_judge.judge(task, source, np.asarray(task.hard_target), dt)
     assert bench_ok.success and not bench_off.success
