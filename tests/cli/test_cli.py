@@ -231,7 +231,7 @@ def test_bag_reindex_rebuilds_a_truncated_bag_and_reports_what_it_did(tmp_path: 
 
 
 def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
-    from ros_difftransfer.tasks import KITCHEN_TASKS, TASK_NAMES, get_task
+    from ros_difftransfer.tasks import TASK_NAMES, get_task
 
     out = run_cli("tasks", "--json")
     assert out.returncode == 0, out.stderr
@@ -240,7 +240,7 @@ def test_tasks_lists_every_task_with_its_bounds_and_judge() -> None:
     for name, row in rows.items():
         task = get_task(name)
         assert row["bounds"]["dyaw"] == [task.bounds_low[5], task.bounds_high[5]]
-        assert (row["benchmark"] is not None) == (name in KITCHEN_TASKS) and row["description"] == task.description
+        assert (row["benchmark"] is not None) == (task.kitchen is not None) and row["description"] == task.description
     assert rows["kitchen_knob"]["benchmark"] == {"suite": "franka_kitchen", "element": "bottom burner"}
     assert rows["kitchen_knob"]["vary"] == ["dx", "dy", "dyaw"]
     assert rows["kitchen_knob"]["moves"] == "robot" and rows["close_grill"]["moves"] == "object"
