@@ -18,9 +18,10 @@ import numpy as np
 from ros_difftransfer.bags import ActionRecord, BagError
 from ros_difftransfer.engine.demos import action_record, load_source
 from ros_difftransfer.engine.scene import scene_facts
-from ros_difftransfer.nodes.messages import from_f64, record_to_msg, short
+from ros_difftransfer.nodes.messages import from_f64, record_to_msg
 from ros_difftransfer.tasks import TASK_NAMES, ShapeError, Task, get_task, shape_point, validate_delta
 from ros_difftransfer.tasks.pose import POSE_FIELDS, task_delta_of_pose
+from ros_difftransfer.tasks.types import short
 
 # --------------------------------------------------------------------------- action sequences
 

@@ -30,9 +30,6 @@ STATUS_NAMES = {
     STATUS_BUSY: "BUSY",
     STATUS_CANCELED: "CANCELED",
 }
-#: Longest echo of a request's value in a message (:func:`short`).
-ECHO_LIMIT = 200
-
 
 #: What a hop's answer counts, each of the type its messages carry: a TransferStep response, a
 #: HopResult message, the library's step result and the planner's view of a hop all hold these.
@@ -51,12 +48,6 @@ HOP_COUNTS: dict[str, type] = {
 def hop_counts(result: Any) -> dict[str, Any]:
     """The :data:`HOP_COUNTS` fields of a hop's result or answer, each cast to its type."""
     return {name: kind(getattr(result, name)) for name, kind in HOP_COUNTS.items()}
-
-
-def short(value: Any, limit: int = ECHO_LIMIT) -> str:
-    """``repr(value)`` cut to ``limit`` characters (saying how long it was): what a refusal echoes."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def f64(x: Any) -> array.array:

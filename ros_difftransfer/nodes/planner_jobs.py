@@ -35,7 +35,6 @@ from ros_difftransfer.nodes.messages import (
     STATUS_OK,
     from_f64,
     path_msg,
-    short,
     stamp_msg,
     summary_to_msg,
 )
@@ -44,6 +43,7 @@ from ros_difftransfer.nodes.spec import SIM, TRANSFER
 from ros_difftransfer.search.config import NOTES, PathSearchConfig
 from ros_difftransfer.search.result import RunResult
 from ros_difftransfer.tasks import Task, validate_delta
+from ros_difftransfer.tasks.types import short
 from ros_difftransfer.transfer.many import ManyResult
 from ros_difftransfer.transfer.run import resolve_config
 

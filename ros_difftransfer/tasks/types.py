@@ -315,7 +315,7 @@ def shape_point(task: Task, names: Sequence[str], values: Sequence[float] | np.n
     for i, (name, value) in enumerate(zip(names, flat, strict=True)):
         if name not in task.shape_names:
             known = f"(its parameters: {', '.join(task.shape_names)})"
-            raise ShapeError(f"task {task.name} has no shape parameter {_echo(name)} {known}", "name", i)
+            raise ShapeError(f"task {task.name} has no shape parameter {short(name)} {known}", "name", i)
         if name in seen:
             raise ShapeError(f"{name} is given twice", "name", i)
         seen.add(name)
@@ -327,7 +327,12 @@ def shape_point(task: Task, names: Sequence[str], values: Sequence[float] | np.n
     return sigma
 
 
-def _echo(value: object, limit: int = 200) -> str:
-    """``repr(value)`` cut to ``limit`` characters: what a refusal echoes of what it was sent."""
+#: Longest echo of a user's value in a refusal (:func:`short`).
+ECHO_LIMIT = 200
+
+
+def short(value: object, limit: int = ECHO_LIMIT) -> str:
+    """``repr(value)`` cut to ``limit`` characters (saying how long it was): what a refusal echoes
+    of what it was sent, here and in the nodes' answers."""
     text = repr(value)
     return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"

@@ -44,7 +44,7 @@ SIM, TRANSFER, PLANNER = "/difftransfer_sim", "/difftransfer_transfer", "/difftr
 MIN_REQUESTS = 500
 #: Generated requests per endpoint (5 x 110 = 550).
 PER_ENDPOINT = 110
-#: A refusal echoes at most convert.ECHO_LIMIT characters of a value; whole messages stay below this.
+#: A refusal echoes at most tasks.types.ECHO_LIMIT characters of a value; whole messages stay below this.
 MESSAGE_BOUND = 1000
 #: Seconds for one refusal (they take milliseconds; the margin is for a loaded 2-core machine).
 ANSWER_S = 30.0

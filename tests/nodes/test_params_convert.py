@@ -17,7 +17,7 @@ if SKIP_REASON:
     pytest.skip(SKIP_REASON, allow_module_level=True)
 
 from ros_difftransfer.nodes import convert, messages  # noqa: E402
-from ros_difftransfer.tasks import get_task  # noqa: E402
+from ros_difftransfer.tasks import get_task, types  # noqa: E402
 
 
 def _declared() -> dict[str, dict]:
@@ -117,9 +117,9 @@ def test_empty_scene_fields_mean_the_tasks_own():
 
 
 def test_echoed_values_are_cut_short():
-    assert messages.short("abc") == "'abc'"
-    text = messages.short("x" * 100_000)
-    assert len(text) < messages.ECHO_LIMIT + 40 and text.endswith("... (100002 characters)")
+    assert types.short("abc") == "'abc'"
+    text = types.short("x" * 100_000)
+    assert len(text) < types.ECHO_LIMIT + 40 and text.endswith("... (100002 characters)")
     with pytest.raises(ValueError, match=r"^task: unknown task 'yyy.*\(50002 characters\): choose one of"):
         convert.check_task("y" * 50_000)
 
