@@ -162,6 +162,14 @@ def control_step(m: mjx.Model, d: mjx.Data, a: jnp.ndarray, substeps: int = 1, p
     return d
 
 
+#: `control_step` as a `jax.checkpoint`: reverse mode keeps one Data per control step and runs the
+#: step's physics steps again on the way back, instead of keeping every physics step's and solver
+#: pass's intermediates. Measured on the 2-core VM (the source demonstration's value_and_grad,
+#: cold): the kitchen light switch's peak memory 5.96 -> 2.53 GB and 9.1 -> 7.2 s a gradient, the
+#: gradient the same to 1e-9.
+remat_control_step = jax.checkpoint(control_step, static_argnums=(3, 4))
+
+
 def check_actions(task: Task, actions: np.ndarray, steps: int, dof: int) -> np.ndarray:
     """`actions` as a finite float64 (T, m) array, or ValueError saying what is wrong."""
     arr = np.asarray(actions, dtype=float)
@@ -220,7 +228,7 @@ class Simulator:
             actions = limit(actions, q0[info.arm_qpos])
 
             def body(d: mjx.Data, a: jnp.ndarray) -> tuple[mjx.Data, tuple[jnp.ndarray, jnp.ndarray]]:
-                d = control_step(mp, d, a, substeps, passes)
+                d = remat_control_step(mp, d, a, substeps, passes)
                 return d, (d.qpos[info.arm_qpos], d.qpos[info.object_qpos])
 
             _, (qr, qo) = jax.lax.scan(body, mjx.forward(mp, d0), actions)

@@ -91,3 +91,37 @@ def test_rollout_refuses_misshaped_actions() -> None:
     bad[4, 2] = np.nan
     with pytest.raises(ValueError, match="finite"):
         sim.rollout(bad, np.zeros(6))
+
+
+#: A hinged paddle under a position servo, driven into its joint's stop: a constraint, several
+#: solver passes, a model that compiles fast (no collision functions to trace).
+_PADDLE = """
+<mujoco><option timestep="0.005" iterations="1"/>
+  <worldbody><body><joint name="hinge" axis="0 0 1" limited="true" range="-0.2 0.5"/>
+    <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" contype="0" conaffinity="0"/></body>
+  </worldbody>
+  <actuator><position joint="hinge" kp="50"/></actuator>
+</mujoco>
+"""
+
+
+def test_checkpointed_control_step_has_the_plain_gradient() -> None:
+    """The rollout's control steps are checkpointed (memory); the gradient must be unchanged."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    from ros_difftransfer.sim.simulator import control_step, remat_control_step
+
+    m = mjx.put_model(mujoco.MjModel.from_xml_string(_PADDLE))
+    d0 = mjx.forward(m, mjx.make_data(m).replace(qpos=jnp.array([0.6])))
+    actions = jnp.linspace(0.4, -0.3, 6)[:, None]
+
+    def loss(step, a: jnp.ndarray) -> jnp.ndarray:
+        d, qs = jax.lax.scan(lambda d, u: (step(m, d, u, 2, 2),) * 2, d0, a)
+        return jnp.sum(qs.qpos**2) + jnp.sum(d.qvel**2)
+
+    plain = jax.jit(jax.grad(lambda a: loss(control_step, a)))(actions)
+    remat = jax.jit(jax.grad(lambda a: loss(remat_control_step, a)))(actions)
+    assert np.all(np.abs(np.asarray(plain)) > 0)
+    np.testing.assert_allclose(np.asarray(remat), np.asarray(plain), rtol=1e-9, atol=1e-12)
