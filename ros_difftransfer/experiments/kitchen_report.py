@@ -18,9 +18,11 @@ from ros_difftransfer.experiments.tables import (
     mean_cell,
     table,
 )
-from ros_difftransfer.tasks import KITCHEN_TASKS
+from ros_difftransfer.tasks import KITCHEN_SHAPE_TASKS, KITCHEN_TASKS
 
 KITCHEN_METHODS = ("diff-transfer", "diff-transfer-paper", "direct", "dmp", "cem", "mppi")
+#: The rows: the pose tasks, then the kitchen shape tasks (both judged by the benchmark too).
+KITCHEN_ROWS = KITCHEN_TASKS + KITCHEN_SHAPE_TASKS
 
 
 def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
@@ -31,7 +33,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
     runs' commanded motions come and the simulated arm's joints (fingers apart: runs recorded
     before the split read them with the arm and are left out of that column). Empty without
     kitchen runs."""
-    main = main_machine(r for r in runs.all if r["task"] in KITCHEN_TASKS)
+    main = main_machine(r for r in runs.all if r["task"] in KITCHEN_ROWS)
     head = [
         "task",
         "method",
@@ -47,7 +49,7 @@ def kitchen_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[
         "arm state v / a (max)",
     ]
     rows = []
-    for task in KITCHEN_TASKS:
+    for task in KITCHEN_ROWS:
         for m in methods:
             rs = runs.get(task, m)
             if not rs:
@@ -78,7 +80,7 @@ def kitchen_machine_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) 
     """Per kitchen task and method that ran on more than one machine, per machine: the seeds, the
     runs, both judges' passes and their mean wall and MJX time. Empty if none did."""
     rows = []
-    for task in KITCHEN_TASKS:
+    for task in KITCHEN_ROWS:
         for m in methods:
             mine = runs.get(task, m)
             on = sorted({machine_label(r) for r in mine})
@@ -105,7 +107,7 @@ def kitchen_machine_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) 
 def kitchen_seed_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[str]:
     """Per method and seed, over the kitchen tasks: the scene's judge / the benchmark's passes of
     the seed's runs, so a seed's spread (and a seed still partial) shows. Empty without kitchen runs."""
-    kitchen = [r for r in runs.all if r["task"] in KITCHEN_TASKS]
+    kitchen = [r for r in runs.all if r["task"] in KITCHEN_ROWS]
     seeds = sorted({int(r["seed"]) for r in kitchen})
     rows = []
     for m in methods:
@@ -132,7 +134,7 @@ def judges_table(runs: Runs, methods: Sequence[str] = KITCHEN_METHODS) -> list[s
     causes = [CHANGES[stage] for stage in CHAIN]
     head = ["task", "method", "judges part", *(f"decided by {c}" for c in causes), "not measured"]
     rows = []
-    for task in KITCHEN_TASKS:
+    for task in KITCHEN_ROWS:
         for m in methods:
             rs = [
                 r
@@ -189,16 +191,17 @@ def kitchen_section(r: Runs) -> list[str]:
         benchmark_failures(r),
     )
     by_seed = [
-        "By seed, over the four tasks: the scene's judge / the benchmark's, of the seed's runs (a "
+        "By seed, over the kitchen tasks: the scene's judge / the benchmark's, of the seed's runs (a "
         "seed runs target by target over every task, so one with fewer runs than the others is still partial).",
         "",
         *kitchen_seed_table(r),
     ]
     return section(
         "## Franka Kitchen: the project's judge and the benchmark's",
-        "The kitchen tasks' targets are drawn over all six dimensions of their bounds (same seed, the same "
-        "per run as above). Each run is judged twice: by the C replay of the project's own scene (the "
-        "benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
+        "The kitchen tasks' targets are drawn over their bounds in the dimensions each varies (same seed, the "
+        "same per run as above); kitchen_microwave_handle's over its handle's shape bound, at Δs = 0, both "
+        "judges replaying on the moved handle. Each run is judged twice: by the C replay of the project's own "
+        "scene (the benchmark's model with contacts restricted to the gripper and the element), and by the benchmark's "
         "own rule (`OBS_ELEMENT_GOALS`, `BONUS_THRESH`) on a replay in its unmodified `kitchen_env_model.xml`.",
         kitchen_table(r),
         by_seed,
@@ -215,7 +218,7 @@ def benchmark_failures(runs: Runs) -> list[str]:
     if not failed:
         return []
     lines = [f"Runs the benchmark's judge fails ({len(failed)}):", ""]
-    for task in KITCHEN_TASKS:
+    for task in KITCHEN_ROWS:
         for r in (x for x in failed if x["task"] == task):
             own = f"own {'✓' if r['success'] else '×'} d {r['distance']:.3g} {r['distance_unit']}"
             cause = deciding(r)
