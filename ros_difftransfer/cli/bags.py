@@ -66,11 +66,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def _shape_of(task: Task, rec: ActionRecord) -> dict[str, Any]:
     """A shape task's target shape as the bag's actions record it ({} for a pose task): the
     replay is on that shape's exact model."""
-    import numpy as np
+    from ros_difftransfer.engine.shape import sigma_of
 
     if not task.shape:
         return {}
-    sigma = np.pad(rec.delta[6:], (0, len(task.shape) - rec.delta[6:].size))  # a demonstration's Δs alone: σ = 0
+    sigma = sigma_of(task, rec.delta)
     return {"shape": {name: float(v) for name, v in zip(task.shape_names, sigma, strict=True)}}
 
 

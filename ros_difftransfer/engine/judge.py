@@ -25,6 +25,7 @@ import numpy as np
 from ros_difftransfer.engine.controller import executed, start_posture
 from ros_difftransfer.engine.kitchen_scene import apply_shape, build_spec, unmodified_model, unmodified_spec
 from ros_difftransfer.engine.scene import move_base, per_task
+from ros_difftransfer.engine.shape import sigma_of
 from ros_difftransfer.tasks import Task
 
 
@@ -61,16 +62,10 @@ def _moved(m: mujoco.MjModel, task: Task, delta: np.ndarray) -> mujoco.MjModel:
     return m
 
 
-def _sigma(task: Task, point: np.ndarray) -> tuple[float, ...]:
-    """A task point's shape σ (Δs alone: the source shape), one value per shape parameter."""
-    sigma = np.asarray(point, float).reshape(-1)[6:]
-    return tuple(float(v) for v in (sigma if sigma.size else np.zeros(len(task.shape))))
-
-
 def benchmark_model(task: Task, delta: np.ndarray) -> mujoco.MjModel:
     """The benchmark's unmodified model with the task's base body moved by Δs; at a shape task's
     point (Δs, then σ) its object at σ (`kitchen_scene.apply_shape`), the rest unmodified."""
-    sigma = _sigma(task, delta)
+    sigma = sigma_of(task, delta)
     return _moved(_benchmark_at(task, sigma) if any(sigma) else unmodified_model(), task, delta)
 
 
@@ -217,7 +212,7 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
     benchmark's names the change that decides it. `delta` is Δs or a shape task's task point
     (Δs, then σ): every stage's object is at σ."""
     commanded = executed(task, actions)
-    sigma = _sigma(task, delta)
+    sigma = sigma_of(task, delta)
     chain = _chain_models(task, sigma) if any(sigma) else _chain_models(task)
     models = {stage: _moved(m, task, delta) for stage, m in chain.items()}
     out = {}

@@ -58,6 +58,13 @@ def shape_problem(task: Task, m: mujoco.MjModel) -> str:
     return ""
 
 
+def sigma_of(task: Task, point: object) -> tuple[float, ...]:
+    """A task point's shape σ, one value per shape parameter: its values after Δs (a point of
+    Δs alone, a pose task's or a demonstration's, is at the source shape, σ = 0)."""
+    sigma = np.asarray(point, float).reshape(-1)[6:]
+    return tuple(float(v) for v in (sigma if sigma.size else np.zeros(len(task.shape))))
+
+
 def _sigma(task: Task, sigma: object) -> np.ndarray:
     arr = np.asarray(sigma, float).reshape(-1)
     if arr.shape != (len(task.shape),):
@@ -94,8 +101,8 @@ def shape_model(task: Task, sigma: object) -> mujoco.MjModel:
 def model_at(task: Task, point: object) -> mujoco.MjModel:
     """The C-engine model of a task point (Δs, then σ): the scene at σ, or the task's own model
     where σ is 0 or absent (not yet moved by Δs)."""
-    sigma = np.asarray(point, float).reshape(-1)[6:]
-    if not task.shape or not np.any(sigma):
+    sigma = sigma_of(task, point)
+    if not task.shape or not any(sigma):
         return load_model(task)
     return shape_model(task, sigma)
 
@@ -103,10 +110,10 @@ def model_at(task: Task, point: object) -> mujoco.MjModel:
 def visual_model_at(task: Task, point: object) -> mujoco.MjModel:
     """The model that draws a task point (Δs, then σ): an MJCF scene's `model_at` (drawn as it
     is simulated), a kitchen task's drawn scene (every visual geom) at σ; not yet moved by Δs."""
-    sigma = np.asarray(point, float).reshape(-1)[6:]
+    sigma = sigma_of(task, point)
     if task.kitchen is None:
         return model_at(task, point)
-    if not task.shape or not np.any(sigma):
+    if not task.shape or not any(sigma):
         return visual_model(task)
     return copy.copy(_visual_at(task, tuple(float(v) for v in _sigma(task, sigma))))
 

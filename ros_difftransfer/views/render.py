@@ -24,7 +24,7 @@ from ros_difftransfer.bags import TOPIC_SOURCE_ACTIONS, ActionRecord, BagError, 
 from ros_difftransfer.engine.kitchen_scene import build_spec
 from ros_difftransfer.engine.replay import Replay, replay
 from ros_difftransfer.engine.scene import scene_info
-from ros_difftransfer.engine.shape import shape_spec_at
+from ros_difftransfer.engine.shape import shape_spec_at, sigma_of
 from ros_difftransfer.tasks import Task, get_task
 from ros_difftransfer.tasks.pose import base_pose
 
@@ -92,7 +92,7 @@ def render_model(task: Task, delta: np.ndarray) -> tuple[mujoco.MjModel, np.ndar
     The additions are visual only (no joints, no contacts), so the physics replay's qpos fits it.
     Returns the model and the ids of the moving part's geoms."""
     if task.shape:
-        spec = shape_spec_at(task, np.pad(delta[6:], (0, task.dim - max(delta.size, 6))), visual=True)
+        spec = shape_spec_at(task, sigma_of(task, delta), visual=True)
     elif task.kitchen is not None:
         spec = build_spec(task, visual=True)
     else:

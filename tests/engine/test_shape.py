@@ -10,7 +10,7 @@ import yaml
 
 from ros_difftransfer.engine.replay import replay
 from ros_difftransfer.engine.scene import load_model
-from ros_difftransfer.engine.shape import GEOMETRY_FIELDS, model_at, shape_map, shape_model
+from ros_difftransfer.engine.shape import GEOMETRY_FIELDS, model_at, shape_map, shape_model, sigma_of
 from ros_difftransfer.engine.task_files import load_task_file
 from ros_difftransfer.tasks import ASSETS_DIR, SHAPE_TASKS, TaskFileError, get_task
 
@@ -111,3 +111,11 @@ def test_an_effect_on_a_geom_the_scene_lacks_is_refused_naming_the_parameter(tmp
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(TaskFileError, match=r"field 'shape.length': the scene has no geom 'drawer_handel' \(its geoms"):
         load_task_file(path)
+
+
+def test_a_task_points_sigma_is_its_values_after_delta_s_and_zero_for_delta_s_alone() -> None:
+    task = get_task("open_drawer_handle")
+    k = len(task.shape)
+    sigma = np.arange(1, k + 1) / 100
+    assert sigma_of(task, np.concatenate([np.full(6, 0.5), sigma])) == tuple(sigma)
+    assert sigma_of(task, np.full(6, 0.5)) == (0.0,) * k
