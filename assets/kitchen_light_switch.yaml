@@ -8,6 +8,7 @@ scene:
     timestep: 0.008
     iterations: 4
     near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
+    guard: true                 # and the hand and every pad touch those too (kitchen.build_spec): transfers struck knobs 2 and 4
 robot: franka_kitchen
 base_body: panda0_mount            # Δs moves the robot's mount: the pose error of its docking at the kitchen
 substeps: 5

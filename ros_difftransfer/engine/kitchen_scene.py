@@ -10,7 +10,9 @@ differentiates (`build_spec`):
   finger pads (their capsules and boxes) and the collision geoms of the task's `contact`
   bodies, and between the fingertips (`TIP_PADS`) and the task's neighbours (every body with a
   collision geom within the scene's `near` of theirs, `neighbours`; not the hand's boxes, which
-  are fatter than its mesh and would strike a neighbour the hand misses), with the contact
+  are fatter than its mesh and would strike a neighbour the hand misses, unless the scene's
+  `guard` pairs them and every pad with the neighbours, and then not the boxes with the element,
+  which they would push where the real hand misses it), with the contact
   parameters MuJoCo would mix for that pair of geoms in the benchmark (condim, friction, solref,
   solimp, margin). The arm's links, the counters and the walls are
   visual. Where MJX has no collision function for a pair (box-cylinder) or its gradient is NaN
@@ -294,7 +296,10 @@ def build_spec(
         raise ValueError(f"{task.name}: bodies {', '.join(sorted(missing))} have no collision geoms to touch")
     for pad in pads:
         for part in parts:
-            if part.parent.name not in scene.contact and (pad in hand or index[pad.name] not in TIP_PADS):
+            element = part.parent.name in scene.contact
+            if scene.guard and pad in hand and element:
+                continue  # the boxes, fatter than the hand, would push what the real hand misses
+            if not element and not scene.guard and (pad in hand or index[pad.name] not in TIP_PADS):
                 continue
             _pair(spec, pad, part)
     spec.option.timestep = scene.timestep

@@ -75,11 +75,11 @@ class _Fields(Fields):
     """The fields of a task file: a kitchen scene, a grasp, the robot, its ROS names, waypoints."""
 
     def kitchen(self, value: Any) -> KitchenScene:
-        """`scene: {franka_kitchen: {joints, contact, timestep, iterations, pads, near}}`."""
+        """`scene: {franka_kitchen: {joints, contact, timestep, iterations, pads, near, guard}}`."""
         k = self.mapping(
             value,
             "scene.franka_kitchen",
-            ("joints", "contact", "timestep", "iterations", "pads", "near"),
+            ("joints", "contact", "timestep", "iterations", "pads", "near", "guard"),
             ("joints", "contact", "timestep", "iterations"),
         )
         pads = k.get("pads", [])
@@ -87,6 +87,11 @@ class _Fields(Fields):
             isinstance(i, bool) or not isinstance(i, int) or not 0 <= i <= 12 for i in pads
         ):
             raise self.error("scene.franka_kitchen.pads", f"must be a list of indices 0-12, got {pads!r}")
+        guard = k.get("guard", False)
+        if not isinstance(guard, bool):
+            raise self.error("scene.franka_kitchen.guard", f"must be true or false, got {guard!r}")
+        if guard and "near" not in k:
+            raise self.error("scene.franka_kitchen.guard", "guards the neighbours: it needs `near`")
         names = {}
         for key in ("joints", "contact"):
             v = k[key]
@@ -100,6 +105,7 @@ class _Fields(Fields):
             self.integer(k["iterations"], "scene.franka_kitchen.iterations"),
             tuple(sorted(set(pads))),
             self.positive(k["near"], "scene.franka_kitchen.near") if "near" in k else 0.0,
+            guard,
         )
 
     def grasp(self, value: Any, steps: int) -> Grasp:

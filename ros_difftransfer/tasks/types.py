@@ -52,6 +52,11 @@ class KitchenScene:
     #: The pads also touch every body with a collision geom within this many metres of the
     #: `contact` bodies' (the neighbours a gripper can strike: the knobs beside a switch).
     near: float = 0.0
+    #: The hand's boxes and every finger pad touch the neighbours too, not only the fingertips: a
+    #: transfer beside them must see the hand strike them (the boxes are fatter than the hand's
+    #: mesh, so they keep a margin). The boxes then do not touch the element: fatter than the
+    #: hand, they would push it where the real hand misses it.
+    guard: bool = False
 
 
 @dataclass(frozen=True)

@@ -54,10 +54,12 @@ def test_the_simulated_scene_is_the_franka_with_gravity_and_frictional_contact_p
 
 
 @pytest.mark.parametrize(("name", "struck"), [("kitchen_light_switch", "knob 2"), ("kitchen_knob", "lightswitchroot")])
-def test_the_fingertips_touch_the_neighbours_a_transfer_struck_in_the_benchmark(name: str, struck: str) -> None:
+def test_the_fingers_touch_the_neighbours_a_transfer_struck_in_the_benchmark(name: str, struck: str) -> None:
     """Traced replays: a light switch transfer's fingers struck knob 2 beside the switch, a knob
-    transfer's the light switch above the knob. Both are neighbours now, touched by the four
-    tip capsules of each finger and not by the hand's boxes; the element keeps every pad."""
+    transfer's the light switch above the knob. Both are neighbours now: the knob's touched by
+    the four tip capsules of each finger only; the light switch's (`guard`, its hand struck knob
+    2 too) by every pad and the hand's boxes, and its element by every pad but not those boxes
+    (a transfer pushed the switch with the box where the real hand misses it)."""
     task = get_task(name)
     assert struck in kitchen.neighbours(task.kitchen.contact, task.kitchen.near)
     m = load_model(task)
@@ -65,9 +67,14 @@ def test_the_fingertips_touch_the_neighbours_a_transfer_struck_in_the_benchmark(
     for p in range(m.npair):
         pad, part = m.geom(int(m.pair_geom1[p])), int(m.geom_bodyid[m.pair_geom2[p]])
         by_body.setdefault(m.body(part).name, set()).add(pad.name)
-    assert len(by_body[struck]) == 2 * len(kitchen.TIP_PADS)
-    assert not any(h in by_body[struck] for h in kitchen.HAND_MESHES)
-    assert len(by_body[task.kitchen.contact[0]]) > len(by_body[struck])
+    element = by_body[task.kitchen.contact[0]]
+    if task.kitchen.guard:
+        assert by_body[struck] == element | set(kitchen.HAND_MESHES)
+        assert not element & set(kitchen.HAND_MESHES)
+    else:
+        assert len(by_body[struck]) == 2 * len(kitchen.TIP_PADS)
+        assert not any(h in by_body[struck] for h in kitchen.HAND_MESHES)
+        assert len(element) > len(by_body[struck])
     assert kitchen.neighbours(task.kitchen.contact, 0.0) == ()
 
 

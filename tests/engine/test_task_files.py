@@ -168,6 +168,18 @@ def test_a_kitchen_scenes_near_must_be_a_positive_distance(tmp_path) -> None:
         load_task_file(_copy_task(tmp_path, "kitchen_knob", scene=doc["scene"]))
 
 
+def test_a_kitchen_scenes_guard_is_a_flag_that_needs_neighbours(tmp_path) -> None:
+    doc = yaml.safe_load((ASSETS_DIR / "kitchen_knob.yaml").read_text())
+    assert load_task_file(_copy_task(tmp_path, "kitchen_knob")).kitchen.guard is False
+    doc["scene"]["franka_kitchen"]["guard"] = "yes"
+    with pytest.raises(TaskFileError, match="field 'scene.franka_kitchen.guard': must be true or false"):
+        load_task_file(_copy_task(tmp_path, "kitchen_knob", scene=doc["scene"]))
+    doc["scene"]["franka_kitchen"]["guard"] = True
+    del doc["scene"]["franka_kitchen"]["near"]
+    with pytest.raises(TaskFileError, match="guard.*needs `near`"):
+        load_task_file(_copy_task(tmp_path, "kitchen_knob", scene=doc["scene"]))
+
+
 def test_a_task_files_ros_frame_places_its_poses_and_names_the_robots_joints(
     registered_tasks, tmp_path, monkeypatch
 ) -> None:
