@@ -118,8 +118,7 @@ def apply_shape(spec: mujoco.MjSpec, task: Task, sigma: Sequence[float]) -> None
             else:
                 raise ValueError(f"{task.name}: shape.{p.name}: the kitchen has no geom {e.name!r}")
             for thing in things:
-                old = np.asarray(getattr(thing, e.field), float)
-                setattr(thing, e.field, old + np.asarray(e.coefficients) * value)
+                e.apply(thing, value)
 
 
 def _primitive(g: mujoco.MjsGeom) -> None:

@@ -134,8 +134,7 @@ def shape_spec_at(task: Task, sigma: object, visual: bool = False) -> mujoco.MjS
     spec = shape_spec(task)
     for p, value in zip(task.shape, _sigma(task, sigma), strict=True):
         for e in p.effects:
-            thing = spec.geom(e.name) if e.kind == "geom" else spec.body(e.name)
-            setattr(thing, e.field, np.asarray(getattr(thing, e.field), float) + np.asarray(e.coefficients) * value)
+            e.apply(spec.geom(e.name) if e.kind == "geom" else spec.body(e.name), value)
     return spec
 
 

@@ -23,7 +23,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -135,6 +135,11 @@ class ShapeEffect:
     name: str
     field: str
     coefficients: tuple[float, float, float]
+
+    def apply(self, thing: Any, value: float) -> None:
+        """Edit `thing` (a MuJoCo spec's geom or body) by this effect at σ = `value`."""
+        old = np.asarray(getattr(thing, self.field), float)
+        setattr(thing, self.field, old + np.asarray(self.coefficients) * value)
 
 
 @dataclass(frozen=True)
