@@ -13,14 +13,6 @@ from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.tasks import KITCHEN_TASKS, get_task
 from ros_difftransfer.transfer.run import run_transfer
 
-#: Measured on the docking bounds: the light switch's transfer passes its own judge and ends 0.36
-#: from the benchmark's goal (threshold 0.3); its source push passes 21 of 32 perturbed worlds.
-NOT_YET_ROBUST = {
-    "kitchen_light_switch": pytest.mark.xfail(
-        strict=True, reason="the light switch's push is not yet robust under the benchmark's judge (#39 part 2)"
-    )
-}
-
 
 def _release_compiled() -> None:
     get_simulator.cache_clear()
@@ -30,7 +22,7 @@ def _release_compiled() -> None:
 
 @pytest.fixture(autouse=True)
 def _one_compiled_kitchen_at_a_time() -> Iterator[None]:
-    """A kitchen task's compiled gradient takes up to 7 GB, and the suite runs in one process
+    """A kitchen task's compiled gradient takes gigabytes, and the suite runs in one process
     beside the earlier tests' compiled tasks (24 GB in CI): each kitchen transfer starts and
     ends with the process's simulators and JAX's compiled functions released."""
     _release_compiled()
@@ -38,7 +30,7 @@ def _one_compiled_kitchen_at_a_time() -> Iterator[None]:
     _release_compiled()
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=NOT_YET_ROBUST.get(n, ())) for n in KITCHEN_TASKS])
+@pytest.mark.parametrize("name", KITCHEN_TASKS)
 def test_a_transfer_to_a_small_held_out_delta_passes_both_judges(name: str) -> None:
     """The default method to half the task's default target: the project's C replay and the
     benchmark's own rule on its unmodified model both pass the transferred actions."""
