@@ -295,12 +295,13 @@ def build_spec(
         raise ValueError(f"{task.name}: bodies {', '.join(sorted(missing))} have no collision geoms to touch")
     for pad in pads:
         for part in parts:
-            element = part.parent.name in scene.contact
-            if scene.guard and pad in hand and element:
-                continue  # the boxes, fatter than the hand, would push what the real hand misses
-            if not element and not scene.guard and (pad in hand or index[pad.name] not in TIP_PADS):
-                continue
-            _pair(spec, pad, part)
+            if part.parent.name in scene.contact:
+                # with a guard the hand's boxes, fatter than the hand, would push what it misses
+                touches = not (scene.guard and pad in hand)
+            else:
+                touches = scene.guard or (pad not in hand and index[pad.name] in TIP_PADS)
+            if touches:
+                _pair(spec, pad, part)
     spec.option.timestep = scene.timestep
     spec.option.iterations = scene.iterations
     if every_contact:
