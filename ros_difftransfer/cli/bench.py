@@ -38,6 +38,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             seeds=args.seeds,
             limit=args.limit,
             first_seed=args.first_seed,
+            checkpoints=Path(args.checkpoints) if args.checkpoints else None,
         )
         page = protocol.bench_paper(part, render_only=args.render_only)
         print(f"wrote {page}")
@@ -133,6 +134,12 @@ def add_bench(sub: Any) -> None:
         "default 2); targets per stream (library; default 100)",
     )
     s.add_argument("--limit", type=int, default=None, help="run at most this many jobs, then render (paper)")
+    s.add_argument(
+        "--checkpoints",
+        default=None,
+        help="(paper) a folder where each run keeps its last accepted sub-task, so that a protocol call cut "
+        "short (a time limit, a kill) and run again goes on with its runs where they were",
+    )
     s.add_argument("--render-only", action="store_true", help="only render results/README.md (paper)")
     s.add_argument(
         "--retrace",

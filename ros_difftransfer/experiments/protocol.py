@@ -48,6 +48,7 @@ from ros_difftransfer.search.config import PathSearchConfig
 from ros_difftransfer.sim.machine import machine
 from ros_difftransfer.sim.simulator import get_simulator
 from ros_difftransfer.tasks import Task, get_task, random_targets
+from ros_difftransfer.transfer.checkpoint import Checkpoint
 from ros_difftransfer.transfer.run import run_transfer
 
 N_TARGETS = 20
@@ -179,24 +180,57 @@ def warm(task: Task, methods: Sequence[str] = ()) -> None:
     _WARM.add((task.name, maml))
 
 
-def run_job(job: Job, revision: str) -> tuple[list[dict[str, Any]], list[str]]:
+def checkpoint_file(checkpoints: Path, job: Job, method: str, revision: str) -> Path:
+    """Where a protocol run of `method` in `job` keeps its progress: one file per run and commit, so
+    a checkpoint is only ever resumed by the code that wrote it."""
+    return checkpoints / revision / f"{job.target.task}_{job.target.id}_{method}_s{job.seed}.npz"
+
+
+def _resume(path: Path | None) -> Checkpoint | None:
+    """The checkpoint at `path`, or None (none kept, or one torn by a kill mid-write: start over)."""
+    if path is None or not path.exists():
+        return None
+    try:
+        return Checkpoint.load(path)
+    except Exception:  # noqa: BLE001 - a torn checkpoint is no progress
+        return None
+
+
+def run_job(job: Job, revision: str, checkpoints: Path | None = None) -> tuple[list[dict[str, Any]], list[str]]:
     """Run a job's methods on its target and seed: one record each (the JSON line of the file),
     and the errors of the methods that could not run (a stale checkpoint, say), which are not
-    runs and are not recorded, so that a resumed protocol tries them again."""
+    runs and are not recorded, so that a resumed protocol tries them again.
+
+    With `checkpoints` (a folder), each run keeps its last accepted sub-task there
+    (`checkpoint_file`) and goes on from it when a protocol call that was cut short (a time-boxed
+    call on a lent machine) is run again; its record says how many attempts it `resumed`, and its
+    wall time is the checkpoint's plus the resumed part's (work after the last checkpoint that the
+    cut lost is not counted). The file goes once the run is recorded."""
 
     task = get_task(job.target.task)
     warm(task, job.methods)
     info = machine()
     out, errors = [], []
     for method in job.methods:
+        kept = None if checkpoints is None else checkpoint_file(checkpoints, job, method, revision)
         try:
-            result = run_transfer(task, job.target.delta, method=method, seed=job.seed, write_bag=False)
+            result = run_transfer(
+                task,
+                job.target.delta,
+                method=method,
+                seed=job.seed,
+                write_bag=False,
+                resume=_resume(kept),
+                checkpoint=None if kept is None else lambda point, kept=kept: point.save(kept),
+            )
             r = result.to_json()
             if task.benchmark is not None:
                 r.update(judges(task, result))
         except Exception as exc:  # noqa: BLE001 - reported by run_protocol, the other methods still run
             errors.append(f"{job.target.task} {job.target.id} {method} seed {job.seed}: {type(exc).__name__}: {exc}")
             continue
+        if kept is not None:
+            kept.unlink(missing_ok=True)
         r.pop("params", None)
         r.pop("bag", None)
         r["path"] = compact_path(r.get("path", []))
@@ -236,7 +270,8 @@ class Slice:
     """What one call of the protocol runs and where it records it: `methods` on the held-out
     targets of `tasks` (`n_targets` each, and the hard one), seeds `first_seed` ... `seeds` - 1,
     `jobs` worker processes at a time, at most `limit` jobs (a time-boxed slice; None: all),
-    appended to the runs file `out`."""
+    appended to the runs file `out`; with `checkpoints`, each run's progress is kept in that
+    folder and a cut run goes on from it (`run_job`)."""
 
     tasks: Sequence[str]
     methods: Sequence[str]
@@ -246,6 +281,7 @@ class Slice:
     seeds: int = SEEDS
     limit: int | None = None
     first_seed: int = 0
+    checkpoints: Path | None = None
 
 
 def run_protocol(part: Slice, echo: Any = None) -> int:
@@ -263,7 +299,7 @@ def run_protocol(part: Slice, echo: Any = None) -> int:
     say(f"{len(done)} runs in {out}; {len(work)} jobs to run with {part.jobs} workers (commit {revision})")
     made, failed = 0, 0
     with ProcessPoolExecutor(max_workers=part.jobs) as pool, out.open("a") as fh:
-        futures = {pool.submit(run_job, job, revision): job for job in work}
+        futures = {pool.submit(run_job, job, revision, part.checkpoints): job for job in work}
         for fut in as_completed(futures):
             records, errors = fut.result()
             for e in errors:

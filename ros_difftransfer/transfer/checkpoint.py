@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,16 +24,19 @@ from ros_difftransfer.search.solver import SolverPort
 @dataclass
 class Checkpoint:
     """What a run has reached: its last accepted sub-task (Δs and the actions that solve it), the path
-    of accepted sub-tasks from the source to it, every attempt so far and what they cost.
+    of accepted sub-tasks from the source to it, every attempt so far, what they cost and the
+    wall time the run had taken (`wall_s`, counted into the resumed run's).
 
     A run given one (`run_transfer(resume=...)`) goes on from that sub-task, so a transfer cut
-    short (a peer died) loses no accepted hop. Saved as one .npz (`save`, `load`)."""
+    short (a peer died, a time-boxed protocol call ended) loses no accepted hop. Saved as one
+    .npz (`save`, `load`)."""
 
     delta: np.ndarray
     actions: np.ndarray
     path: list[np.ndarray]
     hops: list[HopLog]
     cost: Cost = field(default_factory=Cost)
+    wall_s: float = 0.0
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -44,7 +48,7 @@ class Checkpoint:
             }
             for h in self.hops
         ]
-        meta = json.dumps({"hops": hops, "cost": dataclasses.asdict(self.cost)})
+        meta = json.dumps({"hops": hops, "cost": dataclasses.asdict(self.cost), "wall_s": self.wall_s})
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, delta=self.delta, actions=self.actions, path=np.asarray(self.path, float), meta=np.array(meta))
         tmp.replace(path)
@@ -60,6 +64,7 @@ class Checkpoint:
                 path=[np.array(p) for p in data["path"]],
                 hops=[HopLog(**h) for h in meta["hops"]],
                 cost=Cost(**meta["cost"]),
+                wall_s=float(meta.get("wall_s", 0.0)),
             )
 
 
@@ -80,6 +85,7 @@ class Tracker:
         self.hops = list(start.hops)
         self.cost0 = start.cost
         self.cost_start = port.cost.copy()
+        self.clock = time.perf_counter() - start.wall_s
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.port, name)
@@ -101,6 +107,9 @@ class Tracker:
         if hop.accepted and self.checkpoint is not None:
             self.checkpoint(
                 dataclasses.replace(
-                    self.last, hops=list(self.hops), cost=self.cost0.plus(self.port.cost.since(self.cost_start))
+                    self.last,
+                    hops=list(self.hops),
+                    cost=self.cost0.plus(self.port.cost.since(self.cost_start)),
+                    wall_s=time.perf_counter() - self.clock,
                 )
             )

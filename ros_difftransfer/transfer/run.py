@@ -156,8 +156,8 @@ def run_transfer(
     the nodes, so it compiles nothing). The result's `cost` is what the method and its
     refinement simulated; `distance_mjx` is the port's own rollout of the final actions.
     `checkpoint(Checkpoint)` is called after every accepted attempt; a run given `resume` goes on
-    from that checkpoint's sub-task, its attempts, N and cost counted in (`resumed` says how many
-    attempts it carried over). `bag_tag` goes into the bag's name (run_transfer_many: the
+    from that checkpoint's sub-task, its attempts, N, cost and wall time counted in (`resumed` says
+    how many attempts it carried over). `bag_tag` goes into the bag's name (run_transfer_many: the
     target's index); `joint_names` are the robot's names of the actuated joints in the bag's
     JointTrajectory (default: the task's, `Task.robot_joint_names`).
 
@@ -190,7 +190,7 @@ def run_transfer(
                 result = dataclasses.replace(result, iterations=result.iterations + 1)
         shelf.add(result, source, source_bag)
         result.library = dict(shelf.record)
-    result.wall_s = time.perf_counter() - t0
+    result.wall_s = time.perf_counter() - t0 + (resume.wall_s if resume is not None else 0.0)
     result.shape = {p.name: float(v) for p, v in zip(spec.shape, target[6:], strict=True)}
     if write_bag:
         result.bag = save_result_bag(result, spec, source, out_dir, bag_tag, joint_names)

@@ -159,7 +159,7 @@ def test_landscapes_run_the_paper_method_to_each_hard_target_and_plot_its_bag(mo
 
 def test_a_method_that_cannot_run_is_reported_and_not_recorded(monkeypatch, tmp_path) -> None:
 
-    def stale(task, delta, *, method, seed, write_bag):
+    def stale(task, delta, *, method, seed, write_bag, resume, checkpoint):
         raise ValueError("results/maml/open_door.pt was meta-trained on another version of the scene")
 
     monkeypatch.setattr(protocol, "warm", lambda task, methods=(): None)
@@ -168,6 +168,38 @@ def test_a_method_that_cannot_run_is_reported_and_not_recorded(monkeypatch, tmp_
     records, errors = protocol.run_job(protocol.Job(target, ("maml",), 0), "abc1234")
     assert records == [] and len(errors) == 1
     assert errors[0].startswith("open_door t99 maml seed 0: ValueError:") and "another version" in errors[0]
+
+
+def test_a_cut_run_goes_on_from_its_checkpoint_and_drops_it_once_recorded(monkeypatch, tmp_path) -> None:
+    from ros_difftransfer.transfer.checkpoint import Checkpoint
+
+    seen: list = []
+
+    class Result:
+        def to_json(self):
+            return {"task": "open_door", "method": "linear", "seed": 0, "success": True, "resumed": 1}
+
+    def cut_then_finish(task, delta, *, method, seed, write_bag, resume, checkpoint):
+        seen.append(resume)
+        if resume is None:  # the first call: one accepted sub-task, then the call is cut
+            checkpoint(Checkpoint(np.full(6, 0.01), np.zeros((3, 2)), [np.zeros(6), np.full(6, 0.01)], [], wall_s=7.0))
+            raise TimeoutError("the call's time ran out")
+        return Result()
+
+    monkeypatch.setattr(protocol, "warm", lambda task, methods=(): None)
+    monkeypatch.setattr(protocol, "run_transfer", cut_then_finish)
+    job = protocol.Job(protocol.Target("open_door", "t99", (0.03, -0.03, 0.0, 0.0, 0.0, 0.1745)), ("linear",), 0)
+    kept = protocol.checkpoint_file(tmp_path, job, "linear", "abc1234")
+    records, errors = protocol.run_job(job, "abc1234", tmp_path)
+    assert records == [] and len(errors) == 1 and kept.exists()
+    assert protocol.run_job(job, "other", tmp_path)[1] and seen[-1] is None  # another commit's code starts over
+    kept.write_bytes(b"torn")
+    protocol.run_job(job, "abc1234", tmp_path)
+    assert seen[-1] is None  # a torn checkpoint is no progress: the run starts over (and keeps a new one)
+    records, errors = protocol.run_job(job, "abc1234", tmp_path)
+    assert errors == [] and len(records) == 1 and records[0]["resumed"] == 1
+    assert seen[-1].wall_s == 7.0 and np.allclose(seen[-1].delta, 0.01)  # it went on from the checkpoint
+    assert not kept.exists()
 
 
 def _kitchen_record(target: str, *, benchmark_success: bool, touched: list[str] | None = None) -> dict:

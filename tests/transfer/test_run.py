@@ -233,7 +233,9 @@ def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) ->
             (h.hop_index, h.delta.tolist(), h.iterations, h.loss, h.distance, h.accepted, h.depth) for h in seen[0].hops
         ]
         and first.cost == seen[0].cost
+        and first.wall_s == seen[0].wall_s > 0
     )
+    assert [c.wall_s for c in seen] == sorted(c.wall_s for c in seen)  # the run's time so far, at each save
     port = _CoarsePort()
     resumed = run_transfer(get_task("change_clock"), far, method="linear", port=port, write_bag=False, resume=first)
     assert resumed.resumed == 1 and port.starts[0] == list(first.delta)  # it starts where the checkpoint is
@@ -243,6 +245,7 @@ def test_a_checkpointed_run_goes_on_from_its_last_accepted_sub_task(tmp_path) ->
         p.tolist() for p in whole.path
     ]
     assert resumed.cost.rollouts == whole.cost.rollouts  # the checkpoint's cost is counted in
+    assert resumed.wall_s > first.wall_s  # and its wall time
 
 
 def _first_replays_fail(monkeypatch, failures: int) -> list:
