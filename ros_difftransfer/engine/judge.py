@@ -176,7 +176,7 @@ def judge(
 
 #: `judge_chain`'s stages: the scene, then the scene's changes undone one at a time, in the
 #: order that ends at the benchmark's own model.
-CHAIN = ("scene", "benchmark step", "hand meshes", "true shapes", "every contact", "benchmark")
+CHAIN = ("scene", "solver iterations", "benchmark step", "hand meshes", "true shapes", "every contact", "benchmark")
 
 
 @per_task
@@ -187,15 +187,12 @@ def _chain_models(task: Task, sigma: tuple[float, ...] = ()) -> dict[str, mujoco
     if task.kitchen is None:
         raise ValueError(f"task {task.name} has no franka_kitchen scene")
     bench = unmodified_model()
-    fine = dataclasses.replace(
-        task,
-        kitchen=dataclasses.replace(
-            task.kitchen, timestep=float(bench.opt.timestep), iterations=int(bench.opt.iterations)
-        ),
-    )
+    solver = dataclasses.replace(task, kitchen=dataclasses.replace(task.kitchen, iterations=int(bench.opt.iterations)))
+    fine = dataclasses.replace(task, kitchen=dataclasses.replace(solver.kitchen, timestep=float(bench.opt.timestep)))
     shape = sigma if any(sigma) else None
     return {
         "scene": build_spec(task, visual=True, sigma=shape).compile(),
+        "solver iterations": build_spec(solver, visual=True, sigma=shape).compile(),
         "benchmark step": build_spec(fine, visual=True, sigma=shape).compile(),
         "hand meshes": build_spec(fine, visual=True, hand_meshes=True, sigma=shape).compile(),
         "true shapes": build_spec(fine, visual=True, hand_meshes=True, true_shapes=True, sigma=shape).compile(),
@@ -205,8 +202,8 @@ def _chain_models(task: Task, sigma: tuple[float, ...] = ()) -> dict[str, mujoco
 
 def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: float) -> dict[str, dict[str, Any]]:
     """Why the two judges part, measured: the benchmark's rule applied to replays (C MuJoCo) of
-    `actions` in the scene, in the scene at the benchmark's physics step and solver iterations,
-    with the hand's meshes for its boxes, with the element's and neighbours' own cylinders in
+    `actions` in the scene, in the scene with the benchmark's solver iterations, then also at its
+    physics step, with the hand's meshes for its boxes, with the element's and neighbours' own cylinders in
     the pairs, with every collision of the benchmark for the pairs, and in the benchmark's model.
     Between two stages exactly one change is undone, so the first stage whose verdict is the
     benchmark's names the change that decides it. `delta` is Δs or a shape task's task point
@@ -226,6 +223,7 @@ def judge_chain(task: Task, actions: np.ndarray, delta: np.ndarray, control_dt: 
 #: replay already gives the benchmark's verdict under the benchmark's rule).
 CHANGES = {
     "scene": "rule",
+    "solver iterations": "solver iterations",
     "benchmark step": "benchmark step",
     "hand meshes": "hand meshes",
     "true shapes": "true shapes",

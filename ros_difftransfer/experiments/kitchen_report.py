@@ -176,14 +176,16 @@ def kitchen_section(r: Runs) -> list[str]:
     judges = section(
         "### Where the judges part, and why",
         "Each kitchen run's actions are also replayed (C MuJoCo) with the scene's changes undone one at a "
-        "time: the benchmark's 2 ms physics step and 100 solver iterations (*benchmark step*), the hand's "
+        "time: the benchmark's 100 solver iterations (*solver iterations*), then its 2 ms physics step "
+        "(*benchmark step*), the hand's "
         "collision meshes for their bounding boxes (*hand meshes*), the own cylinders of the element and its "
         "neighbours for the capsules and boxes MJX needs (*true shapes*), every collision of the benchmark "
         "for the gripper–element pairs (*every contact*: the arm, the other elements), then the benchmark's "
         "own model (*benchmark*: the other elements' joints, *other joints*). A disagreement is decided by the first "
         "of these whose verdict "
         "under the benchmark's rule is the benchmark's; *rule*: the scene's own replay already gives it "
-        "under the benchmark's threshold. A run recorded before the *true shapes* stage counts under the "
+        "under the benchmark's threshold. A run recorded before the *solver iterations* stage counts "
+        "under *benchmark step*, which then undid both; one recorded before the *true shapes* stage under the "
         "next stage that parts, *every contact* (named so in the list below), unless `bench paper --retrace` "
         "re-ran it and the re-run reproduced it (same N, both verdicts): then the re-run's chain, from "
         "`results/kitchen_traces.jsonl`, stands in the record's.",
@@ -224,6 +226,8 @@ def benchmark_failures(runs: Runs) -> list[str]:
             cause = deciding(r)
             if cause == "every contact" and "true shapes" not in r["judge_chain"]:
                 cause += " (or true shapes: not measured then)"
+            if cause == "benchmark step" and "solver iterations" not in r["judge_chain"]:
+                cause += " (or solver iterations: not measured then)"
             struck = (r.get("judge_chain") or {}).get("benchmark", {}).get("touched")
             lines.append(
                 f"- {task} {r['target']} {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {own}, "

@@ -63,14 +63,19 @@ def test_the_deciding_change_is_the_first_stage_with_the_benchmarks_verdict() ->
     def chain(*verdicts: bool) -> dict:
         return {stage: {"success": v, "distance": 0.0} for stage, v in zip(kitchen.CHAIN, verdicts, strict=True)}
 
-    assert kitchen.deciding_change(chain(True, True, True, True, True, True), own_success=True) is None
-    assert kitchen.deciding_change(chain(True, True, False, False, False, False), own_success=True) == "hand meshes"
-    assert kitchen.deciding_change(chain(True, False, True, False, False, False), own_success=True) == "benchmark step"
-    assert kitchen.deciding_change(chain(False, False, False, False, False, False), own_success=True) == "rule"
-    assert kitchen.deciding_change(chain(True, True, True, False, False, False), own_success=True) == "true shapes"
-    assert kitchen.deciding_change(chain(True, True, True, True, False, False), own_success=True) == "every contact"
-    assert kitchen.deciding_change(chain(True, True, True, True, True, False), own_success=True) == "other joints"
-    assert kitchen.deciding_change(chain(True, True, True, True, True, True), own_success=False) == "rule"
-    old = chain(True, True, True, True, False, False)
+    t, f = True, False
+    assert kitchen.deciding_change(chain(t, t, t, t, t, t, t), own_success=True) is None
+    assert kitchen.deciding_change(chain(t, t, t, f, f, f, f), own_success=True) == "hand meshes"
+    assert kitchen.deciding_change(chain(t, f, t, t, f, f, f), own_success=True) == "solver iterations"
+    assert kitchen.deciding_change(chain(t, t, f, t, f, f, f), own_success=True) == "benchmark step"
+    assert kitchen.deciding_change(chain(f, f, f, f, f, f, f), own_success=True) == "rule"
+    assert kitchen.deciding_change(chain(t, t, t, t, f, f, f), own_success=True) == "true shapes"
+    assert kitchen.deciding_change(chain(t, t, t, t, t, f, f), own_success=True) == "every contact"
+    assert kitchen.deciding_change(chain(t, t, t, t, t, t, f), own_success=True) == "other joints"
+    assert kitchen.deciding_change(chain(t, t, t, t, t, t, t), own_success=False) == "rule"
+    old = chain(t, t, t, t, t, f, f)
     del old["true shapes"]  # recorded before the stage: its next stage names both changes
     assert kitchen.deciding_change(old, own_success=True) == "every contact"
+    older = chain(t, t, f, f, f, f, f)
+    del older["solver iterations"]  # the step and the iterations were one stage: it counts under the step
+    assert kitchen.deciding_change(older, own_success=True) == "benchmark step"

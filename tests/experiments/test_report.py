@@ -64,16 +64,16 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
         )
 
     runs = [
-        run("t00", True, True, True, True, True, True, True),
-        run("t01", True, True, True, False, False, False, False),
-        run("t02", True, True, True, False, False, False, False),
-        run("t03", False, False, True, True, True, True, True),
+        run("t00", True, True, True, True, True, True, True, True),
+        run("t01", True, True, True, True, False, False, False, False),
+        run("t02", True, True, True, True, False, False, False, False),
+        run("t03", False, False, False, True, True, True, True, True),
     ]
     r = tables.Runs(runs)
     assert "| kitchen_microwave | Diff-Transfer (default) | 4 | 3 | 2 | 1 | 2 | 1 |" in "\n".join(
         kitchen_report.kitchen_table(r)
     )
-    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(
+    assert "| kitchen_microwave | Diff-Transfer (default) | 3 | 0 | 0 | 1 | 2 | 0 | 0 | 0 | 0 |" in "\n".join(
         kitchen_report.judges_table(r)
     )
     assert kitchen_report.judges_table(tables.Runs(runs[:1])) == []
@@ -109,10 +109,15 @@ def test_the_kitchen_tables_count_each_judge_and_what_parts_them() -> None:
     named = kitchen_report.benchmark_failures(tables.Runs(runs))
     assert named[2].endswith("by hand meshes")  # recorded before the struck bodies: nothing claimed
     assert named[3].endswith("by hand meshes; in the benchmark's replay the robot strikes `lightswitchroot`, `knob 3`")
-    old = run("t04", True, True, True, True, True, False, False)
+    old = run("t04", True, True, True, True, True, True, False, False)
     del old["judge_chain"]["true shapes"]
     assert kitchen_report.benchmark_failures(tables.Runs([old]))[2].endswith(
         "by every contact (or true shapes: not measured then)"
+    )
+    older = run("t05", True, True, True, False, False, False, False, False)
+    del older["judge_chain"]["solver iterations"]  # one stage undid the step and the iterations
+    assert kitchen_report.benchmark_failures(tables.Runs([older]))[2].endswith(
+        "by benchmark step (or solver iterations: not measured then)"
     )
 
 
