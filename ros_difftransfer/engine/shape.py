@@ -61,8 +61,13 @@ def shape_problem(task: Task, m: mujoco.MjModel) -> str:
 def sigma_of(task: Task, point: object) -> tuple[float, ...]:
     """A task point's shape σ, one value per shape parameter: its values after Δs (a point of
     Δs alone, a pose task's or a demonstration's, is at the source shape, σ = 0)."""
-    sigma = np.asarray(point, float).reshape(-1)[6:]
-    return tuple(float(v) for v in (sigma if sigma.size else np.zeros(len(task.shape))))
+    arr = np.asarray(point, float).reshape(-1)
+    if arr.size not in (6, 6 + len(task.shape)):
+        raise ValueError(
+            f"a point of task {task.name} is Δs (6 values) or Δs and its {len(task.shape)} shape "
+            f"parameters ({6 + len(task.shape)} values), got {arr.size}"
+        )
+    return tuple(float(v) for v in (_sigma(task, arr[6:]) if arr.size > 6 else np.zeros(len(task.shape))))
 
 
 def _sigma(task: Task, sigma: object) -> np.ndarray:

@@ -119,3 +119,7 @@ def test_a_task_points_sigma_is_its_values_after_delta_s_and_zero_for_delta_s_al
     sigma = np.arange(1, k + 1) / 100
     assert sigma_of(task, np.concatenate([np.full(6, 0.5), sigma])) == tuple(sigma)
     assert sigma_of(task, np.full(6, 0.5)) == (0.0,) * k
+    with pytest.raises(ValueError, match=rf"Δs and its {k} shape parameters \({6 + k} values\), got {7 + k}"):
+        sigma_of(task, np.zeros(7 + k))  # one value too many is refused, never read as a shape
+    with pytest.raises(ValueError, match="got 5"):
+        sigma_of(task, np.zeros(5))

@@ -125,3 +125,15 @@ def test_checkpointed_control_step_has_the_plain_gradient() -> None:
     remat = jax.jit(jax.grad(lambda a: loss(remat_control_step, a)))(actions)
     assert np.all(np.abs(np.asarray(plain)) > 0)
     np.testing.assert_allclose(np.asarray(remat), np.asarray(plain), rtol=1e-9, atol=1e-12)
+
+
+def test_the_simulators_gradient_recomputes_each_control_step() -> None:
+    """The value_and_grad it compiles keeps one state per control step and recomputes the rest
+    (`remat_control_step`): without it a kitchen gradient needed 2-3x the memory."""
+    import jax
+
+    task = get_task("open_door")
+    sim = get_simulator(task)
+    actions = jax.numpy.asarray(load_source(task).actuator_targets)
+    traced = str(jax.make_jaxpr(sim._value_and_grad._jit)(actions, sim.point(np.zeros(6)), sim._q0))
+    assert "remat" in traced
