@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 151
     path: kitchen_light_switch_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798128041032749905
+      nanoseconds_since_epoch: 1798138567267435518
   message_count: 151
   relative_file_paths:
   - kitchen_light_switch_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1798128041032749905
+    nanoseconds_since_epoch: 1798138567267435518
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1

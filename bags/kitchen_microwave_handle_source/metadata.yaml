@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 151
     path: kitchen_microwave_handle_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798127547647416985
+      nanoseconds_since_epoch: 1798138595730077966
   message_count: 151
   relative_file_paths:
   - kitchen_microwave_handle_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1798127547647416985
+    nanoseconds_since_epoch: 1798138595730077966
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1

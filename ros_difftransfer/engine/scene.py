@@ -11,6 +11,7 @@ what the engine compiled, for a process that changes a task's files.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import hashlib
 import re
@@ -191,12 +192,24 @@ def scene_facts(task: Task) -> SceneFacts:
     )
 
 
+def kitchen_terms(scene: object) -> dict[str, object]:
+    """A kitchen scene's fields that are not at their defaults: what its hash covers, so a field
+    added later with a default that keeps today's scenes leaves their hashes (and every recorded
+    demonstration) valid."""
+    out = {}
+    for f in dataclasses.fields(scene):  # type: ignore[arg-type]
+        value = getattr(scene, f.name)
+        if f.default is dataclasses.MISSING or value != f.default:
+            out[f.name] = value
+    return out
+
+
 def scene_sha256(task: Task) -> str:
     """Hash of the scene file and every file it includes, so a replay can check its model; a
-    kitchen scene's also covers how it is made from the benchmark's model (`KitchenScene`)."""
+    kitchen scene's also covers how it is made from the benchmark's model (`kitchen_terms`)."""
     h = hashlib.sha256()
     if task.kitchen is not None:
-        h.update(repr((task.kitchen, task.base_body, task.robot.joints)).encode())
+        h.update(repr((kitchen_terms(task.kitchen), task.base_body, task.robot.joints)).encode())
     pending = [task.scene_path]
     seen: set[Path] = set()
     while pending:

@@ -56,3 +56,15 @@ def test_clear_caches_drops_what_the_engine_compiled_of_every_task() -> None:
     assert not any(c.cache_info().currsize for c in caches)
     scene.load_model(task)
     assert scene._compiled.cache_info().misses == 1  # compiled anew
+
+
+def test_a_kitchen_scenes_hash_covers_the_fields_it_sets_not_the_defaults_it_keeps() -> None:
+    import dataclasses
+
+    from ros_difftransfer.engine.scene import kitchen_terms
+
+    guarded, plain = get_task("kitchen_light_switch"), get_task("kitchen_knob")
+    assert kitchen_terms(guarded.kitchen)["guard"] is True and "guard" not in kitchen_terms(plain.kitchen)
+    assert {"joints", "contact", "timestep", "iterations"} <= set(kitchen_terms(plain.kitchen))
+    unguarded = dataclasses.replace(guarded, kitchen=dataclasses.replace(guarded.kitchen, guard=False))
+    assert scene_sha256(unguarded) != scene_sha256(guarded)  # a field set away from its default is covered
