@@ -5,12 +5,12 @@ scene:
   franka_kitchen:
     joints: [knob_Joint_2]
     contact: [knob 2]
-    timestep: 0.008
+    timestep: 0.004             # half the other tasks' 8 ms: at 8 ms the benchmark's 2 ms step parted its judges (docs/franka-kitchen.md)
     iterations: 4
     near: 0.07                  # the fingers also touch every body within 7 cm of them (kitchen.neighbours)
 robot: franka_kitchen
 base_body: panda0_mount            # Δs moves the robot's mount: the pose error of its docking at the kitchen
-substeps: 5
+substeps: 10                    # 40 ms control steps, as the other kitchen tasks
 benchmark: bottom burner
 object_joint: knob_Joint_2
 unit: deg

@@ -12,13 +12,13 @@ rosbag2_bagfile_information:
     message_count: 151
     path: kitchen_knob_source_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798138583698452478
+      nanoseconds_since_epoch: 1798139039464182347
   message_count: 151
   relative_file_paths:
   - kitchen_knob_source_0.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1798138583698452478
+    nanoseconds_since_epoch: 1798139039464182347
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1
