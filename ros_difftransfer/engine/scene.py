@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from ros_difftransfer.engine.kitchen_scene import build_spec, neighbours
-from ros_difftransfer.tasks import Task
+from ros_difftransfer.tasks import KitchenScene, Task
 from ros_difftransfer.tasks.pose import base_pose
 
 
@@ -192,12 +192,12 @@ def scene_facts(task: Task) -> SceneFacts:
     )
 
 
-def kitchen_terms(scene: object) -> dict[str, object]:
+def kitchen_terms(scene: KitchenScene) -> dict[str, object]:
     """A kitchen scene's fields that are not at their defaults: what its hash covers, so a field
     added later with a default that keeps today's scenes leaves their hashes (and every recorded
     demonstration) valid."""
     out = {}
-    for f in dataclasses.fields(scene):  # type: ignore[arg-type]
+    for f in dataclasses.fields(scene):
         value = getattr(scene, f.name)
         if f.default is dataclasses.MISSING or value != f.default:
             out[f.name] = value

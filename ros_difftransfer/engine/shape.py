@@ -67,7 +67,7 @@ def sigma_of(task: Task, point: object) -> tuple[float, ...]:
             f"a point of task {task.name} is Δs (6 values) or Δs and its {len(task.shape)} shape "
             f"parameters ({6 + len(task.shape)} values), got {arr.size}"
         )
-    return tuple(float(v) for v in (_sigma(task, arr[6:]) if arr.size > 6 else np.zeros(len(task.shape))))
+    return tuple(float(v) for v in (arr[6:] if arr.size > 6 else np.zeros(len(task.shape))))
 
 
 def _sigma(task: Task, sigma: object) -> np.ndarray:
